@@ -1,0 +1,51 @@
+# One target per stage. Every target sets up .venv itself on a fresh machine.
+SHELL := bash
+.ONESHELL:
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+MAKEFLAGS += --no-builtin-rules
+
+PYTHON_SYS ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+PY := $(VENV)/bin/python
+TRAJ ?= random
+SEED ?= 0
+QUALITY ?= fast
+CONFIG ?=
+# The run that `make simulate` / `make render` write:
+SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
+# The run that `make evaluate` reads: RUN=..., else the latest simulated one.
+RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
+CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
+
+.PHONY: help setup test check simulate render scene evaluate paper train bench clean
+
+help:
+	@echo "make setup | test | check | simulate | render | scene | evaluate | paper | train | bench"
+	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG)"
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(PYTHON_SYS) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+test: setup
+	$(PY) -m pytest -q
+
+check: setup
+	$(PY) -m ruff check pipeline blender tests
+	$(PY) -m ruff format --check pipeline blender tests
+	$(PY) -m mypy pipeline
+	$(PY) -m pytest -q -m "not slow and not bpy"
+
+$(SIM_RUN)/config.yaml: | setup
+	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force
+
+simulate: setup
+	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force
+
+clean:
+	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

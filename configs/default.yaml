@@ -1,0 +1,117 @@
+# Every default of the project. A file given with --config overlays this one key by key.
+# Units are SI unless the key says otherwise; frames are in the key names (see README).
+seed: 0
+
+sim:
+  rate_hz: 100.0              # f_s, paper Table I
+  camera_every_n_steps: 10    # vision every N steps: 10 Hz (paper §5)
+  altitude_m: 3.0             # hover set-point above the board: inner corners stay in view
+  dynamics_substeps: 2        # RK4 substeps per 10 ms system step
+
+vehicle:                      # Gyrofly-UFABC, paper Table I
+  mass_kg: 1.03
+  arm_length_m: 0.26
+  arm_thickness_m: 0.05
+  inertia_diag_kg_m2: [16.83e-3, 16.83e-3, 28.34e-3]
+  inertia_offdiag_kg_m2: [0.0, 0.0, 0.0]   # J_xy, J_xz, J_yz
+  rotor_inertia_kg_m2: 5.0e-5
+  thrust_coeff_N_s2: 1.435e-5
+  torque_coeff_N_m_s2: 2.408e-7
+  drag_coeff: 1.1
+  air_density_kg_m3: 1.225
+  gravity_m_s2: 9.81
+  motor_force_min_N: 0.0
+  motor_force_max_N: 6.0      # thrust-to-weight 2.4
+  translational_drag: true
+  rotational_drag: true
+  gyroscopic: true
+
+sensors:                      # paper Table II
+  bias_model: random_walk     # or per_step (the paper's literal reading; see README)
+  accel: {noise_std: 0.1, bias_drift: 0.001, initial_bias_max_frac: 0.01}      # m/s^2
+  gyro: {noise_std: 0.035, bias_drift: 0.0003, initial_bias_max_frac: 0.01}    # rad/s
+  mag: {noise_std: 15.0, bias_drift: 0.15, initial_bias_max_frac: 0.01}        # mG
+  mag_field_W_mG: [178.0, 0.0, 144.0]   # ≈ UFABC (Santo André): 229 mG, inclination -39° (up)
+  gps: {rate_hz: 10.0, position_std_m: 1.71, velocity_std_m_s: 0.5}
+
+controller:
+  kind: classical             # classical (LQR about hover) or ppo
+  lqr:
+    q_position: 4.0
+    q_velocity: 2.0
+    q_angle: 10.0
+    q_rate: 0.5
+    q_yaw: 4.0
+    r_force: 1.0
+    max_position_error_m: 1.5  # position error fed to the LQR is clipped to this norm
+    max_velocity_error_m_s: 2.0
+  ppo_policy: pipeline/controllers/ppo_policy.npz
+
+camera:                       # paper §4
+  sensor_width_mm: 36.0
+  sensor_height_mm: 24.0      # fitted horizontally: 16:9 frames crop it vertically
+  focal_length_mm: 45.0
+  R_B_C_euler321_deg: [180.0, 0.0, 0.0]   # pointing straight down, image x along body x
+  p_B_C_m: [0.0, 0.0, -0.05]
+  clip_start_m: 0.05
+  clip_end_m: 200.0
+
+board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈ A2)
+  squares_x: 8
+  squares_y: 6
+  square_m: 0.1
+  margin_m: 0.1
+  thickness_m: 0.001
+  roughness: 0.85             # matte printed paper
+  black_albedo: 0.03
+  white_albedo: 0.8
+
+world:
+  ground_size_m: 60.0
+  ground_texture: asphalt
+  ground_texture_scale: 1.0
+  ground_roughness: 0.9
+  sun_elevation_deg: 55.0
+  sun_azimuth_deg: 30.0
+  sun_strength_W_m2: 4.0
+  sun_angle_deg: 0.53
+  sky_strength: 1.0
+
+render:
+  quality: fast
+  presets:
+    test:                     # tiny frames for the test suite
+      {width_px: 320, height_px: 180, samples: 4, adaptive_threshold: 0.0, denoiser: none,
+       pixel_filter: box, pixel_filter_width_px: 1.0, texture_interpolation: Linear,
+       max_bounces: 2, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
+    fast:                     # a quick look
+      {width_px: 640, height_px: 360, samples: 8, adaptive_threshold: 0.05, denoiser: none,
+       pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Linear,
+       max_bounces: 3, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
+    paper:                    # the paper's 1920 x 1080
+      {width_px: 1920, height_px: 1080, samples: 16, adaptive_threshold: 0.02, denoiser: none,
+       pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Smart,
+       max_bounces: 4, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
+    high:                     # reference quality
+      {width_px: 1920, height_px: 1080, samples: 128, adaptive_threshold: 0.005,
+       denoiser: openimagedenoise, pixel_filter: blackman_harris, pixel_filter_width_px: 1.5,
+       texture_interpolation: Smart, max_bounces: 8, motion_blur: true, shutter_s: 0.004,
+       exposure_ev: 0.0, view_transform: Standard, depth: true}
+
+trajectories:
+  hover:                      # paper Table III: 30 s at the set-point
+    {kind: hover, duration_s: 30.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
+     angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 0.0, survey_period_s: 1.0}
+  random:                     # paper Table IV: uniform initial state about the set-point
+    {kind: random, duration_s: 15.0, position_range_m: 2.5, velocity_range_m_s: 2.5,
+     angle_range_rad: 0.5, rate_range_rad_s: 0.5, survey_amplitude_m: 0.0, survey_period_s: 1.0}
+  survey:                     # a lemniscate that sweeps the camera over the board
+    {kind: survey, duration_s: 40.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
+     angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.2, survey_period_s: 20.0}
+
+estimators:
+  conventional:
+    triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)

@@ -1,0 +1,86 @@
+"""Pinhole camera model, body→camera extrinsics and the chessboard's geometry.
+
+Intrinsics follow the OpenCV pixel convention: the centre of the top-left pixel is (0, 0), so the
+principal point of a centred sensor is ``((W - 1) / 2, (H - 1) / 2)``. The sensor is fitted
+horizontally (Blender's ``sensor_fit = 'HORIZONTAL'``): ``fx = fy = f_mm / sensor_width_mm * W``;
+a 36 x 24 mm sensor rendered at 16:9 is cropped vertically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.config import BoardConfig, CameraConfig
+from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat, transform
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in OpenCV pixel convention [px]."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width_px: int
+    height_px: int
+
+    @property
+    def K(self) -> FloatArray:
+        """3x3 camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+def intrinsics(camera: CameraConfig, width_px: int, height_px: int) -> Intrinsics:
+    """Exact intrinsics of the configured camera rendered at ``width_px`` x ``height_px``.
+
+    The vertical field of view follows from the horizontal fit; the frame must not be taller
+    than the sensor allows (``H/W <= sensor_height/sensor_width``) or Blender would fit
+    differently.
+    """
+    if height_px / width_px > camera.sensor_height_mm / camera.sensor_width_mm + 1e-12:
+        raise ValueError("frame aspect is taller than the sensor; horizontal fit would not hold")
+    f_px = camera.focal_length_mm / camera.sensor_width_mm * width_px
+    return Intrinsics(f_px, f_px, (width_px - 1) / 2.0, (height_px - 1) / 2.0, width_px, height_px)
+
+
+def T_B_C(camera: CameraConfig) -> FloatArray:
+    """4x4 transform mapping OpenCV camera coordinates to body coordinates."""
+    roll, pitch, yaw = np.deg2rad(camera.R_B_C_euler321_deg)
+    R = quat_to_rotmat(euler321_to_quat(roll, pitch, yaw))
+    return transform(R, camera.p_B_C_m)
+
+
+def project(K: FloatArray, T_W_C: FloatArray, points_W: FloatArray) -> FloatArray:
+    """Project world points (N, 3) [m] to pixels (N, 2) through camera pose ``T_W_C``.
+
+    Points behind the camera project to NaN.
+    """
+    R_CW = T_W_C[:3, :3].T
+    p_C = (np.asarray(points_W) - T_W_C[:3, 3]) @ R_CW.T
+    uvw = p_C @ np.asarray(K).T
+    uv = uvw[:, :2] / uvw[:, 2:3]
+    uv[p_C[:, 2] <= 0] = np.nan
+    return uv
+
+
+def board_corners_W(board: BoardConfig) -> FloatArray:
+    """World coordinates (N, 3) [m] of the inner corners, N = (sx-1)(sy-1).
+
+    Row-major over the grid: index ``k = j * (sx - 1) + i`` with ``i`` along +x_W and ``j``
+    along +y_W; the grid is centred on the world origin and lies at z = 0 (the paper's surface).
+    """
+    nx, ny = board.inner_corners
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    x = (i.ravel() - (nx - 1) / 2.0) * board.square_m
+    y = (j.ravel() - (ny - 1) / 2.0) * board.square_m
+    return np.column_stack([x, y, np.zeros_like(x)])
+
+
+def board_outline_W(board: BoardConfig) -> FloatArray:
+    """World corners (4, 3) [m] of the printed sheet (squares plus white margin), CCW from -x-y."""
+    hx = board.squares_x * board.square_m / 2.0 + board.margin_m
+    hy = board.squares_y * board.square_m / 2.0 + board.margin_m
+    return np.array([[-hx, -hy, 0.0], [hx, -hy, 0.0], [hx, hy, 0.0], [-hx, hy, 0.0]])

@@ -1,0 +1,40 @@
+"""``python -m pipeline STAGE ...``: one thin entry per stage.
+
+Each stage module defines ``add_arguments(parser)`` and ``run_cli(args) -> int``. Exit codes:
+0 success, 2 a user error (one line on stderr, nothing written), 1 an internal failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from pipeline.errors import UserError
+
+#: stage name -> (module, one-line help)
+STAGES: dict[str, tuple[str, str]] = {
+    "simulate": ("pipeline.simulate", "fly a trajectory and write a run directory"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="stage", required=True)
+    modules = {}
+    for name, (module, help_text) in STAGES.items():
+        p = sub.add_parser(name, help=help_text)
+        modules[name] = importlib.import_module(module)
+        modules[name].add_arguments(p)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    try:
+        return int(modules[args.stage].run_cli(args))
+    except UserError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,329 @@
+"""The project's configuration: typed, validated sections loaded from ``configs/*.yaml``.
+
+``configs/default.yaml`` is the single source of every default value; the dataclasses below
+carry types, units and ranges but no defaults. A user file given with ``--config`` overlays the
+default (mappings merge key by key, other values replace); command-line options (``--seed``,
+``--duration``) overlay the result. Precedence: default.yaml < --config file < CLI option.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pipeline.configio import build, deep_merge, load_yaml, to_plain
+from pipeline.errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+CONFIG_DIR = REPO_ROOT / "configs"
+DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
+
+POS = {"gt": 0.0}
+NONNEG = {"min": 0.0}
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation clock and set-point."""
+
+    rate_hz: float = field(metadata=POS)  # system frequency f_s (Table I)
+    camera_every_n_steps: int = field(metadata={"min": 1})  # N of paper §5 (vision at 10 Hz)
+    altitude_m: float = field(metadata=POS)  # hover set-point height above the board
+    dynamics_substeps: int = field(metadata={"min": 1})  # RK4 substeps per system step
+
+    @property
+    def dt_s(self) -> float:
+        """System step Δt [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def dt_ns(self) -> int:
+        """System step [ns]; must be an integer number of nanoseconds."""
+        return int(round(1e9 / self.rate_hz))
+
+    def validate(self) -> None:
+        if abs(1e9 / self.rate_hz - round(1e9 / self.rate_hz)) > 1e-6:
+            raise ValueError("rate_hz must divide 1 s into whole nanoseconds")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Gyrofly-UFABC quadrotor (paper Table I) and modelling switches."""
+
+    mass_kg: float = field(metadata=POS)
+    arm_length_m: float = field(metadata=POS)  # D, motor to centre of gravity
+    arm_thickness_m: float = field(metadata=POS)  # l
+    inertia_diag_kg_m2: tuple[float, float, float] = field(metadata=POS)  # J_xx, J_yy, J_zz
+    inertia_offdiag_kg_m2: tuple[float, float, float]  # J_xy, J_xz, J_yz
+    rotor_inertia_kg_m2: float = field(metadata=NONNEG)  # I_R
+    thrust_coeff_N_s2: float = field(metadata=POS)  # K_f: u_i = K_f w_i^2
+    torque_coeff_N_m_s2: float = field(metadata=POS)  # K_m: torque_i = K_m w_i^2
+    drag_coeff: float = field(metadata=NONNEG)  # C_d
+    air_density_kg_m3: float = field(metadata=NONNEG)  # rho
+    gravity_m_s2: float = field(metadata=POS)  # G
+    motor_force_min_N: float = field(metadata=NONNEG)
+    motor_force_max_N: float = field(metadata=POS)
+    translational_drag: bool
+    rotational_drag: bool
+    gyroscopic: bool
+
+    def validate(self) -> None:
+        if self.motor_force_max_N <= self.motor_force_min_N:
+            raise ValueError("motor_force_max_N must exceed motor_force_min_N")
+        if 4 * self.motor_force_max_N <= self.mass_kg * self.gravity_m_s2:
+            raise ValueError("4 * motor_force_max_N cannot lift mass_kg * gravity_m_s2")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """White noise plus drifting bias of one three-axis sensor (paper Table II)."""
+
+    noise_std: float = field(metadata=NONNEG)  # per-sample standard deviation, sensor units
+    bias_drift: float = field(metadata=NONNEG)  # see SensorsConfig.bias_model for its unit
+    initial_bias_max_frac: float = field(metadata=NONNEG)  # |b0| <= frac * noise_std per axis
+
+
+@dataclass(frozen=True)
+class GpsConfig:
+    rate_hz: float = field(metadata=POS)
+    position_std_m: float = field(metadata=NONNEG)
+    velocity_std_m_s: float = field(metadata=NONNEG)
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """Sensor models.
+
+    ``bias_model``: ``random_walk`` (default) adds ``bias_drift * sqrt(dt) * N(0, 1)`` each step,
+    so ``bias_drift`` is a random-walk density [unit/√s] (Kalibr's ``*_random_walk``);
+    ``per_step`` is the paper's literal reading: ``bias_drift`` [unit] is added to the bias at every
+    step along a fixed random sign per axis (a linear ramp).
+    """
+
+    bias_model: Literal["random_walk", "per_step"]
+    accel: NoiseConfig  # [m s^-2]
+    gyro: NoiseConfig  # [rad s^-1]
+    mag: NoiseConfig  # [mG]
+    mag_field_W_mG: tuple[float, float, float]  # Earth field in the world frame [mG]
+    gps: GpsConfig
+
+
+@dataclass(frozen=True)
+class LqrConfig:
+    """Weights of the LQR about hover (diagonal Q over the 12 states, R over the 4 forces)."""
+
+    q_position: float = field(metadata=POS)
+    q_velocity: float = field(metadata=POS)
+    q_angle: float = field(metadata=POS)
+    q_rate: float = field(metadata=POS)
+    q_yaw: float = field(metadata=POS)
+    r_force: float = field(metadata=POS)
+    max_position_error_m: float = field(metadata=POS)
+    max_velocity_error_m_s: float = field(metadata=POS)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    kind: Literal["classical", "ppo"]
+    lqr: LqrConfig
+    ppo_policy: str  # path of the exported NumPy policy, relative to the repository root
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """One named flight.
+
+    ``hover`` starts at the set-point; ``random`` draws the initial state uniformly in the paper's
+    ranges about the set-point (Table IV); ``survey`` flies a smooth lemniscate over the board.
+    """
+
+    kind: Literal["hover", "random", "survey"]
+    duration_s: float = field(metadata=POS)
+    position_range_m: float = field(metadata=NONNEG)
+    velocity_range_m_s: float = field(metadata=NONNEG)
+    angle_range_rad: float = field(metadata=NONNEG)
+    rate_range_rad_s: float = field(metadata=NONNEG)
+    survey_amplitude_m: float = field(metadata=NONNEG)
+    survey_period_s: float = field(metadata=POS)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Downward pinhole camera fixed to the body (paper §4)."""
+
+    sensor_width_mm: float = field(metadata=POS)
+    sensor_height_mm: float = field(metadata=POS)
+    focal_length_mm: float = field(metadata=POS)
+    R_B_C_euler321_deg: tuple[float, float, float]  # roll, pitch, yaw of C in B (3-2-1)
+    p_B_C_m: tuple[float, float, float]  # camera centre in the body frame
+    clip_start_m: float = field(metadata=POS)
+    clip_end_m: float = field(metadata=POS)
+
+
+@dataclass(frozen=True)
+class BoardConfig:
+    """Printed chessboard landmark lying flat at the world origin."""
+
+    squares_x: int = field(metadata={"min": 3})  # along x_W (the long side)
+    squares_y: int = field(metadata={"min": 3})
+    square_m: float = field(metadata=POS)
+    margin_m: float = field(metadata=NONNEG)  # white paper border around the squares
+    thickness_m: float = field(metadata=NONNEG)
+    roughness: float = field(metadata={"min": 0.0, "max": 1.0})
+    black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
+    white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
+
+    @property
+    def inner_corners(self) -> tuple[int, int]:
+        """OpenCV pattern size ``(columns, rows)`` of inner corners."""
+        return (self.squares_x - 1, self.squares_y - 1)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Ground and daylight around the board."""
+
+    ground_size_m: float = field(metadata=POS)
+    ground_texture: Literal["asphalt", "concrete", "grass"]
+    ground_texture_scale: float = field(metadata=POS)
+    ground_roughness: float = field(metadata={"min": 0.0, "max": 1.0})
+    sun_elevation_deg: float = field(metadata={"min": 0.0, "max": 90.0})
+    sun_azimuth_deg: float
+    sun_strength_W_m2: float = field(metadata=NONNEG)
+    sun_angle_deg: float = field(metadata=NONNEG)  # angular diameter: shadow softness
+    sky_strength: float = field(metadata=NONNEG)
+
+
+@dataclass(frozen=True)
+class RenderPreset:
+    """Cycles settings of one quality preset."""
+
+    width_px: int = field(metadata={"min": 16})
+    height_px: int = field(metadata={"min": 16})
+    samples: int = field(metadata={"min": 1})
+    adaptive_threshold: float = field(metadata=NONNEG)  # 0 disables adaptive sampling
+    denoiser: Literal["none", "openimagedenoise"]
+    pixel_filter: Literal["box", "gaussian", "blackman_harris"]
+    pixel_filter_width_px: float = field(metadata={"gt": 0.0})
+    texture_interpolation: Literal["Closest", "Linear", "Cubic", "Smart"]
+    max_bounces: int = field(metadata={"min": 0})
+    motion_blur: bool
+    shutter_s: float = field(metadata=NONNEG)
+    exposure_ev: float
+    view_transform: Literal["Standard", "AgX", "Filmic", "Raw"]
+    depth: bool  # write the metric depth EXR
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    quality: str  # the preset used when --quality is not given
+    presets: dict[str, RenderPreset]
+
+    def validate(self) -> None:
+        if self.quality not in self.presets:
+            raise ValueError(f"quality {self.quality!r} is not a preset ({', '.join(self.presets)})")
+
+
+@dataclass(frozen=True)
+class ConventionalConfig:
+    """Conventional MEMS estimator (paper §2). ``triad_gain`` blends the gyro-propagated attitude
+    (eq. 10) towards TRIAD every step: 0 = pure gyro integration, 1 = pure TRIAD."""
+
+    triad_gain: float = field(metadata={"min": 0.0, "max": 1.0})
+
+
+@dataclass(frozen=True)
+class EstimatorsConfig:
+    conventional: ConventionalConfig
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole resolved configuration of a run."""
+
+    seed: int = field(metadata=NONNEG)
+    sim: SimConfig
+    vehicle: VehicleConfig
+    sensors: SensorsConfig
+    controller: ControllerConfig
+    camera: CameraConfig
+    board: BoardConfig
+    world: WorldConfig
+    render: RenderConfig
+    trajectories: dict[str, TrajectoryConfig]
+    estimators: EstimatorsConfig
+
+    def trajectory(self, name: str) -> TrajectoryConfig:
+        """The named trajectory (ConfigError naming the choices if unknown)."""
+        try:
+            return self.trajectories[name]
+        except KeyError:
+            raise ConfigError(
+                f"unknown trajectory {name!r} (choose from: {', '.join(sorted(self.trajectories))})"
+            ) from None
+
+    def preset(self, name: str | None = None) -> RenderPreset:
+        """The named render preset, or the default quality (ConfigError if unknown)."""
+        key = self.render.quality if name is None else name
+        try:
+            return self.render.presets[key]
+        except KeyError:
+            raise ConfigError(
+                f"unknown render preset {key!r} (choose from: {', '.join(sorted(self.render.presets))})"
+            ) from None
+
+
+def load_config(
+    path: Path | str | None = None, overrides: dict[str, Any] | None = None
+) -> Config:
+    """Load ``configs/default.yaml``, overlay the file ``path`` and then ``overrides``.
+
+    Raises
+    ------
+    ConfigError
+        On a missing/invalid file, an unknown key, a wrong type or an out-of-range value; the
+        message names the file and the dotted key.
+    """
+    data = load_yaml(DEFAULT_CONFIG)
+    where = str(DEFAULT_CONFIG.relative_to(REPO_ROOT))
+    if path is not None:
+        user = load_yaml(Path(path))
+        # Validate the user's keys against the schema on their own, so errors name their file.
+        _check_keys(user, Config, str(path))
+        data = deep_merge(data, user)
+        where = str(path)
+    if overrides:
+        data = deep_merge(data, overrides)
+    return build(Config, data, where)
+
+
+def _check_keys(data: dict[str, Any], cls: type, where: str, prefix: str = "") -> None:
+    """Raise ConfigError for the first key of ``data`` that ``cls`` does not define."""
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if key not in names:
+            raise ConfigError(f"{where}: {dotted}: unknown key (known: {', '.join(sorted(names))})")
+        tp = hints[key]
+        if dataclasses.is_dataclass(tp) and isinstance(value, dict):
+            _check_keys(value, tp, where, dotted + ".")  # type: ignore[arg-type]
+        elif typing.get_origin(tp) is dict and isinstance(value, dict):
+            vtype = typing.get_args(tp)[1]
+            for name, sub in value.items():
+                if dataclasses.is_dataclass(vtype) and isinstance(sub, dict):
+                    _check_keys(sub, vtype, where, f"{dotted}.{name}.")  # type: ignore[arg-type]
+
+
+def config_to_dict(cfg: Config) -> dict[str, Any]:
+    """Plain-data form of ``cfg`` for writing ``config.yaml`` next to outputs."""
+    return to_plain(cfg)  # type: ignore[no-any-return]
+
+
+def config_from_dict(data: dict[str, Any], where: str) -> Config:
+    """Rebuild a :class:`Config` from its plain form (e.g. a run's stored ``config.yaml``)."""
+    return build(Config, data, where)

@@ -1,0 +1,41 @@
+"""Controllers acting on the four motor forces.
+
+A controller is a callable ``controller(state: State, p_ref_W: (3,)) -> u (4,) [N]`` that drives
+all 12 states (position, velocity, Euler angles, body rates) to the hover set-point ``p_ref_W``
+with zero velocity, level attitude, zero yaw and zero rates.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from pipeline.config import ControllerConfig
+from pipeline.dynamics import State, Vehicle
+from pipeline.geometry import FloatArray, quat_to_euler321
+
+
+class Controller(Protocol):
+    def __call__(self, state: State, p_ref_W: FloatArray) -> FloatArray: ...
+
+
+def error_state(state: State, p_ref_W: FloatArray) -> FloatArray:
+    """The 12 states about the set-point: ``[p - p_ref, v, roll, pitch, yaw, omega_B]``.
+
+    Its Euclidean norm is the paper's convergence criterion (≤ 0.01 counts as converged).
+    """
+    return np.concatenate(
+        [state.p_W - p_ref_W, state.v_W, quat_to_euler321(state.q_WB), state.omega_B]
+    )
+
+
+def make_controller(cfg: ControllerConfig, vehicle: Vehicle, dt_s: float) -> Controller:
+    """Build the configured controller (``classical`` LQR or the trained ``ppo`` policy)."""
+    if cfg.kind == "classical":
+        from pipeline.controllers.classical import LqrController
+
+        return LqrController.design(vehicle, cfg.lqr, dt_s)
+    from pipeline.controllers.ppo import load_policy_controller
+
+    return load_policy_controller(cfg, vehicle)

@@ -1,0 +1,1 @@
+"""State estimators: conventional MEMS (paper §2), the paper's hybrid, and our filters."""

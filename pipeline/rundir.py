@@ -1,0 +1,282 @@
+"""The run directory: an EuRoC/ASL-style dataset, written atomically, read strictly.
+
+Layout (see README "Run directory"): ``config.yaml`` plus ``mav0/<sensor>/data.csv`` files whose
+first column is an integer timestamp in nanoseconds since the start of the flight.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from pipeline.errors import InputError, OutputError
+from pipeline.geometry import FloatArray
+
+GROUNDTRUTH_HEADER = (
+    "#timestamp [ns]",
+    "p_RS_R_x [m]", "p_RS_R_y [m]", "p_RS_R_z [m]",
+    "q_RS_w []", "q_RS_x []", "q_RS_y []", "q_RS_z []",
+    "v_RS_R_x [m s^-1]", "v_RS_R_y [m s^-1]", "v_RS_R_z [m s^-1]",
+    "b_w_RS_S_x [rad s^-1]", "b_w_RS_S_y [rad s^-1]", "b_w_RS_S_z [rad s^-1]",
+    "b_a_RS_S_x [m s^-2]", "b_a_RS_S_y [m s^-2]", "b_a_RS_S_z [m s^-2]",
+)  # fmt: skip
+IMU_HEADER = (
+    "#timestamp [ns]",
+    "w_RS_S_x [rad s^-1]", "w_RS_S_y [rad s^-1]", "w_RS_S_z [rad s^-1]",
+    "a_RS_S_x [m s^-2]", "a_RS_S_y [m s^-2]", "a_RS_S_z [m s^-2]",
+)  # fmt: skip
+MAG_HEADER = ("#timestamp [ns]", "m_S_x [mG]", "m_S_y [mG]", "m_S_z [mG]")
+GPS_HEADER = (
+    "#timestamp [ns]",
+    "p_W_x [m]", "p_W_y [m]", "p_W_z [m]",
+    "v_W_x [m s^-1]", "v_W_y [m s^-1]", "v_W_z [m s^-1]",
+)  # fmt: skip
+TRUTH_HEADER = (
+    "#timestamp [ns]",
+    "omega_B_x [rad s^-1]", "omega_B_y [rad s^-1]", "omega_B_z [rad s^-1]",
+    "a_W_x [m s^-2]", "a_W_y [m s^-2]", "a_W_z [m s^-2]",
+    "u_1 [N]", "u_2 [N]", "u_3 [N]", "u_4 [N]",
+    "b_m_S_x [mG]", "b_m_S_y [mG]", "b_m_S_z [mG]",
+)  # fmt: skip
+CAM_HEADER = ("#timestamp [ns]", "filename")
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    """Paths inside one run directory."""
+
+    root: Path
+
+    @property
+    def config(self) -> Path:
+        return self.root / "config.yaml"
+
+    @property
+    def mav0(self) -> Path:
+        return self.root / "mav0"
+
+    @property
+    def groundtruth(self) -> Path:
+        return self.mav0 / "state_groundtruth_estimate0" / "data.csv"
+
+    @property
+    def truth_extra(self) -> Path:
+        """Extra ground truth: body rates, inertial acceleration, motor forces, mag bias."""
+        return self.mav0 / "truth0" / "data.csv"
+
+    @property
+    def imu(self) -> Path:
+        return self.mav0 / "imu0" / "data.csv"
+
+    @property
+    def imu_sensor(self) -> Path:
+        return self.mav0 / "imu0" / "sensor.yaml"
+
+    @property
+    def mag(self) -> Path:
+        return self.mav0 / "mag0" / "data.csv"
+
+    @property
+    def gps(self) -> Path:
+        return self.mav0 / "gps0" / "data.csv"
+
+    @property
+    def cam(self) -> Path:
+        return self.mav0 / "cam0" / "data.csv"
+
+    @property
+    def cam_sensor(self) -> Path:
+        return self.mav0 / "cam0" / "sensor.yaml"
+
+    @property
+    def cam_frames(self) -> Path:
+        return self.mav0 / "cam0" / "data"
+
+    @property
+    def depth_frames(self) -> Path:
+        return self.mav0 / "depth0" / "data"
+
+    @property
+    def render_log(self) -> Path:
+        """Per-frame render metadata (render time, samples, seed)."""
+        return self.mav0 / "cam0" / "render.csv"
+
+    def frame(self, timestamp_ns: int) -> Path:
+        return self.cam_frames / f"{timestamp_ns}.png"
+
+    def depth(self, timestamp_ns: int) -> Path:
+        return self.depth_frames / f"{timestamp_ns}.exr"
+
+
+# ---------------------------------------------------------------------------------------------
+# Atomic writing
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.
+
+    A crash or kill at any moment leaves either the old file or the complete new one, never a
+    partial file under the final name (the temporary name starts with ``.tmp-``).
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
+    except OSError as e:
+        raise OutputError(f"{path.parent}: cannot write output: {e.strerror}") from None
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_yaml_atomic(path: Path, data: Any) -> None:
+    """Write ``data`` as YAML (keys in insertion order) atomically."""
+    write_text_atomic(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+
+
+def format_rows(header: Sequence[str], timestamps_ns: np.ndarray, values: np.ndarray) -> str:
+    """CSV text: header line, then ``timestamp,v1,v2,...`` with round-trip float precision."""
+    values = np.asarray(values, dtype=np.float64).reshape(len(timestamps_ns), -1)
+    lines = [",".join(header)]
+    for t, row in zip(np.asarray(timestamps_ns, dtype=np.int64), values):
+        lines.append(str(int(t)) + "," + ",".join(repr(float(v)) for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def write_csv_atomic(
+    path: Path, header: Sequence[str], timestamps_ns: np.ndarray, values: np.ndarray
+) -> None:
+    """Write a EuRoC CSV (integer ns timestamp + float columns) atomically."""
+    write_text_atomic(path, format_rows(header, timestamps_ns, values))
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading
+
+
+def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
+    """Read a EuRoC CSV with ``n_values`` float columns after the timestamp.
+
+    Returns
+    -------
+    timestamps_ns : (N,) int64
+    values : (N, n_values) float64
+
+    Raises
+    ------
+    InputError
+        If the file is missing, malformed, or its timestamps are not strictly increasing.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    try:
+        raw = np.loadtxt(path, delimiter=",", comments="#", dtype=str, ndmin=2)
+    except ValueError as e:
+        raise InputError(f"{path}: malformed CSV ({e})") from None
+    if raw.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, n_values))
+    if raw.shape[1] != n_values + 1:
+        raise InputError(f"{path}: expected {n_values + 1} columns, found {raw.shape[1]}")
+    try:
+        t = raw[:, 0].astype(np.int64)
+        v = raw[:, 1:].astype(np.float64)
+    except ValueError:
+        raise InputError(f"{path}: non-numeric value") from None
+    check_timestamps(t, path)
+    return t, v
+
+
+def check_timestamps(timestamps_ns: np.ndarray, source: Path | str) -> None:
+    """InputError unless timestamps are strictly increasing (no duplicates, sorted)."""
+    d = np.diff(timestamps_ns)
+    if np.any(d == 0):
+        k = int(np.argmax(d == 0))
+        raise InputError(f"{source}: duplicate timestamp {int(timestamps_ns[k])}")
+    if np.any(d < 0):
+        k = int(np.argmax(d < 0))
+        raise InputError(f"{source}: timestamps not sorted at row {k + 2}")
+
+
+def read_cam_index(path: Path) -> tuple[np.ndarray, list[str]]:
+    """Read ``cam0/data.csv``: (timestamps [ns], filenames)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    ts: list[int] = []
+    names: list[str] = []
+    for n, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split(",")
+        if len(parts) != 2:
+            raise InputError(f"{path}: line {n}: expected 'timestamp,filename'")
+        try:
+            ts.append(int(parts[0]))
+        except ValueError:
+            raise InputError(f"{path}: line {n}: bad timestamp {parts[0]!r}") from None
+        names.append(parts[1].strip())
+    t = np.asarray(ts, dtype=np.int64)
+    check_timestamps(t, path)
+    return t, names
+
+
+def write_cam_index(path: Path, timestamps_ns: np.ndarray) -> None:
+    """Write ``cam0/data.csv`` listing ``<ns>.png`` for every timestamp."""
+    lines = [",".join(CAM_HEADER)] + [f"{int(t)},{int(t)}.png" for t in timestamps_ns]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground-truth trajectory of a run (EuRoC ``state_groundtruth_estimate0``)."""
+
+    timestamps_ns: np.ndarray  # (N,) int64
+    p_W: FloatArray  # (N, 3) body position [m]
+    q_WB: FloatArray  # (N, 4) body attitude, wxyz
+    v_W: FloatArray  # (N, 3) [m s^-1]
+    b_gyro_B: FloatArray  # (N, 3) [rad s^-1]
+    b_accel_B: FloatArray  # (N, 3) [m s^-2]
+
+    @property
+    def t_s(self) -> FloatArray:
+        return self.timestamps_ns * 1e-9
+
+
+def read_groundtruth(paths: RunPaths) -> GroundTruth:
+    """Read the run's ground truth (InputError if missing or malformed)."""
+    t, v = read_csv(paths.groundtruth, len(GROUNDTRUTH_HEADER) - 1)
+    if len(t) == 0:
+        raise InputError(f"{paths.groundtruth}: no ground-truth rows")
+    return GroundTruth(t, v[:, 0:3], v[:, 3:7], v[:, 7:10], v[:, 10:13], v[:, 13:16])
+
+
+def read_run_config(paths: RunPaths) -> dict[str, Any]:
+    """The resolved config stored with a run (InputError if missing)."""
+    if not paths.config.is_file():
+        raise InputError(f"{paths.root}: not a run directory (no config.yaml)")
+    data = yaml.safe_load(paths.config.read_text())
+    if not isinstance(data, dict) or "config" not in data:
+        raise InputError(f"{paths.config}: malformed run config")
+    return data
