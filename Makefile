@@ -49,3 +49,6 @@ simulate: setup
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
+
+bench: setup
+	$(PY) -m bench $(BENCH)
