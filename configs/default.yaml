@@ -115,3 +115,4 @@ trajectories:
 estimators:
   conventional:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)
+    triad_accel_gate: 0.01    # TRIAD only when | |a| - g | <= 1% of g (quasi-static)

@@ -229,9 +229,10 @@ class RenderConfig:
 @dataclass(frozen=True)
 class ConventionalConfig:
     """Conventional MEMS estimator (paper §2). ``triad_gain`` blends the gyro-propagated attitude
-    (eq. 10) towards TRIAD every step: 0 = pure gyro integration, 1 = pure TRIAD."""
+    (eq. 10) towards TRIAD on quasi-static steps: 0 = pure gyro integration, 1 = pure TRIAD."""
 
     triad_gain: float = field(metadata={"min": 0.0, "max": 1.0})
+    triad_accel_gate: float = field(metadata=NONNEG)  # relative: use TRIAD if ||a|-g| <= gate g
 
 
 @dataclass(frozen=True)

@@ -118,7 +118,7 @@ def simulate(
         raise OutputError(f"{parent}: cannot create run directory: {e.strerror}") from None
     try:
         paths = rundir.RunPaths(tmp)
-        gt = np.hstack([X[:, 0:10], sens.gyro.bias, sens.accel.bias])
+        gt = np.hstack([X[:, 0:3], X[:, 6:10], X[:, 3:6], sens.gyro.bias, sens.accel.bias])
         rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
         extra = np.hstack([X[:, 10:13], A_W, U, sens.mag.bias])
         rundir.write_csv_atomic(paths.truth_extra, rundir.TRUTH_HEADER, t_ns, extra)

@@ -3,16 +3,18 @@
 Choices the paper leaves open, made here:
 
 - **How TRIAD and eq. 10 combine.** The gyro-propagated quaternion of eq. 10 is blended towards
-  the TRIAD attitude with gain ``triad_gain`` every step (a complementary filter:
+  the TRIAD attitude with gain ``triad_gain`` (a complementary filter:
   ``q_k = nlerp(q_prop, q_TRIAD, α)``). α = 1 is "attitude from TRIAD" read literally; α = 0 is
-  eq. 10 alone. TRIAD takes the accelerometer as the gravity direction, which is only true when
-  the vehicle does not accelerate, so a small α (default 0.02, a 0.5 s time constant at 100 Hz)
-  keeps eq. 10's smoothness while TRIAD bounds its drift. The first attitude is TRIAD's.
+  eq. 10 alone. TRIAD takes the accelerometer as the gravity direction, which only holds when
+  the vehicle does not accelerate, so a TRIAD sample is used only when the measured specific
+  force is within ``triad_accel_gate`` (relative) of g; a small α keeps eq. 10's smoothness while
+  TRIAD bounds its drift.
 - **Which sample eq. 8 uses.** The step from k-1 to k uses the samples stamped k (the newest
   one available when the estimate for k is formed), as the paper's ``Ẍ_k``.
 - **Gravity.** An accelerometer measures specific force, so eq. 7 is ``Ẍ = R_b^I A - G e_z``.
-- **Initial position and velocity** are the true ones (the paper's simulation starts its
-  integrators from the known initial state); nothing else is taken from the truth.
+- **Initial state.** The integrators start from the true initial position, velocity and
+  attitude (the paper's simulation starts from the known initial state; a random start is
+  usually a manoeuvre, where TRIAD's gravity assumption fails); nothing else comes from the truth.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.config import Config
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.geometry import FloatArray, rotmat_to_quat
 
@@ -64,6 +67,7 @@ class MemsModel:
     gravity_m_s2: float
     mag_field_W_mG: FloatArray  # (3,)
     triad_gain: float
+    triad_accel_gate: float  # use TRIAD only if | |a| - g | <= gate * g
 
 
 def triad_quat(model: MemsModel, accel_B: FloatArray, mag_B: FloatArray) -> FloatArray:
@@ -88,7 +92,9 @@ def mems_step(
         ]
     )
     q = prev.q_WB + q_dot * dt  # eq. 10
-    if model.triad_gain > 0.0:
+    g = model.gravity_m_s2
+    quasi_static = abs(float(np.linalg.norm(accel_B)) - g) <= model.triad_accel_gate * g
+    if model.triad_gain > 0.0 and quasi_static:
         q_t = triad_quat(model, accel_B, mag_B)
         if np.dot(q_t, q) < 0.0:
             q_t = -q_t
@@ -110,24 +116,31 @@ def mems_step(
 
 
 def run_conventional(
-    model: MemsModel, log: SensorLog, p0_W: FloatArray, v0_W: FloatArray
+    model: MemsModel, log: SensorLog, p0_W: FloatArray, v0_W: FloatArray, q0_WB: FloatArray
 ) -> Estimate:
     """Run the conventional estimator over a whole sensor log.
 
     Parameters
     ----------
-    p0_W, v0_W : (3,)
-        Initial position [m] and velocity [m s^-1] (the integrators' start).
+    p0_W, v0_W, q0_WB : (3,), (3,), (4,)
+        Initial position [m], velocity [m s^-1] and attitude (wxyz): the integrators' start.
     """
     n = len(log.timestamps_ns)
     P = np.empty((n, 3))
     V = np.empty((n, 3))
     Q = np.empty((n, 4))
-    state = MemsState(
-        np.asarray(p0_W, float), np.asarray(v0_W, float), triad_quat(model, log.accel_B[0], log.mag_B[0])
-    )
+    state = MemsState(np.asarray(p0_W, float), np.asarray(v0_W, float), np.asarray(q0_WB, float))
     P[0], V[0], Q[0] = state.p_W, state.v_W, state.q_WB
     for k in range(1, n):
         state = mems_step(model, state, log.gyro_B[k], log.accel_B[k], log.mag_B[k])
         P[k], V[k], Q[k] = state.p_W, state.v_W, state.q_WB
     return Estimate(log.timestamps_ns.copy(), P, Q, V)
+
+
+def mems_model(cfg: Config) -> MemsModel:
+    """The conventional estimator's constants from a run's config."""
+    c = cfg.estimators.conventional
+    return MemsModel(
+        cfg.sim.dt_s, cfg.vehicle.gravity_m_s2, np.asarray(cfg.sensors.mag_field_W_mG, float),
+        c.triad_gain, c.triad_accel_gate,
+    )  # fmt: skip
