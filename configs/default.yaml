@@ -116,3 +116,23 @@ estimators:
   conventional:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)
     triad_accel_gate: 0.01    # TRIAD only when | |a| - g | <= 1% of g (quasi-static)
+  ekf:                        # ours: error-state EKF (IMU noise from `sensors`)
+    initialisation: truth     # truth (as the paper's integrators) or sensors (TRIAD + first fix)
+    vision_position_std_m: 0.003
+    vision_attitude_std_rad: 0.002
+    vision_reference_rms_px: 0.3
+    gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
+    use_magnetometer: true
+    use_gps: true
+    process_noise_scale: 1.0
+  synthetic_vision:           # truth + noise, used only with `evaluate --vision synthetic`
+    position_std_m: 0.002
+    attitude_std_rad: 0.001
+    reference_distance_m: 3.0
+    image_margin_px: 10.0
+  evaluation:
+    rpe_delta_s: 1.0
+    nees_confidence: 0.95
+    contact_sheet_frames: 12
+    paper_hover_episodes: 4   # 4 x 3001 samples (Table III)
+    paper_random_episodes: 7  # 7 x 1501 samples (Table IV)

@@ -236,8 +236,50 @@ class ConventionalConfig:
 
 
 @dataclass(frozen=True)
+class EkfConfig:
+    """Our error-state EKF (``ekf``, and ``gps_ekf`` without vision); see pipeline/estimators/ekf.py.
+
+    IMU, magnetometer and GPS noise come from the run's ``sensors`` section (the datasheet);
+    these keys cover what a datasheet does not say.
+    """
+
+    initialisation: Literal["truth", "sensors"]  # truth: p0, v0, q0 as the paper's integrators
+    vision_position_std_m: float = field(metadata=POS)  # per axis, at the reference RMS
+    vision_attitude_std_rad: float = field(metadata=POS)  # per axis, at the reference RMS
+    vision_reference_rms_px: float = field(metadata=POS)  # larger reprojection RMS scales σ up
+    gate_probability: float = field(metadata={"gt": 0.0, "max": 1.0})  # χ² gate; 1 disables
+    use_magnetometer: bool
+    use_gps: bool  # GPS in ``ekf`` too (``gps_ekf`` always uses it)
+    process_noise_scale: float = field(metadata=POS)  # multiplies the IMU noise densities
+
+
+@dataclass(frozen=True)
+class SyntheticVisionConfig:
+    """Vision poses made from ground truth plus noise (``evaluate --vision synthetic``)."""
+
+    position_std_m: float = field(metadata=NONNEG)  # per axis, at the reference distance
+    attitude_std_rad: float = field(metadata=NONNEG)  # per axis, at the reference distance
+    reference_distance_m: float = field(metadata=POS)  # σ grow linearly with camera distance
+    image_margin_px: float = field(metadata=NONNEG)  # found iff every corner is this far inside
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """Scoring (pipeline/metrics.py) and the ``paper`` reproduction."""
+
+    rpe_delta_s: float = field(metadata=POS)  # relative pose error over this interval
+    nees_confidence: float = field(metadata={"gt": 0.0, "lt": 1.0})  # two-sided χ² interval
+    contact_sheet_frames: int = field(metadata={"min": 1})
+    paper_hover_episodes: int = field(metadata={"min": 1})  # seeds 0..n-1, Table III
+    paper_random_episodes: int = field(metadata={"min": 1})  # seeds 0..n-1, Table IV
+
+
+@dataclass(frozen=True)
 class EstimatorsConfig:
     conventional: ConventionalConfig
+    ekf: EkfConfig
+    synthetic_vision: SyntheticVisionConfig
+    evaluation: EvaluationConfig
 
 
 @dataclass(frozen=True)
