@@ -19,7 +19,9 @@ from pipeline.rundir import write_text_atomic, write_yaml_atomic
 
 def main(argv: list[str]) -> int:
     out = Path("runs/bench")
-    names = sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name.startswith("bench_"))
+    names = sorted(
+        m.name for m in pkgutil.iter_modules(bench.__path__) if m.name.startswith("bench_")
+    )
     wanted = [a if a.startswith("bench_") else f"bench_{a}" for a in argv] or names
     unknown = [w for w in wanted if w not in names]
     if unknown:

@@ -23,7 +23,10 @@ T = TypeVar("T")
 
 
 def load_yaml(path: Path) -> dict[str, Any]:
-    """Read a YAML mapping from ``path`` (ConfigError on a missing file, bad YAML or a non-mapping)."""
+    """Read a YAML mapping from ``path``.
+
+    Raises ConfigError on a missing file, invalid YAML or a top level that is not a mapping.
+    """
     try:
         text = Path(path).read_text()
     except FileNotFoundError:
@@ -74,7 +77,9 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
                 return _convert(value, arg, key, where)
             except ConfigError as e:
                 errors.append(str(e))
-        raise ConfigError(errors[0] if len(errors) == 1 else f"{where}: {key}: invalid value {value!r}")
+        raise ConfigError(
+            errors[0] if len(errors) == 1 else f"{where}: {key}: invalid value {value!r}"
+        )
     if origin is Literal:
         allowed = get_args(tp)
         if value not in allowed:
@@ -92,7 +97,9 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
             return tuple(_convert(v, args[0], f"{key}[{i}]", where) for i, v in enumerate(value))
         if len(value) != len(args):
             raise ConfigError(f"{where}: {key}: must have {len(args)} elements, got {len(value)}")
-        return tuple(_convert(v, a, f"{key}[{i}]", where) for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(
+            _convert(v, a, f"{key}[{i}]", where) for i, (v, a) in enumerate(zip(value, args))
+        )
     if origin in (dict, Mapping, typing.Mapping):
         ktype, vtype = get_args(tp)
         if not isinstance(value, Mapping):
@@ -158,7 +165,9 @@ def build(cls: type[T], data: Mapping[str, Any], where: str, prefix: str = "") -
     dotted = (prefix + ".") if prefix else ""
     unknown = [k for k in data if k not in fields]
     if unknown:
-        raise ConfigError(f"{where}: {dotted}{unknown[0]}: unknown key (known: {', '.join(fields)})")
+        raise ConfigError(
+            f"{where}: {dotted}{unknown[0]}: unknown key (known: {', '.join(fields)})"
+        )
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         key = dotted + name

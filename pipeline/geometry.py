@@ -86,16 +86,36 @@ def rotmat_to_quat(R: ArrayLike) -> FloatArray:
     for i, (m, c) in enumerate(zip(M, choice)):
         if c == 0:
             s = 2.0 * np.sqrt(1.0 + tr[i])
-            q[i] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+            q[i] = [
+                0.25 * s,
+                (m[2, 1] - m[1, 2]) / s,
+                (m[0, 2] - m[2, 0]) / s,
+                (m[1, 0] - m[0, 1]) / s,
+            ]
         elif c == 1:
             s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            q[i] = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+            q[i] = [
+                (m[2, 1] - m[1, 2]) / s,
+                0.25 * s,
+                (m[0, 1] + m[1, 0]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+            ]
         elif c == 2:
             s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            q[i] = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+            q[i] = [
+                (m[0, 2] - m[2, 0]) / s,
+                (m[0, 1] + m[1, 0]) / s,
+                0.25 * s,
+                (m[1, 2] + m[2, 1]) / s,
+            ]
         else:
             s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            q[i] = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+            q[i] = [
+                (m[1, 0] - m[0, 1]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+                (m[1, 2] + m[2, 1]) / s,
+                0.25 * s,
+            ]
     q = quat_normalize(q)
     q[q[:, 0] < 0] *= -1.0
     return q[0] if single else q
@@ -124,7 +144,10 @@ def quat_to_rotvec(q_wxyz: ArrayLike) -> FloatArray:
 
 
 def euler321_to_quat(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike) -> FloatArray:
-    """Quaternion ``q_WB`` of aerospace 3-2-1 Euler angles: ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    """Quaternion ``q_WB`` of aerospace 3-2-1 Euler angles.
+
+    ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)``; angles in rad, broadcast together.
+    """
     hr, hp, hy = (0.5 * np.asarray(a, dtype=np.float64) for a in (roll_rad, pitch_rad, yaw_rad))
     cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
     return np.stack(

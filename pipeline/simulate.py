@@ -18,7 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline import rundir
-from pipeline.config import Config, config_to_dict, load_config
+from pipeline.config import Config, TrajectoryConfig, config_to_dict, load_config
 from pipeline.controllers import make_controller
 from pipeline.dynamics import State, make_vehicle, specific_force_B, step
 from pipeline.errors import OutputError, UserError
@@ -77,6 +77,25 @@ def simulate(
     run_dir = Path(run_dir)
     if run_dir.exists() and not force:
         raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+    # Claim the output location before any work, so a bad path fails at once.
+    parent = run_dir.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{run_dir.name}-", dir=parent))
+    except OSError as e:
+        raise OutputError(f"{parent}: cannot create run directory: {e.strerror}") from None
+    try:
+        return _simulate_into(cfg, traj_name, traj, duration, run_dir, tmp, progress)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+
+
+def _simulate_into(
+    cfg: Config, traj_name: str, traj: TrajectoryConfig, duration: float, run_dir: Path,
+    tmp: Path, progress: bool,
+) -> SimulationResult:  # fmt: skip
+    """Fly, write everything into ``tmp``, then rename ``tmp`` onto ``run_dir``."""
     dt = cfg.sim.dt_s
     n = int(round(duration / dt)) + 1
     streams = spawn_streams(cfg.seed)
@@ -110,12 +129,6 @@ def simulate(
     t_ns = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
     cam_t = t_ns[:: cfg.sim.camera_every_n_steps]
 
-    parent = run_dir.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{run_dir.name}-", dir=parent))
-    except OSError as e:
-        raise OutputError(f"{parent}: cannot create run directory: {e.strerror}") from None
     try:
         paths = rundir.RunPaths(tmp)
         gt = np.hstack([X[:, 0:3], X[:, 6:10], X[:, 3:6], sens.gyro.bias, sens.accel.bias])
@@ -146,7 +159,7 @@ def simulate(
             },
         )
         if run_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".old-{run_dir.name}-", dir=parent))
+            old = Path(tempfile.mkdtemp(prefix=f".old-{run_dir.name}-", dir=run_dir.parent))
             run_dir.rename(old / run_dir.name)
             tmp.rename(run_dir)
             shutil.rmtree(old)
@@ -154,9 +167,6 @@ def simulate(
             tmp.rename(run_dir)
     except OSError as e:
         raise OutputError(f"{run_dir}: cannot write run directory: {e.strerror}") from None
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
     log.info("wrote %s: %d steps, %d frame timestamps", run_dir, n, len(cam_t))
     return SimulationResult(run_dir, n, len(cam_t))
 
@@ -179,11 +189,15 @@ def imu_sensor_yaml(cfg: Config) -> dict[str, object]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--traj", required=True, help="trajectory name from the config (hover, random, survey)")
+    p.add_argument(
+        "--traj", required=True, help="trajectory name from the config (hover, random, survey)"
+    )
     p.add_argument("--run", required=True, type=Path, help="run directory to write")
     p.add_argument("--config", type=Path, help="YAML file overlaying configs/default.yaml")
     p.add_argument("--seed", type=int, help="run seed (overrides the config's)")
-    p.add_argument("--duration", type=float, help="flight duration [s] (overrides the trajectory's)")
+    p.add_argument(
+        "--duration", type=float, help="flight duration [s] (overrides the trajectory's)"
+    )
     p.add_argument("--force", action="store_true", help="replace an existing run directory")
 
 
@@ -191,6 +205,6 @@ def run_cli(args: argparse.Namespace) -> int:
     overrides = {"seed": args.seed} if args.seed is not None else None
     cfg = load_config(args.config, overrides)
     res = simulate(cfg, args.traj, args.run, args.duration, force=args.force)
-    (res.run_dir.parent / "LATEST").write_text(res.run_dir.name + "\n")
+    rundir.write_text_atomic(res.run_dir.parent / "LATEST", res.run_dir.name + "\n")
     print(f"{res.run_dir}: {res.n_steps} steps, {res.n_frames} frame timestamps")
     return 0

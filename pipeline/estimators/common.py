@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.errors import InputError
 from pipeline.geometry import FloatArray
 from pipeline.rundir import GPS_HEADER, IMU_HEADER, MAG_HEADER, RunPaths, read_csv
-from pipeline.errors import InputError
 
 
 @dataclass(frozen=True)

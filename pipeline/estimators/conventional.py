@@ -28,9 +28,7 @@ from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.geometry import FloatArray, rotmat_to_quat
 
 
-def triad(
-    v1_B: FloatArray, v2_B: FloatArray, v1_W: FloatArray, v2_W: FloatArray
-) -> FloatArray:
+def triad(v1_B: FloatArray, v2_B: FloatArray, v1_W: FloatArray, v2_W: FloatArray) -> FloatArray:
     """TRIAD (Black 1964): rotation ``R_WB`` from two vector pairs; ``v1`` is trusted most.
 
     Parameters

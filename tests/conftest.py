@@ -1,0 +1,28 @@
+"""Shared fixtures: the default config and small helpers for sensor-free variants."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from pipeline.config import Config, load_config
+
+
+@pytest.fixture(scope="session")
+def cfg() -> Config:
+    return load_config()
+
+
+def noise_free(cfg: Config) -> Config:
+    """``cfg`` with every sensor's noise and bias set to zero."""
+    s = cfg.sensors
+    zero = {"noise_std": 0.0, "bias_drift": 0.0, "initial_bias_max_frac": 0.0}
+    sensors = dataclasses.replace(
+        s,
+        accel=dataclasses.replace(s.accel, **zero),
+        gyro=dataclasses.replace(s.gyro, **zero),
+        mag=dataclasses.replace(s.mag, **zero),
+        gps=dataclasses.replace(s.gps, position_std_m=0.0, velocity_std_m_s=0.0),
+    )
+    return dataclasses.replace(cfg, sensors=sensors)

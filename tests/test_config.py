@@ -1,0 +1,39 @@
+"""Configuration: precedence, strictness, provenance."""
+
+import pytest
+import yaml
+
+from pipeline.config import config_from_dict, config_to_dict, load_config
+from pipeline.errors import ConfigError
+
+
+def test_precedence_default_file_cli(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("seed: 5\nsim:\n  altitude_m: 4.0\n")
+    c = load_config(f)
+    assert c.seed == 5 and c.sim.altitude_m == 4.0 and c.sim.rate_hz == 100.0
+    c2 = load_config(f, {"seed": 9})
+    assert c2.seed == 9 and c2.sim.altitude_m == 4.0
+
+
+def test_round_trip_through_yaml(cfg):
+    data = yaml.safe_load(yaml.safe_dump(config_to_dict(cfg)))
+    assert config_from_dict(data, "x") == cfg
+
+
+def test_cross_field_validation(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("vehicle:\n  motor_force_max_N: 2.0\n")
+    with pytest.raises(ConfigError, match="cannot lift"):
+        load_config(f)
+    f.write_text("render:\n  quality: ultra\n")
+    with pytest.raises(ConfigError, match="ultra"):
+        load_config(f)
+
+
+def test_unknown_nested_key_names_file_and_key(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("trajectories:\n  hover:\n    duration: 3\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert str(f) in str(e.value) and "trajectories.hover.duration: unknown key" in str(e.value)

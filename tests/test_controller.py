@@ -1,0 +1,48 @@
+"""Classical controller: the paper's convergence criterion and hover holding."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pipeline.controllers import error_state, make_controller
+from pipeline.dynamics import make_vehicle, step
+from pipeline.trajectories import random_initial_state, setpoint_W
+
+
+def fly(cfg, controller, vehicle, state, p_ref, seconds=10.0):
+    dt = cfg.sim.dt_s
+    for _ in range(int(round(seconds / dt))):
+        state = step(vehicle, state, controller(state, p_ref), dt, 1)
+    return state
+
+
+@pytest.mark.slow
+def test_lqr_meets_paper_criterion_on_100_random_episodes(cfg):
+    vehicle = make_vehicle(cfg.vehicle)
+    ctl = make_controller(replace(cfg.controller, kind="classical"), vehicle, cfg.sim.dt_s)
+    p_ref = setpoint_W(cfg.sim.altitude_m)
+    rng = np.random.default_rng(2024)
+    traj = cfg.trajectory("random")
+    ok = 0
+    for _ in range(100):
+        s = fly(cfg, ctl, vehicle, random_initial_state(traj, p_ref, rng), p_ref)
+        ok += np.linalg.norm(error_state(s, p_ref)) <= 0.01
+    assert ok >= 98, ok
+
+
+def test_lqr_holds_hover(cfg):
+    vehicle = make_vehicle(cfg.vehicle)
+    ctl = make_controller(replace(cfg.controller, kind="classical"), vehicle, cfg.sim.dt_s)
+    p_ref = setpoint_W(cfg.sim.altitude_m)
+    rng = np.random.default_rng(0)
+    s = random_initial_state(replace(cfg.trajectory("random"), position_range_m=0.05,
+                                     velocity_range_m_s=0.05, angle_range_rad=0.02,
+                                     rate_range_rad_s=0.02), p_ref, rng)  # fmt: skip
+    worst = 0.0
+    dt = cfg.sim.dt_s
+    for k in range(3000):
+        s = step(vehicle, s, ctl(s, p_ref), dt, 1)
+        if k > 300:
+            worst = max(worst, float(np.linalg.norm(s.p_W - p_ref)))
+    assert worst < 0.01
