@@ -71,11 +71,12 @@ world:
   ground_texture: asphalt
   ground_texture_scale: 1.0
   ground_roughness: 0.9
+  ground_offset_m: 0.002      # ground top below z = 0 (under the 1 mm sheet: no coincident faces)
   sun_elevation_deg: 55.0
   sun_azimuth_deg: 30.0
-  sun_strength_W_m2: 4.0
+  sun_strength_W_m2: 3.0
   sun_angle_deg: 0.53
-  sky_strength: 1.0
+  sky_strength: 0.03            # the physical sky is bright: keep the white paper below 1.0
 
 render:
   quality: fast

@@ -189,6 +189,7 @@ class WorldConfig:
     ground_texture: Literal["asphalt", "concrete", "grass"]
     ground_texture_scale: float = field(metadata=POS)
     ground_roughness: float = field(metadata={"min": 0.0, "max": 1.0})
+    ground_offset_m: float = field(metadata=POS)  # ground top below the board's top (z = 0)
     sun_elevation_deg: float = field(metadata={"min": 0.0, "max": 90.0})
     sun_azimuth_deg: float
     sun_strength_W_m2: float = field(metadata=NONNEG)

@@ -1,0 +1,362 @@
+"""Render a run's camera frames with Cycles (CPU): ``python -m blender.render --run DIR``.
+
+One bpy process renders every timestamp of ``mav0/cam0/data.csv`` from the ground-truth pose
+(``T_W_C = T_W_B @ T_B_C``) into ``mav0/cam0/data/<ns>.png`` (8-bit sRGB) and
+``mav0/depth0/data/<ns>.exr`` (metric depth, channel ``Z``), and writes ``cam0/sensor.yaml``,
+``cam0/render.yaml`` and ``cam0/render.csv`` (see :mod:`pipeline.renderplan`).
+
+Resumable and atomic: each file is written under a temporary name and renamed; a frame counts as
+done once its PNG (and EXR) exist and its row is in ``render.csv``, which is rewritten atomically
+after every frame. A rerun skips finished frames and, since every frame's seed depends only on
+the run seed and its timestamp, produces the same files as an uninterrupted render.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import logging
+import os
+import resource
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import bpy
+import numpy as np
+import OpenEXR
+from mathutils import Matrix, Quaternion
+from tqdm import tqdm
+
+from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_record
+from pipeline import rundir
+from pipeline.config import CameraConfig, RenderPreset
+from pipeline.errors import InputError, OutputError
+from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
+from pipeline.renderplan import (
+    FramePlan,
+    RenderPlan,
+    camera_sensor_yaml,
+    check_scene_record,
+    format_render_log,
+    plan_render,
+)
+
+log = logging.getLogger(__name__)
+
+PIXEL_FILTERS = {"box": "BOX", "gaussian": "GAUSSIAN", "blackman_harris": "BLACKMAN_HARRIS"}
+DEPTH_PASS = "ViewLayer.Depth.Z"
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """What one call of :func:`render_run` did."""
+
+    run_dir: Path
+    quality: str
+    n_frames: int  # frames of the run
+    n_rendered: int  # rendered by this call
+    n_skipped: int  # already complete
+    seconds_per_frame: float  # mean render time of this call's frames (NaN if none)
+
+
+# ---------------------------------------------------------------------------------------------
+# Applying the plan to Blender
+
+
+def apply_preset(scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps: float) -> None:
+    """Set Cycles, film, colour management and output from a render preset."""
+    r, c = scene.render, scene.cycles
+    r.engine = "CYCLES"
+    c.device = "CPU"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = preset.width_px, preset.height_px, 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.threads_mode, r.threads = "FIXED", threads
+    r.use_persistent_data = True  # keep the BVH between frames: only the camera moves
+    r.film_transparent = False
+    r.dither_intensity = 0.0  # the 8-bit output is a pure function of the render
+    c.samples = preset.samples
+    c.use_adaptive_sampling = preset.adaptive_threshold > 0.0
+    c.adaptive_threshold = preset.adaptive_threshold
+    c.adaptive_min_samples = 0
+    c.use_denoising = preset.denoiser != "none"
+    if c.use_denoising:
+        c.denoiser = "OPENIMAGEDENOISE"
+        c.denoising_use_gpu = False
+    c.pixel_filter_type = PIXEL_FILTERS[preset.pixel_filter]
+    c.filter_width = preset.pixel_filter_width_px
+    c.max_bounces = preset.max_bounces
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = preset.max_bounces
+    c.volume_bounces = 0
+    c.use_animated_seed = False
+    r.fps, r.fps_base = max(1, round(fps)), max(1, round(fps)) / fps
+    r.use_motion_blur = preset.motion_blur and preset.shutter_s > 0.0
+    r.motion_blur_shutter = preset.shutter_s * fps  # in frames; one frame = one system step
+    r.motion_blur_position = "CENTER"
+    v = scene.view_settings
+    scene.display_settings.display_device = "sRGB"
+    v.view_transform, v.look = preset.view_transform, "None"
+    v.exposure, v.gamma = preset.exposure_ev, 1.0
+    for tree in _node_trees():
+        for node in tree.nodes:
+            if node.type == "TEX_IMAGE":
+                node.interpolation = preset.texture_interpolation
+    scene.view_layers[0].use_pass_z = preset.depth
+
+
+def _node_trees() -> Iterator[bpy.types.NodeTree]:
+    for block in (*bpy.data.materials, *bpy.data.worlds):
+        if block.node_tree is not None:
+            yield block.node_tree
+
+
+def apply_camera(cam: bpy.types.Object, camera: CameraConfig) -> None:
+    """Pinhole camera of the config: sensor fitted horizontally, no shift (cx, cy centred)."""
+    d = cam.data
+    d.type = "PERSP"
+    d.sensor_fit = "HORIZONTAL"
+    d.sensor_width, d.sensor_height = camera.sensor_width_mm, camera.sensor_height_mm
+    d.lens_unit = "MILLIMETERS"
+    d.lens = camera.focal_length_mm
+    d.shift_x = d.shift_y = 0.0
+    d.clip_start, d.clip_end = camera.clip_start_m, camera.clip_end_m
+    d.dof.use_dof = False
+    cam.rotation_mode = "QUATERNION"
+
+
+def blender_camera_pose(T_W_C: FloatArray) -> tuple[Matrix, Quaternion]:
+    """Location and orientation of Blender's camera object for the OpenCV pose ``T_W_C``."""
+    M = Matrix(T_W_Cblender_from_T_W_C(T_W_C).tolist())
+    return M.to_translation(), M.to_quaternion()
+
+
+def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan) -> None:
+    """Put the camera at the frame's pose; with motion blur, key it one step before and after.
+
+    Blender frame 1 is the frame's instant; frames 0 and 2 are one system step away, so the
+    shutter (``motion_blur_shutter`` frames, centred) sweeps the true motion.
+    """
+    cam.animation_data_clear()
+    loc, q = blender_camera_pose(frame.T_W_C)
+    if scene.render.use_motion_blur:
+        before, after = frame.T_W_C_shutter
+        for f, T in ((0, before), (2, after), (1, frame.T_W_C)):
+            loc_f, q_f = blender_camera_pose(T)
+            q_f.make_compatible(q)
+            cam.location, cam.rotation_quaternion = loc_f, q_f
+            cam.keyframe_insert("location", frame=f)
+            cam.keyframe_insert("rotation_quaternion", frame=f)
+    cam.location, cam.rotation_quaternion = loc, q
+    scene.frame_set(1)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence Blender's per-tile log lines (written by C code to file descriptor 1)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
+    """Save the current Render Result: 8-bit sRGB PNG, or a float multilayer EXR of all passes."""
+    s = scene.render.image_settings
+    if exr:
+        s.media_type = "MULTI_LAYER_IMAGE"
+        s.file_format, s.color_depth, s.exr_codec = "OPEN_EXR_MULTILAYER", "32", "ZIP"
+    else:
+        s.media_type = "IMAGE"
+        s.file_format, s.color_mode, s.color_depth, s.compression = "PNG", "RGB", "8", 15
+    with _quiet_stdout():
+        bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+
+
+def read_depth_pass(path: Path) -> FloatArray:
+    """The ``Depth.Z`` pass (H, W) [m] of a Blender multilayer EXR."""
+    with OpenEXR.File(str(path)) as f:
+        for part in f.parts:
+            if DEPTH_PASS in part.channels:
+                return np.asarray(part.channels[DEPTH_PASS].pixels, dtype=np.float32)
+    raise RuntimeError(f"{path}: no {DEPTH_PASS} channel")
+
+
+def write_depth_exr(path: Path, depth_m: np.ndarray) -> None:
+    """Single-channel (``Z``) float32 EXR, ZIP-compressed."""
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth_m, dtype=np.float32)}) as f:
+        f.write(str(path))
+
+
+def rss_mib() -> float:
+    """Resident set size of this process [MiB] (peak RSS where /proc is absent)."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def render_frame(
+    scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan, work: Path
+) -> float:
+    """Render one frame to its PNG (and depth EXR) atomically; returns the render time [s]."""
+    pose_camera(scene, cam, frame)
+    scene.cycles.seed = frame.cycles_seed
+    t0 = time.perf_counter()
+    with _quiet_stdout():
+        bpy.ops.render.render(write_still=False)
+    seconds = time.perf_counter() - t0
+    if frame.exr is not None:
+        layers = work / "passes.exr"
+        _save_render(scene, layers, exr=True)
+        with rundir.atomic_path(frame.exr) as tmp:
+            write_depth_exr(tmp, read_depth_pass(layers))
+    with rundir.atomic_path(frame.png) as tmp:
+        _save_render(scene, tmp, exr=False)
+    return seconds
+
+
+# ---------------------------------------------------------------------------------------------
+# The stage
+
+
+@contextlib.contextmanager
+def _run_lock(plan: RenderPlan) -> Iterator[None]:
+    """Exclusive lock on the run's render (InputError if another render holds it)."""
+    lock_path = plan.paths.cam_frames.parent / ".render.lock"
+    try:
+        plan.paths.cam_frames.mkdir(parents=True, exist_ok=True)
+        if plan.preset.depth:
+            plan.paths.depth_frames.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as e:
+        raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{plan.paths.root}: another render of this run is running") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _remove_stale_temporaries(plan: RenderPlan) -> None:
+    """Delete ``.tmp-*`` files a killed render left (we hold the run's lock)."""
+    for folder in (plan.paths.cam_frames, plan.paths.depth_frames, plan.paths.render_log.parent):
+        if folder.is_dir():
+            for p in folder.glob(".tmp-*"):
+                p.unlink(missing_ok=True)
+
+
+def render_run(
+    run_dir: Path,
+    quality: str | None = None,
+    *,
+    scene_path: Path = DEFAULT_SCENE,
+    threads: int | None = None,
+    progress: bool = True,
+) -> RenderResult:
+    """Render every frame of run ``run_dir`` that is not complete yet.
+
+    Parameters
+    ----------
+    run_dir : Path
+        Run directory with ``config.yaml``, ground truth and ``cam0/data.csv``.
+    quality : str, optional
+        Render preset (default: the run config's ``render.quality``).
+    scene_path : Path
+        The world ``.blend`` (built by ``blender.scene`` for the run's board and world config).
+    threads : int, optional
+        Cycles CPU threads (default: every usable CPU). Output does not depend on it.
+    progress : bool
+        Show a tqdm progress bar with ETA on stderr.
+
+    Raises
+    ------
+    UserError
+        Bad input (see :func:`pipeline.renderplan.plan_render`, :func:`blender.scene.open_world`);
+        raised before anything is written.
+    """
+    plan = plan_render(Path(run_dir), quality, threads=threads)
+    scene = open_world(Path(scene_path))
+    scene_record = read_build_record(scene)
+    check_scene_record(plan, scene_record)
+    cam = scene.objects.get(CAMERA_NAME)
+    if cam is None or cam.type != "CAMERA":
+        raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")
+    scene.camera = cam
+    apply_camera(cam, plan.cfg.camera)
+    apply_preset(scene, plan.preset, plan.threads, 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0)
+    bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
+
+    with _run_lock(plan):
+        _remove_stale_temporaries(plan)
+        rundir.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
+        rundir.write_yaml_atomic(
+            plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics)
+        )
+        rows = dict(plan.done)
+        rundir.write_text_atomic(plan.paths.render_log, format_render_log(rows))
+        todo = plan.todo
+        times: list[float] = []
+        work = Path(tempfile.mkdtemp(prefix="quadvision-render-"))
+        try:
+            bar = tqdm(todo, desc=f"render {plan.quality}", unit="frame", disable=not progress,
+                       initial=0, total=len(todo))  # fmt: skip
+            for frame in bar:
+                seconds = render_frame(scene, cam, frame, work)
+                times.append(seconds)
+                rows[frame.timestamp_ns] = (
+                    f"{frame.timestamp_ns},{seconds:.4f},{plan.preset.samples},"
+                    f"{frame.cycles_seed},{plan.threads},{rss_mib():.1f}"
+                )
+                rundir.write_text_atomic(plan.paths.render_log, format_render_log(rows))
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    n_done = len(plan.frames) - len(todo)
+    log.info("rendered %d frames, %d were complete", len(todo), n_done)
+    return RenderResult(
+        plan.paths.root, plan.quality, len(plan.frames), len(todo), n_done,
+        float(np.mean(times)) if times else float("nan"),
+    )  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m blender.render --run DIR [--quality NAME] [--scene FILE] [--threads N]``."""
+    from blender._cli import run_user_errors
+
+    p = argparse.ArgumentParser(
+        prog="python -m blender.render", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--run", required=True, type=Path, help="run directory to render")
+    p.add_argument("--quality", help="render preset (test, fast, paper, high; default from config)")
+    p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="world .blend")
+    p.add_argument("--threads", type=int, default=0, help="Cycles threads (0: all usable CPUs)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+
+    def work() -> int:
+        res = render_run(args.run, args.quality, scene_path=args.scene, threads=args.threads,
+                         progress=not args.no_progress)  # fmt: skip
+        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.quality}), "
+              f"{res.n_skipped} already complete, {res.n_frames} in all")  # fmt: skip
+        return 0
+
+    return run_user_errors(work)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

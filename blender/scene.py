@@ -1,0 +1,409 @@
+"""Build the world (``scenes/world.blend``) from the config: chessboard, ground, sun and sky.
+
+``python -m blender.scene [--config FILE] [--out PATH]`` (``make scene``) rebuilds the file from
+scratch, so the committed ``.blend`` is a pure function of this script and the config's
+``board``, ``world`` and ``camera`` sections. The build record (those sections and the SHA-256
+of this script) is stored in the scene as the custom property :data:`BUILD_KEY`; the renderer
+and the tests compare it with the config they use.
+
+Geometry (world frame W of the README): the printed sheet's top surface lies exactly at z = 0,
+the inner-corner grid is centred on the origin and x_W runs along the long side (``squares_x``).
+Each square is its own quad carrying a black or white material, so the edges are exact (no
+texture filtering is involved). The ground plane sits ``world.ground_offset_m`` below z = 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import bpy
+
+from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
+from pipeline.configio import to_plain
+from pipeline.errors import ConfigError, InputError, OutputError
+
+DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
+BUILD_KEY = "quadvision_build"
+BOARD_NAME = "board"
+GROUND_NAME = "ground"
+SUN_NAME = "sun"
+CAMERA_NAME = "cam0"
+
+
+# ---------------------------------------------------------------------------------------------
+# Build record
+
+
+def script_sha256() -> str:
+    """SHA-256 of this file: a rebuilt scene must come from the same script."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def build_record(cfg: Config) -> dict[str, Any]:
+    """What the world is built from: the board, world and camera sections and the script hash."""
+    return {
+        "board": to_plain(cfg.board),
+        "world": to_plain(cfg.world),
+        "camera": to_plain(cfg.camera),
+        "script_sha256": script_sha256(),
+    }
+
+
+def read_build_record(scene: bpy.types.Scene) -> dict[str, Any]:
+    """The build record stored in ``scene`` (InputError if the scene was not built here)."""
+    raw = scene.get(BUILD_KEY)
+    if not isinstance(raw, str):
+        raise InputError(
+            f"{bpy.data.filepath}: not a world built by blender.scene (no build record)"
+        )
+    record: dict[str, Any] = json.loads(raw)
+    return record
+
+
+# ---------------------------------------------------------------------------------------------
+# Materials
+
+
+def _principled(name: str, roughness: float) -> tuple[bpy.types.Material, bpy.types.Node]:
+    """A new material whose node tree is a single Principled BSDF feeding the output."""
+    mat = bpy.data.materials.new(name)
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Roughness"].default_value = roughness
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat, bsdf
+
+
+def paper_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
+    """Matte printed paper of linear albedo ``albedo`` (a weak, rough specular layer)."""
+    mat, bsdf = _principled(name, board.roughness)
+    bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.25
+    return mat
+
+
+@dataclass(frozen=True)
+class GroundLook:
+    """Palette and scales [1/m] of one procedural ground texture (linear RGB colours)."""
+
+    dark: tuple[float, float, float]
+    light: tuple[float, float, float]
+    speckle: tuple[float, float, float]
+    macro_scale: float  # large stains and tone variation
+    grain_scale: float  # fine grain
+    speckle_scale: float  # aggregate stones / grass blades
+    speckle_amount: float  # 0..1, share of the surface the speckles cover
+    bump_strength: float
+
+
+GROUND_LOOKS: dict[str, GroundLook] = {
+    "asphalt": GroundLook((0.035, 0.035, 0.037), (0.11, 0.105, 0.10), (0.32, 0.30, 0.28),
+                          0.15, 45.0, 140.0, 0.18, 0.35),
+    "concrete": GroundLook((0.25, 0.24, 0.22), (0.45, 0.44, 0.41), (0.18, 0.17, 0.16),
+                           0.2, 30.0, 90.0, 0.10, 0.15),
+    "grass": GroundLook((0.025, 0.06, 0.012), (0.10, 0.17, 0.03), (0.16, 0.15, 0.05),
+                        0.25, 25.0, 180.0, 0.25, 0.5),
+}  # fmt: skip
+
+
+def ground_material(world: WorldConfig) -> bpy.types.Material:
+    """Photoreal procedural ground: macro tone variation, fine grain, speckles and bump.
+
+    Texture coordinates are object coordinates in metres scaled by
+    ``world.ground_texture_scale``; no image is involved, so nothing is downloaded or packed.
+    """
+    look = GROUND_LOOKS[world.ground_texture]
+    mat, bsdf = _principled("ground", world.ground_roughness)
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    coord = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (world.ground_texture_scale,) * 3
+    links.new(coord.outputs["Object"], mapping.inputs["Vector"])
+
+    def noise(scale: float, detail: float, roughness: float) -> bpy.types.Node:
+        n = nodes.new("ShaderNodeTexNoise")
+        n.inputs["Scale"].default_value = scale
+        n.inputs["Detail"].default_value = detail
+        n.inputs["Roughness"].default_value = roughness
+        links.new(mapping.outputs["Vector"], n.inputs["Vector"])
+        return n
+
+    def mix(a: Any, b: Any, factor: Any) -> bpy.types.Node:
+        m = nodes.new("ShaderNodeMix")
+        m.data_type = "RGBA"
+        for socket, value in (("A", a), ("B", b), ("Factor", factor)):
+            target = m.inputs[socket] if socket == "Factor" else _rgba_input(m, socket)
+            if isinstance(value, tuple):
+                target.default_value = value + (1.0,)
+            elif isinstance(value, float):
+                target.default_value = value
+            else:
+                links.new(value, target)
+        return m
+
+    macro = noise(look.macro_scale, 4.0, 0.55)
+    grain = noise(look.grain_scale, 8.0, 0.65)
+    # Tone: dark..light driven by the grain, the whole modulated by macro stains.
+    tone = mix(look.dark, look.light, grain.outputs["Fac"])
+    stained = mix(_rgba_output(tone), look.dark, _scaled(nodes, links, macro.outputs["Fac"], 0.6))
+    # Speckles: the brightest cells of a Voronoi pattern.
+    vor = nodes.new("ShaderNodeTexVoronoi")
+    vor.feature = "F1"
+    vor.inputs["Scale"].default_value = look.speckle_scale
+    vor.inputs["Randomness"].default_value = 1.0
+    links.new(mapping.outputs["Vector"], vor.inputs["Vector"])
+    ramp = nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].position = 1.0 - look.speckle_amount
+    ramp.color_ramp.elements[0].color = (0.0, 0.0, 0.0, 1.0)
+    ramp.color_ramp.elements[1].position = min(1.0, 1.0 - look.speckle_amount + 0.05)
+    ramp.color_ramp.elements[1].color = (1.0, 1.0, 1.0, 1.0)
+    links.new(vor.outputs["Color"], ramp.inputs["Fac"])
+    color = mix(_rgba_output(stained), look.speckle, ramp.outputs["Color"])
+    links.new(_rgba_output(color), bsdf.inputs["Base Color"])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = look.bump_strength
+    bump.inputs["Distance"].default_value = 0.002
+    links.new(grain.outputs["Fac"], bump.inputs["Height"])
+    links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    return mat
+
+
+def _rgba_input(node: bpy.types.Node, name: str) -> bpy.types.NodeSocket:
+    """The colour-typed input ``name`` of a Mix node (it has one per data type)."""
+    return next(s for s in node.inputs if s.name == name and s.type == "RGBA")
+
+
+def _rgba_output(node: bpy.types.Node) -> bpy.types.NodeSocket:
+    """The colour-typed ``Result`` output of a Mix node."""
+    return next(s for s in node.outputs if s.name == "Result" and s.type == "RGBA")
+
+
+def _scaled(nodes: Any, links: Any, socket: bpy.types.NodeSocket, k: float) -> bpy.types.NodeSocket:
+    """``socket * k`` through a Math node."""
+    m = nodes.new("ShaderNodeMath")
+    m.operation = "MULTIPLY"
+    links.new(socket, m.inputs[0])
+    m.inputs[1].default_value = k
+    return m.outputs["Value"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Objects
+
+
+def _edges(n: int, square_m: float, margin_m: float) -> list[float]:
+    """Cell boundaries [m] along one axis: margin, ``n`` squares, margin, centred on 0."""
+    half = n * square_m / 2.0
+    inner = [-half + i * square_m for i in range(n + 1)]
+    return (
+        ([-half - margin_m] if margin_m > 0 else [])
+        + inner
+        + ([half + margin_m] if margin_m > 0 else [])
+    )
+
+
+def build_board(board: BoardConfig) -> bpy.types.Object:
+    """The printed chessboard: top face at z = 0, one quad per square, white margin, thin sides.
+
+    Square (i, j), counted from the -x_W, -y_W corner, is black when ``i + j`` is even.
+    """
+    xs = _edges(board.squares_x, board.square_m, board.margin_m)
+    ys = _edges(board.squares_y, board.square_m, board.margin_m)
+    off = 1 if board.margin_m > 0 else 0
+    verts = [(x, y, 0.0) for y in ys for x in xs]
+    faces: list[tuple[int, ...]] = []
+    material_index: list[int] = []  # 0 white, 1 black
+    nx = len(xs)
+    for j in range(len(ys) - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            faces.append((a, a + 1, a + nx + 1, a + nx))
+            si, sj = i - off, j - off
+            inside = 0 <= si < board.squares_x and 0 <= sj < board.squares_y
+            material_index.append(1 if inside and (si + sj) % 2 == 0 else 0)
+    # Sides and bottom of the sheet (white paper).
+    x0, x1, y0, y1, z0 = xs[0], xs[-1], ys[0], ys[-1], -board.thickness_m
+    base = len(verts)
+    box = [(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)]
+    verts += box + [(x, y, z0) for x, y, _ in box]
+    faces += [(base + 4, base + 7, base + 6, base + 5)]
+    faces += [
+        (base + k, base + 4 + k, base + 4 + (k + 1) % 4, base + (k + 1) % 4) for k in range(4)
+    ]
+    material_index += [0] * 5
+
+    mesh = bpy.data.meshes.new(BOARD_NAME)
+    mesh.from_pydata(verts, [], faces)
+    mesh.materials.append(paper_material("paper_white", board.white_albedo, board))
+    mesh.materials.append(paper_material("paper_black", board.black_albedo, board))
+    for poly, index in zip(mesh.polygons, material_index):
+        poly.material_index = index
+    mesh.update()
+    obj = bpy.data.objects.new(BOARD_NAME, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def build_ground(world: WorldConfig) -> bpy.types.Object:
+    """A square ground plane of side ``ground_size_m`` whose top is ``ground_offset_m`` below 0."""
+    h = world.ground_size_m / 2.0
+    z = -world.ground_offset_m
+    mesh = bpy.data.meshes.new(GROUND_NAME)
+    mesh.from_pydata([(-h, -h, z), (h, -h, z), (h, h, z), (-h, h, z)], [], [(0, 1, 2, 3)])
+    mesh.materials.append(ground_material(world))
+    mesh.update()
+    obj = bpy.data.objects.new(GROUND_NAME, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def sun_direction_W(world: WorldConfig) -> tuple[float, float, float]:
+    """Unit vector from the ground towards the sun (azimuth from +x_W towards +y_W)."""
+    el, az = math.radians(world.sun_elevation_deg), math.radians(world.sun_azimuth_deg)
+    return (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
+
+
+def build_lights(world: WorldConfig) -> bpy.types.Object:
+    """Sun lamp (hard-ish shadows of angular diameter ``sun_angle_deg``) plus a physical sky."""
+    light = bpy.data.lights.new(SUN_NAME, type="SUN")
+    light.energy = world.sun_strength_W_m2
+    light.angle = math.radians(world.sun_angle_deg)
+    light.use_shadow = True
+    sun = bpy.data.objects.new(SUN_NAME, light)
+    # A sun lamp shines along its local -z: R = Rz(az) Ry(90° - el) takes +z to the sun.
+    sun.rotation_euler = (0.0, math.radians(90.0 - world.sun_elevation_deg),
+                          math.radians(world.sun_azimuth_deg))  # fmt: skip
+    sun.location = (0.0, 0.0, 10.0)
+    bpy.context.scene.collection.objects.link(sun)
+
+    sky_world = bpy.data.worlds.new("sky")
+    tree = sky_world.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputWorld")
+    bg = tree.nodes.new("ShaderNodeBackground")
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "MULTIPLE_SCATTERING"
+    sky.sun_disc = False  # the sun lamp provides the direct light and the shadows
+    sky.sun_elevation = math.radians(world.sun_elevation_deg)
+    sky.sun_rotation = sky_sun_rotation(world)
+    bg.inputs["Strength"].default_value = world.sky_strength
+    tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    bpy.context.scene.world = sky_world
+    return sun
+
+
+def sky_sun_rotation(world: WorldConfig) -> float:
+    """Sky texture ``sun_rotation`` [rad] for the configured sun azimuth.
+
+    Blender's sky texture places the sun at direction ``(sin r cos e, cos r cos e, sin e)`` for
+    rotation ``r``, i.e. ``r`` is measured from +y towards +x; our azimuth is measured from +x
+    towards +y, so ``r = π/2 - azimuth`` (checked by rendering the sun disc on bpy 5.0.1).
+    """
+    return math.pi / 2.0 - math.radians(world.sun_azimuth_deg)
+
+
+def build_camera(camera: CameraConfig) -> bpy.types.Object:
+    """The camera object (the renderer poses it per frame and re-applies the run's intrinsics)."""
+    data = bpy.data.cameras.new(CAMERA_NAME)
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = camera.sensor_width_mm
+    data.sensor_height = camera.sensor_height_mm
+    data.lens = camera.focal_length_mm
+    data.clip_start = camera.clip_start_m
+    data.clip_end = camera.clip_end_m
+    obj = bpy.data.objects.new(CAMERA_NAME, data)
+    obj.location = (0.0, 0.0, 3.0)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+    return obj
+
+
+def build_world(cfg: Config) -> bpy.types.Scene:
+    """Reset Blender to an empty file and build the world of ``cfg`` into it."""
+    if cfg.world.ground_offset_m <= cfg.board.thickness_m:
+        raise ConfigError(
+            "world.ground_offset_m must exceed board.thickness_m (ground under the sheet)"
+        )
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.name = "world"
+    scene.unit_settings.system = "METRIC"
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.view_settings.view_transform = "Standard"
+    build_board(cfg.board)
+    build_ground(cfg.world)
+    build_lights(cfg.world)
+    build_camera(cfg.camera)
+    scene[BUILD_KEY] = json.dumps(build_record(cfg), sort_keys=True)
+    return scene
+
+
+def save_world(path: Path) -> None:
+    """Save the current file to ``path`` atomically (compressed, no ``.blend1`` backup)."""
+    path = Path(path)
+    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        bpy.context.preferences.filepaths.save_version = 0
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), compress=True, relative_remap=False)
+        os.replace(tmp, path)
+    except (OSError, RuntimeError) as e:
+        raise OutputError(f"{path}: cannot write the scene: {e}") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def open_world(path: Path) -> bpy.types.Scene:
+    """Open a world ``.blend`` (InputError if it is missing, corrupt or not built here)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: scene file not found (run `make scene`)")
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else "unreadable"
+        raise InputError(f"{path}: cannot open the scene ({first})") from None
+    scene = bpy.context.scene
+    read_build_record(scene)
+    return scene
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m blender.scene``: build the world from the config and save it."""
+    from blender._cli import run_user_errors
+
+    p = argparse.ArgumentParser(prog="python -m blender.scene", description=__doc__.splitlines()[0])
+    p.add_argument("--config", type=Path, help="YAML file overlaying configs/default.yaml")
+    p.add_argument("--out", type=Path, default=DEFAULT_SCENE, help="the .blend to write")
+    args = p.parse_args(argv)
+
+    def work() -> int:
+        cfg = load_config(args.config)
+        build_world(cfg)
+        save_world(args.out)
+        print(f"wrote {args.out}")
+        return 0
+
+    return run_user_errors(work)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

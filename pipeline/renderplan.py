@@ -1,0 +1,259 @@
+"""What the renderer must do for a run, as plain data (no Blender here).
+
+``plan_render`` reads and checks a run directory (config, ground truth, frame timestamps, the
+preset, earlier partial renders) and returns a :class:`RenderPlan`: per frame the OpenCV camera
+pose ``T_W_C``, the Cycles seed and the output paths. ``blender.render`` only applies it. Every
+check happens here, before anything is written, so bad input leaves the run untouched.
+
+Files written beside the frames:
+
+- ``mav0/cam0/sensor.yaml``: EuRoC/Kalibr camera description (intrinsics ``[fu, fv, cu, cv]`` in
+  OpenCV pixel convention, zero distortion, resolution, rate, ``T_BS`` = camera → body).
+- ``mav0/cam0/render.yaml``: the preset (name and settings), the Cycles seed, the scene's build
+  record. A run partly rendered with another preset is refused.
+- ``mav0/cam0/render.csv``: one row per finished frame (render time, samples, seed, RSS).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from pipeline import rundir
+from pipeline.camera import T_B_C, Intrinsics, intrinsics
+from pipeline.config import Config, RenderPreset, config_from_dict
+from pipeline.configio import to_plain
+from pipeline.errors import InputError
+from pipeline.geometry import FloatArray, quat_to_rotmat, transform
+
+RENDER_LOG_HEADER = (
+    "#timestamp [ns]", "render_time [s]", "samples []", "cycles_seed []", "threads []", "rss [MiB]",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FramePlan:
+    """One frame to render."""
+
+    timestamp_ns: int
+    T_W_C: FloatArray  # (4, 4) OpenCV camera pose at the timestamp
+    T_W_C_shutter: tuple[FloatArray, FloatArray]  # poses one system step before and after
+    cycles_seed: int
+    png: Path
+    exr: Path | None  # None when the preset writes no depth
+
+
+@dataclass(frozen=True)
+class RenderPlan:
+    """Everything ``blender.render`` needs for one run."""
+
+    paths: rundir.RunPaths
+    cfg: Config
+    quality: str
+    preset: RenderPreset
+    intrinsics: Intrinsics
+    cycles_seed: int  # the run's seed for Cycles (``run.cycles_seed`` of config.yaml)
+    threads: int
+    dt_s: float  # system step between the poses of ``T_W_C_shutter``
+    frames: tuple[FramePlan, ...]  # every frame of the run, in timestamp order
+    done: dict[int, str]  # timestamp -> its render.csv row, for frames already complete
+    record: dict[str, Any]  # the content of render.yaml
+
+    @property
+    def todo(self) -> list[FramePlan]:
+        """Frames still to render."""
+        return [f for f in self.frames if f.timestamp_ns not in self.done]
+
+
+def frame_seed(cycles_seed: int, timestamp_ns: int) -> int:
+    """Cycles seed of one frame: a function of the run's seed and the timestamp only.
+
+    Frames get independent noise, and a resumed render gives every frame the seed an
+    uninterrupted one would have.
+    """
+    state = np.random.SeedSequence([int(cycles_seed), int(timestamp_ns)]).generate_state(1)
+    return int(state[0] % (2**31 - 1))
+
+
+def resolve_threads(threads: int | None) -> int:
+    """Explicit Cycles thread count (``None`` or 0: every CPU this process may use)."""
+    if threads:
+        return int(threads)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
+    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, zero distortion, ``T_BS``."""
+    T_BS = T_B_C(cfg.camera)
+    return {
+        "sensor_type": "camera",
+        "comment": "rendered with Blender Cycles; intrinsics in OpenCV pixel convention "
+        "(centre of the top-left pixel is (0, 0)); T_BS maps camera (OpenCV) to body",
+        "T_BS": {"cols": 4, "rows": 4, "data": [float(v) for v in T_BS.ravel()]},
+        "rate_hz": cfg.sim.rate_hz / cfg.sim.camera_every_n_steps,
+        "resolution": [K.width_px, K.height_px],
+        "camera_model": "pinhole",
+        "intrinsics": [K.fx, K.fy, K.cx, K.cy],
+        "distortion_model": "radial-tangential",
+        "distortion_coefficients": [0.0, 0.0, 0.0, 0.0],
+    }
+
+
+def read_render_log(path: Path) -> dict[int, str]:
+    """Rows of ``render.csv`` by timestamp (empty if absent; a torn last line is dropped)."""
+    if not path.is_file():
+        return {}
+    rows: dict[int, str] = {}
+    for line in path.read_text().splitlines():
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split(",")
+        if len(parts) != len(RENDER_LOG_HEADER):
+            continue
+        try:
+            rows[int(parts[0])] = line
+        except ValueError:
+            continue
+    return rows
+
+
+def format_render_log(rows: dict[int, str]) -> str:
+    """``render.csv`` text with the rows in timestamp order."""
+    return "\n".join([",".join(RENDER_LOG_HEADER)] + [rows[t] for t in sorted(rows)]) + "\n"
+
+
+def _T_W_B(p_W: FloatArray, q_WB: FloatArray) -> FloatArray:
+    return transform(quat_to_rotmat(q_WB), p_W)
+
+
+def plan_render(
+    run_dir: Path,
+    quality: str | None = None,
+    *,
+    threads: int | None = None,
+) -> RenderPlan:
+    """Check run directory ``run_dir`` and plan its render with preset ``quality``.
+
+    Parameters
+    ----------
+    run_dir : Path
+        A run with ``config.yaml``, ``mav0/state_groundtruth_estimate0/data.csv`` and
+        ``mav0/cam0/data.csv`` (other sensors are not needed).
+    quality : str, optional
+        Preset name; default ``render.quality`` of the run's config.
+    threads : int, optional
+        Cycles threads (default or 0: every usable CPU).
+
+    Raises
+    ------
+    InputError
+        Missing or malformed run files, a frame timestamp absent from the ground truth, or a run
+        partly rendered with another preset.
+    ConfigError
+        Unknown preset.
+    """
+    paths = rundir.RunPaths(Path(run_dir))
+    if not paths.root.is_dir():
+        raise InputError(f"{paths.root}: run directory not found")
+    meta = rundir.read_run_config(paths)
+    cfg = config_from_dict(meta["config"], str(paths.config))
+    try:
+        run_seed = int(meta["run"]["cycles_seed"])
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
+    name = cfg.render.quality if quality is None else quality
+    preset = cfg.preset(name)
+    K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
+
+    gt = rundir.read_groundtruth(paths)
+    cam_t, names = rundir.read_cam_index(paths.cam)
+    if len(cam_t) == 0:
+        raise InputError(f"{paths.cam}: no frame timestamps")
+    index = np.searchsorted(gt.timestamps_ns, cam_t)
+    index_c = np.clip(index, 0, len(gt.timestamps_ns) - 1)
+    missing = gt.timestamps_ns[index_c] != cam_t
+    if np.any(missing):
+        t_bad = int(cam_t[np.argmax(missing)])
+        raise InputError(f"{paths.cam}: frame timestamp {t_bad} is not in {paths.groundtruth}")
+    for t, n in zip(cam_t, names):
+        if n != f"{int(t)}.png":
+            raise InputError(f"{paths.cam}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
+
+    T_B_C_ = T_B_C(cfg.camera)
+    T_W_C = [_T_W_B(gt.p_W[k], gt.q_WB[k]) @ T_B_C_ for k in range(len(gt.timestamps_ns))]
+    frames = tuple(
+        FramePlan(
+            timestamp_ns=int(t),
+            T_W_C=T_W_C[k],
+            T_W_C_shutter=(T_W_C[max(k - 1, 0)], T_W_C[min(k + 1, len(T_W_C) - 1)]),
+            cycles_seed=frame_seed(run_seed, int(t)),
+            png=paths.frame(int(t)),
+            exr=paths.depth(int(t)) if preset.depth else None,
+        )
+        for t, k in zip(cam_t, index_c)
+    )
+    dt_s = float(np.median(np.diff(gt.timestamps_ns))) * 1e-9 if len(gt.timestamps_ns) > 1 else 0.0
+
+    record = {
+        "quality": name,
+        "preset": to_plain(preset),
+        "cycles_seed": run_seed,
+    }
+    done = _completed_frames(paths, frames, record)
+    return RenderPlan(
+        paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, frames, done, record
+    )
+
+
+def _completed_frames(
+    paths: rundir.RunPaths, frames: tuple[FramePlan, ...], record: dict[str, Any]
+) -> dict[int, str]:
+    """Rows of frames already complete under the same preset (InputError if another one)."""
+    log = read_render_log(paths.render_log)
+    record_path = paths.render_log.with_name("render.yaml")
+    if record_path.is_file():
+        try:
+            old = yaml.safe_load(record_path.read_text()) or {}
+        except yaml.YAMLError:
+            raise InputError(f"{record_path}: malformed render record") from None
+        same = all(old.get(k) == record[k] for k in ("quality", "preset", "cycles_seed"))
+        has_frames = any(f.png.exists() for f in frames)
+        if not same and has_frames:
+            raise InputError(
+                f"{paths.root} is partly rendered with preset {old.get('quality')!r} "
+                f"(settings in {record_path}); render it with that preset, or delete "
+                f"{paths.cam_frames} and {paths.depth_frames.parent} to start over"
+            )
+        if not same:
+            return {}
+    elif log:
+        raise InputError(f"{paths.render_log} exists without {record_path}: cannot tell its preset")
+    return {
+        f.timestamp_ns: log[f.timestamp_ns]
+        for f in frames
+        if f.timestamp_ns in log and f.png.is_file() and (f.exr is None or f.exr.is_file())
+    }
+
+
+def check_scene_record(plan: RenderPlan, scene_record: dict[str, Any]) -> None:
+    """InputError unless the world was built for the run's board and world config.
+
+    ``scene_record`` is the build record stored in the ``.blend`` (``blender.scene``); it is
+    added to the plan's ``render.yaml`` record.
+    """
+    for section in ("board", "world"):
+        if scene_record.get(section) != to_plain(getattr(plan.cfg, section)):
+            raise InputError(
+                f"the scene was built for another {section} config than {plan.paths.config}'s "
+                "(build one with `python -m blender.scene --config FILE --out X.blend`, "
+                "then render with --scene X.blend)"
+            )
+    plan.record["scene"] = {k: scene_record.get(k) for k in ("script_sha256",)}
