@@ -113,6 +113,26 @@ trajectories:
     {kind: survey, duration_s: 40.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
      angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.2, survey_period_s: 20.0}
 
+vision:                       # bounded-time detection and PnP (README "Vision")
+  budget_ms: 10.0             # no detection stage starts once a frame has used this much
+  search_width_px: 480        # full-frame search downscaled to this width (1080p: 1/4)
+  target_square_px: 14.0      # with a prior: working scale giving squares this wide
+  roi_margin_frac: 0.5        # predicted board footprint grown by this fraction of its size
+  min_contrast: 40.0          # grey levels: below it a region is low_contrast
+  min_xcorners_frac: 0.8      # verified X-corners needed, as a fraction of the 35
+  prior_max_age_s: 0.5        # the last detection predicts the board for this long
+  pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
+  reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
+  ambiguity_ratio: 1.5        # planar twin poses this close in error: the prior decides
+  calibration:                # paper §4: 70 views of the board
+    n_images: 70
+    seed: 0
+    distance_m: [1.0, 1.8]
+    tilt_deg: [5.0, 35.0]
+    roll_deg: 30.0
+    target_jitter_m: 0.1
+    margin_frac: 0.03
+
 estimators:
   conventional:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)

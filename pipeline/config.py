@@ -284,6 +284,47 @@ class EstimatorsConfig:
 
 
 @dataclass(frozen=True)
+class CalibrationConfig:
+    """Calibration views (paper §4: 70 images of the board in slightly different poses).
+
+    Camera poses are drawn with seed ``seed``: distance to an aim point uniform in
+    ``distance_m``; optical axis tilted from the vertical uniformly in ``tilt_deg`` towards a
+    uniform azimuth; aim point within ±``target_jitter_m`` of the board centre; image roll about
+    the optical axis uniform in ±``roll_deg``; every inner corner at least ``margin_frac`` of the
+    image width inside the frame.
+    """
+
+    n_images: int = field(metadata={"min": 4})
+    seed: int = field(metadata=NONNEG)
+    distance_m: tuple[float, float] = field(metadata=POS)
+    tilt_deg: tuple[float, float] = field(metadata={"min": 0.0, "max": 80.0})
+    roll_deg: float = field(metadata={"min": 0.0, "max": 180.0})
+    target_jitter_m: float = field(metadata=NONNEG)
+    margin_frac: float = field(metadata={"min": 0.0, "max": 0.4})
+
+    def validate(self) -> None:
+        if self.distance_m[0] > self.distance_m[1] or self.tilt_deg[0] > self.tilt_deg[1]:
+            raise ValueError("distance_m and tilt_deg must be [min, max] ranges")
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """Bounded-time chessboard detection and PnP (``pipeline.vision``; README "Vision")."""
+
+    budget_ms: float = field(metadata=POS)  # no new detection stage starts after this [ms]
+    search_width_px: int = field(metadata={"min": 64})  # width of the downscaled full search
+    target_square_px: float = field(metadata=POS)  # square size at the working scale, with prior
+    roi_margin_frac: float = field(metadata=NONNEG)  # predicted footprint grown by this fraction
+    min_contrast: float = field(metadata=POS)  # grey levels (8-bit): contrast gate, X-corner ring
+    min_xcorners_frac: float = field(metadata={"gt": 0.0, "max": 1.0})  # of the inner corners
+    prior_max_age_s: float = field(metadata=NONNEG)  # a detection this recent predicts the next
+    pnp_method: Literal["ippe", "iterative", "sqpnp"]
+    reproj_max_px: float = field(metadata=POS)  # reject a pose above this RMS [px]
+    ambiguity_ratio: float = field(metadata={"min": 1.0})  # planar twins this close: use prior
+    calibration: CalibrationConfig
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole resolved configuration of a run."""
 
@@ -298,6 +339,7 @@ class Config:
     render: RenderConfig
     trajectories: dict[str, TrajectoryConfig]
     estimators: EstimatorsConfig
+    vision: VisionConfig
 
     def trajectory(self, name: str) -> TrajectoryConfig:
         """The named trajectory (ConfigError naming the choices if unknown)."""
