@@ -1,0 +1,411 @@
+"""Our estimator: an error-state extended Kalman filter fusing the IMU with vision, GPS and compass.
+
+``ekf`` uses vision poses (and GPS and magnetometer when configured); ``gps_ekf`` is the same
+filter without vision — what an autopilot does without a landmark.
+
+State
+-----
+Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG])`` and
+an 18-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m)`` with the attitude error in
+the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion kinematics for the error-state Kalman
+filter", 2017, §5 and §7). The magnetometer bias is a state because after 30 s its random walk
+(0.8 mG) exceeds what 3000 compass samples average down to (15 mG / √3000 ≈ 0.3 mG).
+
+Propagation (every IMU step Δt, trapezoidal: the mean of the samples stamped k-1 and k)
+--------------------------------------------------------------------------------------
+    ω = ½(ω_{k-1} + ω_k) - b_g,       a = ½(a_{k-1} + a_k) - b_a
+    q_k = q ⊗ Exp(ω Δt),              a_W = R(q ⊗ Exp(ω Δt/2)) a + g_W,   g_W = (0, 0, -g)
+    p_k = p + v Δt + ½ a_W Δt²,       v_k = v + a_W Δt
+    P_k = Φ P Φᵀ + Q_d,               Φ = I + F Δt + ½ (F Δt)²
+with the error dynamics ``δṗ = δv``, ``δv̇ = -R [a]× δθ - R δb_a``, ``δθ̇ = -[ω]× δθ - δb_g``
+and random-walk biases. ``Q_d`` holds ``σ_a² Δt²`` (velocity), ``σ_g² Δt²`` (attitude) — σ the
+per-sample white-noise std of Table II, i.e. the density times √rate — and ``β² Δt`` for each
+bias random walk β [unit/√s]. Under the paper's literal ``per_step`` bias model the bias ramps
+by β every step; the filter then models it as a random walk of β per step (``β²`` per step),
+which covers the ramp only while the measurements keep the bias observable.
+
+Updates (after propagation to the step a measurement is stamped with; Joseph form)
+----------------------------------------------------------------------------------
+- **Vision** (``vision/poses.csv``, found frames): ``z = (p_WB, q_WB)``, residual
+  ``(p_z - p, Log(q⁻¹ ⊗ q_z))``, ``H = [I 0 0 …; 0 0 I …]``. Per-axis std from
+  ``estimators.ekf.vision_*_std``, scaled up by ``max(1, rms / vision_reference_rms_px)`` with the
+  frame's PnP reprojection RMS when it is known.
+- **GPS**: position and velocity, stds from the run's ``sensors.gps``.
+- **Magnetometer** (every step): ``h = R(q)ᵀ m_W + b_m``, ``H_θ = [R(q)ᵀ m_W]×``, ``H_bm = I``;
+  it informs yaw (and tilt a little) in both filters.
+- **Outlier gate**: a measurement whose squared Mahalanobis distance ``rᵀ S⁻¹ r`` exceeds the
+  χ² quantile ``gate_probability`` for its dimension is rejected and counted (1 disables).
+
+After each update the error is injected into the nominal state and reset, with the attitude
+block of the reset Jacobian ``I - ½[δθ]×`` applied to P.
+
+Initialisation (``estimators.ekf.initialisation``)
+--------------------------------------------------
+``truth`` (default): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the same start as
+the paper's conventional and hybrid integrators, so the comparison is fair. ``sensors``: q0 from
+the vision pose at t = 0 if found, else TRIAD; p0 from that vision pose, else the GPS fix at t = 0;
+v0 from GPS; stds of the source (0.1 rad for TRIAD). Biases start at zero with the std of the
+sensor model's initial bias (uniform in ±frac σ: std frac σ / √3). No update is applied at t = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import chi2
+
+from pipeline.config import Config
+from pipeline.estimators.common import Estimate, SensorLog
+from pipeline.estimators.conventional import triad
+from pipeline.estimators.hybrid import frame_steps
+from pipeline.estimators.vision_input import VisionPoses
+from pipeline.geometry import (
+    FloatArray,
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    quat_to_rotmat,
+    quat_to_rotvec,
+    rotmat_to_quat,
+    skew,
+)
+
+N_ERR = 18
+P_, V_, TH, BG, BA, BM = (slice(3 * i, 3 * i + 3) for i in range(6))
+
+
+@dataclass(frozen=True)
+class EkfModel:
+    """Constants of the filter (noise stds per sample unless the name says density)."""
+
+    dt_s: float
+    gravity_m_s2: float
+    mag_field_W_mG: FloatArray  # (3,)
+    gyro_std: float  # [rad/s] per sample
+    accel_std: float  # [m/s²] per sample
+    mag_std: float  # [mG] per sample
+    gyro_bias_rw: float  # [rad/s/√s]
+    accel_bias_rw: float  # [m/s²/√s]
+    mag_bias_rw: float  # [mG/√s]
+    gyro_bias0_std: float  # [rad/s]
+    accel_bias0_std: float  # [m/s²]
+    mag_bias0_std: float  # [mG]
+    gps_position_std_m: float
+    gps_velocity_std_m_s: float
+    vision_position_std_m: float
+    vision_attitude_std_rad: float
+    vision_reference_rms_px: float
+    gate_probability: float  # 1.0 disables the gate
+    initialisation: str  # "truth" or "sensors"
+    use_vision: bool
+    use_gps: bool
+    use_magnetometer: bool
+
+
+def ekf_model(cfg: Config, use_vision: bool) -> EkfModel:
+    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``)."""
+    s = cfg.sensors
+    e = cfg.estimators.ekf
+    dt = cfg.sim.dt_s
+    k = e.process_noise_scale
+
+    def rw(beta: float) -> float:  # random-walk density [unit/√s]
+        return beta if s.bias_model == "random_walk" else beta / np.sqrt(dt)
+
+    def b0(n: object) -> float:
+        return float(n.initial_bias_max_frac * n.noise_std / np.sqrt(3.0)) + 1e-9  # type: ignore[attr-defined]
+
+    return EkfModel(
+        dt_s=dt,
+        gravity_m_s2=cfg.vehicle.gravity_m_s2,
+        mag_field_W_mG=np.asarray(s.mag_field_W_mG, float),
+        gyro_std=k * s.gyro.noise_std,
+        accel_std=k * s.accel.noise_std,
+        mag_std=s.mag.noise_std,
+        gyro_bias_rw=k * rw(s.gyro.bias_drift),
+        accel_bias_rw=k * rw(s.accel.bias_drift),
+        mag_bias_rw=rw(s.mag.bias_drift),
+        gyro_bias0_std=b0(s.gyro),
+        accel_bias0_std=b0(s.accel),
+        mag_bias0_std=b0(s.mag),
+        gps_position_std_m=s.gps.position_std_m,
+        gps_velocity_std_m_s=s.gps.velocity_std_m_s,
+        vision_position_std_m=e.vision_position_std_m,
+        vision_attitude_std_rad=e.vision_attitude_std_rad,
+        vision_reference_rms_px=e.vision_reference_rms_px,
+        gate_probability=e.gate_probability,
+        initialisation=e.initialisation,
+        use_vision=use_vision,
+        use_gps=e.use_gps or not use_vision,
+        use_magnetometer=e.use_magnetometer,
+    )
+
+
+@dataclass(frozen=True)
+class NominalState:
+    """The filter's nominal state at one step."""
+
+    p_W: FloatArray  # (3,) [m]
+    v_W: FloatArray  # (3,) [m/s]
+    q_WB: FloatArray  # (4,) wxyz
+    b_g: FloatArray  # (3,) gyro bias [rad/s]
+    b_a: FloatArray  # (3,) accelerometer bias [m/s²]
+    b_m: FloatArray  # (3,) magnetometer bias [mG]
+
+
+@dataclass(frozen=True)
+class EkfResult:
+    """A filter run: the estimate, its covariance and what happened to the measurements."""
+
+    estimate: Estimate
+    P: FloatArray  # (N, 18, 18) error-state covariance after the step's updates
+    b_g: FloatArray  # (N, 3) estimated gyro bias [rad/s]
+    b_a: FloatArray  # (N, 3) estimated accelerometer bias [m/s²]
+    b_m: FloatArray  # (N, 3) estimated magnetometer bias [mG]
+    n_vision_used: int
+    n_vision_rejected: int
+    n_gps_used: int
+    n_gps_rejected: int
+    n_mag_rejected: int
+
+
+def propagate(
+    model: EkfModel,
+    x: NominalState,
+    P: FloatArray,
+    gyro_B: FloatArray,
+    accel_B: FloatArray,
+) -> tuple[NominalState, FloatArray]:
+    """One IMU step: nominal state and covariance from step k-1 to k.
+
+    Parameters
+    ----------
+    gyro_B, accel_B : (3,)
+        The step's angular rate [rad/s] and specific force [m/s²] (the trapezoidal mean of the
+        samples stamped k-1 and k), biases not yet removed.
+    """
+    dt = model.dt_s
+    w = gyro_B - x.b_g
+    a = accel_B - x.b_a
+    dq = quat_from_rotvec(w * dt)
+    q = quat_normalize(quat_mul(x.q_WB, dq))
+    R_mid = quat_to_rotmat(quat_mul(x.q_WB, quat_from_rotvec(0.5 * w * dt)))
+    a_W = R_mid @ a
+    a_W[2] -= model.gravity_m_s2
+    p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
+    v = x.v_W + a_W * dt
+    R = quat_to_rotmat(x.q_WB)
+    F = np.zeros((N_ERR, N_ERR))
+    F[P_, V_] = np.eye(3)
+    F[V_, TH] = -R @ skew(a)
+    F[V_, BA] = -R
+    F[TH, TH] = -skew(w)
+    F[TH, BG] = -np.eye(3)
+    Fdt = F * dt
+    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
+    q_diag = np.concatenate(
+        [
+            np.zeros(3),
+            np.full(3, (model.accel_std * dt) ** 2),
+            np.full(3, (model.gyro_std * dt) ** 2),
+            np.full(3, model.gyro_bias_rw**2 * dt),
+            np.full(3, model.accel_bias_rw**2 * dt),
+            np.full(3, model.mag_bias_rw**2 * dt),
+        ]
+    )
+    P_new = Phi @ P @ Phi.T
+    P_new[np.diag_indices(N_ERR)] += q_diag
+    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m), P_new
+
+
+def update(
+    x: NominalState,
+    P: FloatArray,
+    residual: FloatArray,
+    H: FloatArray,
+    R_meas: FloatArray,
+    gate_chi2: float,
+) -> tuple[NominalState, FloatArray, bool]:
+    """One EKF update with Mahalanobis gating, injection and reset.
+
+    Parameters
+    ----------
+    residual : (m,)
+        ``z - h(x)`` (the attitude part as a body-frame rotation vector).
+    H : (m, 18)
+        Jacobian of ``h`` with respect to the error state.
+    R_meas : (m, m)
+        Measurement covariance.
+    gate_chi2 : float
+        Reject when ``rᵀ S⁻¹ r`` exceeds this (``inf`` disables the gate).
+
+    Returns
+    -------
+    x, P, accepted
+    """
+    S = H @ P @ H.T + R_meas
+    S_inv_r = np.linalg.solve(S, residual)
+    if float(residual @ S_inv_r) > gate_chi2:
+        return x, P, False
+    K = np.linalg.solve(S, H @ P).T  # P Hᵀ S⁻¹ (S symmetric)
+    dx = K @ residual
+    IKH = np.eye(N_ERR) - K @ H
+    P = IKH @ P @ IKH.T + K @ R_meas @ K.T
+    x = NominalState(
+        x.p_W + dx[P_],
+        x.v_W + dx[V_],
+        quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(dx[TH]))),
+        x.b_g + dx[BG],
+        x.b_a + dx[BA],
+        x.b_m + dx[BM],
+    )
+    G = np.eye(N_ERR)
+    G[TH, TH] -= 0.5 * skew(dx[TH])
+    P = G @ P @ G.T
+    return x, 0.5 * (P + P.T), True
+
+
+def attitude_residual(q_WB: FloatArray, q_meas_WB: FloatArray) -> FloatArray:
+    """Body-frame rotation vector ``Log(q⁻¹ ⊗ q_meas)`` [rad] (the attitude error convention)."""
+    return quat_to_rotvec(quat_mul(quat_conj(q_WB), q_meas_WB))
+
+
+def initial_state(
+    model: EkfModel,
+    log: SensorLog,
+    vision: VisionPoses | None,
+    truth0: tuple[FloatArray, FloatArray, FloatArray],
+) -> tuple[NominalState, FloatArray]:
+    """Initial nominal state and covariance (see the module docstring, "Initialisation")."""
+    z3 = np.zeros(3)
+    sd_p, sd_v, sd_th = 1e-3, 1e-3, 1e-3
+    if model.initialisation == "truth":
+        p0, v0, q0 = (np.asarray(a, float) for a in truth0)
+    else:
+        t0 = log.timestamps_ns[0]
+        vis0 = None
+        if vision is not None and len(vision.timestamps_ns) and vision.timestamps_ns[0] == t0:
+            vis0 = 0 if vision.found[0] else None
+        has_gps0 = len(log.gps_timestamps_ns) > 0 and log.gps_timestamps_ns[0] == t0
+        v0, sd_v = (log.gps_v_W[0].copy(), model.gps_velocity_std_m_s) if has_gps0 else (z3, 5.0)
+        if vis0 is not None and vision is not None:
+            p0, q0 = vision.p_WB[vis0].copy(), vision.q_WB[vis0].copy()
+            sd_p, sd_th = 2 * model.vision_position_std_m, 2 * model.vision_attitude_std_rad
+        else:
+            R0 = triad(
+                log.accel_B[0], log.mag_B[0], np.array([0.0, 0.0, 1.0]), model.mag_field_W_mG
+            )
+            q0, sd_th = rotmat_to_quat(R0), 0.1
+            p0, sd_p = (log.gps_p_W[0].copy(), model.gps_position_std_m) if has_gps0 else (z3, 10.0)
+    sd = np.concatenate(
+        [
+            np.full(3, sd_p),
+            np.full(3, sd_v),
+            np.full(3, sd_th),
+            np.full(3, model.gyro_bias0_std),
+            np.full(3, model.accel_bias0_std),
+            np.full(3, model.mag_bias0_std),
+        ]
+    )
+    x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy())
+    return x, np.diag(sd**2)
+
+
+def _gate(model: EkfModel, dof: int) -> float:
+    if model.gate_probability >= 1.0:
+        return float("inf")
+    return float(chi2.ppf(model.gate_probability, dof))
+
+
+def run_ekf(
+    model: EkfModel,
+    log: SensorLog,
+    vision: VisionPoses | None,
+    p0_W: FloatArray,
+    v0_W: FloatArray,
+    q0_WB: FloatArray,
+) -> EkfResult:
+    """Run the filter over a whole sensor log.
+
+    Parameters
+    ----------
+    vision : VisionPoses or None
+        Per-frame vision poses (ignored when ``model.use_vision`` is false).
+    p0_W, v0_W, q0_WB : (3,), (3,), (4,)
+        The true initial state, used only with ``initialisation: truth``.
+
+    Returns
+    -------
+    EkfResult
+        Estimate on the IMU clock, with the covariance after each step's updates.
+    """
+    n = len(log.timestamps_ns)
+    x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB))
+    vis_at = np.full(n, -1, dtype=np.int64)
+    if model.use_vision and vision is not None:
+        steps = frame_steps(log.timestamps_ns, vision.timestamps_ns)
+        vis_at[steps[vision.found]] = np.flatnonzero(vision.found)
+    gps_at = np.full(n, -1, dtype=np.int64)
+    if model.use_gps and len(log.gps_timestamps_ns):
+        gps_at[frame_steps(log.timestamps_ns, log.gps_timestamps_ns)] = np.arange(
+            len(log.gps_timestamps_ns)
+        )
+    g3, g6 = _gate(model, 3), _gate(model, 6)
+    H_vis = np.zeros((6, N_ERR))
+    H_vis[0:3, P_] = np.eye(3)
+    H_vis[3:6, TH] = np.eye(3)
+    H_gps = np.zeros((6, N_ERR))
+    H_gps[0:3, P_] = np.eye(3)
+    H_gps[3:6, V_] = np.eye(3)
+    R_gps = np.diag([model.gps_position_std_m**2] * 3 + [model.gps_velocity_std_m_s**2] * 3)
+    R_mag = np.eye(3) * model.mag_std**2
+    H_mag = np.zeros((3, N_ERR))
+    H_mag[:, BM] = np.eye(3)
+    out_p = np.empty((n, 3))
+    out_v = np.empty((n, 3))
+    out_q = np.empty((n, 4))
+    out_b = np.empty((n, 9))
+    out_P = np.empty((n, N_ERR, N_ERR))
+    used = {"vision": 0, "gps": 0}
+    rejected = {"vision": 0, "gps": 0, "mag": 0}
+    for k in range(n):
+        if k > 0:
+            gyro = 0.5 * (log.gyro_B[k - 1] + log.gyro_B[k])
+            accel = 0.5 * (log.accel_B[k - 1] + log.accel_B[k])
+            x, P = propagate(model, x, P, gyro, accel)
+            if model.use_magnetometer:
+                m_B = quat_to_rotmat(x.q_WB).T @ model.mag_field_W_mG
+                H_mag[:, TH] = skew(m_B)
+                r = log.mag_B[k] - (m_B + x.b_m)
+                x, P, ok = update(x, P, r, H_mag, R_mag, g3)
+                rejected["mag"] += not ok
+            j = gps_at[k]
+            if j >= 0:
+                r = np.concatenate([log.gps_p_W[j] - x.p_W, log.gps_v_W[j] - x.v_W])
+                x, P, ok = update(x, P, r, H_gps, R_gps, g6)
+                used["gps"] += ok
+                rejected["gps"] += not ok
+            j = vis_at[k]
+            if j >= 0 and vision is not None:
+                rms = float(vision.reproj_rms_px[j])
+                scale = max(1.0, rms / model.vision_reference_rms_px) if np.isfinite(rms) else 1.0
+                R_vis = np.diag(
+                    [(model.vision_position_std_m * scale) ** 2] * 3
+                    + [(model.vision_attitude_std_rad * scale) ** 2] * 3
+                )
+                r = np.concatenate(
+                    [vision.p_WB[j] - x.p_W, attitude_residual(x.q_WB, vision.q_WB[j])]
+                )
+                x, P, ok = update(x, P, r, H_vis, R_vis, g6)
+                used["vision"] += ok
+                rejected["vision"] += not ok
+        out_p[k], out_v[k], out_q[k] = x.p_W, x.v_W, x.q_WB
+        out_b[k] = np.concatenate([x.b_g, x.b_a, x.b_m])
+        out_P[k] = P
+    est = Estimate(log.timestamps_ns.copy(), out_p, out_q, out_v)
+    return EkfResult(
+        est, out_P, out_b[:, 0:3], out_b[:, 3:6], out_b[:, 6:9],
+        used["vision"], rejected["vision"], used["gps"], rejected["gps"], rejected["mag"],
+    )  # fmt: skip
