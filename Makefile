@@ -50,5 +50,9 @@ simulate: setup
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
 
-bench: setup
+$(VENV)/.bench-installed: $(VENV)/.installed
+	$(PY) -m pip install -q -e '.[dev,bench]'
+	touch $@
+
+bench: $(VENV)/.bench-installed
 	$(PY) -m bench $(BENCH)

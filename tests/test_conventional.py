@@ -74,3 +74,16 @@ def test_triad_gate_rejects_accelerating_samples(cfg):
         model, prev, np.zeros(3), thrust_only, quat_to_rotmat(q).T @ model.mag_field_W_mG
     )
     assert quat_angle_rad(out.q_WB, q) < 1e-12
+
+
+def test_scalar_triad_matches_matrix_triad(cfg):
+    from pipeline.estimators.conventional import _triad_quat_fast
+
+    model = mems_model(cfg)
+    rng = np.random.default_rng(3)
+    for q in quat_normalize(rng.normal(size=(200, 4))):
+        R = quat_to_rotmat(q)
+        a, m = R.T @ [0, 0, 9.81], R.T @ model.mag_field_W_mG
+        fast = np.array(_triad_quat_fast(model, tuple(a), tuple(m)))
+        assert quat_angle_rad(fast, triad_quat(model, a, m)) < 1e-7
+        assert abs(np.linalg.norm(fast) - 1) < 1e-12

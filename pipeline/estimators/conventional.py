@@ -19,6 +19,8 @@ Choices the paper leaves open, made here:
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,13 +41,16 @@ def triad(v1_B: FloatArray, v2_B: FloatArray, v1_W: FloatArray, v2_W: FloatArray
         The same vectors' reference directions in the world frame.
     """
 
-    def frame(a: FloatArray, b: FloatArray) -> FloatArray:
-        t1 = a / np.linalg.norm(a)
-        t2 = np.cross(a, b)
-        t2 = t2 / np.linalg.norm(t2)
-        return np.column_stack([t1, t2, np.cross(t1, t2)])
+    F_W = triad_frame(np.asarray(v1_W), np.asarray(v2_W))
+    return F_W @ triad_frame(np.asarray(v1_B), np.asarray(v2_B)).T
 
-    return frame(np.asarray(v1_W), np.asarray(v2_W)) @ frame(np.asarray(v1_B), np.asarray(v2_B)).T
+
+def triad_frame(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Orthonormal triad ``[t1 t2 t3]`` (columns): t1 ∥ a, t2 ∥ a × b, t3 = t1 × t2."""
+    t1 = a / np.linalg.norm(a)
+    t2 = np.cross(a, b)
+    t2 = t2 / np.linalg.norm(t2)
+    return np.column_stack([t1, t2, np.cross(t1, t2)])
 
 
 @dataclass(frozen=True)
@@ -67,6 +72,12 @@ class MemsModel:
     triad_gain: float
     triad_accel_gate: float  # use TRIAD only if | |a| - g | <= gate * g
 
+    @functools.cached_property
+    def triad_frame_W(self) -> list[list[float]]:
+        """TRIAD's reference triad ``[t1 t2 t3]`` in W (3x3 nested list) for up and the field."""
+        R = triad_frame(np.array([0.0, 0.0, 1.0]), self.mag_field_W_mG)
+        return R.tolist()  # type: ignore[no-any-return]
+
 
 def triad_quat(model: MemsModel, accel_B: FloatArray, mag_B: FloatArray) -> FloatArray:
     """Attitude ``q_WB`` from one accelerometer and magnetometer sample (TRIAD)."""
@@ -74,43 +85,76 @@ def triad_quat(model: MemsModel, accel_B: FloatArray, mag_B: FloatArray) -> Floa
     return rotmat_to_quat(R)
 
 
+def _unit(x: float, y: float, z: float) -> tuple[float, float, float]:
+    n = math.sqrt(x * x + y * y + z * z)
+    return x / n, y / n, z / n
+
+
+def _triad_quat_fast(
+    model: MemsModel, a: tuple[float, float, float], m: tuple[float, float, float]
+) -> tuple[float, float, float, float]:
+    """TRIAD quaternion in scalar arithmetic (same result as :func:`triad_quat`)."""
+    t1 = _unit(*a)
+    t2 = _unit(a[1] * m[2] - a[2] * m[1], a[2] * m[0] - a[0] * m[2], a[0] * m[1] - a[1] * m[0])
+    t3 = (
+        t1[1] * t2[2] - t1[2] * t2[1],
+        t1[2] * t2[0] - t1[0] * t2[2],
+        t1[0] * t2[1] - t1[1] * t2[0],
+    )
+    W = model.triad_frame_W
+    # R_WB = F_W F_B^T, with F = [t1 t2 t3] as columns.
+    R = [[W[i][0] * t1[j] + W[i][1] * t2[j] + W[i][2] * t3[j] for j in range(3)] for i in range(3)]
+    tr = R[0][0] + R[1][1] + R[2][2]
+    if tr > 0.0:
+        k = 2.0 * math.sqrt(1.0 + tr)
+        q = (0.25 * k, (R[2][1] - R[1][2]) / k, (R[0][2] - R[2][0]) / k, (R[1][0] - R[0][1]) / k)
+    elif R[0][0] >= R[1][1] and R[0][0] >= R[2][2]:
+        k = 2.0 * math.sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
+        q = ((R[2][1] - R[1][2]) / k, 0.25 * k, (R[0][1] + R[1][0]) / k, (R[0][2] + R[2][0]) / k)
+    elif R[1][1] >= R[2][2]:
+        k = 2.0 * math.sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
+        q = ((R[0][2] - R[2][0]) / k, (R[0][1] + R[1][0]) / k, 0.25 * k, (R[1][2] + R[2][1]) / k)
+    else:
+        k = 2.0 * math.sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
+        q = ((R[1][0] - R[0][1]) / k, (R[0][2] + R[2][0]) / k, (R[1][2] + R[2][1]) / k, 0.25 * k)
+    return q
+
+
 def mems_step(
     model: MemsModel, prev: MemsState, gyro_B: FloatArray, accel_B: FloatArray, mag_B: FloatArray
 ) -> MemsState:
-    """One step of paper eqs. 7-10 from ``prev`` (step k-1) with the samples of step k."""
+    """One step of paper eqs. 7-10 from ``prev`` (step k-1) with the samples of step k.
+
+    Scalar arithmetic throughout: this is the estimator's per-step hot path.
+    """
     dt = model.dt_s
-    wx, wy, wz = gyro_B
-    q0, q1, q2, q3 = prev.q_WB
-    q_dot = 0.5 * np.array(
-        [
-            -wx * q1 - wy * q2 - wz * q3,
-            wx * q0 + wz * q2 - wy * q3,
-            wy * q0 - wz * q1 + wx * q3,
-            wz * q0 + wy * q1 - wx * q2,
-        ]
-    )
-    q = prev.q_WB + q_dot * dt  # eq. 10
+    wx, wy, wz = gyro_B.tolist()
+    ax, ay, az = accel_B.tolist()
+    q0, q1, q2, q3 = prev.q_WB.tolist()
+    h = 0.5 * dt  # eq. 10: q_k = q_{k-1} + ½ Ω(ω) q_{k-1} Δt
+    w = q0 + h * (-wx * q1 - wy * q2 - wz * q3)
+    x = q1 + h * (wx * q0 + wz * q2 - wy * q3)
+    y = q2 + h * (wy * q0 - wz * q1 + wx * q3)
+    z = q3 + h * (wz * q0 + wy * q1 - wx * q2)
     g = model.gravity_m_s2
-    quasi_static = abs(float(np.linalg.norm(accel_B)) - g) <= model.triad_accel_gate * g
+    quasi_static = abs(math.sqrt(ax * ax + ay * ay + az * az) - g) <= model.triad_accel_gate * g
     if model.triad_gain > 0.0 and quasi_static:
-        q_t = triad_quat(model, accel_B, mag_B)
-        if np.dot(q_t, q) < 0.0:
-            q_t = -q_t
-        q = (1.0 - model.triad_gain) * q + model.triad_gain * q_t
-    q = q / np.linalg.norm(q)
-    w, x, y, z = q
-    R = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    a_W = R @ accel_B
-    a_W[2] -= model.gravity_m_s2  # eq. 7
-    v = prev.v_W + a_W * dt  # eq. 8
-    p = prev.p_W + v * dt  # eq. 9
-    return MemsState(p, v, q)
+        tw, tx, ty, tz = _triad_quat_fast(model, (ax, ay, az), tuple(mag_B.tolist()))
+        if tw * w + tx * x + ty * y + tz * z < 0.0:
+            tw, tx, ty, tz = -tw, -tx, -ty, -tz
+        a = model.triad_gain
+        w, x, y, z = (w + a * (tw - w), x + a * (tx - x), y + a * (ty - y), z + a * (tz - z))
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    # eq. 7: rotate the specific force to W and remove gravity.
+    awx = (1 - 2 * (y * y + z * z)) * ax + 2 * (x * y - w * z) * ay + 2 * (x * z + w * y) * az
+    awy = 2 * (x * y + w * z) * ax + (1 - 2 * (x * x + z * z)) * ay + 2 * (y * z - w * x) * az
+    awz = 2 * (x * z - w * y) * ax + 2 * (y * z + w * x) * ay + (1 - 2 * (x * x + y * y)) * az - g
+    vx, vy, vz = prev.v_W.tolist()
+    px, py, pz = prev.p_W.tolist()
+    vx, vy, vz = vx + awx * dt, vy + awy * dt, vz + awz * dt  # eq. 8
+    p = np.array([px + vx * dt, py + vy * dt, pz + vz * dt])  # eq. 9
+    return MemsState(p, np.array([vx, vy, vz]), np.array([w, x, y, z]))
 
 
 def run_conventional(
