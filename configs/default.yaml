@@ -157,3 +157,36 @@ estimators:
     contact_sheet_frames: 12
     paper_hover_episodes: 4   # 4 x 3001 samples (Table III)
     paper_random_episodes: 7  # 7 x 1501 samples (Table IV)
+
+ppo:                          # PPO training of the motor-force policy (paper §3, README)
+  trajectory: random          # initial distribution: the paper's ±2.5 m, ±2.5 m/s, ±0.5 rad, ±0.5 rad/s
+  episode_s: 10.0             # truncation; the criterion is judged at the end
+  total_timesteps: 40000000   # upper bound: training stops early once the criterion is met
+  seed: 0
+  n_envs: 128                 # vehicles integrated together (batched dynamics)
+  n_steps: 128
+  batch_size: 4096
+  n_epochs: 5
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  log_std_init: -1.0
+  net_arch: [96, 96]          # tanh MLPs for actor and critic: ~21.6k parameters (paper 20,293)
+  torch_threads: 1
+  reward_scales: [2.0, 0.2, 0.02]   # exp(-|e|/s) terms: far-field guidance to fine precision
+  action_penalty: 0.01
+  box_position_m: 6.0
+  box_velocity_m_s: 10.0
+  box_angle_rad: 1.4
+  box_rate_rad_s: 15.0
+  curriculum_timesteps: 2000000
+  curriculum_start: 0.3
+  eval_every_timesteps: 1000000
+  eval_episodes: 200
+  eval_seed: 12345
+  success_norm: 0.01
+  success_fraction: 0.95

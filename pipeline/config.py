@@ -132,6 +132,49 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class PpoConfig:
+    """PPO training of the motor-force policy (paper §3; README "PPO controller").
+
+    Episodes start from trajectory ``trajectory``'s initial distribution and are truncated after
+    ``episode_s``. The reward per step is ``mean_i exp(-|e| / reward_scales[i]) -
+    action_penalty * mean(a^2)`` with ``|e|`` the paper's 12-state error norm and ``a`` the
+    normalised action; an episode terminates when a state leaves the safety box.
+    """
+
+    trajectory: str  # name in ``trajectories`` whose ranges give the initial distribution
+    episode_s: float = field(metadata=POS)
+    total_timesteps: int = field(metadata={"min": 1})
+    seed: int = field(metadata=NONNEG)
+    n_envs: int = field(metadata={"min": 1})
+    n_steps: int = field(metadata={"min": 2})  # rollout length per environment
+    batch_size: int = field(metadata={"min": 2})
+    n_epochs: int = field(metadata={"min": 1})
+    learning_rate: float = field(metadata=POS)
+    gamma: float = field(metadata={"gt": 0.0, "max": 1.0})
+    gae_lambda: float = field(metadata={"min": 0.0, "max": 1.0})
+    clip_range: float = field(metadata=POS)
+    ent_coef: float = field(metadata=NONNEG)
+    vf_coef: float = field(metadata=POS)
+    max_grad_norm: float = field(metadata=POS)
+    log_std_init: float
+    net_arch: tuple[int, ...] = field(metadata={"min": 1})  # hidden widths of actor and critic
+    torch_threads: int = field(metadata={"min": 1})
+    reward_scales: tuple[float, ...] = field(metadata=POS)  # error-norm scales of the exp terms
+    action_penalty: float = field(metadata=NONNEG)
+    box_position_m: float = field(metadata=POS)  # safety box about the set-point, per axis
+    box_velocity_m_s: float = field(metadata=POS)
+    box_angle_rad: float = field(metadata=POS)  # roll and pitch
+    box_rate_rad_s: float = field(metadata=POS)
+    curriculum_timesteps: int = field(metadata=NONNEG)  # initial ranges grow over these steps
+    curriculum_start: float = field(metadata={"gt": 0.0, "max": 1.0})  # from this fraction
+    eval_every_timesteps: int = field(metadata={"min": 1})
+    eval_episodes: int = field(metadata={"min": 1})
+    eval_seed: int = field(metadata=NONNEG)  # validation episodes (never used for training)
+    success_norm: float = field(metadata=POS)  # paper: final error norm <= 0.01 ...
+    success_fraction: float = field(metadata={"gt": 0.0, "max": 1.0})  # ... in 95% of episodes
+
+
+@dataclass(frozen=True)
 class TrajectoryConfig:
     """One named flight.
 
@@ -339,6 +382,7 @@ class Config:
     render: RenderConfig
     trajectories: dict[str, TrajectoryConfig]
     estimators: EstimatorsConfig
+    ppo: PpoConfig
     vision: VisionConfig
 
     def trajectory(self, name: str) -> TrajectoryConfig:

@@ -1,0 +1,192 @@
+"""The trained PPO policy as a controller: a pure-NumPy forward pass of exported weights.
+
+Flying the policy needs no torch: ``pipeline/controllers/ppo_train.py`` exports the actor of the
+stable-baselines3 model (the deterministic mean action) into a small ``.npz`` file, read here.
+
+Policy file (``FORMAT_VERSION`` 1), arrays:
+
+- ``format_version`` (), ``obs_scale`` (12,), ``obs_clip`` (): observation = clip(e / obs_scale)
+  of the error state ``e`` of :func:`pipeline.controllers.error_state`;
+- ``W0, b0, ..., W{L-1}, b{L-1}``: the hidden tanh layers (``W_k`` of shape (out, in));
+- ``W_out`` (4, H) and ``h_zero`` (H,): the mean action is ``W_out (h(o) - h(0))``; subtracting
+  the last hidden activation at the set-point is part of the trained network (see
+  ``HoverPolicy`` in ``ppo_train.py``): the policy outputs exactly hover at zero error;
+- ``hover_force_N``, ``motor_force_min_N``, ``motor_force_max_N`` (): the vehicle it was
+  trained for.
+
+The action ``a`` (4,), clipped to [-1, 1], maps to motor forces
+``u = u_hover + a (u_max - u_hover)`` clipped to the motor range (as
+:func:`pipeline.envs.quadrotor.action_to_forces`, repeated here in NumPy so that flying imports
+neither torch nor gymnasium).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import REPO_ROOT, ControllerConfig
+from pipeline.controllers import error_state
+from pipeline.dynamics import State, Vehicle
+from pipeline.errors import PolicyError
+from pipeline.geometry import FloatArray
+
+FORMAT_VERSION = 1
+N_OBS = 12
+N_ACT = 4
+
+
+@dataclass(frozen=True)
+class NumpyPolicy:
+    """Weights of the exported actor (float64 copies of the trained float32 weights)."""
+
+    weights: tuple[FloatArray, ...]  # W0, W1, ... hidden layers, (out, in)
+    biases: tuple[FloatArray, ...]
+    W_out: FloatArray  # (4, H)
+    h_zero: FloatArray  # (H,)
+    obs_scale: FloatArray  # (12,)
+    obs_clip: float
+    hover_force_N: float
+    motor_force_min_N: float
+    motor_force_max_N: float
+
+    @property
+    def n_parameters(self) -> int:
+        """Trainable parameters of the actor (the output layer has no bias)."""
+        return sum(w.size + b.size for w, b in zip(self.weights, self.biases)) + self.W_out.size
+
+    def observation(self, e: FloatArray) -> FloatArray:
+        """Observation of error state(s) ``e`` (..., 12)."""
+        return np.clip(e / self.obs_scale, -self.obs_clip, self.obs_clip)
+
+    def action(self, obs: FloatArray) -> FloatArray:
+        """Deterministic normalised action(s) in [-1, 1] of observation(s) ``obs`` (..., 12)."""
+        h = obs
+        for W, b in zip(self.weights, self.biases):
+            h = np.tanh(h @ W.T + b)
+        return np.clip((h - self.h_zero) @ self.W_out.T, -1.0, 1.0)
+
+    def forces(self, a: FloatArray) -> FloatArray:
+        """Motor forces [N] of normalised action(s) ``a``."""
+        u = self.hover_force_N + a * (self.motor_force_max_N - self.hover_force_N)
+        return np.clip(u, self.motor_force_min_N, self.motor_force_max_N)
+
+    def save(self, path: Path) -> None:
+        """Write the policy file ``path`` (format above)."""
+        arrays: dict[str, FloatArray] = {}
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            arrays[f"W{k}"], arrays[f"b{k}"] = W.astype(np.float32), b.astype(np.float32)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(
+            tmp,
+            format_version=np.array(FORMAT_VERSION),
+            obs_scale=self.obs_scale,
+            obs_clip=np.array(self.obs_clip),
+            W_out=self.W_out.astype(np.float32),
+            h_zero=self.h_zero.astype(np.float32),
+            hover_force_N=np.array(self.hover_force_N),
+            motor_force_min_N=np.array(self.motor_force_min_N),
+            motor_force_max_N=np.array(self.motor_force_max_N),
+            **arrays,
+        )
+        tmp.replace(path)
+
+
+def load_policy(path: Path) -> NumpyPolicy:
+    """Read and check a policy file.
+
+    Raises
+    ------
+    PolicyError
+        Missing or unreadable file, wrong format version, missing keys or inconsistent shapes;
+        the one-line message names the file.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: np.asarray(z[k]) for k in z.files}
+    except FileNotFoundError:
+        raise PolicyError(f"{path}: policy file not found (train one with `make train`)") from None
+    except Exception as e:  # noqa: BLE001 - a corrupt archive raises many kinds
+        raise PolicyError(f"{path}: not a readable policy file ({type(e).__name__})") from None
+    try:
+        version = int(data["format_version"])
+        if version != FORMAT_VERSION:
+            raise PolicyError(f"{path}: policy format version {version}, expected {FORMAT_VERSION}")
+        n_hidden = sum(1 for k in data if k.startswith("W") and k[1:].isdigit())
+        weights = tuple(data[f"W{k}"].astype(np.float64) for k in range(n_hidden))
+        biases = tuple(data[f"b{k}"].astype(np.float64) for k in range(n_hidden))
+        policy = NumpyPolicy(
+            weights=weights,
+            biases=biases,
+            W_out=data["W_out"].astype(np.float64),
+            h_zero=data["h_zero"].astype(np.float64),
+            obs_scale=data["obs_scale"].astype(np.float64),
+            obs_clip=float(data["obs_clip"]),
+            hover_force_N=float(data["hover_force_N"]),
+            motor_force_min_N=float(data["motor_force_min_N"]),
+            motor_force_max_N=float(data["motor_force_max_N"]),
+        )
+    except KeyError as e:
+        raise PolicyError(f"{path}: policy file lacks array {e.args[0]!r}") from None
+    except (TypeError, ValueError) as e:
+        raise PolicyError(f"{path}: malformed policy array ({e})") from None
+    _check_shapes(path, policy)
+    return policy
+
+
+def _check_shapes(path: Path, p: NumpyPolicy) -> None:
+    if not p.weights:
+        raise PolicyError(f"{path}: policy has no hidden layer")
+    n_in = N_OBS
+    for k, (W, b) in enumerate(zip(p.weights, p.biases)):
+        if W.ndim != 2 or W.shape[1] != n_in or b.shape != (W.shape[0],):
+            raise PolicyError(f"{path}: layer {k} has shapes {W.shape}, {b.shape}; input {n_in}")
+        n_in = W.shape[0]
+    if p.W_out.shape != (N_ACT, n_in) or p.h_zero.shape != (n_in,):
+        raise PolicyError(f"{path}: output layer {p.W_out.shape}, expected {(N_ACT, n_in)}")
+    if p.obs_scale.shape != (N_OBS,) or not np.all(p.obs_scale > 0):
+        raise PolicyError(f"{path}: obs_scale must be 12 positive numbers")
+    finite = [np.isfinite(a).all() for a in (*p.weights, *p.biases, p.W_out, p.h_zero)]
+    if not all(finite):
+        raise PolicyError(f"{path}: policy weights are not finite")
+
+
+@dataclass(frozen=True)
+class PolicyController:
+    """The :class:`~pipeline.controllers.Controller` flying a :class:`NumpyPolicy`."""
+
+    policy: NumpyPolicy
+
+    def __call__(self, state: State, p_ref_W: FloatArray) -> FloatArray:
+        p = self.policy
+        return p.forces(p.action(p.observation(error_state(state, p_ref_W))))
+
+
+def policy_path(cfg: ControllerConfig) -> Path:
+    """Absolute path of the configured policy file (relative paths: from the repository root)."""
+    path = Path(cfg.ppo_policy)
+    return path if path.is_absolute() else REPO_ROOT / path
+
+
+def load_policy_controller(cfg: ControllerConfig, vehicle: Vehicle) -> PolicyController:
+    """Controller of the policy file ``cfg.ppo_policy``, checked against ``vehicle``.
+
+    Raises
+    ------
+    PolicyError
+        Missing/incompatible file, or a policy trained for other motor limits or hover force.
+    """
+    path = policy_path(cfg)
+    policy = load_policy(path)
+    c = vehicle.config
+    trained = (policy.hover_force_N, policy.motor_force_min_N, policy.motor_force_max_N)
+    here = (vehicle.hover_force_N, c.motor_force_min_N, c.motor_force_max_N)
+    if not np.allclose(trained, here, rtol=1e-9, atol=1e-12):
+        raise PolicyError(
+            f"{path}: policy trained for hover/min/max forces {trained} N, vehicle has {here} N"
+        )
+    return PolicyController(policy)
