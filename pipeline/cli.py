@@ -16,6 +16,8 @@ from pipeline.errors import UserError
 #: stage name -> (module, one-line help)
 STAGES: dict[str, tuple[str, str]] = {
     "simulate": ("pipeline.simulate", "fly a trajectory and write a run directory"),
+    "detect": ("pipeline.vision.stage", "board detection + PnP per frame: vision/poses.csv"),
+    "calibrate": ("pipeline.vision.calibrate", "render calibration views and estimate K"),
     "train": ("pipeline.train", "train the PPO motor-force policy (stable-baselines3)"),
     "evaluate": ("pipeline.evaluate", "run the estimators on a run and score them"),
 }

@@ -1,0 +1,369 @@
+"""Chessboard detection whose time is bounded by design.
+
+Plain ``cv2.findChessboardCorners`` on a full 1080p frame takes milliseconds when the board is
+there but up to tens of seconds on clutter (random noise, textured ground): its quad-linking
+step grows with the number of dark blobs. So it is never run on clutter here. Per frame:
+
+1. **Region of interest.** With a prior (a predicted camera pose and K) the board's predicted
+   image footprint (its inner corners projected through the prior, grown by a margin) is the
+   only region searched, at a scale that makes the predicted squares about
+   ``target_square_px`` wide. A confident prior whose footprint misses the image ends the frame
+   at once (``out_of_view``). Without a prior the whole frame is searched, downscaled to at most
+   ``search_width_px`` wide.
+2. **Cheap rejection** on that small image, in time linear in its pixels: a contrast gate
+   (``low_contrast``), then X-corner candidates (non-maximum-suppressed peaks of the Hessian
+   saddle response ``Ixy² - Ixx Iyy``) verified by a ring test (the ChESS score of Bennett &
+   Lasenby 2014: the 16 samples on a circle must alternate dark-bright-dark-bright with point
+   symmetry and high amplitude). Fewer than ``min_xcorners`` verified X-corners in one
+   spatial cluster ⇒ ``no_board``.
+3. **Grid assembly** by ``cv2.findChessboardCorners`` on the cluster's bounding box only (the
+   board plus its white margin, so little clutter), then ``cv2.cornerSubPix`` at full
+   resolution.
+4. **Time budget**: before each stage that costs more than a millisecond the elapsed time is
+   checked against ``budget_ms``; a frame over budget stops with ``budget``. Each stage's input
+   is bounded in size, so the budget is a backstop, not the mechanism.
+
+The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
+``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
+the front of the board). The board is symmetric under a 180° rotation, so a detection cannot
+tell ``k`` from ``34 - k``; :mod:`pipeline.vision.pnp` resolves that with the prior or a rule.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from pipeline.camera import project
+from pipeline.config import VisionConfig
+from pipeline.geometry import FloatArray
+
+_RING_RADIUS_PX = 3.0  # ChESS ring radius at the working scale [px]
+_RING = np.arange(16) * (2 * np.pi / 16)
+_RING_DX = np.round(_RING_RADIUS_PX * np.cos(_RING)).astype(np.intp)
+_RING_DY = np.round(_RING_RADIUS_PX * np.sin(_RING)).astype(np.intp)
+_SADDLE_FLOOR = 64.0  # minimum Hessian saddle response (Sobel units²) of a candidate
+_MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
+_CHESS_MIN = 2.0  # minimum ChESS score per unit ring amplitude of a verified X-corner
+_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+
+
+@dataclass(frozen=True)
+class Prior:
+    """Where the board is expected: a predicted camera pose and the intrinsics of the frame."""
+
+    T_W_C: FloatArray  # (4, 4) predicted camera pose
+    K: FloatArray  # (3, 3) intrinsics [px]
+    confident: bool = True  # allows ``out_of_view`` without searching
+
+
+@dataclass(frozen=True)
+class Detection:
+    """Result of :func:`detect_board` on one frame."""
+
+    found: bool
+    reason: str  # one of pipeline.vision.poses.REASONS
+    detect_ms: float  # wall time spent in detection [ms]
+    corners_px: FloatArray | None = None  # (N, 2) full-resolution pixels, canonical chirality
+    roi_px: tuple[int, int, int, int] | None = None  # searched region (x0, y0, x1, y1)
+    scale: float = 1.0  # full-resolution pixels per working pixel
+    n_xcorners: int = 0  # verified X-corners in the cluster
+    stages_ms: dict[str, float] = field(default_factory=dict)
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 grey image of a grey, BGR or BGRA ``image`` (16-bit scaled to 8-bit)."""
+    img = image
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        img = np.clip(img, 0, 255).astype(np.uint8)
+    if img.ndim == 3:
+        code = cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY
+        img = cv2.cvtColor(img, code)
+    return img
+
+
+def predicted_roi(
+    prior: Prior, corners_W: FloatArray, width_px: int, height_px: int, margin_frac: float
+) -> tuple[tuple[int, int, int, int] | None, float]:
+    """Predicted search region and square size from a prior.
+
+    Returns
+    -------
+    roi : (x0, y0, x1, y1) [px] clipped to the image (exclusive end), or None if the grown
+        footprint misses the image or the board is behind the camera.
+    square_px : predicted distance between neighbouring corners [px] (0 if unknown).
+    """
+    uv = project(prior.K, prior.T_W_C, corners_W)
+    if not np.all(np.isfinite(uv)):
+        return None, 0.0
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    n = len(corners_W)
+    # Mean spacing between consecutive corners of a row approximates one square.
+    steps = np.linalg.norm(np.diff(uv, axis=0), axis=1)
+    square_px = float(np.median(steps[steps < 3 * np.median(steps)])) if n > 1 else 0.0
+    grow = margin_frac * float(np.max(hi - lo)) + 2.0 * square_px
+    x0, y0 = int(np.floor(lo[0] - grow)), int(np.floor(lo[1] - grow))
+    x1, y1 = int(np.ceil(hi[0] + grow)) + 1, int(np.ceil(hi[1] + grow)) + 1
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width_px), min(y1, height_px)
+    if x1 - x0 < 8 or y1 - y0 < 8:
+        return None, square_px
+    return (x0, y0, x1, y1), square_px
+
+
+def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
+    """Verified X-corner candidates (M, 2) [working px] of a small grey image.
+
+    Peaks of the Hessian saddle response ``Ixy² - Ixx Iyy`` (5x5 non-maximum suppression, at
+    most ``_MAX_CANDIDATES`` strongest), kept when the 16-sample ring around them has an
+    amplitude of at least ``min_contrast`` grey levels and a ChESS score of at least
+    ``_CHESS_MIN`` per unit amplitude (alternating quadrants with point symmetry).
+    """
+    g = cv2.GaussianBlur(work.astype(np.float32), (0, 0), 1.0)
+    ixx = cv2.Sobel(g, cv2.CV_32F, 2, 0, ksize=3)
+    iyy = cv2.Sobel(g, cv2.CV_32F, 0, 2, ksize=3)
+    ixy = cv2.Sobel(g, cv2.CV_32F, 1, 1, ksize=3)
+    r = ixy * ixy - ixx * iyy
+    peaks = (r == cv2.dilate(r, np.ones((5, 5), np.uint8))) & (r > _SADDLE_FLOOR)
+    b = int(np.ceil(_RING_RADIUS_PX)) + 1
+    peaks[:b, :] = False
+    peaks[-b:, :] = False
+    peaks[:, :b] = False
+    peaks[:, -b:] = False
+    ys, xs = np.nonzero(peaks)
+    if len(ys) > _MAX_CANDIDATES:
+        keep = np.argpartition(r[ys, xs], -_MAX_CANDIDATES)[-_MAX_CANDIDATES:]
+        ys, xs = ys[keep], xs[keep]
+    ring = g[ys[:, None] + _RING_DY[None, :], xs[:, None] + _RING_DX[None, :]]  # (M, 16)
+    sum_resp = np.abs((ring[:, 0:4] + ring[:, 8:12]) - (ring[:, 4:8] + ring[:, 12:16])).sum(axis=1)
+    diff_resp = np.abs(ring[:, 0:8] - ring[:, 8:16]).sum(axis=1)
+    mean_resp = np.abs(ring.mean(axis=1) - g[ys, xs])
+    chess = sum_resp - diff_resp - 16.0 * mean_resp
+    amp = ring.max(axis=1) - ring.min(axis=1)
+    ok = (amp >= min_contrast) & (chess >= _CHESS_MIN * amp)
+    return np.column_stack([xs[ok], ys[ok]]).astype(np.float64)
+
+
+def largest_cluster(points: FloatArray, link_factor: float = 1.8) -> tuple[FloatArray, float]:
+    """The largest group of ``points`` (M, 2) chained by neighbour links, and its spacing.
+
+    Two points are linked when closer than ``link_factor`` times the median nearest-neighbour
+    distance; returns the members of the largest connected group and that median distance.
+    """
+    if len(points) < 2:
+        return points, 0.0
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    spacing = float(np.median(d.min(axis=1)))
+    _, labels = connected_components(csr_matrix(d < link_factor * spacing), directed=False)
+    biggest = np.argmax(np.bincount(labels))
+    return points[labels == biggest], spacing
+
+
+def canonical_chirality(corners_px: FloatArray, pattern: tuple[int, int]) -> FloatArray:
+    """Reorder OpenCV's corners so that the grid has the board's handedness seen from the front.
+
+    In :func:`pipeline.camera.board_corners_W` order, seen from above the board (the only side
+    the camera can see it from), the row direction (+i, +x_W) turned to the column direction
+    (+j, +y_W) is a counter-clockwise turn on the board, i.e. a negative cross product in image
+    coordinates (y down). OpenCV may return the mirror ordering; then the rows are reversed.
+    """
+    nx, ny = pattern
+    c = np.asarray(corners_px, dtype=np.float64).reshape(ny, nx, 2)
+    e_i = c[0, -1] - c[0, 0]
+    e_j = c[-1, 0] - c[0, 0]
+    if e_i[0] * e_j[1] - e_i[1] * e_j[0] > 0:
+        c = c[::-1]
+    return c.reshape(-1, 2)
+
+
+def assemble_grid(
+    points: FloatArray, spacing: float, pattern: tuple[int, int]
+) -> FloatArray | None:
+    """Order X-corners (M, 2) into the ``nx`` x ``ny`` grid, or None if they do not form one.
+
+    The convex hull of the points, simplified to a quadrilateral, gives the four outer corners;
+    the number of points along each side tells the ``nx`` sides from the ``ny`` sides. The
+    homography from grid indices to the image through those four corners predicts every corner;
+    each prediction takes the nearest point within ``0.35 * spacing`` (all but two must), the
+    homography is refitted to the matches, and unmatched corners keep its prediction (cornerSubPix
+    at full resolution then refines every corner). Returns (nx * ny, 2) in row-major grid order.
+    """
+    nx, ny = pattern
+    if len(points) < nx * ny - 2 or spacing <= 0:
+        return None
+    hull = cv2.convexHull(points.astype(np.float32))
+    quad = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2).astype(np.float64)
+    if len(quad) != 4:
+        return None
+    counts = []
+    for a, b in zip(quad, np.roll(quad, -1, axis=0)):
+        ab = b - a
+        t = np.clip((points - a) @ ab / (ab @ ab), 0.0, 1.0)
+        dist = np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+        counts.append(int(np.sum(dist < 0.3 * spacing)))
+    # Start at a vertex whose outgoing side carries nx points and whose incoming one ny.
+    start = next(
+        (k for k in range(4) if counts[k] == nx and counts[k - 1] == ny and nx != ny), None
+    )
+    if start is None:
+        return None
+    v = np.roll(quad, -start, axis=0)  # v0 -> v1 along i (nx points), v0 -> v3 along j
+    grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float32)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    grid = np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+    Hg = cv2.getPerspectiveTransform(grid_src, v.astype(np.float32))
+    for _ in range(2):
+        pred = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hg).reshape(-1, 2)
+        d = np.linalg.norm(pred[:, None, :] - points[None, :, :], axis=2)
+        nearest = d.argmin(axis=1)
+        ok = d[np.arange(len(pred)), nearest] < 0.35 * spacing
+        if ok.sum() < nx * ny - 2 or len(set(nearest[ok].tolist())) != int(ok.sum()):
+            return None
+        Hg, _ = cv2.findHomography(grid[ok], points[nearest[ok]], 0)
+        if Hg is None:
+            return None
+    pred = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hg).reshape(-1, 2)
+    out = np.asarray(pred, dtype=np.float64)
+    out[ok] = points[nearest[ok]]
+    return out
+
+
+def downscale(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Area-average ``image`` down to ``size`` = (width, height).
+
+    Halves with OpenCV's fast 2x area path while the remaining factor is at least 2, then one
+    area resize to the exact size. Area averaging maps pixel edges linearly, so a working
+    pixel centre ``x_w`` is the full-resolution point ``(x_w + 0.5) * W / w - 0.5``.
+    """
+    img = image
+    while img.shape[1] >= 2 * size[0] and img.shape[0] >= 2 * size[1]:
+        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    if (img.shape[1], img.shape[0]) != size:
+        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    return img
+
+
+def _contrast(work: np.ndarray) -> float:
+    """Spread between the 2nd and 98th percentiles of a uint8 image [grey levels]."""
+    hist = cv2.calcHist([work], [0], None, [256], [0, 256]).ravel()
+    cdf = np.cumsum(hist) / max(hist.sum(), 1.0)
+    return float(np.searchsorted(cdf, 0.98) - np.searchsorted(cdf, 0.02))
+
+
+def _search(
+    gray: np.ndarray,
+    roi: tuple[int, int, int, int],
+    scale: float,
+    pattern: tuple[int, int],
+    cfg: VisionConfig,
+    t0: float,
+    stages: dict[str, float],
+) -> tuple[str, FloatArray | None, int]:
+    """Search ``roi`` of ``gray`` at ``scale`` full px per working px: (reason, corners, n_x)."""
+    x0, y0, x1, y1 = roi
+    crop = gray[y0:y1, x0:x1]
+    size = (max(8, int(round((x1 - x0) / scale))), max(8, int(round((y1 - y0) / scale))))
+    work = downscale(crop, size)
+    sx, sy = (x1 - x0) / work.shape[1], (y1 - y0) / work.shape[0]
+    stages["prepare"] = _ms(t0)
+    if _contrast(work) < cfg.min_contrast:
+        return "low_contrast", None, 0
+    cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast))
+    stages["xcorners"] = _ms(t0)
+    n_corners = pattern[0] * pattern[1]
+    if len(cluster) < cfg.min_xcorners_frac * n_corners:
+        return "no_board", None, len(cluster)
+    c = assemble_grid(cluster, spacing, pattern)
+    stages["grid"] = _ms(t0)
+    if c is None:
+        # Fallback: OpenCV's grid search on the cluster's bounding box only.
+        if _ms(t0) > 0.5 * cfg.budget_ms:
+            return "budget", None, len(cluster)
+        pad = 2.0 * spacing + 4.0
+        (cx0, cy0), (cx1, cy1) = cluster.min(axis=0) - pad, cluster.max(axis=0) + pad
+        cx0, cy0 = max(int(cx0), 0), max(int(cy0), 0)
+        cx1 = min(int(np.ceil(cx1)) + 1, work.shape[1])
+        cy1 = min(int(np.ceil(cy1)) + 1, work.shape[0])
+        found, cv = cv2.findChessboardCorners(work[cy0:cy1, cx0:cx1], pattern, flags=_FIND_FLAGS)
+        stages["grid_opencv"] = _ms(t0)
+        if not found or cv is None or len(cv) != n_corners:
+            return "no_board", None, len(cluster)
+        c = cv.reshape(-1, 2).astype(np.float64) + (cx0, cy0)
+    # Working pixel centres map to full-resolution ones by x_full + 0.5 = s (x_work + 0.5).
+    full = np.column_stack([(c[:, 0] + 0.5) * sx - 0.5 + x0, (c[:, 1] + 0.5) * sy - 0.5 + y0])
+    half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
+    refined = cv2.cornerSubPix(
+        gray, full.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1), _SUBPIX_CRITERIA
+    )
+    stages["subpix"] = _ms(t0)
+    corners = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    return "ok", canonical_chirality(corners, pattern), len(cluster)
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
+
+
+def detect_board(
+    image: np.ndarray,
+    pattern: tuple[int, int],
+    corners_W: FloatArray,
+    cfg: VisionConfig,
+    prior: Prior | None = None,
+) -> Detection:
+    """Find the chessboard's inner corners in ``image`` within a bounded time.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3|4) array
+        The frame (grey or BGR[A], 8- or 16-bit).
+    pattern : (nx, ny)
+        Inner corners per row and per column (OpenCV's ``patternSize``), e.g. (7, 5).
+    corners_W : (nx * ny, 3) [m]
+        World coordinates of the inner corners (:func:`pipeline.camera.board_corners_W`), used
+        to predict the footprint from ``prior``.
+    cfg : VisionConfig
+        Budget, scales, margins and thresholds.
+    prior : Prior, optional
+        Predicted camera pose and K; without it the whole frame is searched.
+
+    Returns
+    -------
+    Detection
+        ``found`` with (nx * ny, 2) full-resolution corners [px] in canonical chirality, or the
+        reason why not; ``detect_ms`` includes the colour conversion.
+    """
+    t0 = time.perf_counter()
+    gray = to_gray(image)
+    H, W = gray.shape
+    stages: dict[str, float] = {}
+    full_roi = (0, 0, W, H)
+    full_scale = max(1.0, W / cfg.search_width_px)
+    attempts: list[tuple[tuple[int, int, int, int], float]] = []
+    if prior is not None:
+        roi, square_px = predicted_roi(prior, corners_W, W, H, cfg.roi_margin_frac)
+        if roi is None and prior.confident:
+            return Detection(False, "out_of_view", _ms(t0), stages_ms=stages)
+        if roi is not None:
+            scale = float(np.clip(square_px / cfg.target_square_px, 1.0, full_scale))
+            attempts.append((roi, scale))
+    if not attempts or attempts[0][0] != full_roi:
+        attempts.append((full_roi, full_scale))
+    reason, corners, n_x = "no_board", None, 0
+    roi, scale = attempts[0]
+    for k, (roi, scale) in enumerate(attempts):
+        if k > 0 and _ms(t0) > 0.5 * cfg.budget_ms:
+            reason = "budget"
+            break
+        reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, t0, stages)
+        if reason in ("ok", "budget"):
+            break
+    return Detection(reason == "ok", reason, _ms(t0), corners, roi, scale, n_x, stages)

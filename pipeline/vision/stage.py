@@ -1,0 +1,244 @@
+"""The ``detect`` stage: every ``cam0`` frame → board detection → PnP → ``vision/poses.csv``.
+
+``python -m pipeline detect --run DIR [--calibration FILE] [--config FILE]``
+
+- **Intrinsics**: from ``--calibration`` (the calibrate stage's ``calibration.yaml``), else
+  from ``cam0/sensor.yaml`` (the renderer's exact K), else the exact K of the run's camera at the
+  frames' resolution. The choice is logged and returned.
+- **Prior** for the search region: the pose of the previous successful detection, held
+  constant, for ``vision.prior_max_age_s``; older or none ⇒ whole-frame search. The stage is
+  offline and uses no estimator output, so its result does not depend on which estimator runs.
+- **Timing**: ``detect_ms`` is the wall time of :func:`detect_board` (after the PNG is
+  decoded), ``pnp_ms`` that of :func:`solve_board_pose`; OpenCV runs single-threaded here.
+- **Bad frames** never stop the stage: a missing file ⇒ ``missing_frame``, an undecodable one or
+  one of another resolution ⇒ ``corrupt_frame``. A run whose frames were never rendered
+  (no image at all) still gets a complete ``poses.csv`` with every row ``missing_frame``, and
+  the result says that vision was skipped, so estimators run MEMS-only.
+- A run without ``mav0/cam0/data.csv`` is a user error (one line, exit code 2).
+
+Beside ``poses.csv`` the stage writes ``vision/corners.csv``: the 35 detected corners [px] of
+each found frame, in :func:`pipeline.camera.board_corners_W` order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+from pipeline.config import DEFAULT_CONFIG, Config, VisionConfig, config_from_dict, load_config
+from pipeline.configio import deep_merge, load_yaml
+from pipeline.errors import InputError
+from pipeline.geometry import FloatArray
+from pipeline.rundir import RunPaths, read_cam_index, read_run_config, write_text_atomic
+from pipeline.vision.calibration_file import read_calibration
+from pipeline.vision.detect import Prior, detect_board
+from pipeline.vision.pnp import solve_board_pose
+from pipeline.vision.poses import PoseRow, poses_path, write_poses
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DetectResult:
+    """Summary of one detect run."""
+
+    poses_csv: Path
+    n_frames: int  # rows of cam0/data.csv
+    n_images: int  # frames with an image file
+    n_found: int
+    intrinsics_source: str  # calibration file, cam0/sensor.yaml, or config
+    detect_ms_p50: float
+    detect_ms_p99: float
+
+    @property
+    def skipped(self) -> bool:
+        """True when the run has no rendered frame at all (vision skipped)."""
+        return self.n_images == 0
+
+
+def run_config(paths: RunPaths) -> Config:
+    """The run's stored config, with sections added since it was written taken from defaults."""
+    meta = read_run_config(paths)
+    merged = deep_merge(load_yaml(DEFAULT_CONFIG), meta["config"])
+    return config_from_dict(merged, str(paths.config))
+
+
+def _sensor_yaml_K(paths: RunPaths) -> tuple[FloatArray, tuple[int, int]] | None:
+    if not paths.cam_sensor.is_file():
+        return None
+    try:
+        data = yaml.safe_load(paths.cam_sensor.read_text())
+        fx, fy, cx, cy = (float(v) for v in data["intrinsics"])
+        w, h = (int(v) for v in data["resolution"])
+    except (yaml.YAMLError, KeyError, TypeError, ValueError):
+        raise InputError(f"{paths.cam_sensor}: malformed camera description") from None
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]), (w, h)
+
+
+def _first_image_size(files: list[Path]) -> tuple[int, int] | None:
+    for f in files:
+        if f.is_file():
+            img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+            if img is not None:
+                return img.shape[1], img.shape[0]
+    return None
+
+
+def detect_run(
+    run_dir: Path,
+    vision: VisionConfig | None = None,
+    calibration: Path | None = None,
+    *,
+    progress: bool = True,
+) -> DetectResult:
+    """Detect the board in every frame of ``run_dir`` and write ``vision/poses.csv``.
+
+    Parameters
+    ----------
+    run_dir : Path
+        Run directory with ``config.yaml`` and ``mav0/cam0/data.csv`` (frames in
+        ``mav0/cam0/data/``).
+    vision : VisionConfig, optional
+        Detection settings (default: ``configs/default.yaml``'s ``vision``).
+    calibration : Path, optional
+        ``calibration.yaml`` whose fitted K (and distortion) to use.
+
+    Raises
+    ------
+    InputError
+        No ``cam0/data.csv`` or ``config.yaml``, a malformed index, or a calibration for another
+        resolution than the frames'.
+    """
+    paths = RunPaths(Path(run_dir))
+    if not paths.cam.is_file():
+        raise InputError(f"{paths.root}: no mav0/cam0/data.csv: not a run with camera frames")
+    vision = load_config().vision if vision is None else vision
+    cfg = run_config(paths)
+    cam_t, names = read_cam_index(paths.cam)
+    files = [paths.cam_frames / n for n in names]
+    size = _first_image_size(files)
+    dist: FloatArray | None = None
+    K: FloatArray | None = None
+    source = "none (no frames)"
+    if calibration is not None:
+        cal = read_calibration(calibration)
+        K, dist, source = cal.K, cal.dist, str(calibration)
+        if size is not None and size != (cal.width_px, cal.height_px):
+            raise InputError(
+                f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "
+                f"frames are {size[0]}x{size[1]}"
+            )
+    elif size is not None:
+        from_sensor = _sensor_yaml_K(paths)
+        if from_sensor is not None and from_sensor[1] == size:
+            K, source = from_sensor[0], str(paths.cam_sensor)
+        else:
+            K, source = intrinsics(cfg.camera, *size).K, "config (exact K)"
+    log.info("%s: intrinsics from %s", paths.root, source)
+
+    corners_W = board_corners_W(cfg.board)
+    pattern = cfg.board.inner_corners
+    T_BC = T_B_C(cfg.camera)
+    rows: list[PoseRow] = []
+    corner_lines = [
+        ",".join(
+            ["#timestamp [ns]"] + [f"{a}_{k} [px]" for k in range(len(corners_W)) for a in "uv"]
+        )
+    ]
+    last: tuple[int, FloatArray] | None = None  # (timestamp, T_W_C) of the last success
+    n_images = 0
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        for t, f in tqdm(
+            list(zip(cam_t, files)), desc="detect", unit="frame", disable=not progress
+        ):
+            t = int(t)
+            if not f.is_file():
+                rows.append(PoseRow(t, False, "missing_frame"))
+                continue
+            n_images += 1
+            img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+            if img is None or size is None or (img.shape[1], img.shape[0]) != size or K is None:
+                rows.append(PoseRow(t, False, "corrupt_frame"))
+                continue
+            prior = None
+            if last is not None and (t - last[0]) * 1e-9 <= vision.prior_max_age_s:
+                prior = Prior(last[1], K)
+            det = detect_board(img, pattern, corners_W, vision, prior)
+            if not det.found or det.corners_px is None:
+                rows.append(PoseRow(t, False, det.reason, det.detect_ms))
+                continue
+            t0 = time.perf_counter()
+            pose = solve_board_pose(
+                det.corners_px, corners_W, K, T_BC, dist=dist, method=vision.pnp_method,
+                prior_T_W_C=None if prior is None else prior.T_W_C,
+                ambiguity_ratio=vision.ambiguity_ratio,
+            )  # fmt: skip
+            pnp_ms = (time.perf_counter() - t0) * 1e3
+            n = len(det.corners_px)
+            if not pose.reproj_rms_px <= vision.reproj_max_px:
+                rows.append(
+                    PoseRow(t, False, "reproj", det.detect_ms, pnp_ms, n, pose.reproj_rms_px)
+                )
+                continue
+            p, q = pose.p_WB, pose.q_WB
+            rows.append(PoseRow(t, True, "ok", det.detect_ms, pnp_ms, n, pose.reproj_rms_px,
+                                (p[0], p[1], p[2]), (q[0], q[1], q[2], q[3])))  # fmt: skip
+            last = (t, pose.T_W_C)
+            ordered = _board_order(det.corners_px, pose.T_W_C, corners_W, K)
+            corner_lines.append(str(t) + "," + ",".join(f"{v:.4f}" for v in ordered.ravel()))
+    finally:
+        cv2.setNumThreads(threads)
+
+    out = poses_path(paths)
+    write_poses(out, rows)
+    write_text_atomic(out.with_name("corners.csv"), "\n".join(corner_lines) + "\n")
+    times = np.array([r.detect_ms for r in rows if np.isfinite(r.detect_ms)])
+    n_found = sum(r.found for r in rows)
+    if n_images == 0:
+        log.warning("%s: no rendered frames: vision skipped (every row missing_frame)", paths.root)
+    return DetectResult(
+        out, len(rows), n_images, n_found, source,
+        float(np.percentile(times, 50)) if len(times) else float("nan"),
+        float(np.percentile(times, 99)) if len(times) else float("nan"),
+    )  # fmt: skip
+
+
+def _board_order(
+    corners_px: FloatArray, T_W_C: FloatArray, corners_W: FloatArray, K: FloatArray
+) -> FloatArray:
+    """Corners reordered to ``corners_W`` order (undo the 180° ambiguity the pose resolved)."""
+    uv = project(K, T_W_C, corners_W)
+    direct = np.nanmean(np.linalg.norm(uv - corners_px, axis=1))
+    flipped = np.nanmean(np.linalg.norm(uv - corners_px[::-1], axis=1))
+    return corners_px if direct <= flipped else corners_px[::-1]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", required=True, type=Path, help="run directory with rendered frames")
+    p.add_argument("--calibration", type=Path, help="calibration.yaml from the calibrate stage")
+    p.add_argument("--config", type=Path, help="YAML overlaying configs/default.yaml (vision: ...)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    res = detect_run(args.run, load_config(args.config).vision, args.calibration,
+                     progress=not args.no_progress)  # fmt: skip
+    if res.skipped:
+        print(f"{res.poses_csv}: the run has no rendered frames: vision skipped, "
+              f"all {res.n_frames} rows written as missing_frame (render it first)")  # fmt: skip
+        return 0
+    print(f"{res.poses_csv}: board found in {res.n_found}/{res.n_frames} frames "
+          f"({res.n_images} images); detection p50 {res.detect_ms_p50:.1f} ms, "
+          f"p99 {res.detect_ms_p99:.1f} ms; intrinsics from {res.intrinsics_source}")  # fmt: skip
+    return 0
