@@ -102,6 +102,7 @@ class EkfModel:
     use_vision: bool
     use_gps: bool
     use_magnetometer: bool
+    truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
 
 
 def ekf_model(cfg: Config, use_vision: bool) -> EkfModel:
@@ -171,41 +172,13 @@ class EkfResult:
     n_mag_rejected: int
 
 
-def propagate(
-    model: EkfModel,
-    x: NominalState,
-    P: FloatArray,
-    gyro_B: FloatArray,
-    accel_B: FloatArray,
-) -> tuple[NominalState, FloatArray]:
-    """One IMU step: nominal state and covariance from step k-1 to k.
+_DIAG = np.diag_indices(N_ERR)
 
-    Parameters
-    ----------
-    gyro_B, accel_B : (3,)
-        The step's angular rate [rad/s] and specific force [m/s²] (the trapezoidal mean of the
-        samples stamped k-1 and k), biases not yet removed.
-    """
+
+def process_noise(model: EkfModel) -> FloatArray:
+    """Diagonal of the discrete process noise ``Q_d`` per step (see the module docstring)."""
     dt = model.dt_s
-    w = gyro_B - x.b_g
-    a = accel_B - x.b_a
-    dq = quat_from_rotvec(w * dt)
-    q = quat_normalize(quat_mul(x.q_WB, dq))
-    R_mid = quat_to_rotmat(quat_mul(x.q_WB, quat_from_rotvec(0.5 * w * dt)))
-    a_W = R_mid @ a
-    a_W[2] -= model.gravity_m_s2
-    p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
-    v = x.v_W + a_W * dt
-    R = quat_to_rotmat(x.q_WB)
-    F = np.zeros((N_ERR, N_ERR))
-    F[P_, V_] = np.eye(3)
-    F[V_, TH] = -R @ skew(a)
-    F[V_, BA] = -R
-    F[TH, TH] = -skew(w)
-    F[TH, BG] = -np.eye(3)
-    Fdt = F * dt
-    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
-    q_diag = np.concatenate(
+    return np.concatenate(
         [
             np.zeros(3),
             np.full(3, (model.accel_std * dt) ** 2),
@@ -215,9 +188,60 @@ def propagate(
             np.full(3, model.mag_bias_rw**2 * dt),
         ]
     )
+
+
+def propagate(
+    model: EkfModel,
+    x: NominalState,
+    P: FloatArray,
+    gyro_B: FloatArray,
+    accel_B: FloatArray,
+    q_diag: FloatArray,
+) -> tuple[NominalState, FloatArray]:
+    """One IMU step: nominal state and covariance from step k-1 to k.
+
+    Parameters
+    ----------
+    gyro_B, accel_B : (3,)
+        The step's angular rate [rad/s] and specific force [m/s²] (the trapezoidal mean of the
+        samples stamped k-1 and k), biases not yet removed.
+    q_diag : (18,)
+        ``process_noise(model)``.
+    """
+    dt = model.dt_s
+    w = gyro_B - x.b_g
+    a = accel_B - x.b_a
+    q = quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(w * dt)))
+    R = quat_to_rotmat(x.q_WB)
+    # R at mid-step, R Exp(ω Δt/2) ≈ R (I + [ω Δt/2]×): the dropped term is O(|ω Δt|²/8) ≤ 1e-5.
+    a_W = R @ (a + 0.5 * dt * (skew(w) @ a))
+    a_W[2] -= model.gravity_m_s2
+    p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
+    v = x.v_W + a_W * dt
+    F = np.zeros((N_ERR, N_ERR))
+    F[P_, V_] = np.eye(3)
+    F[V_, TH] = -R @ skew(a)
+    F[V_, BA] = -R
+    F[TH, TH] = -skew(w)
+    F[TH, BG] = -np.eye(3)
+    Fdt = F * dt
+    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
     P_new = Phi @ P @ Phi.T
-    P_new[np.diag_indices(N_ERR)] += q_diag
+    P_new[_DIAG] += q_diag
     return NominalState(p, v, q, x.b_g, x.b_a, x.b_m), P_new
+
+
+def inv3(S: FloatArray) -> FloatArray:
+    """Inverse of a 3x3 matrix by the adjugate (cheaper than LAPACK at 100 Hz)."""
+    (a, b, c), (d, e, f), (g, h, i) = S.tolist()
+    adj = np.array(
+        [
+            [e * i - f * h, c * h - b * i, b * f - c * e],
+            [f * g - d * i, a * i - c * g, c * d - a * f],
+            [d * h - e * g, b * g - a * h, a * e - b * d],
+        ]
+    )
+    return adj / (a * adj[0, 0] + b * adj[1, 0] + c * adj[2, 0])
 
 
 def update(
@@ -245,11 +269,12 @@ def update(
     -------
     x, P, accepted
     """
-    S = H @ P @ H.T + R_meas
-    S_inv_r = np.linalg.solve(S, residual)
-    if float(residual @ S_inv_r) > gate_chi2:
+    PHt = P @ H.T
+    S = H @ PHt + R_meas
+    S_inv = inv3(S) if S.shape == (3, 3) else np.linalg.inv(S)
+    if float(residual @ S_inv @ residual) > gate_chi2:
         return x, P, False
-    K = np.linalg.solve(S, H @ P).T  # P Hᵀ S⁻¹ (S symmetric)
+    K = PHt @ S_inv
     dx = K @ residual
     IKH = np.eye(N_ERR) - K @ H
     P = IKH @ P @ IKH.T + K @ R_meas @ K.T
@@ -280,7 +305,7 @@ def initial_state(
 ) -> tuple[NominalState, FloatArray]:
     """Initial nominal state and covariance (see the module docstring, "Initialisation")."""
     z3 = np.zeros(3)
-    sd_p, sd_v, sd_th = 1e-3, 1e-3, 1e-3
+    sd_p, sd_v, sd_th = model.truth_init_std
     if model.initialisation == "truth":
         p0, v0, q0 = (np.asarray(a, float) for a in truth0)
     else:
@@ -353,6 +378,7 @@ def run_ekf(
             len(log.gps_timestamps_ns)
         )
     g3, g6 = _gate(model, 3), _gate(model, 6)
+    q_diag = process_noise(model)
     H_vis = np.zeros((6, N_ERR))
     H_vis[0:3, P_] = np.eye(3)
     H_vis[3:6, TH] = np.eye(3)
@@ -374,7 +400,7 @@ def run_ekf(
         if k > 0:
             gyro = 0.5 * (log.gyro_B[k - 1] + log.gyro_B[k])
             accel = 0.5 * (log.accel_B[k - 1] + log.accel_B[k])
-            x, P = propagate(model, x, P, gyro, accel)
+            x, P = propagate(model, x, P, gyro, accel, q_diag)
             if model.use_magnetometer:
                 m_B = quat_to_rotmat(x.q_WB).T @ model.mag_field_W_mG
                 H_mag[:, TH] = skew(m_B)

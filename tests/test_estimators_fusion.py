@@ -1,0 +1,184 @@
+"""Hybrid (paper eqs. 17-18) and error-state EKF: exact replacement, convergence, NEES."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.config import Config
+from pipeline.errors import InputError
+from pipeline.estimators.common import SensorLog, read_sensor_log
+from pipeline.estimators.conventional import MemsState, mems_model, mems_step, run_conventional
+from pipeline.estimators.ekf import attitude_residual, ekf_model, run_ekf
+from pipeline.estimators.hybrid import frame_steps, run_hybrid
+from pipeline.estimators.vision_input import VisionPoses, synthesize_vision_poses
+from pipeline.geometry import quat_from_rotvec, quat_mul, quat_to_rotmat
+from pipeline.metrics import chi2_interval, nees
+from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.simulate import simulate
+from tests.conftest import noise_free
+
+
+@pytest.fixture(scope="module")
+def hover_run(tmp_path_factory, cfg):
+    d = tmp_path_factory.mktemp("fusion") / "hover"
+    simulate(cfg, "hover", d, 4.0, progress=False)
+    paths = RunPaths(d)
+    return paths, read_groundtruth(paths), read_sensor_log(paths), read_cam_index(paths.cam)[0]
+
+
+def with_vision_noise(cfg: Config, pos_m: float, att_rad: float) -> Config:
+    e = cfg.estimators
+    sv = dataclasses.replace(e.synthetic_vision, position_std_m=pos_m, attitude_std_rad=att_rad)
+    return dataclasses.replace(cfg, estimators=dataclasses.replace(e, synthetic_vision=sv))
+
+
+def test_hybrid_replaces_exactly_on_found_frames(cfg, hover_run):
+    _, gt, log, frame_t = hover_run
+    vis = synthesize_vision_poses(cfg, gt, frame_t, np.random.default_rng(3))
+    found = vis.found.copy()
+    found[1::3] = False  # some frames without the board
+    vis = dataclasses.replace(vis, found=found)
+    x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
+    model = mems_model(cfg)
+    est = run_hybrid(model, log, vis, *x0)
+    steps = frame_steps(log.timestamps_ns, vis.timestamps_ns)
+    for j, k in enumerate(steps):
+        if found[j]:
+            assert np.array_equal(est.p_W[k], vis.p_WB[j]) and np.array_equal(
+                est.q_WB[k], vis.q_WB[j]
+            )
+            # paper eq. 17-18: the next step integrates from the image's pose, MEMS velocity kept
+            if k + 1 < len(est.timestamps_ns):
+                prev = MemsState(vis.p_WB[j], est.v_W[k], vis.q_WB[j])
+                nxt = mems_step(
+                    model, prev, log.gyro_B[k + 1], log.accel_B[k + 1], log.mag_B[k + 1]
+                )
+                assert np.array_equal(est.p_W[k + 1], nxt.p_W)
+                assert np.array_equal(est.q_WB[k + 1], nxt.q_WB)
+        elif k > 0:
+            assert not np.array_equal(est.p_W[k], vis.p_WB[j])
+
+
+def test_hybrid_without_vision_is_conventional(cfg, hover_run):
+    _, gt, log, frame_t = hover_run
+    vis = synthesize_vision_poses(cfg, gt, frame_t, np.random.default_rng(3))
+    vis = dataclasses.replace(vis, found=np.zeros_like(vis.found))
+    x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
+    h = run_hybrid(mems_model(cfg), log, vis, *x0)
+    c = run_conventional(mems_model(cfg), log, *x0)
+    assert np.array_equal(h.p_W, c.p_W) and np.array_equal(h.q_WB, c.q_WB)
+
+
+def test_frame_off_the_imu_clock_is_refused():
+    with pytest.raises(InputError, match="not on the IMU clock"):
+        frame_steps(np.arange(10) * 10, np.array([0, 15]))
+
+
+def test_ekf_converges_to_truth_on_noise_free_data(cfg, tmp_path):
+    quiet = with_vision_noise(noise_free(cfg), 0.0, 0.0)
+    d = tmp_path / "quiet"
+    simulate(quiet, "hover", d, 6.0, progress=False)
+    paths = RunPaths(d)
+    gt, log = read_groundtruth(paths), read_sensor_log(paths)
+    vis = synthesize_vision_poses(quiet, gt, read_cam_index(paths.cam)[0], np.random.default_rng(0))
+    # The filter keeps the noisy default model; it starts 0.3 m, 0.2 m/s and 0.05 rad off.
+    model = dataclasses.replace(ekf_model(cfg, True), truth_init_std=(0.5, 0.5, 0.1))
+    q0 = quat_mul(gt.q_WB[0], quat_from_rotvec([0.03, -0.02, 0.05]))
+    res = run_ekf(model, log, vis, gt.p_W[0] + [0.3, -0.2, 0.1], gt.v_W[0] + 0.2, q0)
+    e = res.estimate
+    assert res.n_vision_rejected == 0
+    assert np.linalg.norm(e.p_W[-1] - gt.p_W[-1]) < 1e-4
+    assert np.linalg.norm(e.v_W[-1] - gt.v_W[-1]) < 1e-3
+    assert np.linalg.norm(attitude_residual(e.q_WB[-1], gt.q_WB[-1])) < 1e-4
+    assert np.linalg.norm(res.b_g[-1]) < 1e-4  # true biases are zero
+
+
+def stationary_log(cfg: Config, n: int, rng: np.random.Generator) -> tuple[SensorLog, VisionPoses]:
+    """A vehicle at rest at (0, 0, 3) m, level: IMU/mag/GPS per the sensor model, vision poses."""
+    s, dt = cfg.sensors, cfg.sim.dt_s
+    t = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
+
+    def sense(true, noise):
+        b0 = rng.uniform(-1, 1, 3) * noise.initial_bias_max_frac * noise.noise_std
+        walk = np.cumsum(rng.standard_normal((n, 3)) * noise.bias_drift * np.sqrt(dt), axis=0)
+        return true + b0 + walk - walk[0] + rng.standard_normal((n, 3)) * noise.noise_std
+
+    g = cfg.vehicle.gravity_m_s2
+    accel = sense(np.tile([0.0, 0.0, g], (n, 1)), s.accel)
+    gyro = sense(np.zeros((n, 3)), s.gyro)
+    mag = sense(np.tile(s.mag_field_W_mG, (n, 1)), s.mag)
+    every = int(round(1 / (s.gps.rate_hz * dt)))
+    tg = t[::every]
+    gp = np.array([0, 0, 3.0]) + rng.standard_normal((len(tg), 3)) * s.gps.position_std_m
+    gv = rng.standard_normal((len(tg), 3)) * s.gps.velocity_std_m_s
+    log = SensorLog(t, gyro, accel, mag, tg, gp, gv)
+    e = cfg.estimators.ekf
+    tf = t[:: cfg.sim.camera_every_n_steps]
+    m = len(tf)
+    p = np.array([0, 0, 3.0]) + rng.standard_normal((m, 3)) * e.vision_position_std_m
+    q = quat_from_rotvec(rng.standard_normal((m, 3)) * e.vision_attitude_std_rad)
+    nan = np.full(m, np.nan)
+    vis = VisionPoses(tf, np.ones(m, bool), ("ok",) * m, nan, nan, np.full(m, 35), nan, p, q)
+    return log, vis
+
+
+def test_ekf_nees_is_consistent_monte_carlo(cfg):
+    """Average NEES over M independent runs lies in the χ²(M·d)/M 95 % interval (Bar-Shalom)."""
+    runs, n, dof = 10, 250, 6
+    model = ekf_model(cfg, True)
+    values = np.empty((runs, n))
+    for r in range(runs):
+        log, vis = stationary_log(cfg, n, np.random.default_rng(100 + r))
+        res = run_ekf(model, log, vis, np.array([0, 0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0]))
+        e_p = np.array([0, 0, 3.0]) - res.estimate.p_W
+        e_th = np.array([attitude_residual(q, [1.0, 0, 0, 0]) for q in res.estimate.q_WB])
+        idx = [0, 1, 2, 6, 7, 8]
+        values[r] = nees(np.hstack([e_p, e_th]), res.P[:, idx][:, :, idx])
+    avg = values[:, 50:].mean(axis=0)  # after the first 0.5 s
+    lo, hi = chi2_interval(dof, runs, 0.95)
+    inside = np.mean((avg >= lo) & (avg <= hi))
+    assert inside > 0.85, (inside, avg.mean())
+    assert 0.8 * dof < avg.mean() < 1.2 * dof
+
+
+def test_ekf_gates_a_vision_outlier(cfg):
+    log, vis = stationary_log(cfg, 200, np.random.default_rng(7))
+    p = vis.p_WB.copy()
+    p[10] += [0.5, 0.0, 0.0]  # a 0.5 m outlier at 1 s
+    vis = dataclasses.replace(vis, p_WB=p)
+    res = run_ekf(
+        ekf_model(cfg, True), log, vis, np.array([0, 0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0])
+    )
+    assert res.n_vision_rejected == 1
+    assert np.abs(res.estimate.p_W[:, 0]).max() < 0.02
+
+
+def test_gps_ekf_ignores_vision(cfg):
+    log, vis = stationary_log(cfg, 100, np.random.default_rng(8))
+    res = run_ekf(
+        ekf_model(cfg, False),
+        log,
+        vis,
+        np.array([0, 0, 3.0]),
+        np.zeros(3),
+        np.array([1.0, 0, 0, 0]),
+    )
+    assert res.n_vision_used == 0 and res.n_gps_used == 9
+
+
+def test_synthetic_vision_noise_and_visibility(cfg, hover_run):
+    _, gt, _, frame_t = hover_run
+    c = with_vision_noise(cfg, 0.002, 0.001)
+    vis = synthesize_vision_poses(c, gt, frame_t, np.random.default_rng(0))
+    assert vis.found.all()  # hover at 3 m: the board is in view
+    idx = frame_steps(gt.timestamps_ns, frame_t)
+    err = vis.p_WB - gt.p_W[idx]
+    assert 0.001 < np.std(err) < 0.003
+    # Far above the board, it is out of view.
+    far = dataclasses.replace(gt, p_W=gt.p_W + [20.0, 0, 0])
+    assert not synthesize_vision_poses(c, far, frame_t, np.random.default_rng(0)).found.any()
+    R = quat_to_rotmat(vis.q_WB[0])
+    assert np.allclose(R @ R.T, np.eye(3))
