@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
+import cv2
 import numpy as np
 
 from pipeline import metrics as M
@@ -152,25 +153,42 @@ def synthetic_poses_path(paths: RunPaths) -> Path:
     return paths.root / "vision" / "synthetic_poses.csv"
 
 
-def run_vision_stage(paths: RunPaths, cfg: Config, progress: bool) -> Path:
-    """Run calibration (cached) + detection + PnP on the run's frames; return ``poses.csv``.
+def cached_calibration(paths: RunPaths, cfg: Config, cache_dir: Path) -> Path | None:
+    """A cached rendered calibration for this run's camera at its frames' resolution, if any."""
+    from pipeline.vision.calibrate import calibration_key
 
-    Delegates to the vision stage's public function ``pipeline.vision.stage.run_vision``.
+    files = sorted(paths.cam_frames.glob("*.png"))
+    img = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE) if files else None
+    if img is None:
+        return None
+    for name, preset in cfg.render.presets.items():
+        if (preset.width_px, preset.height_px) != (img.shape[1], img.shape[0]):
+            continue
+        f = cache_dir / calibration_key(cfg, name, synthetic=False) / "calibration.yaml"
+        if f.is_file():
+            return f
+    return None
+
+
+def run_vision_stage(
+    paths: RunPaths, cfg: Config, progress: bool, calibration: Path | None, cache_dir: Path
+) -> tuple[Path, str]:
+    """Detection + PnP on the run's frames (pipeline.vision.stage); returns (poses.csv, intrinsics).
+
+    Intrinsics: ``calibration`` if given, else a cached calibration of this camera and
+    resolution (``python -m pipeline calibrate`` makes one), else the renderer's exact K.
     """
-    try:
-        from pipeline.vision import stage  # type: ignore[attr-defined]
-    except ImportError:
-        raise InputError(
-            f"{paths.root}: has frames but no vision/poses.csv, and the vision stage "
-            "(pipeline.vision.stage) is not available; use --vision synthetic or none"
-        ) from None
-    stage.run_vision(paths, cfg, progress=progress)
-    return vision_poses_path(paths)
+    from pipeline.vision.stage import detect_run
+
+    cal = calibration if calibration is not None else cached_calibration(paths, cfg, cache_dir)
+    res = detect_run(paths.root, cfg.vision, cal, progress=progress)
+    return res.poses_csv, res.intrinsics_source
 
 
 def load_vision(
-    paths: RunPaths, cfg: Config, gt: GroundTruth, mode: VisionMode, progress: bool
-) -> VisionInput:
+    paths: RunPaths, cfg: Config, gt: GroundTruth, mode: VisionMode, progress: bool,
+    calibration: Path | None = None, cache_dir: Path = Path("runs/calib"),
+) -> VisionInput:  # fmt: skip
     """Vision poses for the run according to ``mode`` (see the module docstring)."""
     if mode == "none":
         return VisionInput("none", None, "vision skipped (--vision none)")
@@ -194,7 +212,9 @@ def load_vision(
                 "none", None, "no rendered frames and no vision/poses.csv: vision skipped, "
                 "MEMS/GPS methods only (render the run, or use --vision synthetic)",
             )  # fmt: skip
-        csv = run_vision_stage(paths, cfg, progress)
+        csv, source = run_vision_stage(paths, cfg, progress, calibration, cache_dir)
+        msg = f"vision poses detected on the rendered frames now (intrinsics: {source})"
+        return VisionInput("poses.csv", read_vision_poses(csv), msg)
     return VisionInput("poses.csv", read_vision_poses(csv), f"vision poses from {csv.name}")
 
 
@@ -312,7 +332,7 @@ def vision_stats(v: VisionInput) -> dict[str, Any]:
 
 
 def timing_table(methods: dict[str, MethodResult], vision: VisionPoses | None) -> dict[str, float]:
-    """Table V: ms per iteration of image detection (per frame), MEMS, hybrid, and our filters.
+    """Table V: ms per iteration of image detection (per frame searched), MEMS, hybrid, filters.
 
     The hybrid's and the EKF's per-iteration time includes the vision work amortised over all
     steps (the paper: nine MEMS steps plus one step with detection, averaged). NaN where the
@@ -321,11 +341,10 @@ def timing_table(methods: dict[str, MethodResult], vision: VisionPoses | None) -
     n = len(methods["conventional"].estimate.timestamps_ns)
     det = math.nan
     vision_total_ms = math.nan
-    if vision is not None and len(vision.timestamps_ns):
-        per_frame = np.nan_to_num(vision.detect_ms, nan=math.nan) + np.nan_to_num(
-            vision.pnp_ms, nan=0.0
-        )
-        if np.all(np.isfinite(vision.detect_ms)):
+    if vision is not None:
+        ran = np.isfinite(vision.detect_ms)  # frames where detection ran (not missing/corrupt)
+        if np.any(ran):
+            per_frame = vision.detect_ms[ran] + np.nan_to_num(vision.pnp_ms[ran], nan=0.0)
             det = float(np.mean(per_frame))
             vision_total_ms = float(np.sum(per_frame))
     out = {"image_detection_ms": det, "mems_ms": methods["conventional"].ms_per_step}
@@ -513,7 +532,7 @@ def make_plots(
     """Write the figures into ``plot_dir`` (a fresh directory)."""
     from pipeline import plots
 
-    ests = {}
+    ests: dict[str, FloatArray] = {}
     for name, r in res_methods.items():
         m = r.metrics
         idx = M.match_timestamps(gt.timestamps_ns, r.estimate.timestamps_ns, name)
@@ -545,6 +564,7 @@ def contact_frames(
     )
     corners_W = board_corners_W(cfg.board)
     T_BC = T_B_C(cfg.camera)
+    detected = read_detected_corners(paths.root / "vision" / "corners.csv")
     tiles = []
     for j in pick:
         t = int(poses.timestamps_ns[j])
@@ -561,8 +581,25 @@ def contact_frames(
                 K, transform(quat_to_rotmat(poses.q_WB[j]), poses.p_WB[j]) @ T_BC, corners_W
             )
         label = f"{t * 1e-9:.1f} s: {poses.reason[j]}"
-        tiles.append(SheetFrame(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), label, uv_true, uv_vis, None))
+        rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        tiles.append(SheetFrame(rgb, label, uv_true, uv_vis, detected.get(t)))
     return tiles
+
+
+def read_detected_corners(path: Path) -> dict[int, FloatArray]:
+    """``vision/corners.csv`` (timestamp, u_0, v_0, ...) as {timestamp [ns]: (K, 2) [px]}."""
+    out: dict[int, FloatArray] = {}
+    if not path.is_file():
+        return out
+    for line in path.read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split(",")
+        try:
+            out[int(parts[0])] = np.array([float(v) for v in parts[1:]]).reshape(-1, 2)
+        except ValueError:
+            continue  # a malformed line only loses its overlay on the contact sheet
+    return out
 
 
 def evaluate(
@@ -572,6 +609,8 @@ def evaluate(
     config_path: Path | None = None,
     progress: bool = True,
     plots: bool = True,
+    calibration: Path | None = None,
+    calib_cache: Path = Path("runs/calib"),
 ) -> EvaluationResult:
     """Evaluate one run directory; write estimates, ``metrics.json``, ``report.md``, ``plots/``.
 
@@ -588,7 +627,7 @@ def evaluate(
     traj = str(run_info.get("trajectory", "unknown"))
     gt = read_groundtruth(paths)
     sensor_log = read_sensor_log(paths)
-    vis = load_vision(paths, cfg, gt, vision, progress)
+    vis = load_vision(paths, cfg, gt, vision, progress, calibration, calib_cache)
     notes: list[str] = []
     if vis.poses is not None and vis.poses.n_found == 0:
         notes.append(
@@ -658,13 +697,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--config", type=Path, help="YAML overlaying the run's config (e.g. EKF noise)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--calibration", type=Path, help="calibration.yaml for detection (default: cached)"
+    )
+    p.add_argument("--calib-cache", type=Path, default=Path("runs/calib"), help="calibration cache")
 
 
 def run_cli(args: argparse.Namespace) -> int:
     try:
         res = evaluate(
-            args.run, vision=args.vision, config_path=args.config, plots=not args.no_plots
-        )
+            args.run, vision=args.vision, config_path=args.config, plots=not args.no_plots,
+            calibration=args.calibration, calib_cache=args.calib_cache,
+        )  # fmt: skip
     except UserError:
         raise
     print(f"{res.run_dir}: {res.vision.message}")

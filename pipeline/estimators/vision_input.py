@@ -1,6 +1,7 @@
-"""Vision poses as the estimators consume them: ``vision/poses.csv``, read strictly.
+"""Vision poses as the estimators consume them: ``vision/poses.csv``, and synthetic ones.
 
-One row per ``cam0`` frame, written by the vision stage (pipeline/vision/) with this header::
+One row per ``cam0`` frame, written and read by the vision stage (pipeline/vision/poses.py) with
+this header::
 
     #timestamp [ns],found,reason,detect_ms,pnp_ms,n_corners,reproj_rms_px,
     p_WB_x [m],p_WB_y [m],p_WB_z [m],q_WB_w [],q_WB_x [],q_WB_y [],q_WB_z []
@@ -17,7 +18,6 @@ and for ``evaluate --vision synthetic`` while no rendered frames exist; the repo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,95 +26,45 @@ from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.geometry import (
-    FloatArray,
     quat_from_rotvec,
     quat_mul,
     quat_normalize,
     quat_to_rotmat,
     transform,
 )
-from pipeline.rundir import GroundTruth, check_timestamps, write_text_atomic
+from pipeline.rundir import GroundTruth
+from pipeline.vision.poses import PoseRow, VisionPoses, read_poses, write_poses
 
-POSES_HEADER = (
-    "#timestamp [ns]", "found", "reason", "detect_ms", "pnp_ms", "n_corners", "reproj_rms_px",
-    "p_WB_x [m]", "p_WB_y [m]", "p_WB_z [m]",
-    "q_WB_w []", "q_WB_x []", "q_WB_y []", "q_WB_z []",
-)  # fmt: skip
-
-
-@dataclass(frozen=True)
-class VisionPoses:
-    """Per-frame output of the vision stage (one entry per ``cam0`` frame)."""
-
-    timestamps_ns: np.ndarray  # (F,) int64, strictly increasing
-    found: np.ndarray  # (F,) bool
-    reason: tuple[str, ...]  # (F,) "ok" or why the board was not found
-    detect_ms: FloatArray  # (F,) detection time [ms] (NaN if not measured)
-    pnp_ms: FloatArray  # (F,) PnP time [ms] (NaN if not run)
-    n_corners: np.ndarray  # (F,) int, corners found
-    reproj_rms_px: FloatArray  # (F,) PnP reprojection RMS [px] (NaN if not found)
-    p_WB: FloatArray  # (F, 3) body position in W [m], NaN if not found
-    q_WB: FloatArray  # (F, 4) body attitude wxyz, NaN if not found
-
-    @property
-    def n_found(self) -> int:
-        return int(np.count_nonzero(self.found))
+__all__ = ["VisionPoses", "read_vision_poses", "synthesize_vision_poses", "write_vision_poses"]
 
 
 def read_vision_poses(path: Path) -> VisionPoses:
-    """Read ``vision/poses.csv`` (InputError if missing, malformed or unsorted)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: file not found")
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    if not lines or lines[0].split(",") != list(POSES_HEADER):
-        raise InputError(f"{path}: expected header {','.join(POSES_HEADER)}")
-    rows = [ln.split(",") for ln in lines[1:]]
-    for n, r in enumerate(rows, start=2):
-        if len(r) != len(POSES_HEADER):
-            raise InputError(
-                f"{path}: line {n}: expected {len(POSES_HEADER)} columns, found {len(r)}"
-            )
-    try:
-        t = np.array([int(r[0]) for r in rows], dtype=np.int64)
-        found = np.array([int(r[1]) for r in rows], dtype=np.int64)
-        num = np.array([[float(x) for x in (r[3:5] + r[6:])] for r in rows]).reshape(-1, 10)
-        n_corners = np.array([int(r[5]) for r in rows], dtype=np.int64)
-    except ValueError as e:
-        raise InputError(f"{path}: non-numeric value ({e})") from None
-    if np.any((found != 0) & (found != 1)):
-        raise InputError(f"{path}: 'found' must be 0 or 1")
-    check_timestamps(t, path)
-    f = found.astype(bool)
-    pose = num[:, 3:10]
-    if np.any(~np.isfinite(pose[f])):
-        raise InputError(f"{path}: a found frame has a non-finite pose")
-    q = pose[:, 3:7].copy()
-    q[f] = quat_normalize(q[f])
-    reason = tuple(r[2].strip() for r in rows)
-    return VisionPoses(t, f, reason, num[:, 0], num[:, 1], n_corners, num[:, 2], pose[:, 0:3], q)
-
-
-def format_vision_poses(poses: VisionPoses) -> str:
-    """CSV text of ``poses`` in the ``vision/poses.csv`` layout (round-trip float precision)."""
-    out = [",".join(POSES_HEADER)]
-    for k in range(len(poses.timestamps_ns)):
-        vals = [poses.detect_ms[k], poses.pnp_ms[k]]
-        tail = [poses.reproj_rms_px[k], *poses.p_WB[k], *poses.q_WB[k]]
-        out.append(
-            ",".join(
-                [str(int(poses.timestamps_ns[k])), str(int(poses.found[k])), poses.reason[k]]
-                + [repr(float(v)) for v in vals]
-                + [str(int(poses.n_corners[k]))]
-                + [repr(float(v)) for v in tail]
-            )
-        )
-    return "\n".join(out) + "\n"
+    """Read a ``vision/poses.csv`` (the vision stage's reader; InputError if malformed)."""
+    return read_poses(Path(path))
 
 
 def write_vision_poses(path: Path, poses: VisionPoses) -> None:
     """Write ``poses`` atomically in the ``vision/poses.csv`` layout."""
-    write_text_atomic(Path(path), format_vision_poses(poses))
+    rows = [
+        PoseRow(
+            int(poses.timestamps_ns[k]),
+            bool(poses.found[k]),
+            poses.reason[k],
+            float(poses.detect_ms[k]),
+            float(poses.pnp_ms[k]),
+            int(poses.n_corners[k]),
+            float(poses.reproj_rms_px[k]),
+            (float(poses.p_WB[k, 0]), float(poses.p_WB[k, 1]), float(poses.p_WB[k, 2])),
+            (
+                float(poses.q_WB[k, 0]),
+                float(poses.q_WB[k, 1]),
+                float(poses.q_WB[k, 2]),
+                float(poses.q_WB[k, 3]),
+            ),
+        )  # fmt: skip
+        for k in range(len(poses.timestamps_ns))
+    ]
+    write_poses(Path(path), rows)
 
 
 def synthesize_vision_poses(
@@ -169,7 +119,7 @@ def synthesize_vision_poses(
             q[j] = quat_normalize(quat_mul(gt.q_WB[k], quat_from_rotvec(noise_q)))
     nan = np.full(n, math.nan)
     n_corners = np.where(found, len(corners_W), 0)
-    reason = tuple("ok" if f else "not_in_view" for f in found)
+    reason = tuple("ok" if f else "out_of_view" for f in found)
     return VisionPoses(
         np.asarray(frame_timestamps_ns, dtype=np.int64).copy(), found, reason, nan, nan.copy(),
         n_corners, nan.copy(), p, q,
