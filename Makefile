@@ -47,6 +47,16 @@ $(SIM_RUN)/config.yaml: | setup
 simulate: setup
 	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force
 
+# The world and its renders (README "Rendering"). `make render` simulates $(SIM_RUN) if it does
+# not exist yet; RUN=DIR on the command line renders that run instead.
+SCENE ?= scenes/world.blend
+RENDER_RUN := $(if $(filter command line environment,$(origin RUN)),$(RUN),$(SIM_RUN))
+scene: setup
+	$(PY) -m blender.scene --out $(SCENE) $(CONFIG_ARG)
+
+render: $(RENDER_RUN)/config.yaml | setup
+	$(PY) -m blender.render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
+
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
 

@@ -6,8 +6,10 @@ failure, 130 interrupted.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from pipeline.errors import UserError
 
@@ -22,3 +24,26 @@ def run_user_errors(work: Callable[[], int]) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+@contextlib.contextmanager
+def native_output_silenced(*, stderr: bool = False) -> Iterator[None]:
+    """Silence what Blender's C code prints (file descriptor 1, and 2 if ``stderr``).
+
+    Blender logs every render tile and file read; the project's own messages go through Python
+    (tqdm and ``error: ...`` lines on stderr) outside this block.
+    """
+    fds = (1, 2) if stderr else (1,)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(fd) for fd in fds]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in fds:
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        for fd, keep in zip(fds, saved):
+            os.dup2(keep, fd)
+            os.close(keep)
+        os.close(devnull)

@@ -33,6 +33,7 @@ import OpenEXR
 from mathutils import Matrix, Quaternion
 from tqdm import tqdm
 
+from blender._cli import native_output_silenced, run_user_errors
 from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_record
 from pipeline import rundir
 from pipeline.config import CameraConfig, RenderPreset
@@ -80,6 +81,9 @@ def apply_preset(scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps
     r.use_persistent_data = True  # keep the BVH between frames: only the camera moves
     r.film_transparent = False
     r.dither_intensity = 0.0  # the 8-bit output is a pure function of the render
+    for prop in r.bl_rna.properties:  # no stamp metadata (date, render time) in the files
+        if prop.identifier.startswith("use_stamp"):
+            setattr(r, prop.identifier, False)
     c.samples = preset.samples
     c.use_adaptive_sampling = preset.adaptive_threshold > 0.0
     c.adaptive_threshold = preset.adaptive_threshold
@@ -155,21 +159,6 @@ def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan)
     scene.frame_set(1)
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence Blender's per-tile log lines (written by C code to file descriptor 1)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
 def _save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     """Save the current Render Result: 8-bit sRGB PNG, or a float multilayer EXR of all passes."""
     s = scene.render.image_settings
@@ -179,8 +168,28 @@ def _save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     else:
         s.media_type = "IMAGE"
         s.file_format, s.color_mode, s.color_depth, s.compression = "PNG", "RGB", "8", 15
-    with _quiet_stdout():
+    with native_output_silenced():
         bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_TEXT_CHUNKS = (b"tEXt", b"zTXt", b"iTXt")
+
+
+def strip_png_text(path: Path) -> None:
+    """Drop the text chunks of a PNG in place (Cycles stores its render and sync times there,
+    which would make identical renders differ byte for byte); pixels are untouched."""
+    data = path.read_bytes()
+    if not data.startswith(PNG_SIGNATURE):
+        raise RuntimeError(f"{path}: not a PNG file")
+    out, i = [PNG_SIGNATURE], len(PNG_SIGNATURE)
+    while i < len(data):
+        length = int.from_bytes(data[i : i + 4], "big")
+        chunk = data[i : i + 12 + length]
+        if chunk[4:8] not in PNG_TEXT_CHUNKS:
+            out.append(chunk)
+        i += 12 + length
+    path.write_bytes(b"".join(out))
 
 
 def read_depth_pass(path: Path) -> FloatArray:
@@ -215,7 +224,7 @@ def render_frame(
     pose_camera(scene, cam, frame)
     scene.cycles.seed = frame.cycles_seed
     t0 = time.perf_counter()
-    with _quiet_stdout():
+    with native_output_silenced():
         bpy.ops.render.render(write_still=False)
     seconds = time.perf_counter() - t0
     if frame.exr is not None:
@@ -225,6 +234,7 @@ def render_frame(
             write_depth_exr(tmp, read_depth_pass(layers))
     with rundir.atomic_path(frame.png) as tmp:
         _save_render(scene, tmp, exr=False)
+        strip_png_text(tmp)
     return seconds
 
 
@@ -336,8 +346,6 @@ def render_run(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m blender.render --run DIR [--quality NAME] [--scene FILE] [--threads N]``."""
-    from blender._cli import run_user_errors
-
     p = argparse.ArgumentParser(
         prog="python -m blender.render", description=__doc__.splitlines()[0]
     )

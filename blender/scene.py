@@ -27,6 +27,7 @@ from typing import Any
 
 import bpy
 
+from blender._cli import native_output_silenced, run_user_errors
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError, OutputError
@@ -358,7 +359,8 @@ def save_world(path: Path) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         bpy.context.preferences.filepaths.save_version = 0
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), compress=True, relative_remap=False)
+        with native_output_silenced():
+            bpy.ops.wm.save_as_mainfile(filepath=str(tmp), compress=True, relative_remap=False)
         os.replace(tmp, path)
     except (OSError, RuntimeError) as e:
         raise OutputError(f"{path}: cannot write the scene: {e}") from None
@@ -373,7 +375,8 @@ def open_world(path: Path) -> bpy.types.Scene:
     if not path.is_file():
         raise InputError(f"{path}: scene file not found (run `make scene`)")
     try:
-        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+        with native_output_silenced(stderr=True):
+            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     except RuntimeError as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else "unreadable"
         raise InputError(f"{path}: cannot open the scene ({first})") from None
@@ -388,8 +391,6 @@ def open_world(path: Path) -> bpy.types.Scene:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m blender.scene``: build the world from the config and save it."""
-    from blender._cli import run_user_errors
-
     p = argparse.ArgumentParser(prog="python -m blender.scene", description=__doc__.splitlines()[0])
     p.add_argument("--config", type=Path, help="YAML file overlaying configs/default.yaml")
     p.add_argument("--out", type=Path, default=DEFAULT_SCENE, help="the .blend to write")

@@ -130,6 +130,47 @@ def format_render_log(rows: dict[int, str]) -> str:
     return "\n".join([",".join(RENDER_LOG_HEADER)] + [rows[t] for t in sorted(rows)]) + "\n"
 
 
+def write_pose_run(
+    run_dir: Path, cfg: Config, p_W: FloatArray, q_WB: FloatArray, *, cycles_seed: int,
+    name: str = "poses",
+) -> rundir.RunPaths:  # fmt: skip
+    """Write a minimal run directory that renders one frame per given body pose.
+
+    The frames get timestamps ``k * cfg.sim.dt_ns``; velocities and biases are zero. This is
+    what stages that need renders of arbitrary poses (e.g. calibration) hand to
+    ``python -m blender.render --run DIR``: only ``config.yaml``, the ground truth and
+    ``cam0/data.csv`` are written.
+
+    Parameters
+    ----------
+    run_dir : Path
+        Directory to create (files inside are replaced).
+    cfg : Config
+        Resolved config (camera, board, world, presets).
+    p_W : (N, 3) array
+        Body positions in the world frame [m].
+    q_WB : (N, 4) array
+        Body attitudes, wxyz.
+    cycles_seed : int
+        Cycles seed of the run (``run.cycles_seed``).
+    name : str
+        Recorded as ``run.trajectory``.
+    """
+    p = np.asarray(p_W, dtype=np.float64).reshape(-1, 3)
+    q = np.asarray(q_WB, dtype=np.float64).reshape(-1, 4)
+    if len(p) != len(q) or len(p) == 0:
+        raise ValueError("p_W and q_WB must hold the same, non-zero number of poses")
+    paths = rundir.RunPaths(Path(run_dir))
+    t_ns = np.arange(len(p), dtype=np.int64) * cfg.sim.dt_ns
+    gt = np.hstack([p, q, np.zeros((len(p), 9))])
+    rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
+    rundir.write_cam_index(paths.cam, t_ns)
+    run = {"trajectory": name, "seed": cfg.seed, "cycles_seed": int(cycles_seed),
+           "n_frames": len(p)}  # fmt: skip
+    rundir.write_yaml_atomic(paths.config, {"run": run, "config": to_plain(cfg)})
+    return paths
+
+
 def _T_W_B(p_W: FloatArray, q_WB: FloatArray) -> FloatArray:
     return transform(quat_to_rotmat(q_WB), p_W)
 

@@ -1,0 +1,83 @@
+"""Helpers of the render tests: small run directories of chosen poses, corner detection."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pipeline.camera import T_B_C, board_corners_W
+from pipeline.config import Config
+from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat
+from pipeline.renderplan import write_pose_run
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def looking_at_board(
+    cfg: Config, euler321_deg: tuple[float, float, float], distance_m: float,
+    target_W: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """Body pose ``(p_W, q_WB)`` with attitude ``euler321_deg`` whose camera's optical axis
+    passes through ``target_W`` at ``distance_m``."""
+    q_WB = euler321_to_quat(*np.deg2rad(euler321_deg))
+    T_W_C = np.eye(4)
+    T_W_C[:3, :3] = quat_to_rotmat(q_WB) @ T_B_C(cfg.camera)[:3, :3]
+    c_W = np.asarray(target_W) - distance_m * T_W_C[:3, 2]
+    p_W = c_W - quat_to_rotmat(q_WB) @ T_B_C(cfg.camera)[:3, 3]
+    return p_W, q_WB
+
+
+def pose_run(run_dir: Path, cfg: Config, poses: list[tuple[FloatArray, FloatArray]],
+             cycles_seed: int = 1234) -> Path:  # fmt: skip
+    """Write a run directory with one frame per pose; returns it."""
+    p = np.array([pq[0] for pq in poses])
+    q = np.array([pq[1] for pq in poses])
+    write_pose_run(run_dir, cfg, p, q, cycles_seed=cycles_seed)
+    return run_dir
+
+
+def render_cli(*args: str, timeout_s: float = 300.0) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m blender.render ARGS`` in a subprocess (text output captured)."""
+    return subprocess.run(
+        [sys.executable, "-m", "blender.render", "--no-progress", *args],
+        cwd=ROOT, capture_output=True, text=True, timeout=timeout_s,
+    )  # fmt: skip
+
+
+def detect_corners(png: Path, pattern: tuple[int, int]) -> FloatArray | None:
+    """Chessboard inner corners (N, 2) [px] refined with cornerSubPix, or None."""
+    gray = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+    found, corners = cv2.findChessboardCorners(
+        gray, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    )
+    if not found:
+        return None
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+    refined = cv2.cornerSubPix(gray, corners, (4, 4), (-1, -1), criteria)
+    return refined.reshape(-1, 2).astype(np.float64)
+
+
+def match_orderings(
+    detected: FloatArray, truth: FloatArray, pattern: tuple[int, int]
+) -> FloatArray:
+    """``detected - truth`` for the grid labelling with the smallest error.
+
+    OpenCV lists the corners row by row but may start from any corner of the grid (the 7 x 5
+    board looks the same turned by 180°), so the four labellings of the grid are tried. Which
+    way up the board is seen is checked separately, from the colour of its squares.
+    """
+    cols, rows = pattern
+    grid = detected.reshape(rows, cols, 2)
+    options = [grid, grid[::-1], grid[:, ::-1], grid[::-1, ::-1]]
+    return min((g.reshape(-1, 2) - truth for g in options), key=lambda d: float(np.sum(d**2)))
+
+
+def board_truth_px(cfg: Config, K: FloatArray, T_W_C: FloatArray) -> FloatArray:
+    """Ground-truth inner corners projected to pixels (N, 2)."""
+    from pipeline.camera import project
+
+    return project(K, T_W_C, board_corners_W(cfg.board))

@@ -1,0 +1,239 @@
+"""The renderer: camera model, exported files, determinism, resumability, bad input."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pipeline.camera import T_B_C, intrinsics, project
+from pipeline.config import Config, load_config
+from pipeline.geometry import T_W_C_from_T_W_Cblender, euler321_to_quat, quat_to_rotmat, transform
+from pipeline.renderplan import plan_render, read_render_log
+from tests.renderutil import ROOT, looking_at_board, pose_run, render_cli
+
+pytestmark = pytest.mark.bpy
+
+QUALITY = "test"
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    """Every file under ``root`` with its content."""
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def two_frame_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run of two frames (nadir and oblique), rendered once with the ``test`` preset."""
+    from blender.render import render_run
+
+    cfg = load_config()
+    run = tmp_path_factory.mktemp("render") / "two"
+    poses = [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6), looking_at_board(cfg, (15, -10, 40), 2.2)]
+    pose_run(run, cfg, poses)
+    render_run(run, QUALITY, threads=2, progress=False)
+    return run
+
+
+def test_blender_camera_agrees_with_opencv_model() -> None:
+    """Blender's own projection of random points equals pipeline.camera.project."""
+    import bpy
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    from blender.render import apply_camera, apply_preset, blender_camera_pose
+    from blender.scene import CAMERA_NAME, build_world
+
+    cfg = load_config()
+    preset = cfg.preset(QUALITY)
+    scene = build_world(cfg)
+    apply_preset(scene, preset, threads=1, fps=100.0)
+    cam = scene.objects[CAMERA_NAME]
+    apply_camera(cam, cfg.camera)
+    K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = euler321_to_quat(*rng.uniform(-0.6, 0.6, 3))
+        T_W_C = transform(quat_to_rotmat(q), rng.uniform(-1, 1, 3) + [0, 0, 2.0])
+        cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
+        bpy.context.view_layer.update()
+        # Round trip of the one Blender <-> OpenCV conversion through Blender's matrices.
+        T_back = T_W_C_from_T_W_Cblender(np.array(cam.matrix_world))
+        np.testing.assert_allclose(T_back, T_W_C, atol=1e-6)
+        p_C = np.column_stack([rng.uniform(-0.3, 0.3, (20, 2)), rng.uniform(1, 3, 20)])
+        p_W = p_C @ T_W_C[:3, :3].T + T_W_C[:3, 3]
+        ndc = np.array([world_to_camera_view(scene, cam, Vector(p)) for p in p_W])
+        # Blender: (0, 0) is the bottom-left corner of the frame; OpenCV: centre of top-left px.
+        uv_blender = np.column_stack(
+            [ndc[:, 0] * K.width_px - 0.5, (1.0 - ndc[:, 1]) * K.height_px - 0.5]
+        )
+        np.testing.assert_allclose(uv_blender, project(K.K, T_W_C, p_W), atol=2e-3)
+
+
+def test_exported_intrinsics_and_extrinsics(two_frame_run: Path) -> None:
+    cfg = load_config()
+    preset = cfg.preset(QUALITY)
+    sensor = yaml.safe_load((two_frame_run / "mav0/cam0/sensor.yaml").read_text())
+    f_px = cfg.camera.focal_length_mm / cfg.camera.sensor_width_mm * preset.width_px
+    cu, cv = (preset.width_px - 1) / 2, (preset.height_px - 1) / 2
+    assert sensor["intrinsics"] == pytest.approx([f_px, f_px, cu, cv], abs=1e-12)
+    assert sensor["resolution"] == [preset.width_px, preset.height_px]
+    assert sensor["distortion_coefficients"] == [0.0, 0.0, 0.0, 0.0]
+    T_BS = np.array(sensor["T_BS"]["data"]).reshape(4, 4)
+    np.testing.assert_allclose(T_BS, T_B_C(cfg.camera), atol=1e-12)
+    record = yaml.safe_load((two_frame_run / "mav0/cam0/render.yaml").read_text())
+    assert record["quality"] == QUALITY and record["preset"]["samples"] == preset.samples
+
+
+def test_outputs_complete_and_depth_is_metric(two_frame_run: Path) -> None:
+    """Every frame has its PNG, depth EXR and log row; the nadir depth is the board distance."""
+    import cv2
+    import OpenEXR
+
+    plan = plan_render(two_frame_run, QUALITY)
+    assert plan.todo == []
+    log = read_render_log(plan.paths.render_log)
+    assert sorted(log) == [f.timestamp_ns for f in plan.frames]
+    img = cv2.imread(str(plan.frames[0].png), cv2.IMREAD_UNCHANGED)
+    assert img.shape == (plan.preset.height_px, plan.preset.width_px, 3) and img.dtype == np.uint8
+    with OpenEXR.File(str(plan.frames[0].exr)) as f:
+        z = f.channels()["Z"].pixels
+    assert z.shape == img.shape[:2]
+    # Nadir view from 1.6 m: planar depth (along the optical axis) is 1.6 m over the board
+    # and ground_offset_m more over the ground, everywhere in the frame.
+    centre = z[img.shape[0] // 2, img.shape[1] // 2]
+    assert centre == pytest.approx(1.6, abs=1e-4)
+    assert z[0, 0] == pytest.approx(1.6 + plan.cfg.world.ground_offset_m, abs=1e-4)
+
+
+def test_rerun_skips_complete_frames(two_frame_run: Path) -> None:
+    before = _files(two_frame_run / "mav0/cam0/data")
+    res = render_cli("--run", str(two_frame_run), "--quality", QUALITY)
+    assert res.returncode == 0, res.stderr
+    assert "0 frames rendered" in res.stdout
+    assert _files(two_frame_run / "mav0/cam0/data") == before
+
+
+@pytest.mark.slow
+def test_same_seed_identical_other_seed_differs(two_frame_run: Path, tmp_path: Path) -> None:
+    """A second render with the run's seed is byte-identical (also with another thread count);
+    another Cycles seed changes the noise."""
+    from blender.render import render_run
+
+    cfg = load_config()
+    same = tmp_path / "same"
+    shutil.copytree(two_frame_run, same, ignore=shutil.ignore_patterns("data", "render.*"))
+    shutil.rmtree(same / "mav0/depth0", ignore_errors=True)
+    render_run(same, QUALITY, threads=1, progress=False)
+    assert _files(same / "mav0/cam0/data") == _files(two_frame_run / "mav0/cam0/data")
+    assert _files(same / "mav0/depth0/data") == _files(two_frame_run / "mav0/depth0/data")
+
+    other = tmp_path / "other"
+    poses = [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)]
+    pose_run(other, cfg, poses, cycles_seed=4321)
+    render_run(other, QUALITY, threads=2, progress=False)
+    a = (two_frame_run / "mav0/cam0/data/0.png").read_bytes()
+    b = (other / "mav0/cam0/data/0.png").read_bytes()
+    assert a != b
+
+
+@pytest.mark.slow
+def test_killed_render_resumes_to_identical_output(two_frame_run: Path, tmp_path: Path) -> None:
+    """SIGKILL a real render mid-run; the rerun completes it and matches an uninterrupted one."""
+    cfg = load_config()
+    poses = [looking_at_board(cfg, (3.0 * k, -2.0 * k, 10.0 * k), 1.8) for k in range(5)]
+    whole, killed = (
+        pose_run(tmp_path / "whole", cfg, poses),
+        pose_run(tmp_path / "killed", cfg, poses),
+    )
+    assert render_cli("--run", str(whole), "--quality", QUALITY).returncode == 0
+
+    cmd = [sys.executable, "-m", "blender.render", "--no-progress", "--run", str(killed),
+           "--quality", QUALITY]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = killed / "mav0/cam0/render.csv"
+    deadline = time.monotonic() + 120
+    while len(read_render_log(log)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_done = len(read_render_log(log))
+    assert 2 <= n_done < len(poses), "the kill must land mid-run"
+
+    res = render_cli("--run", str(killed), "--quality", QUALITY)
+    assert res.returncode == 0, res.stderr
+    for sub in ("mav0/cam0/data", "mav0/depth0/data"):
+        assert _files(killed / sub) == _files(whole / sub)
+    assert sorted(read_render_log(log)) == sorted(read_render_log(whole / "mav0/cam0/render.csv"))
+    assert not list(killed.rglob(".tmp-*"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input: one line on stderr, exit code 2, the run directory untouched
+
+
+def _minimal_run(tmp_path: Path, cfg: Config) -> Path:
+    return pose_run(tmp_path / "run", cfg, [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)])
+
+
+def _corrupt_scene(run: Path, tmp: Path) -> list[str]:
+    bad = tmp / "bad.blend"
+    bad.write_bytes(b"BLENDER-v500 this is not a blend file" + bytes(range(256)))
+    return ["--scene", str(bad)]
+
+
+def _drop_ground_truth(run: Path, tmp: Path) -> list[str]:
+    (run / "mav0/state_groundtruth_estimate0/data.csv").unlink()
+    return []
+
+
+def _frame_not_in_ground_truth(run: Path, tmp: Path) -> list[str]:
+    (run / "mav0/cam0/data.csv").write_text("#timestamp [ns],filename\n5,5.png\n")
+    return []
+
+
+def _no_run_directory(run: Path, tmp: Path) -> list[str]:
+    shutil.rmtree(run)
+    return []
+
+
+BAD_INPUTS: dict[str, Callable[[Path, Path], list[str]]] = {
+    "missing scene": lambda run, tmp: ["--scene", str(tmp / "nowhere.blend")],
+    "corrupt scene": _corrupt_scene,
+    "unknown preset": lambda run, tmp: ["--quality", "ultra"],
+    "no ground truth": _drop_ground_truth,
+    "frame not in ground truth": _frame_not_in_ground_truth,
+    "no run directory": _no_run_directory,
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_INPUTS))
+def test_bad_input_is_one_line_exit_2_nothing_written(case: str, tmp_path: Path) -> None:
+    cfg = load_config()
+    run = _minimal_run(tmp_path, cfg)
+    extra = BAD_INPUTS[case](run, tmp_path)
+    before = _files(tmp_path)
+    res = render_cli("--run", str(run), "--quality", QUALITY, *extra)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    assert _files(tmp_path) == before
+
+
+def test_refuses_to_resume_with_another_preset(two_frame_run: Path) -> None:
+    before = _files(two_frame_run)
+    res = render_cli("--run", str(two_frame_run), "--quality", "fast")
+    assert res.returncode == 2
+    assert "partly rendered with preset 'test'" in res.stderr
+    assert _files(two_frame_run) == before

@@ -1,0 +1,65 @@
+"""End to end: detected chessboard corners land on the projected ground-truth corners."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pipeline.camera import project
+from pipeline.config import load_config
+from pipeline.renderplan import plan_render
+from tests.renderutil import (
+    board_truth_px,
+    detect_corners,
+    looking_at_board,
+    match_orderings,
+    pose_run,
+)
+
+pytestmark = [pytest.mark.bpy, pytest.mark.slow]
+
+#: Oblique views (roll, pitch, yaw [deg], distance [m], optical-axis target on the board [m]).
+VIEWS = [
+    ((20.0, -15.0, 30.0), 2.3, (0.02, -0.03, 0.0)),
+    ((-10.0, 25.0, -60.0), 2.3, (0.0, 0.0, 0.0)),
+]
+
+
+def test_detected_corners_match_ground_truth_to_a_fraction_of_a_pixel(tmp_path: Path) -> None:
+    """320 x 180 frames at 16 samples: mean offset < 0.05 px per axis, RMS < 0.15 px.
+
+    The ``test`` preset's 4 samples leave enough edge noise for ~0.15 px RMS scatter of the
+    refined corners; 16 samples (set here, recorded in the run's config) bring it to ~0.06 px.
+    """
+    from blender.render import render_run
+
+    cfg = load_config(overrides={"render": {"presets": {"test": {"samples": 16}}}})
+    run = pose_run(tmp_path / "run", cfg, [looking_at_board(cfg, e, d, t) for e, d, t in VIEWS])
+    render_run(run, "test", progress=False)
+    plan = plan_render(run, "test")
+    pattern = cfg.board.inner_corners
+    errors = []
+    for frame in plan.frames:
+        detected = detect_corners(frame.png, pattern)
+        assert detected is not None, f"no board found in {frame.png}"
+        truth = board_truth_px(cfg, plan.intrinsics.K, frame.T_W_C)
+        errors.append(err := match_orderings(detected, truth, pattern))
+        assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.15
+        _check_board_orientation(frame.png, plan.intrinsics.K, frame.T_W_C, cfg.board.square_m)
+    all_err = np.concatenate(errors)
+    assert np.all(np.abs(all_err.mean(axis=0)) < 0.05), all_err.mean(axis=0)
+    assert np.sqrt(np.mean(np.sum(all_err**2, axis=1))) < 0.15
+
+
+def _check_board_orientation(png: Path, K: np.ndarray, T_W_C: np.ndarray, square_m: float) -> None:
+    """The square at the -x_W, -y_W corner is black, its +x_W neighbour white (not mirrored)."""
+    gray = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).astype(float)
+    cfg = load_config()
+    x0 = -cfg.board.squares_x * square_m / 2 + square_m / 2
+    y0 = -cfg.board.squares_y * square_m / 2 + square_m / 2
+    centres = np.array([[x0, y0, 0.0], [x0 + square_m, y0, 0.0]])
+    (ub, vb), (uw, vw) = np.round(project(K, T_W_C, centres)).astype(int)
+    assert gray[vb, ub] < 80 < 160 < gray[vw, uw]

@@ -1,0 +1,111 @@
+"""The world .blend: key dimensions, and the committed file agrees with the script."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.camera import board_corners_W
+from pipeline.config import load_config
+
+pytestmark = pytest.mark.bpy
+
+
+@pytest.fixture(scope="module")
+def world():
+    """The committed ``scenes/world.blend``, opened."""
+    from blender.scene import DEFAULT_SCENE, open_world
+
+    return open_world(DEFAULT_SCENE)
+
+
+def test_committed_blend_agrees_with_script_and_config(world) -> None:
+    from blender.scene import build_record, read_build_record
+
+    stored = read_build_record(world)
+    expected = build_record(load_config())
+    assert stored == expected, "scenes/world.blend is stale: run `make scene` and commit it"
+
+
+def _world_vertices(obj) -> np.ndarray:
+    M = np.array(obj.matrix_world)
+    v = np.array([tuple(p.co) for p in obj.data.vertices])
+    return v @ M[:3, :3].T + M[:3, 3]
+
+
+def test_board_dimensions(world) -> None:
+    """Top face exactly at z = 0, sheet = squares + margin, inner corners centred on 0."""
+    from blender.scene import BOARD_NAME
+
+    board = load_config().board
+    obj = world.objects[BOARD_NAME]
+    v = _world_vertices(obj)
+    hx = board.squares_x * board.square_m / 2 + board.margin_m
+    hy = board.squares_y * board.square_m / 2 + board.margin_m
+    np.testing.assert_allclose(v.min(axis=0), [-hx, -hy, -board.thickness_m], atol=1e-7)
+    np.testing.assert_allclose(v.max(axis=0), [hx, hy, 0.0], atol=1e-7)
+    assert v[:, 2].max() == 0.0
+    # Every inner corner of the grid is a vertex of the top face.
+    top = v[v[:, 2] == 0.0]
+    for c in board_corners_W(board):
+        assert np.min(np.linalg.norm(top - c, axis=1)) < 1e-7
+
+
+def test_board_colours_form_the_chessboard(world) -> None:
+    """Square (i, j) from the -x, -y corner is black iff i + j is even; the margin is white."""
+    from blender.scene import BOARD_NAME
+
+    board = load_config().board
+    obj = world.objects[BOARD_NAME]
+    names = [m.name for m in obj.data.materials]
+    n_black = 0
+    for poly in obj.data.polygons:
+        cx, cy, cz = poly.center
+        if abs(cz) > 1e-9 or abs(poly.normal[2] - 1.0) > 1e-9:
+            continue  # sides and bottom
+        i = math.floor(cx / board.square_m + board.squares_x / 2)
+        j = math.floor(cy / board.square_m + board.squares_y / 2)
+        inside = 0 <= i < board.squares_x and 0 <= j < board.squares_y
+        black = names[poly.material_index] == "paper_black"
+        assert black == (inside and (i + j) % 2 == 0), (i, j)
+        n_black += black
+    assert n_black == board.squares_x * board.squares_y // 2
+    for name, albedo in (("paper_black", board.black_albedo), ("paper_white", board.white_albedo)):
+        bsdf = world.objects[BOARD_NAME].data.materials[name].node_tree.nodes["Principled BSDF"]
+        assert tuple(bsdf.inputs["Base Color"].default_value)[:3] == pytest.approx((albedo,) * 3)
+        assert bsdf.inputs["Roughness"].default_value == pytest.approx(board.roughness)
+
+
+def test_ground_lights_and_no_external_assets(world) -> None:
+    import bpy
+
+    from blender.scene import GROUND_NAME, SUN_NAME, sun_direction_W
+
+    w = load_config().world
+    v = _world_vertices(world.objects[GROUND_NAME])
+    np.testing.assert_allclose(v[:, 2], -w.ground_offset_m, atol=1e-7)
+    assert v[:, 0].max() - v[:, 0].min() == pytest.approx(w.ground_size_m)
+    sun = world.objects[SUN_NAME]
+    assert sun.data.type == "SUN" and sun.data.use_shadow
+    assert sun.data.energy == pytest.approx(w.sun_strength_W_m2)
+    assert math.degrees(sun.data.angle) == pytest.approx(w.sun_angle_deg, rel=1e-5)
+    # The lamp shines along its -z: towards the ground, away from the configured sun direction.
+    shine_W = -np.array(sun.matrix_world)[:3, 2]
+    np.testing.assert_allclose(shine_W, -np.array(sun_direction_W(w)), atol=1e-6)
+    assert world.world.node_tree.nodes["Sky Texture"].sky_type == "MULTIPLE_SCATTERING"
+    assert [im.name for im in bpy.data.images if im.source == "FILE"] == []
+    assert not any(lib for lib in bpy.data.libraries)
+
+
+def test_build_is_reproducible() -> None:
+    """Two builds from the same config give the same geometry and build record."""
+    from blender.scene import BOARD_NAME, BUILD_KEY, build_world
+
+    cfg = load_config()
+    first = build_world(cfg)
+    v1, rec1 = _world_vertices(first.objects[BOARD_NAME]), first[BUILD_KEY]
+    second = build_world(cfg)
+    np.testing.assert_array_equal(_world_vertices(second.objects[BOARD_NAME]), v1)
+    assert second[BUILD_KEY] == rec1
