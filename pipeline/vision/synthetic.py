@@ -83,10 +83,15 @@ def background(
     if kind == "noise":
         return rng.random(shape, dtype=np.float32)
     if kind == "fractal":
+        # Octave k: white noise on a grid 2^k times coarser, blurred, upsampled (cheap for large k).
         out = np.zeros(shape, np.float32)
         for octave in range(6):
-            sigma = 0.7 * 2.0**octave
-            layer = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma)
+            f = 2**octave
+            small = (max(2, width_px // f), max(2, height_px // f))
+            layer = rng.standard_normal((small[1], small[0]), dtype=np.float32)
+            layer = cv2.GaussianBlur(layer, (0, 0), 0.7)
+            if f > 1:
+                layer = cv2.resize(layer, (width_px, height_px), interpolation=cv2.INTER_LINEAR)
             out += layer / (layer.std() + 1e-9) * 0.8**octave
         out = (out - out.mean()) / (out.std() + 1e-9)
         return np.clip(0.45 + 0.12 * out, 0.0, 1.0)
@@ -149,7 +154,7 @@ def draw_frame(
     if blur_sigma_px > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma_px)
     if noise_std > 0:
-        img = img + rng.normal(0.0, noise_std, img.shape).astype(np.float32)
+        img = img + np.float32(noise_std) * rng.standard_normal(img.shape, dtype=np.float32)
     return np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
 

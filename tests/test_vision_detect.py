@@ -1,0 +1,143 @@
+"""Bounded-time detection on synthetic frames: corners land on the truth, clutter is rejected."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from pipeline.camera import board_corners_W, intrinsics, project
+from pipeline.config import Config
+from pipeline.geometry import transform
+from pipeline.vision import synthetic as syn
+from pipeline.vision.detect import Prior, canonical_chirality, detect_board
+
+W, H = 640, 360
+
+
+@pytest.fixture(scope="module")
+def K(cfg: Config) -> np.ndarray:
+    return intrinsics(cfg.camera, W, H).K
+
+
+@pytest.fixture(scope="module")
+def views(cfg: Config, K: np.ndarray) -> list[np.ndarray]:
+    return syn.sample_views(
+        K, cfg.board, W, H, 8, np.random.default_rng(0), distance_m=(1.5, 4.5),
+        tilt_deg=(0.0, 35.0), roll_deg=180.0, target_jitter_m=0.4, margin_px=4.0,
+    )  # fmt: skip
+
+
+def _order_error(found: np.ndarray, truth: np.ndarray) -> float:
+    """Largest corner error [px] for the better of the two 180°-symmetric orders."""
+    return min(np.abs(found - truth).max(), np.abs(found[::-1] - truth).max())
+
+
+@pytest.mark.parametrize("ground", ["fractal", "tiles", "noise", "blank"])
+def test_corners_land_on_projected_truth(
+    cfg: Config, K: np.ndarray, views: list, ground: str
+) -> None:
+    rng = np.random.default_rng(1)
+    corners_W = board_corners_W(cfg.board)
+    for T_W_C in views:
+        f = syn.synthetic_frame(K, T_W_C, cfg.board, W, H, rng, ground=ground)
+        det = detect_board(f.image, cfg.board.inner_corners, corners_W, cfg.vision)
+        assert det.found, det.reason
+        assert det.corners_px is not None
+        assert _order_error(det.corners_px, f.corners_px) < 0.25
+        # Canonical chirality: one of the two orders matches, never a mirrored one.
+        assert np.abs(det.corners_px - f.corners_px).max() < 0.25 or (
+            np.abs(det.corners_px[::-1] - f.corners_px).max() < 0.25
+        )
+
+
+def test_mean_corner_error_is_subpixel(cfg: Config, K: np.ndarray, views: list) -> None:
+    rng = np.random.default_rng(2)
+    corners_W = board_corners_W(cfg.board)
+    errs = []
+    for T_W_C in views:
+        f = syn.synthetic_frame(K, T_W_C, cfg.board, W, H, rng, noise_std=0.0)
+        det = detect_board(f.image, cfg.board.inner_corners, corners_W, cfg.vision)
+        assert det.corners_px is not None
+        d = (
+            det.corners_px
+            if np.abs(det.corners_px - f.corners_px).max() < 1
+            else det.corners_px[::-1]
+        )
+        errs.append(d - f.corners_px)
+    e = np.concatenate(errs)
+    assert np.abs(e.mean(axis=0)).max() < 0.03
+    assert np.sqrt(np.mean(np.sum(e**2, axis=1))) < 0.1
+
+
+@pytest.mark.parametrize(
+    ("ground", "reason"),
+    [
+        ("noise", "no_board"),
+        ("fractal", "no_board"),
+        ("tiles", "no_board"),
+        ("blank", "low_contrast"),
+    ],
+)
+def test_frames_without_board_are_rejected_fast(cfg: Config, ground: str, reason: str) -> None:
+    """1080p frames without the board: rejected with a reason, in milliseconds of CPU time
+    (plain findChessboardCorners spends ~25 s on 1080p noise)."""
+    rng = np.random.default_rng(3)
+    img = syn.draw_frame(np.eye(3), None, cfg.board, 1920, 1080, rng, ground=ground)
+    t0 = time.thread_time()
+    det = detect_board(img, cfg.board.inner_corners, board_corners_W(cfg.board), cfg.vision)
+    cpu_ms = (time.thread_time() - t0) * 1e3
+    assert not det.found and det.reason == reason
+    assert cpu_ms < 40.0
+
+
+def test_prior_searches_the_predicted_region(cfg: Config, K: np.ndarray, views: list) -> None:
+    rng = np.random.default_rng(4)
+    corners_W = board_corners_W(cfg.board)
+    f = syn.synthetic_frame(K, views[0], cfg.board, W, H, rng)
+    det = detect_board(f.image, cfg.board.inner_corners, corners_W, cfg.vision, Prior(views[0], K))
+    assert det.found and det.roi_px is not None
+    x0, y0, x1, y1 = det.roi_px
+    assert (x1 - x0) * (y1 - y0) < W * H or det.roi_px == (0, 0, W, H)
+    uv = project(K, views[0], corners_W)
+    assert np.all((uv[:, 0] >= x0) & (uv[:, 0] < x1) & (uv[:, 1] >= y0) & (uv[:, 1] < y1))
+    assert _order_error(det.corners_px, f.corners_px) < 0.25
+
+
+def test_prior_out_of_view(cfg: Config, K: np.ndarray) -> None:
+    """A confident prior that puts the board outside the frame ends the search at once."""
+    T_far = syn.look_at_T_W_C([20.0, 0.0, 3.0], [20.0, 0.0, 0.0], 0.0)
+    img = np.zeros((H, W), np.uint8)
+    det = detect_board(img, (7, 5), board_corners_W(cfg.board), cfg.vision, Prior(T_far, K))
+    assert det.reason == "out_of_view"
+    behind = transform(np.diag([1.0, 1.0, 1.0]), [0.0, 0.0, 3.0])  # looks up, away from the board
+    det = detect_board(img, (7, 5), board_corners_W(cfg.board), cfg.vision, Prior(behind, K))
+    assert det.reason == "out_of_view"
+
+
+def test_wrong_prior_falls_back_to_full_search(cfg: Config, K: np.ndarray, views: list) -> None:
+    rng = np.random.default_rng(5)
+    f = syn.synthetic_frame(K, views[1], cfg.board, W, H, rng)
+    off = syn.look_at_T_W_C([0.9, 0.6, 3.0], [0.9, 0.6, 0.0], 0.0)  # board predicted elsewhere
+    vision = dataclasses.replace(cfg.vision, budget_ms=1e4)  # logic, not timing, under test
+    det = detect_board(f.image, (7, 5), board_corners_W(cfg.board), vision, Prior(off, K, False))
+    assert det.found, det.reason
+
+
+def test_colour_and_16_bit_frames(cfg: Config, K: np.ndarray, views: list) -> None:
+    rng = np.random.default_rng(6)
+    f = syn.synthetic_frame(K, views[2], cfg.board, W, H, rng)
+    bgr = np.repeat(f.image[:, :, None], 3, axis=2)
+    for img in (bgr, f.image.astype(np.uint16) * 257):
+        det = detect_board(img, (7, 5), board_corners_W(cfg.board), cfg.vision)
+        assert det.found, det.reason
+
+
+def test_canonical_chirality_undoes_a_mirror() -> None:
+    i, j = np.meshgrid(np.arange(7), np.arange(5))
+    grid = np.column_stack([100 + 10.0 * i.ravel(), 100 - 10.0 * j.ravel()])  # +j goes up
+    assert np.array_equal(canonical_chirality(grid, (7, 5)), grid)
+    mirrored = grid.reshape(5, 7, 2)[::-1].reshape(-1, 2)
+    assert np.array_equal(canonical_chirality(mirrored, (7, 5)), grid)
