@@ -57,6 +57,25 @@ scene: setup
 render: $(RENDER_RUN)/config.yaml | setup
 	$(PY) -m blender.render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
 
+# Evaluate a run (README "Estimators and results"): calibrate (cached, when the run has frames;
+# QUALITY= the preset it was rendered with), detect + PnP, every estimator, metrics.json,
+# report.md, plots/. VISION=synthetic: ground truth + noise instead of frames; VISION=none.
+evaluate: VISION ?= auto
+evaluate: setup
+	if [ "$(VISION)" = auto ] && compgen -G "$(RUN)/mav0/cam0/data/*.png" > /dev/null; then
+	  $(PY) -m pipeline calibrate --run $(RUN) --quality $(QUALITY)
+	fi
+	$(PY) -m pipeline evaluate --run $(RUN) --vision $(VISION)
+
+# Reproduce the paper's Tables III-V: hover and random-start episodes at the paper's 1920 x 1080
+# (hours of rendering; resumes where it stopped). Quick version:
+#   make paper QUALITY=fast VISION=synthetic
+paper: QUALITY = paper
+paper: VISION ?= render
+paper: setup
+	$(PY) -m pipeline paper --out runs/paper-$(QUALITY)-$(VISION) --quality $(QUALITY) \
+	  --vision $(VISION) $(CONFIG_ARG)
+
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
 

@@ -20,6 +20,7 @@ STAGES: dict[str, tuple[str, str]] = {
     "calibrate": ("pipeline.vision.calibrate", "render calibration views and estimate K"),
     "train": ("pipeline.train", "train the PPO motor-force policy (stable-baselines3)"),
     "evaluate": ("pipeline.evaluate", "run the estimators on a run and score them"),
+    "paper": ("pipeline.paper", "reproduce the paper's Tables III-V over several episodes"),
 }
 
 
