@@ -111,7 +111,7 @@ def fit_intrinsics(
     obj = [np.asarray(corners_W, np.float32).reshape(-1, 1, 3)] * len(corners_px)
     img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corners_px]
     rms, K, dist, _, _ = cv2.calibrateCamera(
-        obj, img, size, None, None, flags=flags, criteria=_CRITERIA
+        obj, img, size, np.eye(3), np.zeros(5), flags=flags, criteria=_CRITERIA
     )
     return Fit(np.asarray(K, np.float64), np.asarray(dist, np.float64).ravel()[:5], float(rms))
 
@@ -169,8 +169,8 @@ def write_calibration_run(cfg: Config, quality: str, run_dir: Path) -> list[Floa
     T_C_B = transform_inv(T_B_C(cfg.camera))
     gt = np.zeros((n_steps, len(rundir.GROUNDTRUTH_HEADER) - 1))
     for k in range(n_steps):
-        # Frame k // N is at step (k // N) * N; its neighbours keep its pose (no motion blur).
-        T_W_B = views[k // N] @ T_C_B
+        # Frame f is at step f * N; steps within N/2 of it keep its pose (no motion blur).
+        T_W_B = views[min((k + N // 2) // N, len(views) - 1)] @ T_C_B
         gt[k, 0:3] = T_W_B[:3, 3]
         gt[k, 3:7] = rotmat_to_quat(T_W_B[:3, :3])
     rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
@@ -301,7 +301,8 @@ def run_cli(args: argparse.Namespace) -> int:
         rundir.write_yaml_atomic(args.out, data)
     e = data["fit"]["errors"]
     print(
-        f"{args.out or out}: {data['n_used']}/{data['n_images']} views, RMS {data['fit']['rms_px']:.3f} px; "
+        f"{args.out or out}: {data['n_used']}/{data['n_images']} views, "
+        f"RMS {data['fit']['rms_px']:.3f} px; "
         f"fx {e['fx_pct']:+.3f}%, fy {e['fy_pct']:+.3f}%, cx {e['cx_px']:+.2f} px, "
         f"cy {e['cy_px']:+.2f} px vs truth"
     )

@@ -19,9 +19,12 @@ step grows with the number of dark blobs. So it is never run on clutter here. Pe
 3. **Grid assembly** by ``cv2.findChessboardCorners`` on the cluster's bounding box only (the
    board plus its white margin, so little clutter), then ``cv2.cornerSubPix`` at full
    resolution.
-4. **Time budget**: before each stage that costs more than a millisecond the elapsed time is
-   checked against ``budget_ms``; a frame over budget stops with ``budget``. Each stage's input
-   is bounded in size, so the budget is a backstop, not the mechanism.
+4. **Time budget**: before each optional stage that costs more than a millisecond (the OpenCV
+   grid fallback, the whole-frame retry after a failed prior region) the time spent is checked
+   against ``budget_ms``; a frame over budget stops with ``budget``. The budget counts the
+   calling thread's CPU time, so a loaded machine does not change which frames are detected;
+   ``detect_ms`` reports wall time. Each stage's input is bounded in size, so the budget is a
+   backstop, not the mechanism.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
 ``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
@@ -49,7 +52,7 @@ _RING_DX = np.round(_RING_RADIUS_PX * np.cos(_RING)).astype(np.intp)
 _RING_DY = np.round(_RING_RADIUS_PX * np.sin(_RING)).astype(np.intp)
 _SADDLE_FLOOR = 64.0  # minimum Hessian saddle response (Sobel units²) of a candidate
 _MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
-_CHESS_MIN = 2.0  # minimum ChESS score per unit ring amplitude of a verified X-corner
+_CHESS_MIN = 1.2  # minimum ChESS score per unit ring amplitude of a verified X-corner
 _FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
 
@@ -70,6 +73,7 @@ class Detection:
     found: bool
     reason: str  # one of pipeline.vision.poses.REASONS
     detect_ms: float  # wall time spent in detection [ms]
+    detect_cpu_ms: float  # CPU time of the calling thread [ms] (what the budget counts)
     corners_px: FloatArray | None = None  # (N, 2) full-resolution pixels, canonical chirality
     roi_px: tuple[int, int, int, int] | None = None  # searched region (x0, y0, x1, y1)
     scale: float = 1.0  # full-resolution pixels per working pixel
@@ -185,19 +189,19 @@ def canonical_chirality(corners_px: FloatArray, pattern: tuple[int, int]) -> Flo
 
 
 def assemble_grid(
-    points: FloatArray, spacing: float, pattern: tuple[int, int]
+    points: FloatArray, spacing: float, pattern: tuple[int, int], min_matched: int
 ) -> FloatArray | None:
     """Order X-corners (M, 2) into the ``nx`` x ``ny`` grid, or None if they do not form one.
 
     The convex hull of the points, simplified to a quadrilateral, gives the four outer corners;
     the number of points along each side tells the ``nx`` sides from the ``ny`` sides. The
     homography from grid indices to the image through those four corners predicts every corner;
-    each prediction takes the nearest point within ``0.35 * spacing`` (all but two must), the
+    each prediction takes the nearest point within ``0.35 * spacing`` (``min_matched`` must), the
     homography is refitted to the matches, and unmatched corners keep its prediction (cornerSubPix
     at full resolution then refines every corner). Returns (nx * ny, 2) in row-major grid order.
     """
     nx, ny = pattern
-    if len(points) < nx * ny - 2 or spacing <= 0:
+    if len(points) < min_matched or spacing <= 0:
         return None
     hull = cv2.convexHull(points.astype(np.float32))
     quad = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2).astype(np.float64)
@@ -209,12 +213,11 @@ def assemble_grid(
         t = np.clip((points - a) @ ab / (ab @ ab), 0.0, 1.0)
         dist = np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
         counts.append(int(np.sum(dist < 0.3 * spacing)))
-    # Start at a vertex whose outgoing side carries nx points and whose incoming one ny.
-    start = next(
-        (k for k in range(4) if counts[k] == nx and counts[k - 1] == ny and nx != ny), None
-    )
-    if start is None:
+    # Opposite sides carry nx or ny points each (fewer if X-corners were missed): the pair
+    # with more points runs along i. Start at a vertex whose outgoing side is such a side.
+    if nx == ny or counts[0] + counts[2] == counts[1] + counts[3]:
         return None
+    start = 0 if (counts[0] + counts[2] > counts[1] + counts[3]) == (nx > ny) else 1
     v = np.roll(quad, -start, axis=0)  # v0 -> v1 along i (nx points), v0 -> v3 along j
     grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float32)
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
@@ -225,7 +228,7 @@ def assemble_grid(
         d = np.linalg.norm(pred[:, None, :] - points[None, :, :], axis=2)
         nearest = d.argmin(axis=1)
         ok = d[np.arange(len(pred)), nearest] < 0.35 * spacing
-        if ok.sum() < nx * ny - 2 or len(set(nearest[ok].tolist())) != int(ok.sum()):
+        if ok.sum() < min_matched or len(set(nearest[ok].tolist())) != int(ok.sum()):
             return None
         Hg, _ = cv2.findHomography(grid[ok], points[nearest[ok]], 0)
         if Hg is None:
@@ -264,7 +267,7 @@ def _search(
     scale: float,
     pattern: tuple[int, int],
     cfg: VisionConfig,
-    t0: float,
+    clock: _Clock,
     stages: dict[str, float],
 ) -> tuple[str, FloatArray | None, int]:
     """Search ``roi`` of ``gray`` at ``scale`` full px per working px: (reason, corners, n_x)."""
@@ -273,19 +276,20 @@ def _search(
     size = (max(8, int(round((x1 - x0) / scale))), max(8, int(round((y1 - y0) / scale))))
     work = downscale(crop, size)
     sx, sy = (x1 - x0) / work.shape[1], (y1 - y0) / work.shape[0]
-    stages["prepare"] = _ms(t0)
+    stages["prepare"] = clock.wall_ms()
     if _contrast(work) < cfg.min_contrast:
         return "low_contrast", None, 0
     cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast))
-    stages["xcorners"] = _ms(t0)
+    stages["xcorners"] = clock.wall_ms()
     n_corners = pattern[0] * pattern[1]
-    if len(cluster) < cfg.min_xcorners_frac * n_corners:
+    min_matched = int(np.ceil(cfg.min_xcorners_frac * n_corners))
+    if len(cluster) < min_matched:
         return "no_board", None, len(cluster)
-    c = assemble_grid(cluster, spacing, pattern)
-    stages["grid"] = _ms(t0)
+    c = assemble_grid(cluster, spacing, pattern, min_matched)
+    stages["grid"] = clock.wall_ms()
     if c is None:
         # Fallback: OpenCV's grid search on the cluster's bounding box only.
-        if _ms(t0) > 0.5 * cfg.budget_ms:
+        if clock.cpu_ms() > 0.5 * cfg.budget_ms:
             return "budget", None, len(cluster)
         pad = 2.0 * spacing + 4.0
         (cx0, cy0), (cx1, cy1) = cluster.min(axis=0) - pad, cluster.max(axis=0) + pad
@@ -293,7 +297,7 @@ def _search(
         cx1 = min(int(np.ceil(cx1)) + 1, work.shape[1])
         cy1 = min(int(np.ceil(cy1)) + 1, work.shape[0])
         found, cv = cv2.findChessboardCorners(work[cy0:cy1, cx0:cx1], pattern, flags=_FIND_FLAGS)
-        stages["grid_opencv"] = _ms(t0)
+        stages["grid_opencv"] = clock.wall_ms()
         if not found or cv is None or len(cv) != n_corners:
             return "no_board", None, len(cluster)
         c = cv.reshape(-1, 2).astype(np.float64) + (cx0, cy0)
@@ -303,13 +307,22 @@ def _search(
     refined = cv2.cornerSubPix(
         gray, full.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1), _SUBPIX_CRITERIA
     )
-    stages["subpix"] = _ms(t0)
+    stages["subpix"] = clock.wall_ms()
     corners = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
     return "ok", canonical_chirality(corners, pattern), len(cluster)
 
 
-def _ms(t0: float) -> float:
-    return (time.perf_counter() - t0) * 1e3
+class _Clock:
+    """Wall and thread-CPU time since construction [ms]."""
+
+    def __init__(self) -> None:
+        self.wall0, self.cpu0 = time.perf_counter(), time.thread_time()
+
+    def wall_ms(self) -> float:
+        return (time.perf_counter() - self.wall0) * 1e3
+
+    def cpu_ms(self) -> float:
+        return (time.thread_time() - self.cpu0) * 1e3
 
 
 def detect_board(
@@ -341,7 +354,7 @@ def detect_board(
         ``found`` with (nx * ny, 2) full-resolution corners [px] in canonical chirality, or the
         reason why not; ``detect_ms`` includes the colour conversion.
     """
-    t0 = time.perf_counter()
+    clock = _Clock()
     gray = to_gray(image)
     H, W = gray.shape
     stages: dict[str, float] = {}
@@ -351,7 +364,9 @@ def detect_board(
     if prior is not None:
         roi, square_px = predicted_roi(prior, corners_W, W, H, cfg.roi_margin_frac)
         if roi is None and prior.confident:
-            return Detection(False, "out_of_view", _ms(t0), stages_ms=stages)
+            return Detection(
+                False, "out_of_view", clock.wall_ms(), clock.cpu_ms(), stages_ms=stages
+            )
         if roi is not None:
             scale = float(np.clip(square_px / cfg.target_square_px, 1.0, full_scale))
             attempts.append((roi, scale))
@@ -360,10 +375,12 @@ def detect_board(
     reason, corners, n_x = "no_board", None, 0
     roi, scale = attempts[0]
     for k, (roi, scale) in enumerate(attempts):
-        if k > 0 and _ms(t0) > 0.5 * cfg.budget_ms:
+        if k > 0 and clock.cpu_ms() > 0.5 * cfg.budget_ms:
             reason = "budget"
             break
-        reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, t0, stages)
+        reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
         if reason in ("ok", "budget"):
             break
-    return Detection(reason == "ok", reason, _ms(t0), corners, roi, scale, n_x, stages)
+    return Detection(
+        reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi, scale, n_x, stages
+    )

@@ -88,7 +88,7 @@ def background(
         for octave in range(6):
             f = 2**octave
             small = (max(2, width_px // f), max(2, height_px // f))
-            layer = rng.standard_normal((small[1], small[0]), dtype=np.float32)
+            layer: np.ndarray = rng.standard_normal((small[1], small[0]), dtype=np.float32)
             layer = cv2.GaussianBlur(layer, (0, 0), 0.7)
             if f > 1:
                 layer = cv2.resize(layer, (width_px, height_px), interpolation=cv2.INTER_LINEAR)

@@ -1,0 +1,155 @@
+"""The detect and calibrate stages: poses.csv on a synthetic run, bad input, calibration."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pipeline import cli
+from pipeline.camera import T_B_C, intrinsics
+from pipeline.config import Config
+from pipeline.errors import InputError
+from pipeline.geometry import quat_angle_rad, quat_to_rotmat, transform
+from pipeline.renderplan import plan_render
+from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.simulate import simulate
+from pipeline.vision import synthetic as syn
+from pipeline.vision.calibrate import calibrate, calibration_key, write_calibration_run
+from pipeline.vision.calibration_file import read_calibration
+from pipeline.vision.poses import POSES_HEADER, PoseRow, poses_path, read_poses, write_poses
+from pipeline.vision.stage import detect_run
+
+W, H = 640, 360
+
+
+def _draw_run(cfg: Config, run: Path) -> RunPaths:
+    """Simulate a 1 s hover and draw its frames synthetically at W x H."""
+    simulate(cfg, "hover", run, duration_s=1.0, progress=False)
+    paths = RunPaths(run)
+    gt = read_groundtruth(paths)
+    cam_t, _ = read_cam_index(paths.cam)
+    K = intrinsics(cfg.camera, W, H).K
+    rng = np.random.default_rng(0)
+    paths.cam_frames.mkdir(parents=True)
+    for t in cam_t:
+        k = int(np.searchsorted(gt.timestamps_ns, t))
+        T_W_C = transform(quat_to_rotmat(gt.q_WB[k]), gt.p_W[k]) @ T_B_C(cfg.camera)
+        cv2.imwrite(str(paths.frame(int(t))), syn.draw_frame(K, T_W_C, cfg.board, W, H, rng))
+    return paths
+
+
+@pytest.fixture
+def run(cfg: Config, tmp_path: Path) -> RunPaths:
+    return _draw_run(cfg, tmp_path / "run")
+
+
+def test_poses_match_ground_truth(run: RunPaths) -> None:
+    res = detect_run(run.root, progress=False)
+    poses = read_poses(run)
+    gt = read_groundtruth(run)
+    cam_t, _ = read_cam_index(run.cam)
+    assert res.n_frames == len(cam_t) == len(poses.timestamps_ns) and res.n_found == len(cam_t)
+    assert np.array_equal(poses.timestamps_ns, cam_t)
+    k = np.searchsorted(gt.timestamps_ns, poses.timestamps_ns)
+    # 640 x 360 at 3 m: a square is 27 px; errors of a few cm and mrad are expected.
+    assert np.abs(poses.p_WB - gt.p_W[k]).max() < 0.03
+    assert np.max(quat_angle_rad(poses.q_WB, gt.q_WB[k])) < 0.01
+    assert all(r == "ok" for r in poses.reason) and np.all(poses.n_corners == 35)
+    assert np.all(poses.reproj_rms_px < 0.3) and np.all(np.isfinite(poses.detect_ms))
+    header = poses_path(run).read_text().splitlines()[0]
+    assert header == ",".join(POSES_HEADER)
+    assert (run.root / "vision" / "corners.csv").is_file()
+
+
+def test_missing_and_corrupt_frames_are_recorded(run: RunPaths) -> None:
+    cam_t, names = read_cam_index(run.cam)
+    (run.cam_frames / names[1]).unlink()
+    (run.cam_frames / names[2]).write_bytes(b"not a png")
+    cv2.imwrite(str(run.cam_frames / names[3]), np.zeros((10, 10), np.uint8))  # wrong size
+    detect_run(run.root, progress=False)
+    poses = read_poses(run)
+    assert poses.reason[1:4] == ("missing_frame", "corrupt_frame", "corrupt_frame")
+    assert not poses.found[1:4].any() and np.isnan(poses.p_WB[1:4]).all()
+    assert poses.found[0] and poses.found[4:].all()
+
+
+def test_run_without_frames_is_skipped_clearly(cfg: Config, tmp_path: Path, capsys) -> None:
+    simulate(cfg, "hover", tmp_path / "bare", duration_s=0.5, progress=False)
+    assert cli.main(["detect", "--run", str(tmp_path / "bare"), "--no-progress"]) == 0
+    assert "no rendered frames: vision skipped" in capsys.readouterr().out
+    poses = read_poses(RunPaths(tmp_path / "bare"))
+    assert set(poses.reason) == {"missing_frame"} and poses.n_found == 0
+
+
+def test_run_without_cam_index_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    (tmp_path / "empty").mkdir()
+    assert cli.main(["detect", "--run", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "cam0/data.csv" in err and "\n" not in err
+    assert not (tmp_path / "empty" / "vision").exists()
+
+
+def test_poses_round_trip_and_strict_reading(tmp_path: Path) -> None:
+    rows = [
+        PoseRow(0, True, "ok", 3.5, 0.2, 35, 0.05, (0.1, -0.2, 3.0), (1.0, 0.0, 0.0, 0.0)),
+        PoseRow(100_000_000, False, "no_board", 2.0),
+    ]
+    path = tmp_path / "vision" / "poses.csv"
+    write_poses(path, rows)
+    p = read_poses(path)
+    assert p.found.tolist() == [True, False] and p.reason == ("ok", "no_board")
+    assert p.p_WB[0].tolist() == [0.1, -0.2, 3.0] and np.isnan(p.p_WB[1]).all()
+    assert p.n_found == 1 and p.t_s[1] == pytest.approx(0.1)
+    text = path.read_text()
+    path.write_text(text.replace(",ok,", ",found_it,"))
+    with pytest.raises(InputError, match="unknown reason"):
+        read_poses(path)
+    path.write_text(text.replace("0.1,-0.2,3.0", "nan,-0.2,3.0"))
+    with pytest.raises(InputError, match="non-finite pose"):
+        read_poses(path)
+    with pytest.raises(InputError, match="timestamps not sorted"):
+        write_poses(path, rows[::-1])
+
+
+def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path: Path) -> None:
+    """Zero-distortion fit on 20 exact synthetic views at 640 x 360 (fast preset)."""
+    c = dataclasses.replace(cfg.vision.calibration, n_images=20)
+    small = dataclasses.replace(cfg, vision=dataclasses.replace(cfg.vision, calibration=c))
+    out, data = calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)
+    e = data["fit"]["errors"]
+    assert abs(e["fx_pct"]) < 0.1 and abs(e["fy_pct"]) < 0.1
+    assert abs(e["cx_px"]) < 1.0 and abs(e["cy_px"]) < 1.0
+    assert data["fit"]["rms_px"] < 0.15 and data["n_used"] == 20
+    assert data["fit"]["dist"] == [0.0] * 5
+    assert abs(data["free_distortion"]["errors"]["fx_pct"]) < 0.2
+    cal = read_calibration(out)
+    assert cal.K.shape == (3, 3) and (cal.width_px, cal.height_px) == (640, 360)
+    # Cached: a second call reads the file instead of recomputing.
+    assert calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1] == data
+
+
+def test_calibration_run_is_renderable(cfg: Config, tmp_path: Path) -> None:
+    """The renderer's planner accepts the calibration run; its camera poses are the views."""
+    views = write_calibration_run(cfg, "test", tmp_path / "calib")
+    plan = plan_render(tmp_path / "calib", "test")
+    assert len(plan.frames) == cfg.vision.calibration.n_images
+    for f, T in zip(plan.frames, views):
+        assert np.allclose(f.T_W_C, T, atol=1e-9)
+        assert np.allclose(f.T_W_C_shutter[0], T, atol=1e-9)  # still camera: no motion blur
+    assert calibration_key(cfg, "test", False) != calibration_key(cfg, "fast", False)
+    assert calibration_key(cfg, "test", False) != calibration_key(cfg, "test", True)
+
+
+def test_detect_with_calibration_file(run: RunPaths, cfg: Config, tmp_path: Path) -> None:
+    c = dataclasses.replace(cfg.vision.calibration, n_images=12)
+    small = dataclasses.replace(cfg, vision=dataclasses.replace(cfg.vision, calibration=c))
+    out, _ = calibrate(small, "fast", cache_dir=tmp_path / "cal", synthetic=True)
+    res = detect_run(run.root, calibration=out, progress=False)
+    assert res.intrinsics_source == str(out) and res.n_found == res.n_frames
+    wrong, _ = calibrate(small, "test", cache_dir=tmp_path / "cal", synthetic=True)
+    with pytest.raises(InputError, match="calibrated at 320x180"):
+        detect_run(run.root, calibration=wrong, progress=False)
