@@ -143,3 +143,26 @@ def test_evaluate_detects_on_frames_with_corrupt_and_missing_ones(cfg, run):
     assert ekf.position_paper.mean < 0.1  # < 1 cm on detected poses (3 s, 640 x 360)
     assert (run / "plots" / "contact_sheet.png").is_file()
     assert np.isfinite(res.timing_ms["image_detection_ms"])
+
+
+@pytest.mark.slow
+def test_paper_reproduction_is_resumable(cfg, tmp_path):
+    import dataclasses
+
+    from pipeline.paper import reproduce
+
+    short = {k: dataclasses.replace(v, duration_s=2.0) for k, v in cfg.trajectories.items()}
+    ev = dataclasses.replace(
+        cfg.estimators.evaluation, paper_hover_episodes=1, paper_random_episodes=1
+    )
+    c = dataclasses.replace(
+        cfg, trajectories=short, estimators=dataclasses.replace(cfg.estimators, evaluation=ev)
+    )
+    doc = reproduce(tmp_path / "paper", c, "fast", "synthetic", progress=False)
+    assert doc["tables"]["hover"]["methods"]["ekf"]["n_samples"] == 201
+    assert doc["tables"]["random"]["episodes"] == ["random-seed0"]
+    report = (tmp_path / "paper" / "report.md").read_text()
+    assert "Table III" in report and "Table IV" in report and "SYNTHETIC" in report
+    stamp = (tmp_path / "paper" / "hover-seed0" / "metrics.json").stat().st_mtime_ns
+    reproduce(tmp_path / "paper", c, "fast", "synthetic", progress=False)
+    assert (tmp_path / "paper" / "hover-seed0" / "metrics.json").stat().st_mtime_ns == stamp
