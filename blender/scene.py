@@ -153,8 +153,9 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
                 links.new(value, target)
         return m
 
-    macro = noise(look.macro_scale, 4.0, 0.55)
-    grain = noise(look.grain_scale, 8.0, 0.65)
+    # Octaves finer than ~1 mm are below a pixel even at 1080p from 3 m: they would only cost.
+    macro = noise(look.macro_scale, 3.0, 0.55)
+    grain = noise(look.grain_scale, 5.0, 0.65)
     # Tone: dark..light driven by the grain, the whole modulated by macro stains.
     tone = mix(look.dark, look.light, grain.outputs["Fac"])
     stained = mix(_rgba_output(tone), look.dark, _scaled(nodes, links, macro.outputs["Fac"], 0.6))
