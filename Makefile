@@ -57,6 +57,13 @@ scene: setup
 render: $(RENDER_RUN)/config.yaml | setup
 	$(PY) -m blender.render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
 
+# PPO policy (README "PPO controller"): resumes TRAIN_RUN if it has a checkpoint, else starts
+# afresh (TRAIN_ARGS=--force to discard it); exports controller.ppo_policy when done.
+TRAIN_RUN ?= runs/train/ppo-seed$(SEED)
+TRAIN_ARGS ?=
+train: setup
+	$(PY) -m pipeline train --run $(TRAIN_RUN) --seed $(SEED) --resume $(CONFIG_ARG) $(TRAIN_ARGS)
+
 # Evaluate a run (README "Estimators and results"): calibrate (cached, when the run has frames;
 # QUALITY= the preset it was rendered with), detect + PnP, every estimator, metrics.json,
 # report.md, plots/. VISION=synthetic: ground truth + noise instead of frames; VISION=none.

@@ -185,7 +185,7 @@ ppo:                          # PPO training of the motor-force policy (paper §
   box_rate_rad_s: 15.0
   curriculum_timesteps: 2000000
   curriculum_start: 0.3
-  eval_every_timesteps: 1000000
+  eval_every_timesteps: 500000   # validation (batched dynamics, ~4 s) and checkpoint
   eval_episodes: 200
   eval_seed: 12345
   success_norm: 0.01

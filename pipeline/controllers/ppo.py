@@ -8,8 +8,8 @@ Policy file (``FORMAT_VERSION`` 1), arrays:
 - ``format_version`` (), ``obs_scale`` (12,), ``obs_clip`` (): observation = clip(e / obs_scale)
   of the error state ``e`` of :func:`pipeline.controllers.error_state`;
 - ``W0, b0, ..., W{L-1}, b{L-1}``: the hidden tanh layers (``W_k`` of shape (out, in));
-- ``W_out`` (4, H) and ``h_zero`` (H,): the mean action is ``W_out (h(o) - h(0))``; subtracting
-  the last hidden activation at the set-point is part of the trained network (see
+- ``W_out`` (4, H): the mean action is ``W_out (h(o) - h(0))`` with ``h`` the last hidden
+  activation; subtracting its value at the set-point is part of the trained network (see
   ``HoverPolicy`` in ``ppo_train.py``): the policy outputs exactly hover at zero error;
 - ``hover_force_N``, ``motor_force_min_N``, ``motor_force_max_N`` (): the vehicle it was
   trained for.
@@ -23,6 +23,7 @@ neither torch nor gymnasium).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,6 @@ class NumpyPolicy:
     weights: tuple[FloatArray, ...]  # W0, W1, ... hidden layers, (out, in)
     biases: tuple[FloatArray, ...]
     W_out: FloatArray  # (4, H)
-    h_zero: FloatArray  # (H,)
     obs_scale: FloatArray  # (12,)
     obs_clip: float
     hover_force_N: float
@@ -57,16 +57,24 @@ class NumpyPolicy:
         """Trainable parameters of the actor (the output layer has no bias)."""
         return sum(w.size + b.size for w, b in zip(self.weights, self.biases)) + self.W_out.size
 
+    @cached_property
+    def h_zero(self) -> FloatArray:
+        """Last hidden activation at zero observation (H,), in float64."""
+        return self._hidden(np.zeros(N_OBS))
+
+    def _hidden(self, obs: FloatArray) -> FloatArray:
+        h = obs
+        for W, b in zip(self.weights, self.biases):
+            h = np.tanh(h @ W.T + b)
+        return h
+
     def observation(self, e: FloatArray) -> FloatArray:
         """Observation of error state(s) ``e`` (..., 12)."""
         return np.clip(e / self.obs_scale, -self.obs_clip, self.obs_clip)
 
     def action(self, obs: FloatArray) -> FloatArray:
         """Deterministic normalised action(s) in [-1, 1] of observation(s) ``obs`` (..., 12)."""
-        h = obs
-        for W, b in zip(self.weights, self.biases):
-            h = np.tanh(h @ W.T + b)
-        return np.clip((h - self.h_zero) @ self.W_out.T, -1.0, 1.0)
+        return np.clip((self._hidden(obs) - self.h_zero) @ self.W_out.T, -1.0, 1.0)
 
     def forces(self, a: FloatArray) -> FloatArray:
         """Motor forces [N] of normalised action(s) ``a``."""
@@ -86,7 +94,6 @@ class NumpyPolicy:
             obs_scale=self.obs_scale,
             obs_clip=np.array(self.obs_clip),
             W_out=self.W_out.astype(np.float32),
-            h_zero=self.h_zero.astype(np.float32),
             hover_force_N=np.array(self.hover_force_N),
             motor_force_min_N=np.array(self.motor_force_min_N),
             motor_force_max_N=np.array(self.motor_force_max_N),
@@ -123,7 +130,6 @@ def load_policy(path: Path) -> NumpyPolicy:
             weights=weights,
             biases=biases,
             W_out=data["W_out"].astype(np.float64),
-            h_zero=data["h_zero"].astype(np.float64),
             obs_scale=data["obs_scale"].astype(np.float64),
             obs_clip=float(data["obs_clip"]),
             hover_force_N=float(data["hover_force_N"]),
@@ -146,11 +152,11 @@ def _check_shapes(path: Path, p: NumpyPolicy) -> None:
         if W.ndim != 2 or W.shape[1] != n_in or b.shape != (W.shape[0],):
             raise PolicyError(f"{path}: layer {k} has shapes {W.shape}, {b.shape}; input {n_in}")
         n_in = W.shape[0]
-    if p.W_out.shape != (N_ACT, n_in) or p.h_zero.shape != (n_in,):
+    if p.W_out.shape != (N_ACT, n_in):
         raise PolicyError(f"{path}: output layer {p.W_out.shape}, expected {(N_ACT, n_in)}")
     if p.obs_scale.shape != (N_OBS,) or not np.all(p.obs_scale > 0):
         raise PolicyError(f"{path}: obs_scale must be 12 positive numbers")
-    finite = [np.isfinite(a).all() for a in (*p.weights, *p.biases, p.W_out, p.h_zero)]
+    finite = [np.isfinite(a).all() for a in (*p.weights, *p.biases, p.W_out)]
     if not all(finite):
         raise PolicyError(f"{path}: policy weights are not finite")
 

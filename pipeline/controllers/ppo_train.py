@@ -102,8 +102,6 @@ def export_policy(model: PPO, task: TaskSpec) -> NumpyPolicy:
     activations = [m for m in pol.mlp_extractor.policy_net if not isinstance(m, nn.Linear)]
     if not all(isinstance(m, nn.Tanh) for m in activations):
         raise TypeError("export supports tanh hidden layers only")
-    with torch.no_grad():
-        h0 = pol.mlp_extractor.policy_net(torch.zeros(1, 12)).numpy()[0]
 
     def arr(t: torch.Tensor) -> FloatArray:
         return t.detach().cpu().numpy().astype(np.float64)
@@ -114,7 +112,6 @@ def export_policy(model: PPO, task: TaskSpec) -> NumpyPolicy:
         weights=tuple(arr(m.weight) for m in linears),
         biases=tuple(arr(m.bias) for m in linears),
         W_out=arr(pol.action_net.weight),
-        h_zero=h0.astype(np.float64),
         obs_scale=task.obs_scale.copy(),
         obs_clip=OBS_CLIP,
         hover_force_N=task.vehicle.hover_force_N,
@@ -238,12 +235,13 @@ class _TrainCallback(BaseCallback):
         write_history(self.run_dir / "history.csv", self.history)
         plot_history(self.run_dir / "learning_curve.png", self.history, self.cfg)
         line = f"{self.num_timesteps:>10d} steps {self.wall_s():7.0f} s  return {mean_r:6.1f}"
-        self.pbar.write(f"{line}  {val.summary()}")
+        tqdm.write(f"{line}  {val.summary()}")
         self.met = val.met
         return self.met
 
     def _on_training_end(self) -> None:
-        self.pbar.close()
+        if self.pbar is not None:
+            self.pbar.close()
 
 
 def write_history(path: Path, rows: list[dict[str, float]]) -> None:
@@ -370,6 +368,8 @@ def train(
     if done < total:
         model.learn(total_timesteps=total - done, callback=cb, reset_num_timesteps=not resume)
     if not cb.met:  # budget spent without an early stop: validate the final policy too
+        if getattr(cb, "model", None) is None:  # nothing left to learn on a resumed run
+            cb.init_callback(model)
         cb.evaluate()
     assert cb.best is not None
     return TrainResult(run_dir, model.num_timesteps, cb.wall_s(), cb.last, cb.met, cb.best[1])
