@@ -128,6 +128,7 @@ class EvaluationResult:
     notes: tuple[str, ...]
     metrics_path: Path
     report_path: Path
+    vision_accuracy: dict[str, Any] | None = None
 
 
 def run_config(paths: RunPaths, config_path: Path | None = None) -> tuple[Config, dict[str, Any]]:
@@ -331,6 +332,33 @@ def vision_stats(v: VisionInput) -> dict[str, Any]:
     }
 
 
+def vision_accuracy(poses: VisionPoses, gt: GroundTruth) -> dict[str, Any] | None:
+    """Error of the found vision poses against the truth at their timestamps.
+
+    Position per-axis std and RMS norm [m], attitude angle RMS [rad] (body-frame rotation
+    vector per-axis std too): what the EKF's ``vision_*_std`` should be.
+    """
+    f = np.flatnonzero(poses.found)
+    if len(f) == 0:
+        return None
+    k = np.searchsorted(gt.timestamps_ns, poses.timestamps_ns[f])
+    k = np.minimum(k, len(gt.timestamps_ns) - 1)
+    ok = gt.timestamps_ns[k] == poses.timestamps_ns[f]
+    f, k = f[ok], k[ok]
+    if len(f) == 0:
+        return None
+    dp = poses.p_WB[f] - gt.p_W[k]
+    dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), poses.q_WB[f]))
+    return {
+        "n": int(len(f)),
+        "position_rms_m": float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
+        "position_std_xyz_m": [float(v) for v in np.std(dp, axis=0)],
+        "position_mean_xyz_m": [float(v) for v in np.mean(dp, axis=0)],
+        "attitude_rms_rad": float(np.sqrt(np.mean(np.sum(dth**2, axis=1)))),
+        "attitude_std_xyz_rad": [float(v) for v in np.std(dth, axis=0)],
+    }
+
+
 def timing_table(methods: dict[str, MethodResult], vision: VisionPoses | None) -> dict[str, float]:
     """Table V: ms per iteration of image detection (per frame searched), MEMS, hybrid, filters.
 
@@ -402,7 +430,7 @@ def metrics_document(res: EvaluationResult, run_info: dict[str, Any]) -> dict[st
                         "var": "variance over samples, in the reported unit squared",
                         "ate_rmse_m": "sqrt(mean |p_true - p_est|^2), no alignment (same frame W)",
                     },
-                    "vision": vision_stats(res.vision),
+                    "vision": {**vision_stats(res.vision), "accuracy": res.vision_accuracy},
                     "methods": methods,
                     "timing_ms_per_iteration": res.timing_ms,
                     "notes": list(res.notes),
@@ -429,6 +457,16 @@ def render_report(res: EvaluationResult, doc: dict[str, Any]) -> str:
         lines.append(
             f"- Frames: {v['n_frames']}, board found in {v['n_found']} "
             f"(detection rate {100 * (v['detection_rate'] or 0):.1f} %)."
+        )
+    acc = res.vision_accuracy
+    if acc:
+        sp, sa = acc["position_std_xyz_m"], acc["attitude_std_xyz_rad"]
+        lines.append(
+            f"- Vision pose error vs truth ({acc['n']} found frames): position RMS "
+            f"{1e3 * acc['position_rms_m']:.2f} mm (std x/y/z "
+            f"{', '.join(f'{1e3 * v:.2f}' for v in sp)} mm), attitude RMS "
+            f"{1e3 * acc['attitude_rms_rad']:.2f} mrad "
+            f"(std {', '.join(f'{1e3 * v:.2f}' for v in sa)} mrad)."
         )
     for note in res.notes:
         lines.append(f"- {note}")
@@ -643,9 +681,10 @@ def evaluate(
         )
     methods = run_estimators(cfg, sensor_log, gt, vis.poses)
     timing = timing_table(methods, vis.poses)
+    accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt)
     result = EvaluationResult(
         paths.root, traj, vis, methods, timing, tuple(notes),
-        paths.root / "metrics.json", paths.root / "report.md",
+        paths.root / "metrics.json", paths.root / "report.md", accuracy,
     )  # fmt: skip
     # --- writing: estimates, synthetic poses, plots (staged), metrics.json, report.md last
     est_dir = paths.root / "estimates"
