@@ -291,10 +291,13 @@ def check_scene_record(plan: RenderPlan, scene_record: dict[str, Any]) -> None:
     added to the plan's ``render.yaml`` record.
     """
     for section in ("board", "world"):
-        if scene_record.get(section) != to_plain(getattr(plan.cfg, section)):
+        built, wanted = scene_record.get(section) or {}, to_plain(getattr(plan.cfg, section))
+        if built != wanted:
+            key = next((k for k in wanted if built.get(k) != wanted[k]), "?")
             raise InputError(
-                f"the scene was built for another {section} config than {plan.paths.config}'s "
-                "(build one with `python -m blender.scene --config FILE --out X.blend`, "
-                "then render with --scene X.blend)"
+                f"the world was built with {section}.{key} = {built.get(key)!r} but "
+                f"{plan.paths.config} has {wanted[key]!r}: re-simulate the run with the current "
+                "config, or build a matching world (`python -m blender.scene --config FILE "
+                "--out X.blend`) and render with --scene X.blend"
             )
     plan.record["scene"] = {k: scene_record.get(k) for k in ("script_sha256",)}
