@@ -30,7 +30,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import OpenEXR
-from mathutils import Matrix, Quaternion
+from mathutils import Matrix, Quaternion, Vector
 from tqdm import tqdm
 
 from blender._cli import native_output_silenced, run_user_errors
@@ -133,7 +133,7 @@ def apply_camera(cam: bpy.types.Object, camera: CameraConfig) -> None:
     cam.rotation_mode = "QUATERNION"
 
 
-def blender_camera_pose(T_W_C: FloatArray) -> tuple[Matrix, Quaternion]:
+def blender_camera_pose(T_W_C: FloatArray) -> tuple[Vector, Quaternion]:
     """Location and orientation of Blender's camera object for the OpenCV pose ``T_W_C``."""
     M = Matrix(T_W_Cblender_from_T_W_C(T_W_C).tolist())
     return M.to_translation(), M.to_quaternion()

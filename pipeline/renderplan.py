@@ -28,7 +28,7 @@ from pipeline import rundir
 from pipeline.camera import T_B_C, Intrinsics, intrinsics
 from pipeline.config import Config, RenderPreset, config_from_dict
 from pipeline.configio import to_plain
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError, InputError
 from pipeline.geometry import FloatArray, quat_to_rotmat, transform
 
 RENDER_LOG_HEADER = (
@@ -212,7 +212,10 @@ def plan_render(
         raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
     name = cfg.render.quality if quality is None else quality
     preset = cfg.preset(name)
-    K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
+    try:
+        K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
+    except ValueError as e:
+        raise ConfigError(f"{paths.config}: render.presets.{name}: {e}") from None
 
     gt = rundir.read_groundtruth(paths)
     cam_t, names = rundir.read_cam_index(paths.cam)

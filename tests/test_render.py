@@ -203,6 +203,13 @@ def _frame_not_in_ground_truth(run: Path, tmp: Path) -> list[str]:
     return []
 
 
+def _frame_taller_than_sensor(run: Path, tmp: Path) -> list[str]:
+    meta = yaml.safe_load((run / "config.yaml").read_text())
+    meta["config"]["render"]["presets"][QUALITY]["height_px"] = 320  # 1:1 > 24:36 mm
+    (run / "config.yaml").write_text(yaml.safe_dump(meta))
+    return []
+
+
 def _no_run_directory(run: Path, tmp: Path) -> list[str]:
     shutil.rmtree(run)
     return []
@@ -215,6 +222,7 @@ BAD_INPUTS: dict[str, Callable[[Path, Path], list[str]]] = {
     "no ground truth": _drop_ground_truth,
     "frame not in ground truth": _frame_not_in_ground_truth,
     "no run directory": _no_run_directory,
+    "frame taller than the sensor": _frame_taller_than_sensor,
 }
 
 
