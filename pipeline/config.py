@@ -281,7 +281,7 @@ class ConventionalConfig:
 
 @dataclass(frozen=True)
 class EkfConfig:
-    """Our error-state EKF (``ekf``, and ``gps_ekf`` without vision); see pipeline/estimators/ekf.py.
+    """Our error-state EKF (``ekf``; ``gps_ekf`` without vision): pipeline/estimators/ekf.py.
 
     IMU, magnetometer and GPS noise come from the run's ``sensors`` section (the datasheet);
     these keys cover what a datasheet does not say.
