@@ -25,18 +25,28 @@ STAGES: dict[str, tuple[str, str]] = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__.splitlines()[0])
+    """Parse ``STAGE [options]`` and run that stage; only the chosen stage's module is imported."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    top = argparse.ArgumentParser(
+        prog="python -m pipeline",
+        description=__doc__.splitlines()[0],
+        epilog="stages:\n" + "\n".join(f"  {k:<10} {h}" for k, (_, h) in STAGES.items()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    top.add_argument("stage", choices=list(STAGES), metavar="STAGE", help="the stage to run")
+    top.add_argument("options", nargs=argparse.REMAINDER, help="the stage's options (STAGE -h)")
+    ns = top.parse_args(argv)
+    module_name, help_text = STAGES[ns.stage]
+    module = importlib.import_module(module_name)
+    parser = argparse.ArgumentParser(prog=f"python -m pipeline {ns.stage}", description=help_text)
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
-    sub = parser.add_subparsers(dest="stage", required=True)
-    modules = {}
-    for name, (module, help_text) in STAGES.items():
-        p = sub.add_parser(name, help=help_text)
-        modules[name] = importlib.import_module(module)
-        modules[name].add_arguments(p)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    module.add_arguments(parser)
+    args = parser.parse_args(ns.options)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s"
+    )
     try:
-        return int(modules[args.stage].run_cli(args))
+        return int(module.run_cli(args))
     except UserError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
