@@ -201,7 +201,13 @@ def assemble_grid(
     at full resolution then refines every corner). Returns (nx * ny, 2) in row-major grid order.
     """
     nx, ny = pattern
-    if len(points) < min_matched or spacing <= 0:
+    if spacing <= 0:
+        return None
+    # Every grid corner has at least two grid neighbours within 1.6 spacings; stray X-corners
+    # that joined the cluster through one link usually do not (they would bend the hull).
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    points = points[np.sum(d < 1.6 * spacing, axis=1) >= 3]  # itself and two neighbours
+    if len(points) < min_matched:
         return None
     hull = cv2.convexHull(points.astype(np.float32))
     quad = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2).astype(np.float64)
