@@ -36,7 +36,7 @@ from pipeline.geometry import (
 )
 from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth, write_text_atomic
 from pipeline.vision import synthetic as syn
-from pipeline.vision.detect import Prior, detect_board
+from pipeline.vision.detect import Prior, canonical_chirality, detect_board
 from pipeline.vision.pnp import METHODS, solve_board_pose
 
 W, H = 1920, 1080
@@ -92,10 +92,11 @@ def synthetic_frames(cfg: Config, rng: np.random.Generator) -> dict[str, list[Fr
     for i, T in enumerate(views):
         f = syn.synthetic_frame(K, T, cfg.board, W, H, rng, ground=grounds[i % 4])
         board.append(Frame(f.image, T, f.corners_px))
+    kinds = ("fractal", "tiles")
     textured = [
-        Frame(syn.draw_frame(K, None, cfg.board, W, H, rng, ground=("fractal", "tiles")[i % 2]), None, None)
+        Frame(syn.draw_frame(K, None, cfg.board, W, H, rng, ground=kinds[i % 2]), None, None)
         for i in range(N_TEXTURED)
-    ]  # fmt: skip
+    ]
     noise = [
         Frame(rng.integers(0, 256, (H, W), dtype=np.uint8), None, None) for _ in range(N_NOISE)
     ]
@@ -132,7 +133,8 @@ def run_plain(frames: list[Frame], pattern: tuple[int, int]) -> dict[str, list]:
         res["wall_ms"].append((time.perf_counter() - t0) * 1e3)
         res["cpu_ms"].append((time.thread_time() - c0) * 1e3)
         res["found"].append(bool(ok))
-        res["err_px"].append(_corner_error(c.reshape(-1, 2) if ok else None, f.corners_px))
+        found = canonical_chirality(c.reshape(-1, 2), pattern) if ok else None
+        res["err_px"].append(_corner_error(found, f.corners_px))
     return res
 
 
@@ -227,7 +229,8 @@ def markdown(r: dict) -> str:
         f"Board frames: {r['board_frames']}. Ours without prior unless noted; plain = "
         "`cv2.findChessboardCorners` (default flags) + `cornerSubPix` at full resolution.",
         "",
-        "| detector | frames | n | found | wall p50 [ms] | wall p99 [ms] | CPU p99 [ms] | corner err [px] |",
+        "| detector | frames | n | found | wall p50 [ms] | wall p99 [ms] | CPU p99 [ms] "
+        "| corner err [px] |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for who in ("ours", "plain"):
