@@ -18,7 +18,7 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene evaluate paper train bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate paper train bench clean
 
 help:
 	@echo "make setup | test | check | simulate | render | scene | evaluate | paper | train | bench"
@@ -56,6 +56,12 @@ scene: setup
 
 render: $(RENDER_RUN)/config.yaml | setup
 	$(PY) -m blender.render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
+
+# Camera calibration (README "Vision"): render the 70 calibration views with preset QUALITY
+# (cached in runs/calib/<key>/, reused by every run with the same camera and preset) and fit K.
+# QUALITY=paper is the paper's 1920 x 1080: about 70 x 30 s of Cycles on 2 cores.
+calibrate: setup
+	$(PY) -m pipeline calibrate --quality $(QUALITY) $(CONFIG_ARG)
 
 # PPO policy (README "PPO controller"): resumes TRAIN_RUN if it has a checkpoint, else starts
 # afresh (TRAIN_ARGS=--force to discard it); exports controller.ppo_policy when done.
