@@ -142,6 +142,7 @@ estimators:
     vision_position_std_m: 0.003
     vision_attitude_std_rad: 0.002
     vision_reference_rms_px: 0.3
+    vision_reference_width_px: 1920   # the σ above hold at 1920 px; ∝ 1/width for others
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
     use_magnetometer: true
     use_gps: true

@@ -37,6 +37,7 @@ from typing import Any, Literal, TypeVar
 
 import cv2
 import numpy as np
+import yaml
 
 from pipeline import metrics as M
 from pipeline.camera import T_B_C, board_corners_W, board_outline_W, intrinsics, project
@@ -144,6 +145,18 @@ def run_config(paths: RunPaths, config_path: Path | None = None) -> tuple[Config
 def frames_present(paths: RunPaths) -> bool:
     """Whether the run has rendered frames (``mav0/cam0/data/*.png``)."""
     return paths.cam_frames.is_dir() and any(paths.cam_frames.glob("*.png"))
+
+
+def frame_width(paths: RunPaths) -> int | None:
+    """Width [px] of the run's frames: ``cam0/sensor.yaml``'s resolution, else the first PNG."""
+    if paths.cam_sensor.is_file():
+        try:
+            return int(yaml.safe_load(paths.cam_sensor.read_text())["resolution"][0])
+        except (yaml.YAMLError, KeyError, TypeError, ValueError, IndexError):
+            pass
+    files = sorted(paths.cam_frames.glob("*.png")) if paths.cam_frames.is_dir() else []
+    img = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE) if files else None
+    return None if img is None else int(img.shape[1])
 
 
 def vision_poses_path(paths: RunPaths) -> Path:
@@ -260,9 +273,13 @@ def score(name: str, est: Estimate, seconds: float, gt: GroundTruth, cfg: Config
 
 
 def run_estimators(
-    cfg: Config, sensor_log: SensorLog, gt: GroundTruth, vision: VisionPoses | None
+    cfg: Config,
+    sensor_log: SensorLog,
+    gt: GroundTruth,
+    vision: VisionPoses | None,
+    frame_width_px: int | None = None,
 ) -> dict[str, MethodResult]:
-    """Run every applicable estimator, timed, and score it."""
+    """Run every applicable estimator, timed, and score it (``frame_width_px``: see ekf_model)."""
     k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
     if k0 >= len(gt.timestamps_ns) or gt.timestamps_ns[k0] != sensor_log.timestamps_ns[0]:
         raise InputError("the first IMU sample has no ground truth (needed for the initial state)")
@@ -279,7 +296,7 @@ def run_estimators(
         out["hybrid"] = score("hybrid", est, s, gt, cfg)
         filters.insert(0, ("ekf", True))
     for name, use_vision in filters:
-        model = ekf_model(cfg, use_vision)
+        model = ekf_model(cfg, use_vision, frame_width_px)
         res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *x0))  # type: ignore[misc]
         r = score(name, res.estimate, s, gt, cfg)
         match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
@@ -679,7 +696,8 @@ def evaluate(
         notes.append(
             "all estimators start from the true initial p, v, q (as the paper's integrators)"
         )
-    methods = run_estimators(cfg, sensor_log, gt, vis.poses)
+    width = frame_width(paths) if vis.source == "poses.csv" else None
+    methods = run_estimators(cfg, sensor_log, gt, vis.poses, width)
     timing = timing_table(methods, vis.poses)
     accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt)
     result = EvaluationResult(

@@ -28,8 +28,9 @@ Updates (after propagation to the step a measurement is stamped with; Joseph for
 ----------------------------------------------------------------------------------
 - **Vision** (``vision/poses.csv``, found frames): ``z = (p_WB, q_WB)``, residual
   ``(p_z - p, Log(q⁻¹ ⊗ q_z))``, ``H = [I 0 0 …; 0 0 I …]``. Per-axis std from
-  ``estimators.ekf.vision_*_std``, scaled up by ``max(1, rms / vision_reference_rms_px)`` with the
-  frame's PnP reprojection RMS when it is known.
+  ``estimators.ekf.vision_*_std`` (at ``vision_reference_width_px``, scaled by
+  ``reference width / frame width``: angles per pixel grow as frames shrink), scaled up by
+  ``max(1, rms / vision_reference_rms_px)`` with the frame's PnP reprojection RMS when known.
 - **GPS**: position and velocity, stds from the run's ``sensors.gps``.
 - **Magnetometer** (every step): ``h = R(q)ᵀ m_W + b_m``, ``H_θ = [R(q)ᵀ m_W]×``, ``H_bm = I``;
   it informs yaw (and tilt a little) in both filters.
@@ -105,12 +106,17 @@ class EkfModel:
     truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
 
 
-def ekf_model(cfg: Config, use_vision: bool) -> EkfModel:
-    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``)."""
+def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) -> EkfModel:
+    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``).
+
+    ``frame_width_px``: width of the frames the vision poses came from (None: poses not from
+    frames, e.g. synthetic ones, whose σ are given in metres and radians).
+    """
     s = cfg.sensors
     e = cfg.estimators.ekf
     dt = cfg.sim.dt_s
     k = e.process_noise_scale
+    w = 1.0 if frame_width_px is None else e.vision_reference_width_px / frame_width_px
 
     def rw(beta: float) -> float:  # random-walk density [unit/√s]
         return beta if s.bias_model == "random_walk" else beta / np.sqrt(dt)
@@ -133,8 +139,8 @@ def ekf_model(cfg: Config, use_vision: bool) -> EkfModel:
         mag_bias0_std=b0(s.mag),
         gps_position_std_m=s.gps.position_std_m,
         gps_velocity_std_m_s=s.gps.velocity_std_m_s,
-        vision_position_std_m=e.vision_position_std_m,
-        vision_attitude_std_rad=e.vision_attitude_std_rad,
+        vision_position_std_m=w * e.vision_position_std_m,
+        vision_attitude_std_rad=w * e.vision_attitude_std_rad,
         vision_reference_rms_px=e.vision_reference_rms_px,
         gate_probability=e.gate_probability,
         initialisation=e.initialisation,
