@@ -11,9 +11,11 @@ the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion kinematics for 
 filter", 2017, §5 and §7). The magnetometer bias is a state because after 30 s its random walk
 (0.8 mG) exceeds what 3000 compass samples average down to (15 mG / √3000 ≈ 0.3 mG).
 
-Propagation (every IMU step Δt, trapezoidal: the mean of the samples stamped k-1 and k)
---------------------------------------------------------------------------------------
-    ω = ½(ω_{k-1} + ω_k) - b_g,       a = ½(a_{k-1} + a_k) - b_a
+Propagation (every IMU step Δt, from step k-1 to k)
+---------------------------------------------------
+    ω = ½(ω_{k-1} + ω_k) - b_g,       a = a_{k-1} - b_a
+(the rate changes smoothly over a step: trapezoid; the motor forces are held from t_{k-1}, so
+the specific force stamped k-1 is the one that acts over the step)
     q_k = q ⊗ Exp(ω Δt),              a_W = R(q ⊗ Exp(ω Δt/2)) a + g_W,   g_W = (0, 0, -g)
     p_k = p + v Δt + ½ a_W Δt²,       v_k = v + a_W Δt
     P_k = Φ P Φᵀ + Q_d,               Φ = I + F Δt + ½ (F Δt)²
@@ -209,8 +211,8 @@ def propagate(
     Parameters
     ----------
     gyro_B, accel_B : (3,)
-        The step's angular rate [rad/s] and specific force [m/s²] (the trapezoidal mean of the
-        samples stamped k-1 and k), biases not yet removed.
+        The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
+        force [m/s²] (the sample stamped k-1), biases not yet removed.
     q_diag : (18,)
         ``process_noise(model)``.
     """
@@ -405,7 +407,7 @@ def run_ekf(
     for k in range(n):
         if k > 0:
             gyro = 0.5 * (log.gyro_B[k - 1] + log.gyro_B[k])
-            accel = 0.5 * (log.accel_B[k - 1] + log.accel_B[k])
+            accel = log.accel_B[k - 1]
             x, P = propagate(model, x, P, gyro, accel, q_diag)
             if model.use_magnetometer:
                 m_B = quat_to_rotmat(x.q_WB).T @ model.mag_field_W_mG
