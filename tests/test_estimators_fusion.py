@@ -182,3 +182,18 @@ def test_synthetic_vision_noise_and_visibility(cfg, hover_run):
     assert not synthesize_vision_poses(c, far, frame_t, np.random.default_rng(0)).found.any()
     R = quat_to_rotmat(vis.q_WB[0])
     assert np.allclose(R @ R.T, np.eye(3))
+
+
+def test_ekf_sensor_initialisation(cfg):
+    """``initialisation: sensors``: p0, q0 from the vision pose at t = 0, else GPS and TRIAD."""
+    log, vis = stationary_log(cfg, 50, np.random.default_rng(9))
+    model = dataclasses.replace(ekf_model(cfg, True), initialisation="sensors")
+    far = np.array([100.0, 100.0, 100.0])  # "truth" that must not be used
+    res = run_ekf(model, log, vis, far, far, np.array([0.0, 1.0, 0, 0]))
+    assert np.array_equal(res.estimate.p_W[0], vis.p_WB[0])
+    assert np.allclose(res.estimate.q_WB[0], vis.q_WB[0], atol=1e-15)
+    no_vis = dataclasses.replace(vis, found=np.zeros_like(vis.found))
+    res = run_ekf(model, log, no_vis, far, far, np.array([0.0, 1.0, 0, 0]))
+    assert np.array_equal(res.estimate.p_W[0], log.gps_p_W[0])
+    assert np.linalg.norm(attitude_residual(res.estimate.q_WB[0], [1.0, 0, 0, 0])) < 0.1
+    assert res.P[0, 0, 0] == pytest.approx(cfg.sensors.gps.position_std_m**2)
