@@ -17,8 +17,9 @@
 Configuration: ``configs/default.yaml`` < the run's stored ``config.yaml`` < ``--config FILE``, so
 an old run gets today's defaults for keys it predates and keeps its own sensors and camera.
 
-Everything is computed before anything is written; each file is written atomically, and the
-report is written last, so an error leaves no half-written report.
+Apart from the vision stage's own output (``vision/poses.csv``, written when it runs), everything
+is computed before anything is written; each file is written atomically, and the report is
+written last, so an error leaves no half-written report.
 """
 
 from __future__ import annotations
@@ -147,16 +148,17 @@ def frames_present(paths: RunPaths) -> bool:
     return paths.cam_frames.is_dir() and any(paths.cam_frames.glob("*.png"))
 
 
-def frame_width(paths: RunPaths) -> int | None:
-    """Width [px] of the run's frames: ``cam0/sensor.yaml``'s resolution, else the first PNG."""
+def frame_size(paths: RunPaths) -> tuple[int, int] | None:
+    """(width, height) [px] of the run's frames: ``cam0/sensor.yaml``, else the first PNG."""
     if paths.cam_sensor.is_file():
         try:
-            return int(yaml.safe_load(paths.cam_sensor.read_text())["resolution"][0])
-        except (yaml.YAMLError, KeyError, TypeError, ValueError, IndexError):
+            w, h = yaml.safe_load(paths.cam_sensor.read_text())["resolution"]
+            return int(w), int(h)
+        except (yaml.YAMLError, KeyError, TypeError, ValueError):
             pass
     files = sorted(paths.cam_frames.glob("*.png")) if paths.cam_frames.is_dir() else []
     img = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE) if files else None
-    return None if img is None else int(img.shape[1])
+    return None if img is None else (int(img.shape[1]), int(img.shape[0]))
 
 
 def vision_poses_path(paths: RunPaths) -> Path:
@@ -171,12 +173,9 @@ def cached_calibration(paths: RunPaths, cfg: Config, cache_dir: Path) -> Path | 
     """A cached rendered calibration for this run's camera at its frames' resolution, if any."""
     from pipeline.vision.calibrate import calibration_key
 
-    files = sorted(paths.cam_frames.glob("*.png"))
-    img = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE) if files else None
-    if img is None:
-        return None
+    size = frame_size(paths)
     for name, preset in cfg.render.presets.items():
-        if (preset.width_px, preset.height_px) != (img.shape[1], img.shape[0]):
+        if (preset.width_px, preset.height_px) != size:
             continue
         f = cache_dir / calibration_key(cfg, name, synthetic=False) / "calibration.yaml"
         if f.is_file():
@@ -696,7 +695,8 @@ def evaluate(
         notes.append(
             "all estimators start from the true initial p, v, q (as the paper's integrators)"
         )
-    width = frame_width(paths) if vis.source == "poses.csv" else None
+    size = frame_size(paths) if vis.source == "poses.csv" else None
+    width = None if size is None else size[0]
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, width)
     timing = timing_table(methods, vis.poses)
     accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt)
