@@ -205,8 +205,10 @@ def main(out_dir: Path) -> str:
         ours = {k: summary(v) for k, v in raw.items()}
         ours["board (prior)"] = summary(run_ours(frames["board"], cfg, K, with_prior=True))
         pattern = cfg.board.inner_corners
+        plain_board = run_plain(frames["board"], pattern)
+        plain_only = int(np.sum(np.array(plain_board["found"]) & ~np.array(raw["board"]["found"])))
         plain = {
-            "board": summary(run_plain(frames["board"], pattern)),
+            "board": summary(plain_board),
             "textured": summary(run_plain(frames["textured"][:PLAIN_TEXTURED], pattern)),
             "noise": summary(run_plain(frames["noise"][:PLAIN_NOISE], pattern)),
         }
@@ -217,6 +219,7 @@ def main(out_dir: Path) -> str:
     result = {
         "board_frames": source, "ours": ours, "plain": plain, "pnp": pnp,
         "ours_all_classes_wall_p99_ms": float(np.percentile(all_wall, 99)),
+        "board_frames_found_by_plain_only": plain_only,
         "budget_ms": cfg.vision.budget_ms,
     }  # fmt: skip
     write_text_atomic(out_dir / "detect.json", json.dumps(result, indent=2) + "\n")
@@ -243,7 +246,8 @@ def markdown(r: dict) -> str:
     lines += [
         "",
         f"Ours, every class together: wall p99 {r['ours_all_classes_wall_p99_ms']:.1f} ms "
-        f"(target ≤ 15 ms; budget {r['budget_ms']:g} ms CPU).",
+        f"(target ≤ 15 ms; budget {r['budget_ms']:g} ms CPU). Board frames found by plain but "
+        f"missed by ours: {r['board_frames_found_by_plain_only']}.",
         "",
         "## PnP methods (1080p, 35 corners, 1.5-5 m, same poses and noise for each)",
         "| method | noise-free max pos err [m] | 0.1 px: pos RMS [mm] | att RMS [mrad] | "

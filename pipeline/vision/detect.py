@@ -1,8 +1,8 @@
 """Chessboard detection whose time is bounded by design.
 
-Plain ``cv2.findChessboardCorners`` on a full 1080p frame takes milliseconds when the board is
-there but up to tens of seconds on clutter (random noise, textured ground): its quad-linking
-step grows with the number of dark blobs. So it is never run on clutter here. Per frame:
+Plain ``cv2.findChessboardCorners`` on a full 1080p frame takes tens of milliseconds when the
+board is there but up to tens of seconds on clutter (random noise, textured ground): its
+quad-linking step grows with the number of dark blobs. It is not used here. Per frame:
 
 1. **Region of interest.** With a prior (a predicted camera pose and K) the board's predicted
    image footprint (its inner corners projected through the prior, grown by a margin) is the
@@ -14,17 +14,19 @@ step grows with the number of dark blobs. So it is never run on clutter here. Pe
    (``low_contrast``), then X-corner candidates (non-maximum-suppressed peaks of the Hessian
    saddle response ``Ixy² - Ixx Iyy``) verified by a ring test (the ChESS score of Bennett &
    Lasenby 2014: the 16 samples on a circle must alternate dark-bright-dark-bright with point
-   symmetry and high amplitude). Fewer than ``min_xcorners`` verified X-corners in one
-   spatial cluster ⇒ ``no_board``.
-3. **Grid assembly** by ``cv2.findChessboardCorners`` on the cluster's bounding box only (the
-   board plus its white margin, so little clutter), then ``cv2.cornerSubPix`` at full
-   resolution.
-4. **Time budget**: before each optional stage that costs more than a millisecond (the OpenCV
-   grid fallback, the whole-frame retry after a failed prior region) the time spent is checked
-   against ``budget_ms``; a frame over budget stops with ``budget``. The budget counts the
-   calling thread's CPU time, so a loaded machine does not change which frames are detected;
-   ``detect_ms`` reports wall time. Each stage's input is bounded in size, so the budget is a
-   backstop, not the mechanism.
+   symmetry and high amplitude). Fewer verified X-corners in one spatial cluster than
+   ``min_xcorners_frac`` of the inner corners ⇒ ``no_board``.
+3. **Grid assembly** from the verified X-corners themselves (:func:`assemble_grid`: hull →
+   quadrilateral → homography from grid indices → match every predicted corner), then
+   ``cv2.cornerSubPix`` at full resolution. ``cv2.findChessboardCorners``, whose quad linking
+   is what explodes on clutter, is not used: on the benchmark frames, and on 70 rendered
+   calibration views, every board it finds is also assembled here.
+4. **Time budget**: the only optional stage, the whole-frame retry after a prior's region
+   failed, starts only if less than half of ``budget_ms`` is spent; otherwise the frame ends
+   with ``budget``. The budget counts the calling thread's CPU time, so a loaded machine does
+   not change which frames are detected; ``detect_ms`` reports wall time. Every stage is linear
+   in the (bounded) working image or in the (at most 400) candidates, so the bound holds by
+   construction, with the budget as a backstop.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
 ``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
@@ -53,7 +55,6 @@ _RING_DY = np.round(_RING_RADIUS_PX * np.sin(_RING)).astype(np.intp)
 _SADDLE_FLOOR = 64.0  # minimum Hessian saddle response (Sobel units²) of a candidate
 _MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
 _CHESS_MIN = 1.2  # minimum ChESS score per unit ring amplitude of a verified X-corner
-_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
 
 
@@ -294,19 +295,7 @@ def _search(
     c = assemble_grid(cluster, spacing, pattern, min_matched)
     stages["grid"] = clock.wall_ms()
     if c is None:
-        # Fallback: OpenCV's grid search on the cluster's bounding box only.
-        if clock.cpu_ms() > 0.5 * cfg.budget_ms:
-            return "budget", None, len(cluster)
-        pad = 2.0 * spacing + 4.0
-        (cx0, cy0), (cx1, cy1) = cluster.min(axis=0) - pad, cluster.max(axis=0) + pad
-        cx0, cy0 = max(int(cx0), 0), max(int(cy0), 0)
-        cx1 = min(int(np.ceil(cx1)) + 1, work.shape[1])
-        cy1 = min(int(np.ceil(cy1)) + 1, work.shape[0])
-        found, cv = cv2.findChessboardCorners(work[cy0:cy1, cx0:cx1], pattern, flags=_FIND_FLAGS)
-        stages["grid_opencv"] = clock.wall_ms()
-        if not found or cv is None or len(cv) != n_corners:
-            return "no_board", None, len(cluster)
-        c = cv.reshape(-1, 2).astype(np.float64) + (cx0, cy0)
+        return "no_board", None, len(cluster)
     # Working pixel centres map to full-resolution ones by x_full + 0.5 = s (x_work + 0.5).
     full = np.column_stack([(c[:, 0] + 0.5) * sx - 0.5 + x0, (c[:, 1] + 0.5) * sy - 0.5 + y0])
     half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
