@@ -35,7 +35,7 @@ sensors:                      # paper Table II
   gps: {rate_hz: 10.0, position_std_m: 1.71, velocity_std_m_s: 0.5}
 
 controller:
-  kind: classical             # classical (LQR about hover) or ppo
+  kind: ppo                   # ppo (the trained policy, paper §3) or classical (LQR about hover)
   lqr:
     q_position: 4.0
     q_velocity: 2.0
