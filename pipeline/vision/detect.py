@@ -41,8 +41,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from pipeline.camera import project
 from pipeline.config import VisionConfig
@@ -131,18 +129,21 @@ def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
     amplitude of at least ``min_contrast`` grey levels and a ChESS score of at least
     ``_CHESS_MIN`` per unit amplitude (alternating quadrants with point symmetry).
     """
-    g = cv2.GaussianBlur(work.astype(np.float32), (0, 0), 1.0)
+    g = cv2.GaussianBlur(work.astype(np.float32), (5, 5), 1.0)
     ixx = cv2.Sobel(g, cv2.CV_32F, 2, 0, ksize=3)
     iyy = cv2.Sobel(g, cv2.CV_32F, 0, 2, ksize=3)
     ixy = cv2.Sobel(g, cv2.CV_32F, 1, 1, ksize=3)
     r = ixy * ixy - ixx * iyy
-    peaks = (r == cv2.dilate(r, np.ones((5, 5), np.uint8))) & (r > _SADDLE_FLOOR)
+    peaks = ((r == cv2.dilate(r, np.ones((5, 5), np.uint8))) & (r > _SADDLE_FLOOR)).view(np.uint8)
     b = int(np.ceil(_RING_RADIUS_PX)) + 1
-    peaks[:b, :] = False
-    peaks[-b:, :] = False
-    peaks[:, :b] = False
-    peaks[:, -b:] = False
-    ys, xs = np.nonzero(peaks)
+    peaks[:b, :] = 0
+    peaks[-b:, :] = 0
+    peaks[:, :b] = 0
+    peaks[:, -b:] = 0
+    nz = cv2.findNonZero(peaks)
+    if nz is None:
+        return np.zeros((0, 2))
+    xs, ys = nz[:, 0, 0].astype(np.intp), nz[:, 0, 1].astype(np.intp)
     if len(ys) > _MAX_CANDIDATES:
         keep = np.argpartition(r[ys, xs], -_MAX_CANDIDATES)[-_MAX_CANDIDATES:]
         ys, xs = ys[keep], xs[keep]
@@ -160,16 +161,61 @@ def largest_cluster(points: FloatArray, link_factor: float = 1.8) -> tuple[Float
     """The largest group of ``points`` (M, 2) chained by neighbour links, and its spacing.
 
     Two points are linked when closer than ``link_factor`` times the median nearest-neighbour
-    distance; returns the members of the largest connected group and that median distance.
+    distance; returns the members of the largest connected group (breadth-first search on the
+    link matrix) and that median distance.
     """
     if len(points) < 2:
         return points, 0.0
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
     np.fill_diagonal(d, np.inf)
     spacing = float(np.median(d.min(axis=1)))
-    _, labels = connected_components(csr_matrix(d < link_factor * spacing), directed=False)
-    biggest = np.argmax(np.bincount(labels))
-    return points[labels == biggest], spacing
+    linked = d < link_factor * spacing
+    free = np.ones(len(points), bool)
+    best = np.zeros(len(points), bool)
+    while free.sum() > best.sum():
+        group = np.zeros(len(points), bool)
+        group[int(np.argmax(free))] = True
+        frontier = group.copy()
+        while frontier.any():
+            frontier = linked[frontier].any(axis=0) & ~group
+            group |= frontier
+        free &= ~group
+        if group.sum() > best.sum():
+            best = group
+    return points[best], spacing
+
+
+def fit_homography(src: FloatArray, dst: FloatArray) -> FloatArray:
+    """Least-squares homography (3, 3) with ``dst ~ H src`` from N >= 4 point pairs (N, 2).
+
+    Direct linear transform with ``H[2, 2] = 1`` on coordinates normalised to zero mean and unit
+    spread (Hartley), solved through the normal equations (8 x 8).
+    """
+
+    def norm(p: FloatArray) -> tuple[FloatArray, float]:
+        m = p.mean(axis=0)
+        return m, float(p.std()) + 1e-12
+
+    (ms, ss), (md, sd) = norm(src), norm(dst)
+    a, b = (src - ms) / ss, (dst - md) / sd
+    n = len(a)
+    A = np.zeros((2 * n, 8))
+    A[0::2, 0:2], A[0::2, 2] = a, 1.0
+    A[1::2, 3:5], A[1::2, 5] = a, 1.0
+    A[0::2, 6:8] = -a * b[:, :1]
+    A[1::2, 6:8] = -a * b[:, 1:]
+    h = np.linalg.solve(A.T @ A, A.T @ b.ravel())  # normal equations: well scaled after norm
+    Hn = np.append(h, 1.0).reshape(3, 3)
+    # Undo the normalisations: H = inv(Td) Hn Ts with Ts = [I/ss, -ms/ss], inv(Td) = [sd I, md].
+    Ts = np.array([[1 / ss, 0.0, -ms[0] / ss], [0.0, 1 / ss, -ms[1] / ss], [0.0, 0.0, 1.0]])
+    Td_inv = np.array([[sd, 0.0, md[0]], [0.0, sd, md[1]], [0.0, 0.0, 1.0]])
+    H = Td_inv @ Hn @ Ts
+    return H / H[2, 2]
+
+
+def _apply_homography(H: FloatArray, p: FloatArray) -> FloatArray:
+    q = p @ H[:2, :2].T + H[:2, 2]
+    return q / (p @ H[2, :2] + H[2, 2])[:, None]
 
 
 def canonical_chirality(corners_px: FloatArray, pattern: tuple[int, int]) -> FloatArray:
@@ -226,21 +272,19 @@ def assemble_grid(
         return None
     start = 0 if (counts[0] + counts[2] > counts[1] + counts[3]) == (nx > ny) else 1
     v = np.roll(quad, -start, axis=0)  # v0 -> v1 along i (nx points), v0 -> v3 along j
-    grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float32)
+    grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float64)
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
     grid = np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
-    Hg = cv2.getPerspectiveTransform(grid_src, v.astype(np.float32))
+    Hg = fit_homography(grid_src, v)
     for _ in range(2):
-        pred = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hg).reshape(-1, 2)
+        pred = _apply_homography(Hg, grid)
         d = np.linalg.norm(pred[:, None, :] - points[None, :, :], axis=2)
         nearest = d.argmin(axis=1)
         ok = d[np.arange(len(pred)), nearest] < 0.35 * spacing
         if ok.sum() < min_matched or len(set(nearest[ok].tolist())) != int(ok.sum()):
             return None
-        Hg, _ = cv2.findHomography(grid[ok], points[nearest[ok]], 0)
-        if Hg is None:
-            return None
-    pred = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hg).reshape(-1, 2)
+        Hg = fit_homography(grid[ok], points[nearest[ok]])
+    pred = _apply_homography(Hg, grid)
     out = np.asarray(pred, dtype=np.float64)
     out[ok] = points[nearest[ok]]
     return out
