@@ -12,7 +12,7 @@ from pipeline.camera import board_corners_W, intrinsics, project
 from pipeline.config import Config
 from pipeline.geometry import transform
 from pipeline.vision import synthetic as syn
-from pipeline.vision.detect import Prior, canonical_chirality, detect_board
+from pipeline.vision.detect import Prior, assemble_grid, canonical_chirality, detect_board
 
 W, H = 640, 360
 
@@ -141,3 +141,25 @@ def test_canonical_chirality_undoes_a_mirror() -> None:
     assert np.array_equal(canonical_chirality(grid, (7, 5)), grid)
     mirrored = grid.reshape(5, 7, 2)[::-1].reshape(-1, 2)
     assert np.array_equal(canonical_chirality(mirrored, (7, 5)), grid)
+
+
+def test_grid_assembly_ignores_duplicates_and_stray_corners() -> None:
+    i, j = np.meshgrid(np.arange(7), np.arange(5))
+    H = np.array([[20.0, 3.0, 100.0], [-2.0, 18.0, 80.0], [0.002, 0.001, 1.0]])
+    g = np.column_stack([i.ravel(), j.ravel(), np.ones(35)]) @ H.T
+    grid = g[:, :2] / g[:, 2:]
+    strong = np.column_stack([grid, np.full(35, 5.0)])
+    extra = np.array(
+        [
+            [grid[0, 0] + 1.5, grid[0, 1], 4.0],  # duplicate peak beside a corner
+            [grid[6, 0] + 20.0, grid[6, 1] - 2.0, 1.3],  # stray ones beyond the grid
+            [grid[13, 0] + 20.0, grid[13, 1] + 1.0, 1.4],
+        ]
+    )
+    pts = np.vstack([strong, extra])
+    pts = pts[np.argsort(-pts[:, 2], kind="stable")]
+    got = assemble_grid(pts, 19.0, (7, 5), 28)
+    assert got is not None
+    rows = got.reshape(5, 7, 2)
+    symmetries = [rows, rows[::-1, ::-1], rows[::-1], rows[:, ::-1]]  # of the 7 x 5 grid
+    assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6

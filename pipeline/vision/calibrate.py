@@ -192,14 +192,17 @@ def write_calibration_run(cfg: Config, quality: str, run_dir: Path) -> list[Floa
 
 
 def render_run(run_dir: Path, quality: str) -> None:
-    """Render ``run_dir`` with the Blender renderer in a subprocess (resumable there)."""
+    """Render ``run_dir`` with the Blender renderer in a subprocess (resumable there).
+
+    The renderer reports its own user errors (exit code 2) on the shared stderr.
+    """
     cmd = [sys.executable, "-m", "blender.render", "--run", str(run_dir), "--quality", quality]
     log.info("rendering calibration views: %s", " ".join(cmd))
-    proc = subprocess.run(cmd, cwd=REPO_ROOT, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.run(cmd, cwd=REPO_ROOT)  # its progress bar and messages pass through
     if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
         raise RenderFailed(
-            f"rendering the calibration views failed (exit {proc.returncode}): {last}"
+            f"rendering the calibration views in {run_dir} failed (exit {proc.returncode}; "
+            "the renderer's message is above); rerunning resumes it"
         )
 
 

@@ -122,7 +122,8 @@ def predicted_roi(
 
 
 def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
-    """Verified X-corner candidates (M, 2) [working px] of a small grey image.
+    """Verified X-corner candidates (M, 3): x, y [working px] and ChESS score per unit amplitude,
+    strongest first, of a small grey image.
 
     Peaks of the Hessian saddle response ``Ixy² - Ixx Iyy`` (5x5 non-maximum suppression, at
     most ``_MAX_CANDIDATES`` strongest), kept when the 16-sample ring around them has an
@@ -142,7 +143,7 @@ def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
     peaks[:, -b:] = 0
     nz = cv2.findNonZero(peaks)
     if nz is None:
-        return np.zeros((0, 2))
+        return np.zeros((0, 3))
     xs, ys = nz[:, 0, 0].astype(np.intp), nz[:, 0, 1].astype(np.intp)
     if len(ys) > _MAX_CANDIDATES:
         keep = np.argpartition(r[ys, xs], -_MAX_CANDIDATES)[-_MAX_CANDIDATES:]
@@ -153,12 +154,14 @@ def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
     mean_resp = np.abs(ring.mean(axis=1) - g[ys, xs])
     chess = sum_resp - diff_resp - 16.0 * mean_resp
     amp = ring.max(axis=1) - ring.min(axis=1)
-    ok = (amp >= min_contrast) & (chess >= _CHESS_MIN * amp)
-    return np.column_stack([xs[ok], ys[ok]]).astype(np.float64)
+    score = chess / np.maximum(amp, 1e-6)
+    ok = (amp >= min_contrast) & (score >= _CHESS_MIN)
+    order = np.argsort(-score[ok], kind="stable")
+    return np.column_stack([xs[ok], ys[ok], score[ok]])[order].astype(np.float64)
 
 
 def largest_cluster(points: FloatArray, link_factor: float = 1.8) -> tuple[FloatArray, float]:
-    """The largest group of ``points`` (M, 2) chained by neighbour links, and its spacing.
+    """The largest group of ``points`` (M, 2+) chained by neighbour links, and its spacing.
 
     Two points are linked when closer than ``link_factor`` times the median nearest-neighbour
     distance; returns the members of the largest connected group (breadth-first search on the
@@ -166,7 +169,8 @@ def largest_cluster(points: FloatArray, link_factor: float = 1.8) -> tuple[Float
     """
     if len(points) < 2:
         return points, 0.0
-    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    xy = points[:, :2]
+    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)
     np.fill_diagonal(d, np.inf)
     spacing = float(np.median(d.min(axis=1)))
     linked = d < link_factor * spacing
@@ -236,26 +240,50 @@ def canonical_chirality(corners_px: FloatArray, pattern: tuple[int, int]) -> Flo
 
 
 def assemble_grid(
+    points: FloatArray, spacing: float, pattern: tuple[int, int], min_matched: int,
+    max_peel: int = 6,
+) -> FloatArray | None:  # fmt: skip
+    """Order X-corners into the ``nx`` x ``ny`` grid, or None if they do not form one.
+
+    ``points`` (M, 3): x, y [px] and score, strongest first (:func:`xcorner_candidates`).
+    Duplicates (closer than 0.35 spacing) keep the stronger; points with fewer than two
+    neighbours within 1.6 spacings are dropped (every grid corner has at least two). Then
+    :func:`_grid_from_hull`; if that fails, the weakest point on the convex hull (a stray
+    X-corner beyond the grid bends the hull) is removed and it is tried again, at most
+    ``max_peel`` times. Returns (nx * ny, 2) in row-major grid order.
+    """
+    if spacing <= 0 or len(points) < min_matched:
+        return None
+    d = np.linalg.norm(points[:, None, :2] - points[None, :, :2], axis=2)
+    kept = np.ones(len(points), bool)
+    for k in np.nonzero(np.any(np.triu(d < 0.35 * spacing, 1), axis=0))[0]:
+        kept[k] = not np.any(kept[:k] & (d[k, :k] < 0.35 * spacing))  # a stronger one is near
+    d = d[kept][:, kept]
+    pts = points[kept][np.sum(d < 1.6 * spacing, axis=1) >= 3]  # itself and two neighbours
+    for _ in range(max_peel + 1):
+        if len(pts) < min_matched:
+            return None
+        grid = _grid_from_hull(pts[:, :2], spacing, pattern, min_matched)
+        if grid is not None:
+            return grid
+        hull = cv2.convexHull(pts[:, :2].astype(np.float32), returnPoints=False).ravel()
+        pts = np.delete(pts, hull[np.argmin(pts[hull, 2])], axis=0)
+    return None
+
+
+def _grid_from_hull(
     points: FloatArray, spacing: float, pattern: tuple[int, int], min_matched: int
 ) -> FloatArray | None:
-    """Order X-corners (M, 2) into the ``nx`` x ``ny`` grid, or None if they do not form one.
+    """One assembly attempt on points (M, 2).
 
     The convex hull of the points, simplified to a quadrilateral, gives the four outer corners;
     the number of points along each side tells the ``nx`` sides from the ``ny`` sides. The
     homography from grid indices to the image through those four corners predicts every corner;
     each prediction takes the nearest point within ``0.35 * spacing`` (``min_matched`` must), the
     homography is refitted to the matches, and unmatched corners keep its prediction (cornerSubPix
-    at full resolution then refines every corner). Returns (nx * ny, 2) in row-major grid order.
+    at full resolution then refines every corner).
     """
     nx, ny = pattern
-    if spacing <= 0:
-        return None
-    # Every grid corner has at least two grid neighbours within 1.6 spacings; stray X-corners
-    # that joined the cluster through one link usually do not (they would bend the hull).
-    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    points = points[np.sum(d < 1.6 * spacing, axis=1) >= 3]  # itself and two neighbours
-    if len(points) < min_matched:
-        return None
     hull = cv2.convexHull(points.astype(np.float32))
     quad = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2).astype(np.float64)
     if len(quad) != 4:
