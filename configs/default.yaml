@@ -143,6 +143,10 @@ estimators:
     vision_attitude_std_rad: 0.002
     vision_reference_rms_px: 0.3
     vision_reference_width_px: 1920   # the σ above hold at 1920 px; ∝ 1/width for others
+    vision_covariance: pnp    # pnp: first-order PnP covariance per frame (frames only); fixed: σ
+    vision_min_pixel_std_px: 0.05
+    vision_model_position_std_m: 0.001    # unmodelled error (biases) added to the pnp covariance
+    vision_model_attitude_std_rad: 0.0002
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
     use_magnetometer: true
     use_gps: true

@@ -292,6 +292,10 @@ class EkfConfig:
     vision_attitude_std_rad: float = field(metadata=POS)  # per axis, at the reference RMS
     vision_reference_rms_px: float = field(metadata=POS)  # larger reprojection RMS scales σ up
     vision_reference_width_px: int = field(metadata={"min": 1})  # σ hold at this frame width
+    vision_covariance: Literal["pnp", "fixed"]  # pnp: σ_px² (JᵀJ)⁻¹ of the frame's corners
+    vision_min_pixel_std_px: float = field(metadata=POS)  # floor of σ_px for the pnp covariance
+    vision_model_position_std_m: float = field(metadata=NONNEG)  # added to pnp (model error)
+    vision_model_attitude_std_rad: float = field(metadata=NONNEG)  # added to pnp (model error)
     gate_probability: float = field(metadata={"gt": 0.0, "max": 1.0})  # χ² gate; 1 disables
     use_magnetometer: bool
     use_gps: bool  # GPS in ``ekf`` too (``gps_ekf`` always uses it)

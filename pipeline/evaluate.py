@@ -52,6 +52,7 @@ from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.tum import write_tum
 from pipeline.estimators.vision_input import (
     VisionPoses,
+    pnp_pose_covariance,
     read_vision_poses,
     synthesize_vision_poses,
     write_vision_poses,
@@ -271,14 +272,43 @@ def score(name: str, est: Estimate, seconds: float, gt: GroundTruth, cfg: Config
     return MethodResult(name, est, seconds, m)
 
 
+def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -> FloatArray:
+    """Per-frame PnP covariance (F, 6, 6) of the found poses (NaN elsewhere).
+
+    σ_px = the frame's reprojection RMS × √(2N / (2N - 6)) (unbiased for 6 fitted parameters),
+    floored at ``estimators.ekf.vision_min_pixel_std_px``; exact intrinsics at the frame size;
+    plus ``vision_model_*_std`` per axis for what the first-order model misses (biases).
+    """
+    K = intrinsics(cfg.camera, *size).K
+    T_BC = T_B_C(cfg.camera)
+    corners_W = board_corners_W(cfg.board)
+    e = cfg.estimators.ekf
+    floor = e.vision_min_pixel_std_px
+    model = np.diag(
+        [e.vision_model_position_std_m**2] * 3 + [e.vision_model_attitude_std_rad**2] * 3
+    )
+    out = np.full((len(poses.timestamps_ns), 6, 6), np.nan)
+    for j in np.flatnonzero(poses.found):
+        n = 2 * max(int(poses.n_corners[j]), 4)
+        rms = float(poses.reproj_rms_px[j])
+        sigma = max(rms * np.sqrt(n / (n - 6)), floor) if np.isfinite(rms) else floor
+        pnp = pnp_pose_covariance(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
+        out[j] = pnp + model
+    return out
+
+
 def run_estimators(
     cfg: Config,
     sensor_log: SensorLog,
     gt: GroundTruth,
     vision: VisionPoses | None,
-    frame_width_px: int | None = None,
+    frame_size_px: tuple[int, int] | None = None,
 ) -> dict[str, MethodResult]:
-    """Run every applicable estimator, timed, and score it (``frame_width_px``: see ekf_model)."""
+    """Run every applicable estimator, timed, and score it.
+
+    ``frame_size_px``: (width, height) of the frames the vision poses were detected in (None for
+    synthetic poses); it sets the EKF's vision covariance (see ekf.py).
+    """
     k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
     if k0 >= len(gt.timestamps_ns) or gt.timestamps_ns[k0] != sensor_log.timestamps_ns[0]:
         raise InputError("the first IMU sample has no ground truth (needed for the initial state)")
@@ -294,10 +324,16 @@ def run_estimators(
         est, s = timed(lambda: run_hybrid(mems, sensor_log, vis, *x0))
         out["hybrid"] = score("hybrid", est, s, gt, cfg)
         filters.insert(0, ("ekf", True))
+    cov, cov_s = None, 0.0  # the covariances' time is the ekf's
+    pnp = cfg.estimators.ekf.vision_covariance == "pnp"
+    if vision is not None and frame_size_px is not None and pnp:
+        vis_ = vision
+        cov, cov_s = timed(lambda: vision_covariances(cfg, vis_, frame_size_px))
+    width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
-        model = ekf_model(cfg, use_vision, frame_width_px)
-        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *x0))  # type: ignore[misc]
-        r = score(name, res.estimate, s, gt, cfg)
+        model = ekf_model(cfg, use_vision, width)
+        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *x0, cov))  # type: ignore[misc]
+        r = score(name, res.estimate, s + (cov_s if use_vision else 0.0), gt, cfg)
         match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
         r.nees = ekf_nees(res, gt, match, conf)
         r.extra = {
@@ -696,8 +732,7 @@ def evaluate(
             "all estimators start from the true initial p, v, q (as the paper's integrators)"
         )
     size = frame_size(paths) if vis.source == "poses.csv" else None
-    width = None if size is None else size[0]
-    methods = run_estimators(cfg, sensor_log, gt, vis.poses, width)
+    methods = run_estimators(cfg, sensor_log, gt, vis.poses, size)
     timing = timing_table(methods, vis.poses)
     accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt)
     result = EvaluationResult(

@@ -197,3 +197,43 @@ def test_ekf_sensor_initialisation(cfg):
     assert np.array_equal(res.estimate.p_W[0], log.gps_p_W[0])
     assert np.linalg.norm(attitude_residual(res.estimate.q_WB[0], [1.0, 0, 0, 0])) < 0.1
     assert res.P[0, 0, 0] == pytest.approx(cfg.sensors.gps.position_std_m**2)
+
+
+def test_pnp_covariance_matches_monte_carlo_pnp(cfg):
+    """σ_px² (JᵀJ)⁻¹ predicts the scatter of cv2.solvePnP body poses under pixel noise."""
+    import cv2
+
+    from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+    from pipeline.estimators.vision_input import pnp_pose_covariance
+    from pipeline.geometry import rotmat_to_quat, transform, transform_inv
+
+    K = intrinsics(cfg.camera, 640, 360).K
+    T_BC = T_B_C(cfg.camera)
+    corners = board_corners_W(cfg.board)
+    p, q = np.array([0.05, -0.03, 3.0]), quat_from_rotvec([0.02, -0.01, 0.3])
+    T_WC = transform(quat_to_rotmat(q), p) @ T_BC
+    uv = project(K, T_WC, corners)
+    sigma = 0.1
+    cov = pnp_pose_covariance(K, T_BC, corners, p, q, sigma)
+    rng = np.random.default_rng(0)
+    T_CW = transform_inv(T_WC)
+    rvec0, _ = cv2.Rodrigues(T_CW[:3, :3])
+    errs = []
+    for _ in range(400):
+        noisy = uv + rng.normal(0, sigma, uv.shape)
+        ok, rvec, tvec = cv2.solvePnP(
+            corners, noisy, K, None, rvec0.copy(), T_CW[:3, 3:].copy(), True,
+            cv2.SOLVEPNP_ITERATIVE,
+        )  # fmt: skip
+        assert ok
+        T = np.eye(4)
+        T[:3, :3] = cv2.Rodrigues(rvec)[0]
+        T[:3, 3] = tvec.ravel()
+        T_WB = transform_inv(T) @ transform_inv(T_BC)
+        q_est = rotmat_to_quat(T_WB[:3, :3])
+        errs.append(np.concatenate([T_WB[:3, 3] - p, attitude_residual(q, q_est)]))
+    sample = np.cov(np.array(errs).T)
+    assert np.allclose(np.sqrt(np.diag(sample)), np.sqrt(np.diag(cov)), rtol=0.15)
+    corr = cov[0, 4] / np.sqrt(cov[0, 0] * cov[4, 4])  # PnP's x / pitch coupling
+    assert abs(corr) > 0.9
+    assert sample[0, 4] / np.sqrt(sample[0, 0] * sample[4, 4]) == pytest.approx(corr, abs=0.03)

@@ -29,7 +29,10 @@ which covers the ramp only while the measurements keep the bias observable.
 Updates (after propagation to the step a measurement is stamped with; Joseph form)
 ----------------------------------------------------------------------------------
 - **Vision** (``vision/poses.csv``, found frames): ``z = (p_WB, q_WB)``, residual
-  ``(p_z - p, Log(q⁻¹ ⊗ q_z))``, ``H = [I 0 0 …; 0 0 I …]``. Per-axis std from
+  ``(p_z - p, Log(q⁻¹ ⊗ q_z))``, ``H = [I 0 0 …; 0 0 I …]``. Covariance: per frame when given
+  (``estimators.ekf.vision_covariance: pnp``: the first-order PnP covariance
+  ``σ_px² (JᵀJ)⁻¹`` of the frame's corners, see
+  :func:`pipeline.estimators.vision_input.pnp_pose_covariance`), else per-axis std from
   ``estimators.ekf.vision_*_std`` (at ``vision_reference_width_px``, scaled by
   ``reference width / frame width``: angles per pixel grow as frames shrink), scaled up by
   ``max(1, rms / vision_reference_rms_px)`` with the frame's PnP reprojection RMS when known.
@@ -359,6 +362,7 @@ def run_ekf(
     p0_W: FloatArray,
     v0_W: FloatArray,
     q0_WB: FloatArray,
+    vision_cov: FloatArray | None = None,
 ) -> EkfResult:
     """Run the filter over a whole sensor log.
 
@@ -366,6 +370,8 @@ def run_ekf(
     ----------
     vision : VisionPoses or None
         Per-frame vision poses (ignored when ``model.use_vision`` is false).
+    vision_cov : (F, 6, 6), optional
+        Per-frame covariance of the vision pose error (δp [m], δθ [rad]); else the model's σ.
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
 
@@ -422,7 +428,14 @@ def run_ekf(
                 used["gps"] += ok
                 rejected["gps"] += not ok
             j = vis_at[k]
-            if j >= 0 and vision is not None:
+            if j >= 0 and vision is not None and vision_cov is not None:
+                r = np.concatenate(
+                    [vision.p_WB[j] - x.p_W, attitude_residual(x.q_WB, vision.q_WB[j])]
+                )
+                x, P, ok = update(x, P, r, H_vis, vision_cov[j], g6)
+                used["vision"] += ok
+                rejected["vision"] += not ok
+            elif j >= 0 and vision is not None:
                 rms = float(vision.reproj_rms_px[j])
                 scale = max(1.0, rms / model.vision_reference_rms_px) if np.isfinite(rms) else 1.0
                 R_vis = np.diag(

@@ -26,6 +26,7 @@ from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.geometry import (
+    FloatArray,
     quat_from_rotvec,
     quat_mul,
     quat_normalize,
@@ -35,7 +36,10 @@ from pipeline.geometry import (
 from pipeline.rundir import GroundTruth
 from pipeline.vision.poses import PoseRow, VisionPoses, read_poses, write_poses
 
-__all__ = ["VisionPoses", "read_vision_poses", "synthesize_vision_poses", "write_vision_poses"]
+__all__ = [
+    "VisionPoses", "pnp_pose_covariance", "read_vision_poses", "synthesize_vision_poses",
+    "write_vision_poses",
+]  # fmt: skip
 
 
 def read_vision_poses(path: Path) -> VisionPoses:
@@ -124,3 +128,42 @@ def synthesize_vision_poses(
         np.asarray(frame_timestamps_ns, dtype=np.int64).copy(), found, reason, nan, nan.copy(),
         n_corners, nan.copy(), p, q,
     )  # fmt: skip
+
+
+def pnp_pose_covariance(
+    K: FloatArray,
+    T_B_C: FloatArray,
+    corners_W: FloatArray,
+    p_WB: FloatArray,
+    q_WB: FloatArray,
+    sigma_px: float,
+) -> FloatArray:
+    """First-order covariance (6, 6) of a PnP body pose from ``N`` corners with pixel noise σ.
+
+    ``Σ = σ_px² (Jᵀ J)⁻¹`` with ``J = ∂ uv / ∂(δp, δθ)`` (2N x 6, central differences) the
+    Jacobian of the projected corners with respect to the body pose error in the EKF's
+    convention (``p + δp``, ``q ⊗ Exp(δθ)``), evaluated at the measured pose. It carries PnP's
+    tilt/translation coupling: at 3 m above a 0.6 m board the x-error and the pitch error are
+    correlated to ρ ≈ 0.99999, which independent per-axis σ cannot describe.
+
+    Parameters
+    ----------
+    K : (3, 3) intrinsics [px]
+    T_B_C : (4, 4) camera extrinsics (camera → body)
+    corners_W : (N, 3) board corners in W [m]
+    p_WB, q_WB : (3,), (4,) measured body pose (wxyz)
+    sigma_px : per-coordinate pixel noise std [px]
+    """
+    p = np.asarray(p_WB, dtype=np.float64)
+    q = np.asarray(q_WB, dtype=np.float64)
+
+    def uv(dx: FloatArray) -> FloatArray:
+        qq = quat_mul(q, quat_from_rotvec(dx[3:]))
+        return project(K, transform(quat_to_rotmat(qq), p + dx[:3]) @ T_B_C, corners_W).ravel()
+
+    h = 1e-6
+    E = np.eye(6) * h
+    J = np.column_stack([(uv(E[i]) - uv(-E[i])) / (2 * h) for i in range(6)])
+    if not np.all(np.isfinite(J)):
+        raise InputError("a vision pose puts board corners behind the camera")
+    return sigma_px**2 * np.linalg.inv(J.T @ J)
