@@ -22,11 +22,11 @@ quad-linking step grows with the number of dark blobs. It is not used here. Per 
    is what explodes on clutter, is not used: on the benchmark frames, and on 70 rendered
    calibration views, every board it finds is also assembled here.
 4. **Time budget**: the only optional stage, the whole-frame retry after a prior's region
-   failed, starts only if less than half of ``budget_ms`` is spent; otherwise the frame ends
-   with ``budget``. The budget counts the calling thread's CPU time, so a loaded machine does
-   not change which frames are detected; ``detect_ms`` reports wall time. Every stage is linear
-   in the (bounded) working image or in the (at most 400) candidates, so the bound holds by
-   construction, with the budget as a backstop.
+   held no board-like cluster, starts only if less than half of ``budget_ms`` is spent;
+   otherwise the frame ends with ``budget``. The budget counts the calling thread's CPU
+   time, so a loaded machine does not change which frames are detected; ``detect_ms``
+   reports wall time. Every stage is linear in the (bounded) working image or in the (at
+   most 400) candidates, so the bound holds by construction, with the budget as a backstop.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
 ``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
@@ -446,7 +446,8 @@ def detect_board(
             reason = "budget"
             break
         reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
-        if reason in ("ok", "budget"):
+        # A board-like cluster that did not assemble would be found again by a wider search.
+        if reason in ("ok", "budget") or n_x >= cfg.min_xcorners_frac * pattern[0] * pattern[1]:
             break
     return Detection(
         reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi, scale, n_x, stages
