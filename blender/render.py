@@ -324,9 +324,14 @@ def render_run(
         times: list[float] = []
         work = Path(tempfile.mkdtemp(prefix="quadvision-render-"))
         try:
-            bar = tqdm(todo, desc=f"render {plan.quality}", unit="frame", disable=not progress,
-                       initial=0, total=len(todo))  # fmt: skip
-            for frame in bar:
+            bar = tqdm(
+                total=len(plan.frames),
+                initial=len(plan.frames) - len(todo),
+                desc=f"render {plan.quality}",
+                unit="frame",
+                disable=not progress,
+            )
+            for frame in todo:
                 seconds = render_frame(scene, cam, frame, work)
                 times.append(seconds)
                 rows[frame.timestamp_ns] = (
@@ -334,6 +339,8 @@ def render_run(
                     f"{frame.cycles_seed},{plan.threads},{rss_mib():.1f}"
                 )
                 rundir.write_text_atomic(plan.paths.render_log, format_render_log(rows))
+                bar.update(1)
+            bar.close()
         finally:
             shutil.rmtree(work, ignore_errors=True)
     n_done = len(plan.frames) - len(todo)
