@@ -351,6 +351,10 @@ def _search(
 ) -> tuple[str, FloatArray | None, int]:
     """Search ``roi`` of ``gray`` at ``scale`` full px per working px: (reason, corners, n_x)."""
     x0, y0, x1, y1 = roi
+    # Trim the region to a multiple of 2^k (k exact halvings) so OpenCV's fast 2x area path
+    # applies; the region carries a margin of two squares, so a few pixels do not matter.
+    m = 2 ** int(np.floor(np.log2(max(scale, 1.0))))
+    x1, y1 = x0 + (x1 - x0) // m * m, y0 + (y1 - y0) // m * m
     crop = gray[y0:y1, x0:x1]
     size = (max(8, int(round((x1 - x0) / scale))), max(8, int(round((y1 - y0) / scale))))
     work = downscale(crop, size)
