@@ -267,7 +267,9 @@ class RenderConfig:
 
     def validate(self) -> None:
         if self.quality not in self.presets:
-            raise ValueError(f"quality {self.quality!r} is not a preset ({', '.join(self.presets)})")
+            raise ValueError(
+                f"quality {self.quality!r} is not a preset ({', '.join(self.presets)})"
+            )
 
 
 @dataclass(frozen=True)
@@ -387,8 +389,8 @@ class Config:
     render: RenderConfig
     trajectories: dict[str, TrajectoryConfig]
     estimators: EstimatorsConfig
-    ppo: PpoConfig
     vision: VisionConfig
+    ppo: PpoConfig
 
     def trajectory(self, name: str) -> TrajectoryConfig:
         """The named trajectory (ConfigError naming the choices if unknown)."""
@@ -406,13 +408,12 @@ class Config:
             return self.render.presets[key]
         except KeyError:
             raise ConfigError(
-                f"unknown render preset {key!r} (choose from: {', '.join(sorted(self.render.presets))})"
+                f"unknown render preset {key!r} "
+                f"(choose from: {', '.join(sorted(self.render.presets))})"
             ) from None
 
 
-def load_config(
-    path: Path | str | None = None, overrides: dict[str, Any] | None = None
-) -> Config:
+def load_config(path: Path | str | None = None, overrides: dict[str, Any] | None = None) -> Config:
     """Load ``configs/default.yaml``, overlay the file ``path`` and then ``overrides``.
 
     Raises
@@ -460,5 +461,10 @@ def config_to_dict(cfg: Config) -> dict[str, Any]:
 
 
 def config_from_dict(data: dict[str, Any], where: str) -> Config:
-    """Rebuild a :class:`Config` from its plain form (e.g. a run's stored ``config.yaml``)."""
-    return build(Config, data, where)
+    """Rebuild a :class:`Config` from its plain form (e.g. a run's stored ``config.yaml``).
+
+    The stored values overlay today's defaults, so a run written before a config key existed
+    still loads (the new key takes its default); a stored key that no longer exists is an error.
+    """
+    _check_keys(data, Config, where)
+    return build(Config, deep_merge(load_yaml(DEFAULT_CONFIG), data), where)

@@ -37,3 +37,12 @@ def test_unknown_nested_key_names_file_and_key(tmp_path):
     with pytest.raises(ConfigError) as e:
         load_config(f)
     assert str(f) in str(e.value) and "trajectories.hover.duration: unknown key" in str(e.value)
+
+
+def test_stored_config_missing_a_newer_key_still_loads(cfg):
+    data = config_to_dict(cfg)
+    del data["sim"]["dynamics_substeps"]
+    assert config_from_dict(data, "old-run/config.yaml") == cfg
+    data["sim"]["warp_drive"] = True
+    with pytest.raises(ConfigError, match="sim.warp_drive: unknown key"):
+        config_from_dict(data, "old-run/config.yaml")
