@@ -4,8 +4,8 @@ same network in torch) and of the LQR, all measured in this run on the same stat
 A control step is the full ``controller(state, p_ref_W) -> u`` call (error state, observation,
 forward pass, force mapping) for the NumPy policy and the LQR. The torch figure is the forward
 pass alone (batch of one, ``torch.no_grad``, one thread) of the committed policy's weights
-loaded into ``torch.nn`` layers: it is what flying with torch would cost at least. Also the
-batched NumPy forward over the training batch (128 vehicles) per vehicle.
+loaded into ``torch.nn`` layers, what flying with torch would cost at least; it is compared
+with the NumPy forward pass alone. Also the batched NumPy step over 128 vehicles, per vehicle.
 """
 
 from __future__ import annotations
@@ -73,9 +73,11 @@ def main(out_dir: Path) -> str:
         with torch.no_grad():
             return (net(obs[i % 64]) - h0) @ W_out.T
 
+    obs_np = [pol.observation(error_state(s, sp)) for s in states]
     e_batch = np.stack([error_state(s, sp) for s in states] * 2)  # (128, 12)
     results = {
         "numpy_policy_us": _us_per_call(lambda i: ppo(states[i % 64], sp)),
+        "numpy_forward_us": _us_per_call(lambda i: pol.action(obs_np[i % 64])),
         "torch_forward_us": _us_per_call(torch_forward),
         "lqr_us": _us_per_call(lambda i: lqr(states[i % 64], sp)),
         "numpy_batch128_us_per_vehicle": _us_per_call(
@@ -96,6 +98,8 @@ def main(out_dir: Path) -> str:
             "|---|---|---|",
             f"| PPO policy, NumPy (as flown) | {r['numpy_policy_us']:.1f} | "
             f"{r['numpy_policy_us'] / r['lqr_us']:.2f}× |",
+            f"| PPO policy, NumPy forward only | {r['numpy_forward_us']:.1f} | "
+            f"{r['numpy_forward_us'] / r['lqr_us']:.2f}× |",
             f"| PPO policy, torch forward only | {r['torch_forward_us']:.1f} | "
             f"{r['torch_forward_us'] / r['lqr_us']:.2f}× |",
             f"| LQR | {r['lqr_us']:.1f} | 1.00× |",

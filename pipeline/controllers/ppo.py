@@ -63,9 +63,11 @@ class NumpyPolicy:
         return self._hidden(np.zeros(N_OBS))
 
     def _hidden(self, obs: FloatArray) -> FloatArray:
+        # einsum, not ``@``: these products are tiny, and a multi-threaded BLAS makes them
+        # 100x slower on a loaded machine (measured: 2 ms instead of 20 us per layer).
         h = obs
         for W, b in zip(self.weights, self.biases):
-            h = np.tanh(h @ W.T + b)
+            h = np.tanh(np.einsum("...j,ij->...i", h, W) + b)
         return h
 
     def observation(self, e: FloatArray) -> FloatArray:
@@ -74,7 +76,8 @@ class NumpyPolicy:
 
     def action(self, obs: FloatArray) -> FloatArray:
         """Deterministic normalised action(s) in [-1, 1] of observation(s) ``obs`` (..., 12)."""
-        return np.clip((self._hidden(obs) - self.h_zero) @ self.W_out.T, -1.0, 1.0)
+        a = np.einsum("...j,ij->...i", self._hidden(obs) - self.h_zero, self.W_out)
+        return np.clip(a, -1.0, 1.0)
 
     def forces(self, a: FloatArray) -> FloatArray:
         """Motor forces [N] of normalised action(s) ``a``."""
