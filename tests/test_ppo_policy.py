@@ -186,24 +186,24 @@ def test_numpy_policy_is_small_and_fast(cfg):
 
 @pytest.mark.slow
 def test_short_training_raises_mean_return(tmp_path):
-    """~120k timesteps (under a minute): the mean episode return goes up; resume continues."""
+    """~100k timesteps (under a minute): the mean episode return goes up; resume continues."""
     from pipeline.controllers.ppo_train import read_history, train
 
     small = load_config(
         overrides={
-            "ppo": {"total_timesteps": 120_000, "n_envs": 64, "n_steps": 128, "batch_size": 2048,
-                    "eval_every_timesteps": 60_000, "eval_episodes": 20, "curriculum_timesteps": 0},
+            "ppo": {"total_timesteps": 100_000, "n_envs": 64, "n_steps": 128, "batch_size": 2048,
+                    "eval_every_timesteps": 50_000, "eval_episodes": 20, "curriculum_timesteps": 0},
         }
     )  # fmt: skip
     res = train(small, tmp_path / "run", progress=False)
     rows = [
         r for r in read_history(tmp_path / "run" / "history.csv") if np.isfinite(r["mean_return"])
     ]
-    assert res.timesteps >= 120_000
+    assert res.timesteps >= 100_000
     assert rows[-1]["mean_return"] > 1.3 * rows[0]["mean_return"]
     assert (tmp_path / "run" / "learning_curve.png").stat().st_size > 1000
     assert (tmp_path / "run" / "checkpoint.zip").exists()
     # Resuming continues the count instead of starting over.
-    more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 130_000}})
+    more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)
     assert res2.timesteps > res.timesteps
