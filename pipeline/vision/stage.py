@@ -34,8 +34,7 @@ import yaml
 from tqdm import tqdm
 
 from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
-from pipeline.config import DEFAULT_CONFIG, Config, VisionConfig, config_from_dict, load_config
-from pipeline.configio import deep_merge, load_yaml
+from pipeline.config import Config, VisionConfig, config_from_dict, load_config
 from pipeline.errors import InputError
 from pipeline.geometry import FloatArray
 from pipeline.rundir import RunPaths, read_cam_index, read_run_config, write_text_atomic
@@ -66,10 +65,8 @@ class DetectResult:
 
 
 def run_config(paths: RunPaths) -> Config:
-    """The run's stored config, with sections added since it was written taken from defaults."""
-    meta = read_run_config(paths)
-    merged = deep_merge(load_yaml(DEFAULT_CONFIG), meta["config"])
-    return config_from_dict(merged, str(paths.config))
+    """The run's stored config (over today's defaults, see :func:`config_from_dict`)."""
+    return config_from_dict(read_run_config(paths)["config"], str(paths.config))
 
 
 def _sensor_yaml_K(paths: RunPaths) -> tuple[FloatArray, tuple[int, int]] | None:
