@@ -46,3 +46,16 @@ def test_lqr_holds_hover(cfg):
         if k > 300:
             worst = max(worst, float(np.linalg.norm(s.p_W - p_ref)))
     assert worst < 0.01
+
+
+def test_error_state_matches_geometry_conventions():
+    from pipeline.dynamics import State
+    from pipeline.geometry import euler321_to_quat, quat_to_euler321
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        e = rng.uniform([-3, -1.5, -3], [3, 1.5, 3])
+        s = State(rng.normal(size=3), rng.normal(size=3), euler321_to_quat(*e), rng.normal(size=3))
+        x = error_state(s, np.array([0.0, 0.0, 3.0]))
+        assert np.allclose(x[6:9], quat_to_euler321(s.q_WB), atol=1e-12)
+        assert np.allclose(x[0:3], s.p_W - [0, 0, 3]) and np.allclose(x[9:12], s.omega_B)

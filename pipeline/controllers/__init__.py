@@ -7,13 +7,14 @@ with zero velocity, level attitude, zero yaw and zero rates.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
 
 from pipeline.config import ControllerConfig
 from pipeline.dynamics import State, Vehicle
-from pipeline.geometry import FloatArray, quat_to_euler321
+from pipeline.geometry import FloatArray
 
 
 class Controller(Protocol):
@@ -25,9 +26,18 @@ def error_state(state: State, p_ref_W: FloatArray) -> FloatArray:
 
     Its Euclidean norm is the paper's convergence criterion (≤ 0.01 counts as converged).
     """
-    return np.concatenate(
-        [state.p_W - p_ref_W, state.v_W, quat_to_euler321(state.q_WB), state.omega_B]
+    w, x, y, z = state.q_WB.tolist()  # unit quaternion; scalar form of quat_to_euler321
+    euler = (
+        math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+        math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+        math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
     )
+    out = np.empty(12)
+    out[0:3] = state.p_W - p_ref_W
+    out[3:6] = state.v_W
+    out[6:9] = euler
+    out[9:12] = state.omega_B
+    return out
 
 
 def make_controller(cfg: ControllerConfig, vehicle: Vehicle, dt_s: float) -> Controller:
