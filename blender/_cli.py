@@ -9,21 +9,11 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
-from pipeline.errors import UserError
+from pipeline.cli import run_user_errors
 
-
-def run_user_errors(work: Callable[[], int]) -> int:
-    """Run ``work`` and turn a :class:`UserError` into ``error: ...`` on stderr and exit code 2."""
-    try:
-        return int(work())
-    except UserError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+__all__ = ["native_output_silenced", "run_user_errors"]
 
 
 @contextlib.contextmanager

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import logging
 import sys
+from collections.abc import Callable
 
 from pipeline.errors import UserError
 
@@ -45,8 +46,13 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s"
     )
+    return run_user_errors(lambda: module.run_cli(args))
+
+
+def run_user_errors(work: Callable[[], int]) -> int:
+    """Run ``work``; a :class:`UserError` becomes ``error: ...`` on stderr and exit code 2."""
     try:
-        return int(module.run_cli(args))
+        return int(work())
     except UserError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

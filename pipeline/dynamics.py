@@ -24,7 +24,10 @@ Integration: classical RK4 with the motor forces held over the step (zero-order 
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -62,6 +65,23 @@ class Vehicle:
     mixer_inv: FloatArray
     trans_drag: FloatArray  # (3,) ρ C_d l D · [1, 1, 2] [kg m^-1]
     rot_drag: FloatArray  # (3,) (1/3) ρ D⁴ l C_d · [1, 1, 2] [kg m^2]
+
+    @functools.cached_property
+    def J_list(self) -> list[list[float]]:
+        """``J`` as nested floats, for :func:`rates`."""
+        return self.J.tolist()  # type: ignore[no-any-return]
+
+    @functools.cached_property
+    def J_inv_list(self) -> list[list[float]]:
+        return self.J_inv.tolist()  # type: ignore[no-any-return]
+
+    @functools.cached_property
+    def trans_drag_list(self) -> list[float]:
+        return self.trans_drag.tolist()  # type: ignore[no-any-return]
+
+    @functools.cached_property
+    def rot_drag_list(self) -> list[float]:
+        return self.rot_drag.tolist()  # type: ignore[no-any-return]
 
     @property
     def hover_force_N(self) -> float:
@@ -103,15 +123,34 @@ def rotor_speeds(vehicle: Vehicle, u: FloatArray) -> FloatArray:
     return np.sqrt(np.maximum(u, 0.0) / vehicle.config.thrust_coeff_N_s2)
 
 
-def derivatives(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatArray:
-    """Time derivative of the flat state (13,) under motor forces ``u`` (4,) [N].
+def rates(
+    vehicle: Vehicle, v_W: Sequence[Any], q_WB: Sequence[Any], omega_B: Sequence[Any],
+    wrench: Sequence[Any], w_r: Any,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The 13 state rates of paper eqs. 1-6 (with the corrections of the module docstring).
 
-    Implements paper eqs. 1-6 with the corrections listed in the module docstring. Written with
-    scalar arithmetic: it is the innermost call of the simulator (4 calls per RK4 substep).
+    Written with ``+ - * /`` and ``abs`` only, so the same code serves one vehicle (Python
+    floats: the simulator's hot path) and a batch (NumPy arrays of N vehicles: PPO training).
+
+    Parameters
+    ----------
+    v_W, q_WB, omega_B : 3, 4 and 3 scalars or (N,) arrays
+        Velocity [m s^-1], attitude (wxyz, unit), body rate [rad s^-1].
+    wrench : 4 scalars or (N,) arrays
+        ``[thrust, m_x, m_y, m_z]`` = mixer @ u (eq. 1) [N, N m].
+    w_r : scalar or (N,) array
+        ``-w1 + w2 - w3 + w4`` [rad s^-1] (ignored without the gyroscopic term).
+
+    Returns
+    -------
+    tuple of 13
+        ``(ṗ_W, v̇_W, q̇_WB, ω̇_B)`` component by component.
     """
     cfg = vehicle.config
-    _, _, _, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz = x.tolist()
-    f, mx, my, mz = (vehicle.mixer @ u).tolist()  # [thrust, m_x, m_y, m_z], paper eq. 1
+    vx, vy, vz = v_W
+    q0, q1, q2, q3 = q_WB
+    wx, wy, wz = omega_B
+    f, mx, my, mz = wrench
     # R_WB of the unit quaternion (renormalised by the integrator).
     r00 = 1 - 2 * (q2 * q2 + q3 * q3)
     r01 = 2 * (q1 * q2 - q0 * q3)
@@ -126,7 +165,7 @@ def derivatives(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatArray:
     bx = r00 * vx + r10 * vy + r20 * vz
     by = r01 * vx + r11 * vy + r21 * vz
     bz = r02 * vx + r12 * vy + r22 * vz
-    cx, cy, cz = vehicle.trans_drag.tolist()
+    cx, cy, cz = vehicle.trans_drag_list
     fx = -cx * abs(bx) * bx
     fy = -cy * abs(by) * by
     fz = f - cz * abs(bz) * bz
@@ -134,41 +173,51 @@ def derivatives(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatArray:
     ax = (r00 * fx + r01 * fy + r02 * fz) / m
     ay = (r10 * fx + r11 * fy + r12 * fz) / m
     az = (r20 * fx + r21 * fy + r22 * fz) / m - cfg.gravity_m_s2
-    # Torques: mixer, rotational drag (eq. 4), gyroscopic -ω × H_R.
-    dx, dy, dz = vehicle.rot_drag.tolist()
+    # Torques: mixer, rotational drag (eq. 4), gyroscopic -ω × H_R with H_R = (0, 0, h).
+    dx, dy, dz = vehicle.rot_drag_list
     tx = mx - dx * abs(wx) * wx
     ty = my - dy * abs(wy) * wy
     tz = mz - dz * abs(wz) * wz
     if cfg.gyroscopic:
-        s = rotor_speeds(vehicle, u)
-        h = -cfg.rotor_inertia_kg_m2 * float(-s[0] + s[1] - s[2] + s[3])  # H_R = (0, 0, h)
-        tx -= wy * h
-        ty += wx * h
+        h = -cfg.rotor_inertia_kg_m2 * w_r
+        tx = tx - wy * h
+        ty = ty + wx * h
     # Euler's equation (eq. 5): ω̇ = J⁻¹ (τ - ω × J ω).
-    J = vehicle.J
-    jw = J @ np.array([wx, wy, wz])
-    gx = tx - (wy * jw[2] - wz * jw[1])
-    gy = ty - (wz * jw[0] - wx * jw[2])
-    gz = tz - (wx * jw[1] - wy * jw[0])
-    w_dot = vehicle.J_inv @ np.array([gx, gy, gz])
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = vehicle.J_list
+    jx = j00 * wx + j01 * wy + j02 * wz
+    jy = j10 * wx + j11 * wy + j12 * wz
+    jz = j20 * wx + j21 * wy + j22 * wz
+    gx = tx - (wy * jz - wz * jy)
+    gy = ty - (wz * jx - wx * jz)
+    gz = tz - (wx * jy - wy * jx)
+    (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = vehicle.J_inv_list
     # Quaternion kinematics (eq. 6 with the ½): q̇ = ½ Ω(ω) q.
-    return np.array(
-        [
-            vx,
-            vy,
-            vz,
-            ax,
-            ay,
-            az,
-            0.5 * (-wx * q1 - wy * q2 - wz * q3),
-            0.5 * (wx * q0 + wz * q2 - wy * q3),
-            0.5 * (wy * q0 - wz * q1 + wx * q3),
-            0.5 * (wz * q0 + wy * q1 - wx * q2),
-            w_dot[0],
-            w_dot[1],
-            w_dot[2],
-        ]
+    return (
+        vx,
+        vy,
+        vz,
+        ax,
+        ay,
+        az,
+        0.5 * (-wx * q1 - wy * q2 - wz * q3),
+        0.5 * (wx * q0 + wz * q2 - wy * q3),
+        0.5 * (wy * q0 - wz * q1 + wx * q3),
+        0.5 * (wz * q0 + wy * q1 - wx * q2),
+        k00 * gx + k01 * gy + k02 * gz,
+        k10 * gx + k11 * gy + k12 * gz,
+        k20 * gx + k21 * gy + k22 * gz,
     )
+
+
+def derivatives(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatArray:
+    """Time derivative of the flat state (13,) under motor forces ``u`` (4,) [N] (:func:`rates`)."""
+    s = x.tolist()
+    w_r = 0.0
+    if vehicle.config.gyroscopic:
+        w1, w2, w3, w4 = rotor_speeds(vehicle, u).tolist()
+        w_r = -w1 + w2 - w3 + w4
+    wrench = (vehicle.mixer @ u).tolist()
+    return np.array(rates(vehicle, s[3:6], s[6:10], s[10:13], wrench, w_r))
 
 
 def specific_force_B(vehicle: Vehicle, state: State, u: FloatArray) -> FloatArray:

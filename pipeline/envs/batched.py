@@ -1,12 +1,11 @@
 """The dynamics of :mod:`pipeline.dynamics`, vectorised over a batch of N vehicles.
 
-Training PPO needs millions of steps; :func:`pipeline.dynamics.derivatives` is written with
-scalar arithmetic for one vehicle (≈150 µs per RK4 substep in Python), so the training vector
-environment integrates all its vehicles at once with these array versions of the *same*
-equations (paper eqs. 1-6 with the corrections documented in :mod:`pipeline.dynamics`). They are
-not a second model: ``tests/test_ppo_env.py`` checks that :func:`step_batch` matches
-:func:`pipeline.dynamics.step` to 1e-9 over random flights, and the controller is validated on
-:func:`pipeline.dynamics.step` itself.
+Training PPO needs millions of steps, so the training vector environment integrates all its
+vehicles at once: :func:`pipeline.dynamics.rates` (paper eqs. 1-6) is written with arithmetic
+that works on Python floats and NumPy arrays alike, and this module feeds it arrays of N
+vehicles. There is one model, not two: ``tests/test_ppo_env.py`` checks that
+:func:`step_batch` matches :func:`pipeline.dynamics.step` to 1e-9 over random flights, and
+the controller is validated on :func:`pipeline.dynamics.step` itself.
 
 Flat state rows are ``[p_W (3), v_W (3), q_WB wxyz (4), omega_B (3)]`` as in
 :meth:`pipeline.dynamics.State.to_vector`.
@@ -16,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics import Vehicle
+from pipeline.dynamics import Vehicle, rates
 from pipeline.geometry import FloatArray, quat_to_euler321
 
 
@@ -38,61 +37,13 @@ def derivatives_batch(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatAr
         ``dx/dt``, row by row equal to :func:`pipeline.dynamics.derivatives`.
     """
     cfg = vehicle.config
-    vx, vy, vz = x[:, 3], x[:, 4], x[:, 5]
-    q0, q1, q2, q3 = x[:, 6], x[:, 7], x[:, 8], x[:, 9]
-    wx, wy, wz = x[:, 10], x[:, 11], x[:, 12]
-    f, mx, my, mz = (u @ vehicle.mixer.T).T  # [thrust, m_x, m_y, m_z] per vehicle, eq. 1
-    r00 = 1 - 2 * (q2 * q2 + q3 * q3)
-    r01 = 2 * (q1 * q2 - q0 * q3)
-    r02 = 2 * (q1 * q3 + q0 * q2)
-    r10 = 2 * (q1 * q2 + q0 * q3)
-    r11 = 1 - 2 * (q1 * q1 + q3 * q3)
-    r12 = 2 * (q2 * q3 - q0 * q1)
-    r20 = 2 * (q1 * q3 - q0 * q2)
-    r21 = 2 * (q2 * q3 + q0 * q1)
-    r22 = 1 - 2 * (q1 * q1 + q2 * q2)
-    # Body-frame translational drag (eq. 2), rotated to W, plus gravity (eq. 3).
-    bx = r00 * vx + r10 * vy + r20 * vz
-    by = r01 * vx + r11 * vy + r21 * vz
-    bz = r02 * vx + r12 * vy + r22 * vz
-    cx, cy, cz = vehicle.trans_drag
-    fx = -cx * np.abs(bx) * bx
-    fy = -cy * np.abs(by) * by
-    fz = f - cz * np.abs(bz) * bz
-    m = cfg.mass_kg
-    out = np.empty_like(x)
-    out[:, 0:3] = x[:, 3:6]
-    out[:, 3] = (r00 * fx + r01 * fy + r02 * fz) / m
-    out[:, 4] = (r10 * fx + r11 * fy + r12 * fz) / m
-    out[:, 5] = (r20 * fx + r21 * fy + r22 * fz) / m - cfg.gravity_m_s2
-    # Torques: mixer, rotational drag (eq. 4), gyroscopic -ω × H_R.
-    dx, dy, dz = vehicle.rot_drag
-    tx = mx - dx * np.abs(wx) * wx
-    ty = my - dy * np.abs(wy) * wy
-    tz = mz - dz * np.abs(wz) * wz
+    w_r = np.zeros(len(x))
     if cfg.gyroscopic:
         s = np.sqrt(np.maximum(u, 0.0) / cfg.thrust_coeff_N_s2)  # rotor speeds [rad/s]
-        h = -cfg.rotor_inertia_kg_m2 * (-s[:, 0] + s[:, 1] - s[:, 2] + s[:, 3])
-        tx = tx - wy * h
-        ty = ty + wx * h
-    # Euler's equation (eq. 5): ω̇ = J⁻¹ (τ - ω × J ω).
-    w = x[:, 10:13]
-    jw = w @ vehicle.J.T
-    g = np.stack(
-        [
-            tx - (wy * jw[:, 2] - wz * jw[:, 1]),
-            ty - (wz * jw[:, 0] - wx * jw[:, 2]),
-            tz - (wx * jw[:, 1] - wy * jw[:, 0]),
-        ],
-        axis=1,
-    )
-    out[:, 10:13] = g @ vehicle.J_inv.T
-    # Quaternion kinematics (eq. 6 with the ½).
-    out[:, 6] = 0.5 * (-wx * q1 - wy * q2 - wz * q3)
-    out[:, 7] = 0.5 * (wx * q0 + wz * q2 - wy * q3)
-    out[:, 8] = 0.5 * (wy * q0 - wz * q1 + wx * q3)
-    out[:, 9] = 0.5 * (wz * q0 + wy * q1 - wx * q2)
-    return out
+        w_r = -s[:, 0] + s[:, 1] - s[:, 2] + s[:, 3]
+    wrench = (u @ vehicle.mixer.T).T  # [thrust, m_x, m_y, m_z] per vehicle, eq. 1
+    cols = x.T
+    return np.stack(rates(vehicle, cols[3:6], cols[6:10], cols[10:13], wrench, w_r), axis=1)
 
 
 def step_batch(
