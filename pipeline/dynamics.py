@@ -25,7 +25,7 @@ Integration: classical RK4 with the motor forces held over the step (zero-order 
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -235,13 +235,25 @@ def step(vehicle: Vehicle, state: State, u: FloatArray, dt_s: float, substeps: i
     renormalised after every substep. Pure: the input state is not modified.
     """
     u = clip_forces(vehicle, np.asarray(u, dtype=np.float64))
-    x = state.to_vector()
+    x = rk4(derivatives, vehicle, state.to_vector(), u, dt_s, substeps)
+    return State.from_vector(x)
+
+
+def rk4(
+    f: Callable[[Vehicle, FloatArray, FloatArray], FloatArray],
+    vehicle: Vehicle, x: FloatArray, u: FloatArray, dt_s: float, substeps: int,
+) -> FloatArray:  # fmt: skip
+    """Classical RK4 of ``ẋ = f(vehicle, x, u)`` over ``dt_s`` in equal substeps, ``u`` held.
+
+    ``x`` is one flat state (13,) or a batch (N, 13); the quaternion(s) ``x[..., 6:10]`` are
+    renormalised after every substep.
+    """
     h = dt_s / substeps
     for _ in range(substeps):
-        k1 = derivatives(vehicle, x, u)
-        k2 = derivatives(vehicle, x + 0.5 * h * k1, u)
-        k3 = derivatives(vehicle, x + 0.5 * h * k2, u)
-        k4 = derivatives(vehicle, x + h * k3, u)
+        k1 = f(vehicle, x, u)
+        k2 = f(vehicle, x + 0.5 * h * k1, u)
+        k3 = f(vehicle, x + 0.5 * h * k2, u)
+        k4 = f(vehicle, x + h * k3, u)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x[6:10] /= np.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
-    return State.from_vector(x)
+        x[..., 6:10] /= np.sqrt(np.sum(x[..., 6:10] ** 2, axis=-1, keepdims=True))
+    return x

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics import Vehicle, rates
+from pipeline.dynamics import Vehicle, rates, rk4
 from pipeline.geometry import FloatArray, quat_to_euler321
 
 
@@ -69,15 +69,7 @@ def step_batch(
     """
     c = vehicle.config
     u = np.clip(np.asarray(u, dtype=np.float64), c.motor_force_min_N, c.motor_force_max_N)
-    h = dt_s / substeps
-    for _ in range(substeps):
-        k1 = derivatives_batch(vehicle, x, u)
-        k2 = derivatives_batch(vehicle, x + 0.5 * h * k1, u)
-        k3 = derivatives_batch(vehicle, x + 0.5 * h * k2, u)
-        k4 = derivatives_batch(vehicle, x + h * k3, u)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x[:, 6:10] /= np.sqrt(np.sum(x[:, 6:10] ** 2, axis=1, keepdims=True))
-    return x
+    return rk4(derivatives_batch, vehicle, x, u, dt_s, substeps)
 
 
 def error_state_batch(x: FloatArray, p_ref_W: FloatArray) -> FloatArray:
