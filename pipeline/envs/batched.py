@@ -42,8 +42,9 @@ def derivatives_batch(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatAr
         s = np.sqrt(np.maximum(u, 0.0) / cfg.thrust_coeff_N_s2)  # rotor speeds [rad/s]
         w_r = -s[:, 0] + s[:, 1] - s[:, 2] + s[:, 3]
     wrench = (u @ vehicle.mixer.T).T  # [thrust, m_x, m_y, m_z] per vehicle, eq. 1
-    cols = x.T
-    return np.stack(rates(vehicle, cols[3:6], cols[6:10], cols[10:13], wrench, w_r), axis=1)
+    cols = list(x.T)  # 13 (N,) columns
+    out = rates(vehicle, cols[3:6], cols[6:10], cols[10:13], list(wrench), w_r)
+    return np.stack(out, axis=1)
 
 
 def step_batch(
