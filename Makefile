@@ -36,8 +36,8 @@ test: setup
 	$(PY) -m pytest -q
 
 check: setup
-	$(PY) -m ruff check pipeline blender tests
-	$(PY) -m ruff format --check pipeline blender tests
+	$(PY) -m ruff check pipeline blender tests bench
+	$(PY) -m ruff format --check pipeline blender tests bench
 	$(PY) -m mypy pipeline
 	$(PY) -m pytest -q -m "not slow and not bpy"
 
