@@ -22,11 +22,6 @@ from pipeline.envs.quadrotor import (
 from pipeline.trajectories import random_initial_state, setpoint_W
 
 
-@pytest.fixture(scope="module")
-def cfg():
-    return load_config()
-
-
 def test_check_env_passes(cfg):
     env = QuadrotorEnv(cfg)
     with warnings.catch_warnings():

@@ -26,11 +26,6 @@ from pipeline.errors import PolicyError
 
 
 @pytest.fixture(scope="module")
-def cfg():
-    return load_config()
-
-
-@pytest.fixture(scope="module")
 def model_and_task(cfg):
     """A fresh (untrained, weights perturbed away from the small init) SB3 model."""
     import torch
