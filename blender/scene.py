@@ -74,13 +74,15 @@ def read_build_record(scene: bpy.types.Scene) -> dict[str, Any]:
 # Materials
 
 
-def _principled(name: str, roughness: float) -> tuple[bpy.types.Material, bpy.types.Node]:
-    """A new material whose node tree is a single Principled BSDF feeding the output."""
+def _bsdf_material(
+    name: str, roughness: float, node_type: str = "ShaderNodeBsdfPrincipled"
+) -> tuple[bpy.types.Material, bpy.types.Node]:
+    """A new material whose node tree is one BSDF (Principled by default) feeding the output."""
     mat = bpy.data.materials.new(name)
     tree = mat.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf = tree.nodes.new(node_type)
     bsdf.inputs["Roughness"].default_value = roughness
     tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
     return mat, bsdf
@@ -88,7 +90,7 @@ def _principled(name: str, roughness: float) -> tuple[bpy.types.Material, bpy.ty
 
 def paper_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
     """Matte printed paper of linear albedo ``albedo`` (a weak, rough specular layer)."""
-    mat, bsdf = _principled(name, board.roughness)
+    mat, bsdf = _bsdf_material(name, board.roughness)
     bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
     bsdf.inputs["Specular IOR Level"].default_value = 0.25
     return mat
@@ -123,9 +125,13 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
 
     Texture coordinates are object coordinates in metres scaled by
     ``world.ground_texture_scale``; no image is involved, so nothing is downloaded or packed.
+    The ground is a plane, so the noise and Voronoi textures are 2-D (a 3-D texture sampled on
+    a plane has the same statistics at about twice the cost), and the surface is a rough
+    diffuse (Oren-Nayar) BSDF: asphalt, concrete and grass have no visible specular lobe from
+    above, and the Principled BSDF cost about 15 % of a frame (README "Rendering").
     """
     look = GROUND_LOOKS[world.ground_texture]
-    mat, bsdf = _principled("ground", world.ground_roughness)
+    mat, bsdf = _bsdf_material("ground", world.ground_roughness, "ShaderNodeBsdfDiffuse")
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     coord = nodes.new("ShaderNodeTexCoord")
     mapping = nodes.new("ShaderNodeMapping")
@@ -134,6 +140,7 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
 
     def noise(scale: float, detail: float, roughness: float) -> bpy.types.Node:
         n = nodes.new("ShaderNodeTexNoise")
+        n.noise_dimensions = "2D"
         n.inputs["Scale"].default_value = scale
         n.inputs["Detail"].default_value = detail
         n.inputs["Roughness"].default_value = roughness
@@ -162,6 +169,7 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
     # Speckles: the brightest cells of a Voronoi pattern.
     vor = nodes.new("ShaderNodeTexVoronoi")
     vor.feature = "F1"
+    vor.voronoi_dimensions = "2D"
     vor.inputs["Scale"].default_value = look.speckle_scale
     vor.inputs["Randomness"].default_value = 1.0
     links.new(mapping.outputs["Vector"], vor.inputs["Vector"])
@@ -172,7 +180,7 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
     ramp.color_ramp.elements[1].color = (1.0, 1.0, 1.0, 1.0)
     links.new(vor.outputs["Color"], ramp.inputs["Fac"])
     color = mix(_rgba_output(stained), look.speckle, ramp.outputs["Color"])
-    links.new(_rgba_output(color), bsdf.inputs["Base Color"])
+    links.new(_rgba_output(color), bsdf.inputs["Color"])
     bump = nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = look.bump_strength
     bump.inputs["Distance"].default_value = 0.002
@@ -302,6 +310,9 @@ def build_lights(world: WorldConfig) -> bpy.types.Object:
     bg.inputs["Strength"].default_value = world.sky_strength
     tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
     tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
+    # measurable extra noise, and skipping its importance map saves about 15 % of a frame.
+    sky_world.cycles.sampling_method = "NONE"
     bpy.context.scene.world = sky_world
     return sun
 

@@ -92,7 +92,7 @@ render:
        max_bounces: 3, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
        view_transform: Standard, depth: true}
     paper:                    # the paper's 1920 x 1080
-      {width_px: 1920, height_px: 1080, samples: 16, adaptive_threshold: 0.02, denoiser: none,
+      {width_px: 1920, height_px: 1080, samples: 8, adaptive_threshold: 0.0, denoiser: none,
        pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Smart,
        max_bounces: 4, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
        view_transform: Standard, depth: true}
@@ -173,6 +173,9 @@ ppo:                          # PPO training of the motor-force policy (paper §
   batch_size: 4096
   n_epochs: 5
   learning_rate: 3.0e-4
+  learning_rate_final: 3.0e-5 # log-linear decay from learning_rate between the two timesteps
+  lr_decay_start: 4000000     # (lr_decay_end <= lr_decay_start: constant learning rate)
+  lr_decay_end: 12000000
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

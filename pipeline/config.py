@@ -149,7 +149,10 @@ class PpoConfig:
     n_steps: int = field(metadata={"min": 2})  # rollout length per environment
     batch_size: int = field(metadata={"min": 2})
     n_epochs: int = field(metadata={"min": 1})
-    learning_rate: float = field(metadata=POS)
+    learning_rate: float = field(metadata=POS)  # Adam step size until ``lr_decay_start``
+    learning_rate_final: float = field(metadata=POS)  # reached at ``lr_decay_end`` (log-linear)
+    lr_decay_start: int = field(metadata=NONNEG)  # timesteps
+    lr_decay_end: int = field(metadata=NONNEG)  # timesteps; <= start: no decay
     gamma: float = field(metadata={"gt": 0.0, "max": 1.0})
     gae_lambda: float = field(metadata={"min": 0.0, "max": 1.0})
     clip_range: float = field(metadata=POS)

@@ -179,6 +179,18 @@ def test_numpy_policy_is_small_and_fast(cfg):
     assert 5_000 < policy.n_parameters < 30_000
 
 
+def test_learning_rate_schedule_is_log_linear_between_its_timesteps():
+    from pipeline.controllers.ppo_train import LearningRateSchedule
+
+    s = LearningRateSchedule(3e-4, 3e-5, start=4_000_000, end=12_000_000, total_timesteps=4 * 10**7)
+    assert s.at(0) == s.at(4_000_000) == 3e-4
+    assert s.at(8_000_000) == pytest.approx(np.sqrt(3e-4 * 3e-5), rel=1e-12)  # geometric mean
+    assert s.at(12_000_000) == pytest.approx(3e-5) and s.at(39_000_000) == pytest.approx(3e-5)
+    assert s(1.0 - 8_000_000 / 4e7) == pytest.approx(s.at(8_000_000))  # SB3's progress
+    flat = LearningRateSchedule(3e-4, 3e-5, start=5, end=5, total_timesteps=10)
+    assert flat(0.0) == flat(1.0) == 3e-4
+
+
 @pytest.mark.slow
 def test_short_training_raises_mean_return(tmp_path):
     """~100k timesteps (under a minute): the mean episode return goes up; resume continues."""
@@ -187,7 +199,8 @@ def test_short_training_raises_mean_return(tmp_path):
     small = load_config(
         overrides={
             "ppo": {"total_timesteps": 100_000, "n_envs": 64, "n_steps": 128, "batch_size": 2048,
-                    "eval_every_timesteps": 50_000, "eval_episodes": 20, "curriculum_timesteps": 0},
+                    "eval_every_timesteps": 50_000, "eval_episodes": 20, "curriculum_timesteps": 0,
+                    "learning_rate_final": 1e-4, "lr_decay_start": 20_000, "lr_decay_end": 90_000},
         }
     )  # fmt: skip
     res = train(small, tmp_path / "run", progress=False)
@@ -198,6 +211,11 @@ def test_short_training_raises_mean_return(tmp_path):
     assert rows[-1]["mean_return"] > 1.3 * rows[0]["mean_return"]
     assert (tmp_path / "run" / "learning_curve.png").stat().st_size > 1000
     assert (tmp_path / "run" / "checkpoint.zip").exists()
+    from stable_baselines3 import PPO
+
+    # The optimiser ran the decayed step size at the end (the schedule is wired into SB3).
+    lr_end = PPO.load(tmp_path / "run" / "checkpoint.zip").policy.optimizer.param_groups[0]["lr"]
+    assert lr_end == pytest.approx(1e-4)
     # Resuming continues the count instead of starting over.
     more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)

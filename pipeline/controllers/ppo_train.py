@@ -150,6 +150,39 @@ def curriculum_fraction(cfg: Config, timesteps: int) -> float:
     return p.curriculum_start + (1.0 - p.curriculum_start) * timesteps / p.curriculum_timesteps
 
 
+@dataclass(frozen=True)
+class LearningRateSchedule:
+    """Adam step size against training progress, for SB3's ``learning_rate`` callable.
+
+    Constant ``cfg.ppo.learning_rate`` until ``lr_decay_start`` timesteps, then log-linear down
+    to ``learning_rate_final`` at ``lr_decay_end``, constant after. SB3 passes the remaining
+    progress ``1 - t / total``, so the schedule knows the budget ``total_timesteps`` of the run
+    (the same on a resume, which keeps the schedule continuous).
+    """
+
+    initial: float
+    final: float
+    start: int  # timesteps
+    end: int  # timesteps
+    total_timesteps: int
+
+    @classmethod
+    def from_config(cls, cfg: Config, total_timesteps: int) -> LearningRateSchedule:
+        p = cfg.ppo
+        return cls(p.learning_rate, p.learning_rate_final, p.lr_decay_start, p.lr_decay_end,
+                   total_timesteps)  # fmt: skip
+
+    def at(self, timesteps: float) -> float:
+        """Learning rate after ``timesteps`` timesteps."""
+        if self.end <= self.start or timesteps <= self.start:
+            return self.initial
+        f = min(1.0, (timesteps - self.start) / (self.end - self.start))
+        return self.initial * (self.final / self.initial) ** f
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.at((1.0 - progress_remaining) * self.total_timesteps)
+
+
 def policy_forces(policy: NumpyPolicy) -> Any:
     """Batched ``e (n, 12) -> u (n, 4) [N]`` of a NumPy policy (for :func:`final_norms_batch`)."""
     return lambda e: policy.forces(policy.action(policy.observation(e)))
@@ -297,12 +330,13 @@ def _make_env(cfg: Config, done: int) -> VecMonitor:
     return VecMonitor(env)
 
 
-def make_model(cfg: Config, env: VecMonitor) -> PPO:
-    """A fresh PPO model of ``cfg.ppo`` on ``env``."""
+def make_model(cfg: Config, env: VecMonitor, lr: LearningRateSchedule | None = None) -> PPO:
+    """A fresh PPO model of ``cfg.ppo`` on ``env`` (``lr``: default, over the config's budget)."""
     p = cfg.ppo
+    lr = lr or LearningRateSchedule.from_config(cfg, p.total_timesteps)
     arch = list(p.net_arch)
     return PPO(
-        HoverPolicy, env, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
+        HoverPolicy, env, learning_rate=lr, n_steps=p.n_steps, batch_size=p.batch_size,
         n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
         ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=p.seed,
         device="cpu", verbose=0,
@@ -347,12 +381,15 @@ def train(
     total = cfg.ppo.total_timesteps if total_timesteps is None else total_timesteps
     torch.set_num_threads(cfg.ppo.torch_threads)
     task = TaskSpec.from_config(cfg)
+    lr = LearningRateSchedule.from_config(cfg, total)
     history: list[dict[str, float]] = []
     wall_offset = 0.0
     if resume and ckpt.exists():
         history = read_history(run_dir / "history.csv")
         wall_offset = history[-1]["wall_s"] if history else 0.0
-        model = PPO.load(ckpt, device="cpu")
+        # Today's schedule (the pickled one may predate a config change).
+        schedule = {"learning_rate": lr, "lr_schedule": lr}
+        model = PPO.load(ckpt, device="cpu", custom_objects=schedule)
         done = model.num_timesteps
         venv = _make_env(cfg, done)
         model.set_env(venv)
@@ -360,7 +397,7 @@ def train(
     else:
         done = 0
         venv = _make_env(cfg, 0)
-        model = make_model(cfg, venv)
+        model = make_model(cfg, venv, lr)
     write_yaml_atomic(
         run_dir / "config.yaml", {"provenance": provenance(), "config": config_to_dict(cfg)}
     )

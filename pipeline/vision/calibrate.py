@@ -149,8 +149,11 @@ def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult
 
 
 def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
-    """Hash of what the calibration images depend on (camera, preset, board, world, views)."""
+    """Hash of what the calibration images depend on (camera, preset, board, world, views and
+    the script that builds the world from them, ``blender/scene.py``, read as bytes)."""
+    scene_script = REPO_ROOT / "blender" / "scene.py"
     what = {
+        "scene_script_sha256": hashlib.sha256(scene_script.read_bytes()).hexdigest(),
         "camera": to_plain(cfg.camera), "preset": to_plain(cfg.preset(quality)),
         "board": to_plain(cfg.board), "world": to_plain(cfg.world),
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
