@@ -50,9 +50,25 @@ def test_numpy_forward_matches_torch(model_and_task):
     policy = export_policy(model, task)
     obs = np.random.default_rng(0).uniform(-2.0, 2.0, (500, 12)).astype(np.float32)
     a_np = policy.action(obs.astype(np.float64))
-    a_torch = torch_mean_action(model, obs)
     assert np.mean(np.abs(a_np) < 1.0) > 0.5  # mostly unsaturated: not a trivial comparison
-    np.testing.assert_allclose(a_np, a_torch, atol=1e-6, rtol=0)
+    # The same torch modules in float64: the NumPy pass must reproduce them to rounding.
+    np.testing.assert_allclose(a_np, _torch_float64_action(model, obs), atol=1e-12, rtol=0)
+    # SB3's own float32 path (what training runs): float32 rounding only. Typically 4e-7; one
+    # run on this 2-core machine saw 3e-5 (not isolated), hence the looser bound here.
+    np.testing.assert_allclose(a_np, torch_mean_action(model, obs), atol=1e-4, rtol=0)
+
+
+def _torch_float64_action(model, obs: np.ndarray) -> np.ndarray:
+    """The deterministic actor of ``model`` run by torch in float64 (a copy), clipped to [-1, 1]."""
+    import copy
+
+    import torch
+
+    pol = copy.deepcopy(model.policy).double()
+    with torch.no_grad():
+        latent = pol.mlp_extractor.forward_actor(torch.as_tensor(obs, dtype=torch.float64))
+        mean = pol.action_net(latent).numpy()
+    return np.clip(mean, -1.0, 1.0)
 
 
 def test_policy_commands_exact_hover_at_set_point(model_and_task):
