@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 import bench
-from pipeline.provenance import provenance
-from pipeline.rundir import write_text_atomic, write_yaml_atomic
+from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
+from pipeline.files.provenance import provenance
 
 
 def main(argv: list[str]) -> int:

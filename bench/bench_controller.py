@@ -22,7 +22,7 @@ from pipeline.controllers import error_state
 from pipeline.controllers.classical import LqrController
 from pipeline.controllers.ppo import load_policy_controller
 from pipeline.dynamics import make_vehicle
-from pipeline.rundir import write_text_atomic
+from pipeline.files.atomic import write_text_atomic
 from pipeline.trajectories import random_initial_state, setpoint_W
 
 N_CALLS = 3000

@@ -17,10 +17,11 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, load_config
 from pipeline.dynamics import State, make_vehicle, specific_force_B, step
-from pipeline.estimators.common import read_sensor_log
 from pipeline.estimators.conventional import mems_model, run_conventional
-from pipeline.rundir import RunPaths, read_groundtruth, write_text_atomic
-from pipeline.simulate import simulate
+from pipeline.files.atomic import write_text_atomic
+from pipeline.files.rundir import RunPaths, read_groundtruth
+from pipeline.files.sensorlog import read_sensor_log
+from pipeline.stages.simulate import simulate
 
 N_STEPS = 2000
 

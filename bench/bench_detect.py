@@ -27,6 +27,8 @@ import numpy as np
 
 from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
 from pipeline.config import Config, load_config
+from pipeline.files.atomic import write_text_atomic
+from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
 from pipeline.geometry import (
     euler321_to_quat,
     quat_angle_rad,
@@ -34,7 +36,6 @@ from pipeline.geometry import (
     rotmat_to_quat,
     transform,
 )
-from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth, write_text_atomic
 from pipeline.vision import synthetic as syn
 from pipeline.vision.detect import Prior, canonical_chirality, detect_board
 from pipeline.vision.pnp import METHODS, solve_board_pose

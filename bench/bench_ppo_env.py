@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import load_config
-from pipeline.rundir import write_text_atomic
+from pipeline.files.atomic import write_text_atomic
 
 SECONDS = 3.0
 

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from pipeline.config import REPO_ROOT, Config, load_config
+from pipeline.files.renderplan import read_render_log, write_pose_run
 from pipeline.geometry import euler321_to_quat
-from pipeline.renderplan import read_render_log, write_pose_run
 
 #: Frames rendered per preset (the slow ones are kept to one or two).
 FRAMES = {"test": 3, "fast": 3, "paper": 1, "high": 1}

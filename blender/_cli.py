@@ -11,9 +11,9 @@ import os
 import sys
 from collections.abc import Iterator
 
-from pipeline.cli import run_user_errors
+from pipeline.cli import OneLineParser, run_user_errors
 
-__all__ = ["native_output_silenced", "run_user_errors"]
+__all__ = ["OneLineParser", "native_output_silenced", "run_user_errors"]
 
 
 @contextlib.contextmanager

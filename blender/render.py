@@ -3,7 +3,7 @@
 One bpy process renders every timestamp of ``mav0/cam0/data.csv`` from the ground-truth pose
 (``T_W_C = T_W_B @ T_B_C``) into ``mav0/cam0/data/<ns>.png`` (8-bit sRGB) and
 ``mav0/depth0/data/<ns>.exr`` (metric depth, channel ``Z``), and writes ``cam0/sensor.yaml``,
-``cam0/render.yaml`` and ``cam0/render.csv`` (see :mod:`pipeline.renderplan`).
+``cam0/render.yaml`` and ``cam0/render.csv`` (see :mod:`pipeline.files.renderplan`).
 
 Resumable and atomic: each file is written under a temporary name and renamed; a frame counts as
 done once its PNG (and EXR) exist and its row is in ``render.csv``, which is rewritten atomically
@@ -33,13 +33,12 @@ import OpenEXR
 from mathutils import Matrix, Quaternion, Vector
 from tqdm import tqdm
 
-from blender._cli import native_output_silenced, run_user_errors
+from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_record
-from pipeline import rundir
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
-from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
-from pipeline.renderplan import (
+from pipeline.files import atomic
+from pipeline.files.renderplan import (
     FramePlan,
     RenderPlan,
     camera_sensor_yaml,
@@ -47,6 +46,7 @@ from pipeline.renderplan import (
     format_render_log,
     plan_render,
 )
+from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
 
 log = logging.getLogger(__name__)
 
@@ -230,9 +230,9 @@ def render_frame(
     if frame.exr is not None:
         layers = work / "passes.exr"
         _save_render(scene, layers, exr=True)
-        with rundir.atomic_path(frame.exr) as tmp:
+        with atomic.atomic_path(frame.exr) as tmp:
             write_depth_exr(tmp, read_depth_pass(layers))
-    with rundir.atomic_path(frame.png) as tmp:
+    with atomic.atomic_path(frame.png) as tmp:
         _save_render(scene, tmp, exr=False)
         strip_png_text(tmp)
     return seconds
@@ -297,8 +297,8 @@ def render_run(
     Raises
     ------
     UserError
-        Bad input (see :func:`pipeline.renderplan.plan_render`, :func:`blender.scene.open_world`);
-        raised before anything is written.
+        Bad input (see :func:`pipeline.files.renderplan.plan_render` and
+        :func:`blender.scene.open_world`); raised before anything is written.
     """
     plan = plan_render(Path(run_dir), quality, threads=threads)
     scene = open_world(Path(scene_path))
@@ -314,12 +314,12 @@ def render_run(
 
     with _run_lock(plan):
         _remove_stale_temporaries(plan)
-        rundir.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
-        rundir.write_yaml_atomic(
+        atomic.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
+        atomic.write_yaml_atomic(
             plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics)
         )
         rows = dict(plan.done)
-        rundir.write_text_atomic(plan.paths.render_log, format_render_log(rows))
+        atomic.write_text_atomic(plan.paths.render_log, format_render_log(rows))
         todo = plan.todo
         times: list[float] = []
         work = Path(tempfile.mkdtemp(prefix="quadvision-render-"))
@@ -338,7 +338,7 @@ def render_run(
                     f"{frame.timestamp_ns},{seconds:.4f},{plan.preset.samples},"
                     f"{frame.cycles_seed},{plan.threads},{rss_mib():.1f}"
                 )
-                rundir.write_text_atomic(plan.paths.render_log, format_render_log(rows))
+                atomic.write_text_atomic(plan.paths.render_log, format_render_log(rows))
                 bar.update(1)
             bar.close()
         finally:
@@ -353,14 +353,13 @@ def render_run(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m blender.render --run DIR [--quality NAME] [--scene FILE] [--threads N]``."""
-    p = argparse.ArgumentParser(
-        prog="python -m blender.render", description=__doc__.splitlines()[0]
-    )
+    p = OneLineParser(prog="python -m blender.render", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, type=Path, help="run directory to render")
     p.add_argument("--quality", help="render preset (test, fast, paper, high; default from config)")
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="world .blend")
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0: all usable CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--error-file", type=Path, help=argparse.SUPPRESS)  # see launch_renderer
     args = p.parse_args(argv)
 
     def work() -> int:
@@ -370,7 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{res.n_skipped} already complete, {res.n_frames} in all")  # fmt: skip
         return 0
 
-    return run_user_errors(work)
+    return run_user_errors(work, args.error_file)
 
 
 if __name__ == "__main__":

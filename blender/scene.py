@@ -14,7 +14,6 @@ texture filtering is involved). The ground plane sits ``world.ground_offset_m`` 
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
@@ -27,10 +26,10 @@ from typing import Any
 
 import bpy
 
-from blender._cli import native_output_silenced, run_user_errors
+from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.configio import to_plain
-from pipeline.errors import ConfigError, InputError, OutputError
+from pipeline.errors import InputError, OutputError
 
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
@@ -345,10 +344,6 @@ def build_camera(camera: CameraConfig) -> bpy.types.Object:
 
 def build_world(cfg: Config) -> bpy.types.Scene:
     """Reset Blender to an empty file and build the world of ``cfg`` into it."""
-    if cfg.world.ground_offset_m <= cfg.board.thickness_m:
-        raise ConfigError(
-            "world.ground_offset_m must exceed board.thickness_m (ground under the sheet)"
-        )
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.name = "world"
@@ -403,7 +398,7 @@ def open_world(path: Path) -> bpy.types.Scene:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m blender.scene``: build the world from the config and save it."""
-    p = argparse.ArgumentParser(prog="python -m blender.scene", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="python -m blender.scene", description=__doc__.splitlines()[0])
     p.add_argument("--config", type=Path, help="YAML file overlaying configs/default.yaml")
     p.add_argument("--out", type=Path, default=DEFAULT_SCENE, help="the .blend to write")
     args = p.parse_args(argv)

@@ -7,6 +7,7 @@ sim:
   camera_every_n_steps: 10    # vision every N steps: 10 Hz (paper §5)
   altitude_m: 3.0             # hover set-point above the board: inner corners stay in view
   dynamics_substeps: 2        # RK4 substeps per 10 ms system step
+  max_steps: 1000000          # longest flight (2.8 h at 100 Hz): a run holds ~1.5 kB per step
 
 vehicle:                      # Gyrofly-UFABC, paper Table I
   mass_kg: 1.03

@@ -37,11 +37,9 @@ def intrinsics(camera: CameraConfig, width_px: int, height_px: int) -> Intrinsic
     """Exact intrinsics of the configured camera rendered at ``width_px`` x ``height_px``.
 
     The vertical field of view follows from the horizontal fit; the frame must not be taller
-    than the sensor allows (``H/W <= sensor_height/sensor_width``) or Blender would fit
-    differently.
+    than the sensor allows (``H/W <= sensor_height/sensor_width``, checked for every preset by
+    :meth:`pipeline.config.Config.validate`) or Blender would fit differently.
     """
-    if height_px / width_px > camera.sensor_height_mm / camera.sensor_width_mm + 1e-12:
-        raise ValueError("frame aspect is taller than the sensor; horizontal fit would not hold")
     f_px = camera.focal_length_mm / camera.sensor_width_mm * width_px
     return Intrinsics(f_px, f_px, (width_px - 1) / 2.0, (height_px - 1) / 2.0, width_px, height_px)
 
@@ -51,6 +49,15 @@ def T_B_C(camera: CameraConfig) -> FloatArray:
     roll, pitch, yaw = np.deg2rad(camera.R_B_C_euler321_deg)
     R = quat_to_rotmat(euler321_to_quat(roll, pitch, yaw))
     return transform(R, camera.p_B_C_m)
+
+
+def camera_pose(p_W: FloatArray, q_WB: FloatArray, T_BC: FloatArray) -> FloatArray:
+    """Camera pose ``T_W_C = T_W_B @ T_B_C`` (4, 4) of the body pose ``p_W`` [m], ``q_WB`` (wxyz).
+
+    The one place the body→camera chain is written: frames are rendered from it, synthetic and
+    projected corners use it, and PnP inverts it (:func:`pipeline.vision.pnp.body_pose`).
+    """
+    return transform(quat_to_rotmat(np.asarray(q_WB)), np.asarray(p_W)) @ T_BC
 
 
 def project(K: FloatArray, T_W_C: FloatArray, points_W: FloatArray) -> FloatArray:

@@ -1,7 +1,8 @@
 """``python -m pipeline STAGE ...``: one thin entry per stage.
 
-Each stage module defines ``add_arguments(parser)`` and ``run_cli(args) -> int``. Exit codes:
-0 success, 2 a user error (one line on stderr, nothing written), 1 an internal failure.
+Each stage module (:data:`pipeline.stages.STAGES`) defines ``add_arguments(parser)`` and
+``run_cli(args) -> int``. Exit codes: 0 success, 2 a user error (one line on stderr, nothing
+written), 1 an internal failure, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -11,24 +12,30 @@ import importlib
 import logging
 import sys
 from collections.abc import Callable
+from pathlib import Path
+from typing import NoReturn
 
 from pipeline.errors import UserError
+from pipeline.stages import STAGES
 
-#: stage name -> (module, one-line help)
-STAGES: dict[str, tuple[str, str]] = {
-    "simulate": ("pipeline.simulate", "fly a trajectory and write a run directory"),
-    "detect": ("pipeline.vision.stage", "board detection + PnP per frame: vision/poses.csv"),
-    "calibrate": ("pipeline.vision.calibrate", "render calibration views and estimate K"),
-    "train": ("pipeline.train", "train the PPO motor-force policy (stable-baselines3)"),
-    "evaluate": ("pipeline.evaluate", "run the estimators on a run and score them"),
-    "paper": ("pipeline.paper", "reproduce the paper's Tables III-V over several episodes"),
-}
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line (``error: PROG: ...``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} -h)\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Parse ``STAGE [options]`` and run that stage; only the chosen stage's module is imported."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    top = argparse.ArgumentParser(
+    try:
+        return _main(sys.argv[1:] if argv is None else list(argv))
+    except SystemExit as e:  # argparse: -h (0) or a usage error (2, already reported)
+        return e.code if isinstance(e.code, int) else 2
+
+
+def _main(argv: list[str]) -> int:
+    top = OneLineParser(
         prog="python -m pipeline",
         description=__doc__.splitlines()[0],
         epilog="stages:\n" + "\n".join(f"  {k:<10} {h}" for k, (_, h) in STAGES.items()),
@@ -39,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = top.parse_args(argv)
     module_name, help_text = STAGES[ns.stage]
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"python -m pipeline {ns.stage}", description=help_text)
+    parser = OneLineParser(prog=f"python -m pipeline {ns.stage}", description=help_text)
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     module.add_arguments(parser)
     args = parser.parse_args(ns.options)
@@ -49,11 +56,21 @@ def main(argv: list[str] | None = None) -> int:
     return run_user_errors(lambda: module.run_cli(args))
 
 
-def run_user_errors(work: Callable[[], int]) -> int:
-    """Run ``work``; a :class:`UserError` becomes ``error: ...`` on stderr and exit code 2."""
+def run_user_errors(work: Callable[[], int], error_file: Path | None = None) -> int:
+    """Run ``work``; a :class:`UserError` becomes ``error: ...`` on stderr and exit code 2.
+
+    With ``error_file`` the message goes into that file instead (how a parent stage that
+    launched this process reports it, in its own one line).
+    """
     try:
         return int(work())
     except UserError as e:
+        if error_file is not None:
+            try:
+                Path(error_file).write_text(str(e) + "\n")
+                return 2
+            except OSError:
+                pass
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,20 +1,26 @@
 """The project's configuration: typed, validated sections loaded from ``configs/*.yaml``.
 
 ``configs/default.yaml`` is the single source of every default value; the dataclasses below
-carry types, units and ranges but no defaults. A user file given with ``--config`` overlays the
-default (mappings merge key by key, other values replace); command-line options (``--seed``,
-``--duration``) overlay the result. Precedence: default.yaml < --config file < CLI option.
+carry types, units and ranges but no defaults. Layers overlay it key by key (mappings merge,
+other values replace) in one order for every stage (:func:`config_from_layers`):
+default.yaml < the run's stored ``config.yaml`` < ``--config FILE`` < command-line options.
+Checks that span keys or sections live in the ``validate`` methods, so nothing a user can put in
+a config reaches the code unchecked.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from pipeline.configio import build, deep_merge, load_yaml, to_plain
 from pipeline.errors import ConfigError
+from pipeline.geometry import FloatArray
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = REPO_ROOT / "configs"
@@ -32,6 +38,7 @@ class SimConfig:
     camera_every_n_steps: int = field(metadata={"min": 1})  # N of paper §5 (vision at 10 Hz)
     altitude_m: float = field(metadata=POS)  # hover set-point height above the board
     dynamics_substeps: int = field(metadata={"min": 1})  # RK4 substeps per system step
+    max_steps: int = field(metadata={"min": 2})  # longest flight a run may ask for [steps]
 
     @property
     def dt_s(self) -> float:
@@ -69,7 +76,20 @@ class VehicleConfig:
     rotational_drag: bool
     gyroscopic: bool
 
+    @property
+    def inertia_kg_m2(self) -> FloatArray:
+        """The symmetric 3x3 inertia matrix J [kg m^2] (paper Table I)."""
+        jxx, jyy, jzz = self.inertia_diag_kg_m2
+        jxy, jxz, jyz = self.inertia_offdiag_kg_m2
+        return np.array([[jxx, jxy, jxz], [jxy, jyy, jyz], [jxz, jyz, jzz]])
+
     def validate(self) -> None:
+        eig = np.linalg.eigvalsh(self.inertia_kg_m2)
+        if not np.all(eig > 0):
+            raise ValueError(
+                "inertia_diag_kg_m2 with inertia_offdiag_kg_m2 is not positive definite "
+                f"(eigenvalues {', '.join(f'{v:.3g}' for v in eig)} kg m^2)"
+            )
         if self.motor_force_max_N <= self.motor_force_min_N:
             raise ValueError("motor_force_max_N must exceed motor_force_min_N")
         if 4 * self.motor_force_max_N <= self.mass_kg * self.gravity_m_s2:
@@ -395,6 +415,53 @@ class Config:
     vision: VisionConfig
     ppo: PpoConfig
 
+    def validate(self) -> None:
+        """Checks that span sections (each message names the dotted keys involved)."""
+        sim = self.sim
+        for name, t in self.trajectories.items():
+            key = f"trajectories.{name}.duration_s"
+            steps = t.duration_s * sim.rate_hz
+            if steps > sim.max_steps:
+                raise ValueError(
+                    f"{key}: {t.duration_s:g} s at sim.rate_hz {sim.rate_hz:g} is {steps:.3g} "
+                    f"steps, more than sim.max_steps ({sim.max_steps})"
+                )
+            if t.duration_s < sim.dt_s:
+                raise ValueError(
+                    f"{key}: {t.duration_s:g} s is shorter than one system step "
+                    f"({sim.dt_s:g} s at sim.rate_hz {sim.rate_hz:g})"
+                )
+        gps_every = sim.rate_hz / self.sensors.gps.rate_hz
+        if gps_every < 1.0 - 1e-9 or abs(gps_every - round(gps_every)) > 1e-9:
+            raise ValueError(
+                f"sensors.gps.rate_hz ({self.sensors.gps.rate_hz:g}) must divide sim.rate_hz "
+                f"({sim.rate_hz:g}) into a whole number of steps"
+            )
+        cam = self.camera
+        if cam.clip_end_m <= cam.clip_start_m:
+            raise ValueError("camera.clip_end_m must exceed camera.clip_start_m")
+        for name, pr in self.render.presets.items():
+            if pr.height_px * cam.sensor_width_mm > pr.width_px * cam.sensor_height_mm * (
+                1 + 1e-12
+            ):
+                raise ValueError(
+                    f"render.presets.{name}: {pr.width_px}x{pr.height_px} px is taller than the "
+                    f"sensor ({cam.sensor_width_mm:g}x{cam.sensor_height_mm:g} mm, fitted "
+                    "horizontally)"
+                )
+        if self.world.ground_offset_m <= self.board.thickness_m:
+            raise ValueError(
+                f"world.ground_offset_m ({self.world.ground_offset_m:g} m) must exceed "
+                f"board.thickness_m ({self.board.thickness_m:g} m): the ground lies under the sheet"
+            )
+        if self.ppo.trajectory not in self.trajectories:
+            raise ValueError(
+                f"ppo.trajectory: {self.ppo.trajectory!r} is not a trajectory "
+                f"({', '.join(sorted(self.trajectories))})"
+            )
+        if self.ppo.batch_size > self.ppo.n_envs * self.ppo.n_steps:
+            raise ValueError("ppo.batch_size must not exceed ppo.n_envs * ppo.n_steps")
+
     def trajectory(self, name: str) -> TrajectoryConfig:
         """The named trajectory (ConfigError naming the choices if unknown)."""
         try:
@@ -416,29 +483,45 @@ class Config:
             ) from None
 
 
-def load_config(path: Path | str | None = None, overrides: dict[str, Any] | None = None) -> Config:
-    """Load ``configs/default.yaml``, overlay the file ``path`` and then ``overrides``.
+Layer = tuple[Mapping[str, Any], str]  # (data, where it came from: a file name or "command line")
+
+
+def config_from_layers(layers: Sequence[Layer]) -> Config:
+    """``configs/default.yaml`` overlaid by ``layers`` in order: THE precedence rule.
+
+    Every stage resolves its config through this function (most through
+    :func:`pipeline.files.runconfig.resolve_config`): default.yaml < the run's stored
+    ``config.yaml`` (stages that read a run) < ``--config FILE`` < command-line options. Each
+    layer's keys are checked against the schema on their own, so an unknown key names its file;
+    a bad value names the layers that were merged.
 
     Raises
     ------
     ConfigError
-        On a missing/invalid file, an unknown key, a wrong type or an out-of-range value; the
-        message names the file and the dotted key.
+        On a missing/invalid file, an unknown key, a wrong type, an out-of-range value or an
+        inconsistent combination (:meth:`Config.validate`); the message names the source and the
+        dotted key.
     """
     data = load_yaml(DEFAULT_CONFIG)
-    where = str(DEFAULT_CONFIG.relative_to(REPO_ROOT))
+    names = []
+    for layer, where in layers:
+        _check_keys(dict(layer), Config, where)
+        data = deep_merge(data, layer)
+        names.append(where)
+    return build(Config, data, " + ".join(names) or str(DEFAULT_CONFIG.relative_to(REPO_ROOT)))
+
+
+def load_config(path: Path | str | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """default.yaml < the file ``path`` < ``overrides`` (see :func:`config_from_layers`)."""
+    layers: list[Layer] = []
     if path is not None:
-        user = load_yaml(Path(path))
-        # Validate the user's keys against the schema on their own, so errors name their file.
-        _check_keys(user, Config, str(path))
-        data = deep_merge(data, user)
-        where = str(path)
+        layers.append((load_yaml(Path(path)), str(path)))
     if overrides:
-        data = deep_merge(data, overrides)
-    return build(Config, data, where)
+        layers.append((overrides, "command line"))
+    return config_from_layers(layers)
 
 
-def _check_keys(data: dict[str, Any], cls: type, where: str, prefix: str = "") -> None:
+def _check_keys(data: Mapping[str, Any], cls: type, where: str, prefix: str = "") -> None:
     """Raise ConfigError for the first key of ``data`` that ``cls`` does not define."""
     import typing
 
@@ -469,5 +552,4 @@ def config_from_dict(data: dict[str, Any], where: str) -> Config:
     The stored values overlay today's defaults, so a run written before a config key existed
     still loads (the new key takes its default); a stored key that no longer exists is an error.
     """
-    _check_keys(data, Config, where)
-    return build(Config, deep_merge(load_yaml(DEFAULT_CONFIG), data), where)
+    return config_from_layers([(data, where)])

@@ -9,6 +9,7 @@ name the dotted key and the file, e.g. ``configs/x.yaml: vehicle.mass_kg: must b
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -119,6 +120,8 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: {key}: must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {key}: must be finite, got {value!r}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
@@ -187,7 +190,7 @@ def build(cls: type[T], data: Mapping[str, Any], where: str, prefix: str = "") -
         try:
             check()
         except ValueError as e:
-            raise ConfigError(f"{where}: {prefix or 'config'}: {e}") from None
+            raise ConfigError(f"{where}: {prefix + ': ' if prefix else ''}{e}") from None
     return obj
 
 

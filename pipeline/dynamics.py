@@ -91,11 +91,7 @@ class Vehicle:
 
 def make_vehicle(cfg: VehicleConfig) -> Vehicle:
     """Precompute inertia, mixer and drag constants of ``cfg``."""
-    jxx, jyy, jzz = cfg.inertia_diag_kg_m2
-    jxy, jxz, jyz = cfg.inertia_offdiag_kg_m2
-    J = np.array([[jxx, jxy, jxz], [jxy, jyy, jyz], [jxz, jyz, jzz]])
-    if np.any(np.linalg.eigvalsh(J) <= 0):
-        raise ValueError("inertia matrix is not positive definite")
+    J = cfg.inertia_kg_m2  # positive definite: VehicleConfig.validate
     D = cfg.arm_length_m
     k = cfg.torque_coeff_N_m_s2 / cfg.thrust_coeff_N_s2
     mixer = np.array(

@@ -37,7 +37,7 @@ from pipeline.geometry import (
     quat_to_rotmat,
     quat_to_rotvec,
 )
-from pipeline.rundir import check_timestamps
+from pipeline.timestamps import check_timestamps
 
 
 @dataclass(frozen=True)
@@ -260,3 +260,25 @@ def trajectory_metrics(
         orientation_deg=summarize(orientation_error_deg(qt, qe), 1.0, "deg"),
         rpe=relative_pose_error(t, pt, qt, pe, qe, rpe_delta_s),
     )
+
+
+def navigation_nees(
+    e_p_W: FloatArray, e_v_W: FloatArray, e_theta_B: FloatArray, P: FloatArray, confidence: float
+) -> dict[str, NeesSummary]:
+    """NEES of position, attitude, pose (p, θ) and navigation (p, v, θ) error blocks.
+
+    ``P`` is (N, ≥9, ≥9) with the error-state order ``δp, δv, δθ`` in rows 0-8 (the EKF's);
+    the errors are truth minus estimate, ``e_theta_B`` the body-frame rotation vector
+    ``Log(q_estᵀ ⊗ q_true)``.
+    """
+    blocks = {
+        "position": (e_p_W, [0, 1, 2]),
+        "attitude": (e_theta_B, [6, 7, 8]),
+        "pose": (np.hstack([e_p_W, e_theta_B]), [0, 1, 2, 6, 7, 8]),
+        "navigation": (np.hstack([e_p_W, e_v_W, e_theta_B]), list(range(9))),
+    }
+    out = {}
+    for name, (e, idx) in blocks.items():
+        values = nees(e, P[:, idx][:, :, idx])
+        out[name] = nees_summary(values, len(idx), confidence)
+    return out

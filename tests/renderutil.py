@@ -11,8 +11,8 @@ import numpy as np
 
 from pipeline.camera import T_B_C, board_corners_W
 from pipeline.config import Config
+from pipeline.files.renderplan import write_pose_run
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat
-from pipeline.renderplan import write_pose_run
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.estimators.common import read_sensor_log
 from pipeline.estimators.conventional import mems_model, run_conventional, triad, triad_quat
+from pipeline.files.rundir import RunPaths, read_groundtruth
+from pipeline.files.sensorlog import read_sensor_log
 from pipeline.geometry import euler321_to_quat, quat_angle_rad, quat_normalize, quat_to_rotmat
-from pipeline.rundir import RunPaths, read_groundtruth
-from pipeline.simulate import simulate
+from pipeline.stages.simulate import simulate
 from tests.conftest import noise_free
 
 

@@ -9,15 +9,16 @@ import pytest
 
 from pipeline.config import Config
 from pipeline.errors import InputError
-from pipeline.estimators.common import SensorLog, read_sensor_log
+from pipeline.estimators.common import SensorLog
 from pipeline.estimators.conventional import MemsState, mems_model, mems_step, run_conventional
 from pipeline.estimators.ekf import attitude_residual, ekf_model, run_ekf
 from pipeline.estimators.hybrid import frame_steps, run_hybrid
 from pipeline.estimators.vision_input import VisionPoses, synthesize_vision_poses
+from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.files.sensorlog import read_sensor_log
 from pipeline.geometry import quat_from_rotvec, quat_mul, quat_to_rotmat
 from pipeline.metrics import chi2_interval, nees
-from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth
-from pipeline.simulate import simulate
+from pipeline.stages.simulate import simulate
 from tests.conftest import noise_free
 
 

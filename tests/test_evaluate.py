@@ -12,11 +12,11 @@ import pytest
 from pipeline.camera import T_B_C, intrinsics
 from pipeline.cli import main
 from pipeline.errors import InputError
-from pipeline.estimators.tum import read_tum
-from pipeline.evaluate import evaluate
+from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.files.tum import read_tum
 from pipeline.geometry import quat_to_rotmat, transform
-from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth
-from pipeline.simulate import simulate
+from pipeline.stages.evaluate import evaluate
+from pipeline.stages.simulate import simulate
 from pipeline.vision.synthetic import draw_frame
 
 
@@ -40,7 +40,7 @@ def report_files(d):
 
 def test_evaluate_synthetic_vision_writes_everything(run):
     res = evaluate(run, vision="synthetic", progress=False)
-    assert set(res.methods) == {"conventional", "hybrid", "ekf", "gps_ekf"}
+    assert set(res.evaluation.methods) == {"conventional", "hybrid", "ekf", "gps_ekf"}
     doc = json.loads((run / "metrics.json").read_text())
     assert doc["vision"]["source"] == "synthetic" and doc["vision"]["detection_rate"] == 1.0
     ekf = doc["methods"]["ekf"]
@@ -55,8 +55,8 @@ def test_evaluate_synthetic_vision_writes_everything(run):
     assert not (run / "vision" / "poses.csv").exists()
     # The TUM files round-trip to the estimate.
     t, p, _ = read_tum(run / "estimates" / "ekf.tum")
-    assert np.array_equal(t, res.methods["ekf"].estimate.timestamps_ns)
-    assert np.array_equal(p, res.methods["ekf"].estimate.p_W)
+    assert np.array_equal(t, res.evaluation.methods["ekf"].estimate.timestamps_ns)
+    assert np.array_equal(p, res.evaluation.methods["ekf"].estimate.p_W)
     gt = read_groundtruth(RunPaths(run))
     tg, pg, _ = read_tum(run / "estimates" / "groundtruth.tum")
     assert np.array_equal(tg, gt.timestamps_ns) and np.array_equal(pg, gt.p_W)
@@ -78,10 +78,10 @@ def test_board_never_visible_is_reported_not_fatal(run):
     (run / "vision").mkdir()
     (run / "vision" / "poses.csv").write_text("\n".join(rows) + "\n")
     res = evaluate(run, progress=False, plots=False)
-    assert any("never found" in n for n in res.notes)
-    h, c = res.methods["hybrid"].estimate, res.methods["conventional"].estimate
+    assert any("never found" in n for n in res.evaluation.notes)
+    h, c = res.evaluation.methods["hybrid"].estimate, res.evaluation.methods["conventional"].estimate
     assert np.array_equal(h.p_W, c.p_W)
-    assert res.timing_ms["image_detection_ms"] == pytest.approx(99.0)
+    assert res.evaluation.timing_ms["image_detection_ms"] == pytest.approx(99.0)
     assert "never found" in (run / "report.md").read_text()
 
 
@@ -134,22 +134,22 @@ def write_drawn_frames(cfg, run, size=(640, 360), corrupt=(), missing=()):
 def test_evaluate_detects_on_frames_with_corrupt_and_missing_ones(cfg, run):
     write_drawn_frames(cfg, run, corrupt={3}, missing={7})
     res = evaluate(run, progress=False, calib_cache=run / "no-cache")
-    assert res.vision.source == "poses.csv" and "detected" in res.vision.message
-    p = res.vision.poses
+    assert res.evaluation.vision.source == "poses.csv" and "detected" in res.evaluation.vision.message
+    p = res.evaluation.vision.poses
     assert p is not None
     assert p.reason[3] == "corrupt_frame" and p.reason[7] == "missing_frame"
     assert p.n_found >= len(p.found) - 4
-    ekf = res.methods["ekf"].metrics
+    ekf = res.evaluation.methods["ekf"].metrics
     assert ekf.position_paper.mean < 0.1  # < 1 cm on detected poses (3 s, 640 x 360)
     assert (run / "plots" / "contact_sheet.png").is_file()
-    assert np.isfinite(res.timing_ms["image_detection_ms"])
+    assert np.isfinite(res.evaluation.timing_ms["image_detection_ms"])
 
 
 @pytest.mark.slow
 def test_paper_reproduction_is_resumable(cfg, tmp_path):
     import dataclasses
 
-    from pipeline.paper import reproduce
+    from pipeline.stages.paper import reproduce
 
     short = {k: dataclasses.replace(v, duration_s=2.0) for k, v in cfg.trajectories.items()}
     ev = dataclasses.replace(

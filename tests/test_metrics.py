@@ -8,7 +8,7 @@ import pytest
 from pipeline import metrics as M
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate
-from pipeline.estimators.tum import format_ns_as_s, read_tum, write_tum
+from pipeline.files.tum import format_ns_as_s, read_tum, write_tum
 from pipeline.geometry import euler321_to_quat, quat_from_rotvec, quat_mul, quat_normalize
 
 

@@ -17,8 +17,8 @@ import yaml
 
 from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config, load_config
+from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.geometry import T_W_C_from_T_W_Cblender, euler321_to_quat, quat_to_rotmat, transform
-from pipeline.renderplan import plan_render, read_render_log
 from tests.renderutil import ROOT, looking_at_board, pose_run, render_cli
 
 pytestmark = pytest.mark.bpy

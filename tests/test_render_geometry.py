@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.camera import project
 from pipeline.config import load_config
-from pipeline.renderplan import plan_render
+from pipeline.files.renderplan import plan_render
 from tests.renderutil import (
     board_truth_px,
     detect_corners,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from pipeline.config import load_config
-from pipeline.rundir import RunPaths, read_cam_index, read_csv, read_groundtruth
-from pipeline.simulate import simulate
+from pipeline.files.rundir import RunPaths, read_cam_index, read_csv, read_groundtruth
+from pipeline.stages.simulate import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 

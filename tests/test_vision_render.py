@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from pipeline.config import Config
+from pipeline.files.visionfiles import read_poses
 from pipeline.geometry import quat_angle_rad
-from pipeline.vision.poses import read_poses
-from pipeline.vision.stage import detect_run
+from pipeline.stages.detect import detect_run
 from tests.renderutil import looking_at_board, pose_run, render_cli
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]

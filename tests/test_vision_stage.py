@@ -13,15 +13,15 @@ from pipeline import cli
 from pipeline.camera import T_B_C, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
+from pipeline.files.calibration_file import read_calibration
+from pipeline.files.renderplan import plan_render
+from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.files.visionfiles import POSES_HEADER, PoseRow, poses_path, read_poses, write_poses
 from pipeline.geometry import quat_angle_rad, quat_to_rotmat, transform
-from pipeline.renderplan import plan_render
-from pipeline.rundir import RunPaths, read_cam_index, read_groundtruth
-from pipeline.simulate import simulate
+from pipeline.stages.calibrate import calibrate, calibration_key, write_calibration_run
+from pipeline.stages.detect import detect_run
+from pipeline.stages.simulate import simulate
 from pipeline.vision import synthetic as syn
-from pipeline.vision.calibrate import calibrate, calibration_key, write_calibration_run
-from pipeline.vision.calibration_file import read_calibration
-from pipeline.vision.poses import POSES_HEADER, PoseRow, poses_path, read_poses, write_poses
-from pipeline.vision.stage import detect_run
 
 W, H = 640, 360
 
@@ -85,12 +85,18 @@ def test_run_without_frames_is_skipped_clearly(cfg: Config, tmp_path: Path, caps
     assert set(poses.reason) == {"missing_frame"} and poses.n_found == 0
 
 
-def test_run_without_cam_index_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+def test_run_without_cam_index_is_a_one_line_error(tmp_path: Path, capsys, cfg) -> None:
     (tmp_path / "empty").mkdir()
     assert cli.main(["detect", "--run", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("error:") and "cam0/data.csv" in err and "\n" not in err
+    assert err.startswith("error:") and "no config.yaml" in err and "\n" not in err
     assert not (tmp_path / "empty" / "vision").exists()
+    simulate(cfg, "hover", tmp_path / "run", duration_s=0.5, progress=False)
+    (tmp_path / "run" / "mav0" / "cam0" / "data.csv").unlink()
+    assert cli.main(["detect", "--run", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "cam0/data.csv" in err and "\n" not in err
+    assert not (tmp_path / "run" / "vision").exists()
 
 
 def test_poses_round_trip_and_strict_reading(tmp_path: Path) -> None:

@@ -191,6 +191,12 @@ def load_policy_controller(cfg: ControllerConfig, vehicle: Vehicle) -> PolicyCon
     """
     path = policy_path(cfg)
     policy = load_policy(path)
+    check_policy_vehicle(path, policy, vehicle)
+    return PolicyController(policy)
+
+
+def check_policy_vehicle(path: Path, policy: NumpyPolicy, vehicle: Vehicle) -> None:
+    """PolicyError unless ``policy`` was trained for ``vehicle``'s hover and motor forces."""
     c = vehicle.config
     trained = (policy.hover_force_N, policy.motor_force_min_N, policy.motor_force_max_N)
     here = (vehicle.hover_force_N, c.motor_force_min_N, c.motor_force_max_N)
@@ -198,4 +204,3 @@ def load_policy_controller(cfg: ControllerConfig, vehicle: Vehicle) -> PolicyCon
         raise PolicyError(
             f"{path}: policy trained for hover/min/max forces {trained} N, vehicle has {here} N"
         )
-    return PolicyController(policy)

@@ -51,9 +51,9 @@ from pipeline.controllers.validation import (
 )
 from pipeline.envs.quadrotor import OBS_CLIP, QuadrotorVecEnv, TaskSpec
 from pipeline.errors import OutputError
+from pipeline.files.atomic import write_yaml_atomic
+from pipeline.files.provenance import provenance
 from pipeline.geometry import FloatArray
-from pipeline.provenance import provenance
-from pipeline.rundir import write_yaml_atomic
 
 log = logging.getLogger(__name__)
 

@@ -6,9 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import InputError
 from pipeline.geometry import FloatArray
-from pipeline.rundir import GPS_HEADER, IMU_HEADER, MAG_HEADER, RunPaths, read_csv
 
 
 @dataclass(frozen=True)
@@ -29,16 +27,20 @@ class SensorLog:
         return float(self.timestamps_ns[1] - self.timestamps_ns[0]) * 1e-9
 
 
-def read_sensor_log(paths: RunPaths) -> SensorLog:
-    """Load imu0, mag0 and gps0 of a run (InputError if missing, malformed or misaligned)."""
-    t, imu = read_csv(paths.imu, len(IMU_HEADER) - 1)
-    tm, mag = read_csv(paths.mag, len(MAG_HEADER) - 1)
-    tg, gps = read_csv(paths.gps, len(GPS_HEADER) - 1)
-    if len(t) < 2:
-        raise InputError(f"{paths.imu}: fewer than two IMU samples")
-    if len(tm) != len(t) or np.any(tm != t):
-        raise InputError(f"{paths.mag}: timestamps differ from {paths.imu}")
-    return SensorLog(t, imu[:, 0:3], imu[:, 3:6], mag, tg, gps[:, 0:3], gps[:, 3:6])
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground-truth trajectory of a run (EuRoC ``state_groundtruth_estimate0``)."""
+
+    timestamps_ns: np.ndarray  # (N,) int64
+    p_W: FloatArray  # (N, 3) body position [m]
+    q_WB: FloatArray  # (N, 4) body attitude, wxyz
+    v_W: FloatArray  # (N, 3) [m s^-1]
+    b_gyro_B: FloatArray  # (N, 3) [rad s^-1]
+    b_accel_B: FloatArray  # (N, 3) [m s^-2]
+
+    @property
+    def t_s(self) -> FloatArray:
+        return self.timestamps_ns * 1e-9
 
 
 @dataclass(frozen=True)

@@ -1,74 +1,29 @@
-"""Vision poses as the estimators consume them: ``vision/poses.csv``, and synthetic ones.
+"""Vision poses as the estimators consume them: synthetic ones, and the PnP covariance.
 
-One row per ``cam0`` frame, written and read by the vision stage (pipeline/vision/poses.py) with
-this header::
+The detect stage's :class:`~pipeline.vision.poses.VisionPoses` (``vision/poses.csv``, see
+:mod:`pipeline.files.visionfiles`) hold the BODY pose in the world frame (already through the
+camera extrinsics), NaN where the board was not found. A frame's timestamp is the instant its
+pose was taken from, so estimators apply a pose at that timestamp; the detection latency
+(``detect_ms + pnp_ms``) is reported, not simulated.
 
-    #timestamp [ns],found,reason,detect_ms,pnp_ms,n_corners,reproj_rms_px,
-    p_WB_x [m],p_WB_y [m],p_WB_z [m],q_WB_w [],q_WB_x [],q_WB_y [],q_WB_z []
-
-``found`` is 0/1; the pose is the BODY pose in the world frame (already through the camera
-extrinsics) and NaN where the board was not found. A frame's timestamp is the instant its pose
-was taken from (DESIGN "Data flow"), so estimators apply a pose at that timestamp; the detection
-latency (``detect_ms + pnp_ms``) is reported, not simulated.
-
-:func:`synthesize_vision_poses` makes the same file from ground truth plus noise, for unit tests
+:func:`synthesize_vision_poses` makes the same poses from ground truth plus noise, for unit tests
 and for ``evaluate --vision synthetic`` while no rendered frames exist; the report says so.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+from pipeline.camera import T_B_C, board_corners_W, camera_pose, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
-from pipeline.geometry import (
-    FloatArray,
-    quat_from_rotvec,
-    quat_mul,
-    quat_normalize,
-    quat_to_rotmat,
-    transform,
-)
-from pipeline.rundir import GroundTruth
-from pipeline.vision.poses import PoseRow, VisionPoses, read_poses, write_poses
+from pipeline.estimators.common import GroundTruth
+from pipeline.geometry import FloatArray, quat_from_rotvec, quat_mul, quat_normalize
+from pipeline.vision.poses import VisionPoses
 
-__all__ = [
-    "VisionPoses", "pnp_pose_covariance", "read_vision_poses", "synthesize_vision_poses",
-    "write_vision_poses",
-]  # fmt: skip
-
-
-def read_vision_poses(path: Path) -> VisionPoses:
-    """Read a ``vision/poses.csv`` (the vision stage's reader; InputError if malformed)."""
-    return read_poses(Path(path))
-
-
-def write_vision_poses(path: Path, poses: VisionPoses) -> None:
-    """Write ``poses`` atomically in the ``vision/poses.csv`` layout."""
-    rows = [
-        PoseRow(
-            int(poses.timestamps_ns[k]),
-            bool(poses.found[k]),
-            poses.reason[k],
-            float(poses.detect_ms[k]),
-            float(poses.pnp_ms[k]),
-            int(poses.n_corners[k]),
-            float(poses.reproj_rms_px[k]),
-            (float(poses.p_WB[k, 0]), float(poses.p_WB[k, 1]), float(poses.p_WB[k, 2])),
-            (
-                float(poses.q_WB[k, 0]),
-                float(poses.q_WB[k, 1]),
-                float(poses.q_WB[k, 2]),
-                float(poses.q_WB[k, 3]),
-            ),
-        )  # fmt: skip
-        for k in range(len(poses.timestamps_ns))
-    ]
-    write_poses(Path(path), rows)
+__all__ = ["VisionPoses", "pnp_pose_covariance", "synthesize_vision_poses"]
 
 
 def synthesize_vision_poses(
@@ -107,7 +62,7 @@ def synthesize_vision_poses(
     q = np.full((n, 4), np.nan)
     m = sv.image_margin_px
     for j, k in enumerate(idx):
-        T_WC = transform(quat_to_rotmat(gt.q_WB[k]), gt.p_W[k]) @ T_BC
+        T_WC = camera_pose(gt.p_W[k], gt.q_WB[k], T_BC)
         uv = project(K.K, T_WC, corners_W)
         inside = (
             np.all(np.isfinite(uv))
@@ -159,7 +114,7 @@ def pnp_pose_covariance(
 
     def uv(dx: FloatArray) -> FloatArray:
         qq = quat_mul(q, quat_from_rotvec(dx[3:]))
-        return project(K, transform(quat_to_rotmat(qq), p + dx[:3]) @ T_B_C, corners_W).ravel()
+        return project(K, camera_pose(p + dx[:3], qq, T_B_C), corners_W).ravel()
 
     h = 1e-6
     E = np.eye(6) * h

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from pipeline.camera import board_corners_W, project
 from pipeline.config import BoardConfig
+from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray, transform, transform_inv
 
 Background = Literal["blank", "fractal", "tiles", "noise"]
@@ -228,7 +229,10 @@ def sample_views(
         )
         if board_in_view(K, T, board, width_px, height_px, margin_px):
             out.append(T)
-    raise RuntimeError(f"could not draw {n} views with the board in view in {max_tries} tries")
+    raise ConfigError(
+        f"vision.calibration: could not draw {n} views with every inner corner in view in "
+        f"{max_tries} tries (distance_m, tilt_deg or margin_frac too tight for this camera)"
+    )
 
 
 def synthetic_frame(

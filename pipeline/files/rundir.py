@@ -1,24 +1,25 @@
 """The run directory: an EuRoC/ASL-style dataset, written atomically, read strictly.
 
-Layout (see README "Run directory"): ``config.yaml`` plus ``mav0/<sensor>/data.csv`` files whose
+Layout (README "Run directory"): ``config.yaml`` plus ``mav0/<sensor>/data.csv`` files whose
 first column is an integer timestamp in nanoseconds since the start of the flight.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import yaml
 
-from pipeline.errors import InputError, OutputError
+from pipeline.errors import InputError
+from pipeline.estimators.common import GroundTruth
+from pipeline.files.atomic import write_text_atomic
 from pipeline.geometry import FloatArray
+from pipeline.timestamps import check_timestamps
 
 GROUNDTRUTH_HEADER = (
     "#timestamp [ns]",
@@ -117,42 +118,7 @@ class RunPaths:
 
 
 # ---------------------------------------------------------------------------------------------
-# Atomic writing
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.
-
-    A crash or kill at any moment leaves either the old file or the complete new one, never a
-    partial file under the final name (the temporary name starts with ``.tmp-``).
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
-    except OSError as e:
-        raise OutputError(f"{path.parent}: cannot write output: {e.strerror}") from None
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
-
-
-def write_yaml_atomic(path: Path, data: Any) -> None:
-    """Write ``data`` as YAML (keys in insertion order) atomically."""
-    write_text_atomic(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+# Writing (atomically, through pipeline.files.atomic)
 
 
 def format_rows(header: Sequence[str], timestamps_ns: np.ndarray, values: np.ndarray) -> str:
@@ -208,17 +174,6 @@ def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
     return t, v
 
 
-def check_timestamps(timestamps_ns: np.ndarray, source: Path | str) -> None:
-    """InputError unless timestamps are strictly increasing (no duplicates, sorted)."""
-    d = np.diff(timestamps_ns)
-    if np.any(d == 0):
-        k = int(np.argmax(d == 0))
-        raise InputError(f"{source}: duplicate timestamp {int(timestamps_ns[k])}")
-    if np.any(d < 0):
-        k = int(np.argmax(d < 0))
-        raise InputError(f"{source}: timestamps not sorted at row {k + 2}")
-
-
 def read_cam_index(path: Path) -> tuple[np.ndarray, list[str]]:
     """Read ``cam0/data.csv``: (timestamps [ns], filenames)."""
     path = Path(path)
@@ -248,22 +203,6 @@ def write_cam_index(path: Path, timestamps_ns: np.ndarray) -> None:
     write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-@dataclass(frozen=True)
-class GroundTruth:
-    """Ground-truth trajectory of a run (EuRoC ``state_groundtruth_estimate0``)."""
-
-    timestamps_ns: np.ndarray  # (N,) int64
-    p_W: FloatArray  # (N, 3) body position [m]
-    q_WB: FloatArray  # (N, 4) body attitude, wxyz
-    v_W: FloatArray  # (N, 3) [m s^-1]
-    b_gyro_B: FloatArray  # (N, 3) [rad s^-1]
-    b_accel_B: FloatArray  # (N, 3) [m s^-2]
-
-    @property
-    def t_s(self) -> FloatArray:
-        return self.timestamps_ns * 1e-9
-
-
 def read_groundtruth(paths: RunPaths) -> GroundTruth:
     """Read the run's ground truth (InputError if missing or malformed)."""
     t, v = read_csv(paths.groundtruth, len(GROUNDTRUTH_HEADER) - 1)
@@ -280,3 +219,29 @@ def read_run_config(paths: RunPaths) -> dict[str, Any]:
     if not isinstance(data, dict) or "config" not in data:
         raise InputError(f"{paths.config}: malformed run config")
     return data
+
+
+def frames_present(paths: RunPaths) -> bool:
+    """Whether the run has rendered frames (``mav0/cam0/data/*.png``)."""
+    return paths.cam_frames.is_dir() and any(paths.cam_frames.glob("*.png"))
+
+
+def frames_complete(paths: RunPaths) -> bool:
+    """Every timestamp of ``cam0/data.csv`` has its PNG."""
+    if not frames_present(paths):
+        return False
+    _, names = read_cam_index(paths.cam)
+    return all((paths.cam_frames / n).is_file() for n in names)
+
+
+def frame_size(paths: RunPaths) -> tuple[int, int] | None:
+    """(width, height) [px] of the run's frames: ``cam0/sensor.yaml``, else the first PNG."""
+    if paths.cam_sensor.is_file():
+        try:
+            w, h = yaml.safe_load(paths.cam_sensor.read_text())["resolution"]
+            return int(w), int(h)
+        except (yaml.YAMLError, KeyError, TypeError, ValueError):
+            pass
+    files = sorted(paths.cam_frames.glob("*.png")) if paths.cam_frames.is_dir() else []
+    img = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE) if files else None
+    return None if img is None else (int(img.shape[1]), int(img.shape[0]))

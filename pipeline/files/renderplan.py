@@ -24,12 +24,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pipeline import rundir
-from pipeline.camera import T_B_C, Intrinsics, intrinsics
-from pipeline.config import Config, RenderPreset, config_from_dict
+from pipeline.camera import T_B_C, Intrinsics, camera_pose, intrinsics
+from pipeline.config import Config, RenderPreset
 from pipeline.configio import to_plain
-from pipeline.errors import ConfigError, InputError
-from pipeline.geometry import FloatArray, quat_to_rotmat, transform
+from pipeline.errors import InputError
+from pipeline.files import rundir
+from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
+from pipeline.geometry import FloatArray
 
 RENDER_LOG_HEADER = (
     "#timestamp [ns]", "render_time [s]", "samples []", "cycles_seed []", "threads []", "rss [MiB]",
@@ -165,14 +166,9 @@ def write_pose_run(
     gt = np.hstack([p, q, np.zeros((len(p), 9))])
     rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
     rundir.write_cam_index(paths.cam, t_ns)
-    run = {"trajectory": name, "seed": cfg.seed, "cycles_seed": int(cycles_seed),
-           "n_frames": len(p)}  # fmt: skip
-    rundir.write_yaml_atomic(paths.config, {"run": run, "config": to_plain(cfg)})
+    block = RunBlock(name, int(t_ns[-1]) / 1e9, cfg.seed, len(p), len(p), int(cycles_seed))
+    write_run_config(paths, block, cfg)
     return paths
-
-
-def _T_W_B(p_W: FloatArray, q_WB: FloatArray) -> FloatArray:
-    return transform(quat_to_rotmat(q_WB), p_W)
 
 
 def plan_render(
@@ -202,20 +198,15 @@ def plan_render(
         Unknown preset.
     """
     paths = rundir.RunPaths(Path(run_dir))
-    if not paths.root.is_dir():
-        raise InputError(f"{paths.root}: run directory not found")
-    meta = rundir.read_run_config(paths)
-    cfg = config_from_dict(meta["config"], str(paths.config))
+    resolved = resolve_config(run_dir=paths.root)
+    cfg = resolved.cfg
     try:
-        run_seed = int(meta["run"]["cycles_seed"])
+        run_seed = int(resolved.run["cycles_seed"])
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
     name = cfg.render.quality if quality is None else quality
     preset = cfg.preset(name)
-    try:
-        K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
-    except ValueError as e:
-        raise ConfigError(f"{paths.config}: render.presets.{name}: {e}") from None
+    K = intrinsics(cfg.camera, preset.width_px, preset.height_px)  # aspect: Config.validate
 
     gt = rundir.read_groundtruth(paths)
     cam_t, names = rundir.read_cam_index(paths.cam)
@@ -232,7 +223,7 @@ def plan_render(
             raise InputError(f"{paths.cam}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
 
     T_B_C_ = T_B_C(cfg.camera)
-    T_W_C = [_T_W_B(gt.p_W[k], gt.q_WB[k]) @ T_B_C_ for k in range(len(gt.timestamps_ns))]
+    T_W_C = [camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_) for k in range(len(gt.timestamps_ns))]
     frames = tuple(
         FramePlan(
             timestamp_ns=int(t),

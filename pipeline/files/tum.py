@@ -13,8 +13,9 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate
+from pipeline.files.atomic import write_text_atomic
 from pipeline.geometry import FloatArray, quat_wxyz_to_xyzw, quat_xyzw_to_wxyz
-from pipeline.rundir import check_timestamps, write_text_atomic
+from pipeline.timestamps import check_timestamps
 
 TUM_HEADER = "# timestamp[s] tx ty tz qx qy qz qw (W = world, pose of B)"
 

@@ -1,10 +1,14 @@
 """The ``detect`` stage: every ``cam0`` frame → board detection → PnP → ``vision/poses.csv``.
 
-``python -m pipeline detect --run DIR [--calibration FILE] [--config FILE]``
+``python -m pipeline detect --run DIR [--config FILE] [--calibration FILE] [--calib-cache DIR]``
 
-- **Intrinsics**: from ``--calibration`` (the calibrate stage's ``calibration.yaml``), else
-  from ``cam0/sensor.yaml`` (the renderer's exact K), else the exact K of the run's camera at the
-  frames' resolution. The choice is logged and returned.
+- **Config**: the run's stored config, overlaid by ``--config FILE`` (the one rule,
+  :func:`pipeline.files.runconfig.resolve_config`); its ``vision`` section holds the detection
+  settings. ``evaluate --vision frames`` runs this same function with the same inputs.
+- **Intrinsics**: from ``--calibration`` (the calibrate stage's ``calibration.yaml``), else a
+  cached calibration of this camera at the frames' resolution
+  (:func:`pipeline.files.calibration_file.cached_calibration`), else ``cam0/sensor.yaml`` (the
+  renderer's exact K), else the exact K of the run's camera. The choice is logged and returned.
 - **Prior** for the search region: the pose of the previous successful detection, held
   constant, for ``vision.prior_max_age_s``; older or none ⇒ whole-frame search. The stage is
   offline and uses no estimator output, so its result does not depend on which estimator runs.
@@ -16,8 +20,9 @@
   the result says that vision was skipped, so estimators run MEMS-only.
 - A run without ``mav0/cam0/data.csv`` is a user error (one line, exit code 2).
 
-Beside ``poses.csv`` the stage writes ``vision/corners.csv``: the 35 detected corners [px] of
-each found frame, in :func:`pipeline.camera.board_corners_W` order.
+Beside ``poses.csv`` the stage writes ``vision/corners.csv``: the detected inner corners [px]
+of each found frame (``board.squares_x - 1`` × ``board.squares_y - 1`` of them), in
+:func:`pipeline.camera.board_corners_W` order (:mod:`pipeline.files.visionfiles`).
 """
 
 from __future__ import annotations
@@ -34,14 +39,15 @@ import yaml
 from tqdm import tqdm
 
 from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
-from pipeline.config import Config, VisionConfig, config_from_dict, load_config
+from pipeline.config import Config
 from pipeline.errors import InputError
+from pipeline.files.calibration_file import DEFAULT_CACHE, cached_calibration, read_calibration
+from pipeline.files.runconfig import resolve_config
+from pipeline.files.rundir import RunPaths, read_cam_index
+from pipeline.files.visionfiles import PoseRow, corners_path, poses_path, write_corners, write_poses
 from pipeline.geometry import FloatArray
-from pipeline.rundir import RunPaths, read_cam_index, read_run_config, write_text_atomic
-from pipeline.vision.calibration_file import read_calibration
 from pipeline.vision.detect import Prior, detect_board
 from pipeline.vision.pnp import solve_board_pose
-from pipeline.vision.poses import PoseRow, poses_path, write_poses
 
 log = logging.getLogger(__name__)
 
@@ -62,11 +68,6 @@ class DetectResult:
     def skipped(self) -> bool:
         """True when the run has no rendered frame at all (vision skipped)."""
         return self.n_images == 0
-
-
-def run_config(paths: RunPaths) -> Config:
-    """The run's stored config (over today's defaults, see :func:`config_from_dict`)."""
-    return config_from_dict(read_run_config(paths)["config"], str(paths.config))
 
 
 def _sensor_yaml_K(paths: RunPaths) -> tuple[FloatArray, tuple[int, int]] | None:
@@ -90,11 +91,35 @@ def _first_image_size(files: list[Path]) -> tuple[int, int] | None:
     return None
 
 
+def _intrinsics(
+    paths: RunPaths, cfg: Config, size: tuple[int, int] | None, calibration: Path | None,
+    cache_dir: Path,
+) -> tuple[FloatArray | None, FloatArray | None, str]:  # fmt: skip
+    """(K, distortion, source) by the rule of the module docstring."""
+    if calibration is None and size is not None:
+        calibration = cached_calibration(cfg, size, cache_dir)
+    if calibration is not None:
+        cal = read_calibration(calibration)
+        if size is not None and size != (cal.width_px, cal.height_px):
+            raise InputError(
+                f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "
+                f"frames are {size[0]}x{size[1]}"
+            )
+        return cal.K, cal.dist, str(calibration)
+    if size is None:
+        return None, None, "none (no frames)"
+    from_sensor = _sensor_yaml_K(paths)
+    if from_sensor is not None and from_sensor[1] == size:
+        return from_sensor[0], None, str(paths.cam_sensor)
+    return intrinsics(cfg.camera, *size).K, None, "config (exact K)"
+
+
 def detect_run(
     run_dir: Path,
-    vision: VisionConfig | None = None,
+    cfg: Config | None = None,
     calibration: Path | None = None,
     *,
+    cache_dir: Path = DEFAULT_CACHE,
     progress: bool = True,
 ) -> DetectResult:
     """Detect the board in every frame of ``run_dir`` and write ``vision/poses.csv``.
@@ -104,10 +129,11 @@ def detect_run(
     run_dir : Path
         Run directory with ``config.yaml`` and ``mav0/cam0/data.csv`` (frames in
         ``mav0/cam0/data/``).
-    vision : VisionConfig, optional
-        Detection settings (default: ``configs/default.yaml``'s ``vision``).
+    cfg : Config, optional
+        The resolved config (default: the run's own, :func:`resolve_config`); its ``vision``
+        section holds the detection settings, its ``board`` and ``camera`` the geometry.
     calibration : Path, optional
-        ``calibration.yaml`` whose fitted K (and distortion) to use.
+        ``calibration.yaml`` whose fitted K (and distortion) to use (default: the cached one).
 
     Raises
     ------
@@ -116,41 +142,22 @@ def detect_run(
         resolution than the frames'.
     """
     paths = RunPaths(Path(run_dir))
+    if cfg is None:
+        cfg = resolve_config(run_dir=paths.root).cfg
     if not paths.cam.is_file():
         raise InputError(f"{paths.root}: no mav0/cam0/data.csv: not a run with camera frames")
-    vision = load_config().vision if vision is None else vision
-    cfg = run_config(paths)
+    vision = cfg.vision
     cam_t, names = read_cam_index(paths.cam)
     files = [paths.cam_frames / n for n in names]
     size = _first_image_size(files)
-    dist: FloatArray | None = None
-    K: FloatArray | None = None
-    source = "none (no frames)"
-    if calibration is not None:
-        cal = read_calibration(calibration)
-        K, dist, source = cal.K, cal.dist, str(calibration)
-        if size is not None and size != (cal.width_px, cal.height_px):
-            raise InputError(
-                f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "
-                f"frames are {size[0]}x{size[1]}"
-            )
-    elif size is not None:
-        from_sensor = _sensor_yaml_K(paths)
-        if from_sensor is not None and from_sensor[1] == size:
-            K, source = from_sensor[0], str(paths.cam_sensor)
-        else:
-            K, source = intrinsics(cfg.camera, *size).K, "config (exact K)"
+    K, dist, source = _intrinsics(paths, cfg, size, calibration, cache_dir)
     log.info("%s: intrinsics from %s", paths.root, source)
 
     corners_W = board_corners_W(cfg.board)
     pattern = cfg.board.inner_corners
     T_BC = T_B_C(cfg.camera)
     rows: list[PoseRow] = []
-    corner_lines = [
-        ",".join(
-            ["#timestamp [ns]"] + [f"{a}_{k} [px]" for k in range(len(corners_W)) for a in "uv"]
-        )
-    ]
+    corners: dict[int, FloatArray] = {}
     last: tuple[int, FloatArray] | None = None  # (timestamp, T_W_C) of the last success
     n_images = 0
     threads = cv2.getNumThreads()
@@ -192,14 +199,13 @@ def detect_run(
             rows.append(PoseRow(t, True, "ok", det.detect_ms, pnp_ms, n, pose.reproj_rms_px,
                                 (p[0], p[1], p[2]), (q[0], q[1], q[2], q[3])))  # fmt: skip
             last = (t, pose.T_W_C)
-            ordered = _board_order(det.corners_px, pose.T_W_C, corners_W, K)
-            corner_lines.append(str(t) + "," + ",".join(f"{v:.4f}" for v in ordered.ravel()))
+            corners[t] = _board_order(det.corners_px, pose.T_W_C, corners_W, K)
     finally:
         cv2.setNumThreads(threads)
 
     out = poses_path(paths)
     write_poses(out, rows)
-    write_text_atomic(out.with_name("corners.csv"), "\n".join(corner_lines) + "\n")
+    write_corners(corners_path(paths), len(corners_W), corners)
     times = np.array([r.detect_ms for r in rows if np.isfinite(r.detect_ms)])
     n_found = sum(r.found for r in rows)
     if n_images == 0:
@@ -223,13 +229,17 @@ def _board_order(
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", required=True, type=Path, help="run directory with rendered frames")
-    p.add_argument("--calibration", type=Path, help="calibration.yaml from the calibrate stage")
-    p.add_argument("--config", type=Path, help="YAML overlaying configs/default.yaml (vision: ...)")
+    p.add_argument("--config", type=Path, help="YAML overlaying the run's config (vision: ...)")
+    p.add_argument(
+        "--calibration", type=Path, help="calibration.yaml to use (default: the cached one)"
+    )
+    p.add_argument("--calib-cache", type=Path, default=DEFAULT_CACHE, help="calibration cache")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run_cli(args: argparse.Namespace) -> int:
-    res = detect_run(args.run, load_config(args.config).vision, args.calibration,
+    cfg = resolve_config(run_dir=args.run, config_file=args.config).cfg
+    res = detect_run(args.run, cfg, args.calibration, cache_dir=args.calib_cache,
                      progress=not args.no_progress)  # fmt: skip
     if res.skipped:
         print(f"{res.poses_csv}: the run has no rendered frames: vision skipped, "

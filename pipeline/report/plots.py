@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from pipeline.files.atomic import atomic_path  # noqa: E402
 from pipeline.geometry import FloatArray  # noqa: E402
-from pipeline.rundir import atomic_path  # noqa: E402
 
 COLORS = {
     "conventional": "tab:red",

@@ -1,0 +1,271 @@
+"""Run every estimator on one run's data, timed, and score it against the ground truth (pure).
+
+The ``evaluate`` stage (:mod:`pipeline.stages.evaluate`) reads the run and writes what
+:func:`run_estimators` returns; the report layer formats it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal, TypeVar
+
+import numpy as np
+
+from pipeline import metrics as M
+from pipeline.camera import T_B_C, board_corners_W, intrinsics
+from pipeline.config import Config
+from pipeline.errors import InputError
+from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
+from pipeline.estimators.conventional import mems_model, run_conventional
+from pipeline.estimators.ekf import EkfResult, ekf_model, run_ekf
+from pipeline.estimators.hybrid import run_hybrid
+from pipeline.estimators.vision_input import pnp_pose_covariance
+from pipeline.geometry import FloatArray, quat_conj, quat_mul, quat_to_rotvec
+from pipeline.vision.poses import VisionPoses
+
+#: every estimator, in report order (hybrid and ekf need vision poses)
+METHODS = ("conventional", "hybrid", "ekf", "gps_ekf")
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class VisionPoseInput:
+    """The vision poses the estimators got, and where from.
+
+    ``source``: ``poses.csv`` (detected on rendered frames), ``synthetic`` (ground truth +
+    noise) or ``none``; ``message`` says it in words for the report.
+    """
+
+    source: Literal["poses.csv", "synthetic", "none"]
+    poses: VisionPoses | None
+    message: str
+
+
+@dataclass
+class MethodResult:
+    """One estimator's estimate, wall time and scores."""
+
+    name: str
+    estimate: Estimate
+    seconds: float
+    metrics: M.TrajectoryMetrics
+    nees: dict[str, M.NeesSummary] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ms_per_step(self) -> float:
+        return 1e3 * self.seconds / len(self.estimate.timestamps_ns)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Everything the evaluation of one run computed (what ``metrics.json`` and the report say)."""
+
+    run_name: str
+    trajectory: str
+    seed: int | None
+    vision: VisionPoseInput
+    methods: dict[str, MethodResult]
+    timing_ms: dict[str, float]
+    notes: tuple[str, ...]
+    vision_accuracy: dict[str, Any] | None = None
+
+
+def timed(fn: Callable[[], T]) -> tuple[T, float]:
+    """``fn()`` and its wall time [s]."""
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def score(name: str, est: Estimate, seconds: float, gt: GroundTruth, cfg: Config) -> MethodResult:
+    """Trajectory metrics of ``est`` against ``gt`` (pipeline.metrics)."""
+    m = M.trajectory_metrics(
+        gt.timestamps_ns, gt.p_W, gt.q_WB, est.timestamps_ns, est.p_W, est.q_WB,
+        cfg.estimators.evaluation.rpe_delta_s, what=name,
+    )  # fmt: skip
+    return MethodResult(name, est, seconds, m)
+
+
+def ekf_nees(
+    res: EkfResult, gt: GroundTruth, match: M.Match, confidence: float
+) -> dict[str, M.NeesSummary]:
+    """NEES of the filter's position, attitude, pose and navigation errors against the truth."""
+    i_gt, i_est = match.ref_index, match.est_index
+    e_p = gt.p_W[i_gt] - res.estimate.p_W[i_est]
+    e_th = quat_to_rotvec(quat_mul(quat_conj(res.estimate.q_WB[i_est]), gt.q_WB[i_gt]))
+    e_v = gt.v_W[i_gt] - res.estimate.v_W[i_est]
+    return M.navigation_nees(e_p, e_v, e_th, res.P[i_est], confidence)
+
+
+def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -> FloatArray:
+    """Per-frame PnP covariance (F, 6, 6) of the found poses (NaN elsewhere).
+
+    σ_px = the frame's reprojection RMS × √(2N / (2N - 6)) (unbiased for 6 fitted parameters),
+    floored at ``estimators.ekf.vision_min_pixel_std_px``; exact intrinsics at the frame size;
+    plus ``vision_model_*_std`` per axis for what the first-order model misses (biases).
+    """
+    K = intrinsics(cfg.camera, *size).K
+    T_BC = T_B_C(cfg.camera)
+    corners_W = board_corners_W(cfg.board)
+    e = cfg.estimators.ekf
+    floor = e.vision_min_pixel_std_px
+    model = np.diag(
+        [e.vision_model_position_std_m**2] * 3 + [e.vision_model_attitude_std_rad**2] * 3
+    )
+    out = np.full((len(poses.timestamps_ns), 6, 6), np.nan)
+    for j in np.flatnonzero(poses.found):
+        n = 2 * max(int(poses.n_corners[j]), 4)
+        rms = float(poses.reproj_rms_px[j])
+        sigma = max(rms * np.sqrt(n / (n - 6)), floor) if np.isfinite(rms) else floor
+        pnp = pnp_pose_covariance(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
+        out[j] = pnp + model
+    return out
+
+
+def run_estimators(
+    cfg: Config,
+    sensor_log: SensorLog,
+    gt: GroundTruth,
+    vision: VisionPoses | None,
+    frame_size_px: tuple[int, int] | None = None,
+) -> dict[str, MethodResult]:
+    """Run every applicable estimator, timed, and score it.
+
+    ``frame_size_px``: (width, height) of the frames the vision poses were detected in (None for
+    synthetic poses); it sets the EKF's vision covariance (see ekf.py).
+
+    Raises
+    ------
+    InputError
+        The first IMU sample has no ground-truth row (the initial state comes from it).
+    """
+    k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
+    if k0 >= len(gt.timestamps_ns) or gt.timestamps_ns[k0] != sensor_log.timestamps_ns[0]:
+        raise InputError("the first IMU sample has no ground truth (needed for the initial state)")
+    x0 = (gt.p_W[k0], gt.v_W[k0], gt.q_WB[k0])
+    mems = mems_model(cfg)
+    out: dict[str, MethodResult] = {}
+    est, s = timed(lambda: run_conventional(mems, sensor_log, *x0))
+    out["conventional"] = score("conventional", est, s, gt, cfg)
+    conf = cfg.estimators.evaluation.nees_confidence
+    filters: list[tuple[str, bool]] = [("gps_ekf", False)]
+    if vision is not None:
+        vis = vision
+        est, s = timed(lambda: run_hybrid(mems, sensor_log, vis, *x0))
+        out["hybrid"] = score("hybrid", est, s, gt, cfg)
+        filters.insert(0, ("ekf", True))
+    cov, cov_s = None, 0.0  # the covariances' time is the ekf's
+    pnp = cfg.estimators.ekf.vision_covariance == "pnp"
+    if vision is not None and frame_size_px is not None and pnp:
+        vis_ = vision
+        cov, cov_s = timed(lambda: vision_covariances(cfg, vis_, frame_size_px))
+    width = None if frame_size_px is None else frame_size_px[0]
+    for name, use_vision in filters:
+        model = ekf_model(cfg, use_vision, width)
+        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *x0, cov))  # type: ignore[misc]
+        r = score(name, res.estimate, s + (cov_s if use_vision else 0.0), gt, cfg)
+        match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
+        r.nees = ekf_nees(res, gt, match, conf)
+        r.extra = {
+            "vision_used": res.n_vision_used,
+            "vision_rejected": res.n_vision_rejected,
+            "gps_used": res.n_gps_used,
+            "gps_rejected": res.n_gps_rejected,
+            "mag_rejected": res.n_mag_rejected,
+            "final_gyro_bias_error_rad_s": _final_bias_error(res.b_g, gt.b_gyro_B, match),
+            "final_accel_bias_error_m_s2": _final_bias_error(res.b_a, gt.b_accel_B, match),
+        }
+        out[name] = r
+    return {k: out[k] for k in METHODS if k in out}
+
+
+def _final_bias_error(est: FloatArray, true: FloatArray, match: M.Match) -> float:
+    return float(np.linalg.norm(est[match.est_index[-1]] - true[match.ref_index[-1]]))
+
+
+def timing_table(methods: dict[str, MethodResult], vision: VisionPoses | None) -> dict[str, float]:
+    """Table V: ms per iteration of image detection (per frame searched), MEMS, hybrid, filters.
+
+    The hybrid's and the EKF's per-iteration time includes the vision work amortised over all
+    steps (the paper: nine MEMS steps plus one step with detection, averaged). NaN where the
+    detection time is unknown (synthetic or no vision).
+    """
+    n = len(methods["conventional"].estimate.timestamps_ns)
+    det = math.nan
+    vision_total_ms = math.nan
+    if vision is not None:
+        ran = np.isfinite(vision.detect_ms)  # frames where detection ran (not missing/corrupt)
+        if np.any(ran):
+            per_frame = vision.detect_ms[ran] + np.nan_to_num(vision.pnp_ms[ran], nan=0.0)
+            det = float(np.mean(per_frame))
+            vision_total_ms = float(np.sum(per_frame))
+    out = {"image_detection_ms": det, "mems_ms": methods["conventional"].ms_per_step}
+    for name in ("hybrid", "ekf"):
+        if name in methods:
+            out[f"{name}_ms"] = (1e3 * methods[name].seconds + vision_total_ms) / n
+            out[f"{name}_compute_only_ms"] = methods[name].ms_per_step
+    out["gps_ekf_ms"] = methods["gps_ekf"].ms_per_step
+    return out
+
+
+def vision_stats(v: VisionPoseInput) -> dict[str, Any]:
+    """Detection rate, reasons and timing of the vision poses."""
+    if v.poses is None:
+        return {"source": v.source, "message": v.message}
+    p = v.poses
+    reasons: dict[str, int] = {}
+    for r in p.reason:
+        reasons[r] = reasons.get(r, 0) + 1
+
+    def stats(x: FloatArray) -> dict[str, float] | None:
+        x = x[np.isfinite(x)]
+        if len(x) == 0:
+            return None
+        return {
+            "mean": float(np.mean(x)), "p50": float(np.percentile(x, 50)),
+            "p99": float(np.percentile(x, 99)), "max": float(np.max(x)), "n": int(len(x)),
+        }  # fmt: skip
+
+    return {
+        "source": v.source,
+        "message": v.message,
+        "n_frames": len(p.timestamps_ns),
+        "n_found": p.n_found,
+        "detection_rate": p.n_found / len(p.timestamps_ns) if len(p.timestamps_ns) else math.nan,
+        "reasons": reasons,
+        "detect_ms": stats(p.detect_ms),
+        "pnp_ms": stats(p.pnp_ms),
+        "reproj_rms_px": stats(p.reproj_rms_px[p.found]),
+    }
+
+
+def vision_accuracy(poses: VisionPoses, gt: GroundTruth) -> dict[str, Any] | None:
+    """Error of the found vision poses against the truth at their timestamps.
+
+    Position per-axis std and RMS norm [m], attitude angle RMS [rad] (body-frame rotation
+    vector per-axis std too): what the EKF's ``vision_*_std`` should be.
+    """
+    f = np.flatnonzero(poses.found)
+    if len(f) == 0:
+        return None
+    k = np.searchsorted(gt.timestamps_ns, poses.timestamps_ns[f])
+    k = np.minimum(k, len(gt.timestamps_ns) - 1)
+    ok = gt.timestamps_ns[k] == poses.timestamps_ns[f]
+    f, k = f[ok], k[ok]
+    if len(f) == 0:
+        return None
+    dp = poses.p_WB[f] - gt.p_W[k]
+    dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), poses.q_WB[f]))
+    return {
+        "n": int(len(f)),
+        "position_rms_m": float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
+        "position_std_xyz_m": [float(v) for v in np.std(dp, axis=0)],
+        "position_mean_xyz_m": [float(v) for v in np.mean(dp, axis=0)],
+        "attitude_rms_rad": float(np.sqrt(np.mean(np.sum(dth**2, axis=1)))),
+        "attitude_std_xyz_rad": [float(v) for v in np.std(dth, axis=0)],
+    }

@@ -1,0 +1,78 @@
+"""``calibration.yaml``: intrinsics estimated by the calibrate stage, read back by detect.
+
+Calibrations are cached in ``<cache>/<key>/calibration.yaml`` (default cache ``runs/calib``),
+``key`` = :func:`calibration_key`: every run with the same camera, board, world and preset
+reuses one calibration, and :func:`cached_calibration` is the one lookup (detect and evaluate).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from pipeline.config import REPO_ROOT, Config
+from pipeline.configio import to_plain
+from pipeline.errors import InputError
+from pipeline.geometry import FloatArray
+
+DEFAULT_CACHE = Path("runs/calib")
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    """Estimated pinhole intrinsics [px] (OpenCV pixel convention) and distortion."""
+
+    K: FloatArray  # (3, 3)
+    dist: FloatArray  # (5,) k1 k2 p1 p2 k3 (zero in the paper's fit)
+    width_px: int
+    height_px: int
+
+
+def read_calibration(path: Path) -> CameraCalibration:
+    """Read the ``fit`` of a ``calibration.yaml`` (InputError if missing or malformed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: calibration file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+        fit = data["fit"]
+        K = np.array(fit["K"], dtype=np.float64).reshape(3, 3)
+        dist = np.array(fit["dist"], dtype=np.float64).ravel()
+        w, h = (int(v) for v in data["resolution"])
+    except (yaml.YAMLError, KeyError, TypeError, ValueError):
+        raise InputError(
+            f"{path}: malformed calibration file (expected fit.K, fit.dist, resolution)"
+        ) from None
+    if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise InputError(f"{path}: fit.K is not a valid camera matrix")
+    return CameraCalibration(K, dist, w, h)
+
+
+def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
+    """Hash of what the calibration images depend on (camera, preset, board, world, views and
+    the script that builds the world from them, ``blender/scene.py``, read as bytes)."""
+    scene_script = REPO_ROOT / "blender" / "scene.py"
+    what = {
+        "scene_script_sha256": hashlib.sha256(scene_script.read_bytes()).hexdigest(),
+        "camera": to_plain(cfg.camera), "preset": to_plain(cfg.preset(quality)),
+        "board": to_plain(cfg.board), "world": to_plain(cfg.world),
+        "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
+    }  # fmt: skip
+    return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def cached_calibration(
+    cfg: Config, size_px: tuple[int, int] | None, cache_dir: Path = DEFAULT_CACHE
+) -> Path | None:
+    """The cached rendered calibration of ``cfg``'s camera at frame size ``size_px``, if any."""
+    for name, preset in cfg.render.presets.items():
+        if (preset.width_px, preset.height_px) != size_px:
+            continue
+        f = Path(cache_dir) / calibration_key(cfg, name, synthetic=False) / "calibration.yaml"
+        if f.is_file():
+            return f
+    return None

@@ -1,0 +1,203 @@
+"""``RUN/vision/poses.csv`` and ``RUN/vision/corners.csv``: written atomically, read strictly.
+
+``poses.csv`` holds one row per ``cam0`` frame, in timestamp order, with this header::
+
+    #timestamp [ns],found,reason,detect_ms,pnp_ms,n_corners,reproj_rms_px,
+    p_WB_x [m],p_WB_y [m],p_WB_z [m],q_WB_w [],q_WB_x [],q_WB_y [],q_WB_z []
+
+(``found`` 0/1; the columns are those of :class:`pipeline.vision.poses.VisionPoses`).
+``corners.csv`` holds, for each found frame, ``timestamp, u_0, v_0, u_1, v_1, ...``: the detected
+inner corners [px] in :func:`pipeline.camera.board_corners_W` order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.files.atomic import write_text_atomic
+from pipeline.files.rundir import RunPaths
+from pipeline.geometry import FloatArray
+from pipeline.timestamps import check_timestamps
+from pipeline.vision.poses import REASONS, VisionPoses
+
+POSES_HEADER = (
+    "#timestamp [ns]", "found", "reason", "detect_ms", "pnp_ms", "n_corners", "reproj_rms_px",
+    "p_WB_x [m]", "p_WB_y [m]", "p_WB_z [m]",
+    "q_WB_w []", "q_WB_x []", "q_WB_y []", "q_WB_z []",
+)  # fmt: skip
+
+
+def poses_path(paths: RunPaths) -> Path:
+    """``RUN/vision/poses.csv``."""
+    return paths.root / "vision" / "poses.csv"
+
+
+@dataclass(frozen=True)
+class PoseRow:
+    """One frame's outcome, as written to ``poses.csv``."""
+
+    timestamp_ns: int
+    found: bool
+    reason: str
+    detect_ms: float = math.nan
+    pnp_ms: float = math.nan
+    n_corners: int = 0
+    reproj_rms_px: float = math.nan
+    p_WB: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    q_WB: tuple[float, float, float, float] = (math.nan, math.nan, math.nan, math.nan)
+
+    def csv(self) -> str:
+        values = [
+            str(int(self.timestamp_ns)), str(int(self.found)), self.reason,
+            *(repr(float(v)) for v in (self.detect_ms, self.pnp_ms)),
+            str(int(self.n_corners)), repr(float(self.reproj_rms_px)),
+            *(repr(float(v)) for v in (*self.p_WB, *self.q_WB)),
+        ]  # fmt: skip
+        return ",".join(values)
+
+
+def write_poses(path: Path, rows: Sequence[PoseRow]) -> None:
+    """Write ``poses.csv`` atomically (InputError if rows are not in strict timestamp order)."""
+    check_timestamps(np.array([r.timestamp_ns for r in rows], dtype=np.int64), path)
+    write_text_atomic(
+        Path(path), "\n".join([",".join(POSES_HEADER), *(r.csv() for r in rows)]) + "\n"
+    )
+
+
+def read_poses(paths: RunPaths | Path) -> VisionPoses:
+    """Read a run's ``vision/poses.csv`` (a :class:`RunPaths` or the file's path).
+
+    Raises
+    ------
+    InputError
+        Missing file, wrong header or column count, bad values, unknown reason, unsorted or
+        duplicate timestamps, or ``found`` rows without a finite pose.
+    """
+    path = poses_path(paths) if isinstance(paths, RunPaths) else Path(paths)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found (run `python -m pipeline detect` first)")
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    if not lines or lines[0].split(",") != list(POSES_HEADER):
+        raise InputError(f"{path}: expected header {','.join(POSES_HEADER)}")
+    rows = [ln.split(",") for ln in lines[1:]]
+    for n, r in enumerate(rows, start=2):
+        if len(r) != len(POSES_HEADER):
+            raise InputError(
+                f"{path}: line {n}: expected {len(POSES_HEADER)} columns, found {len(r)}"
+            )
+        if r[2] not in REASONS:
+            raise InputError(f"{path}: line {n}: unknown reason {r[2]!r}")
+    try:
+        t = np.array([int(r[0]) for r in rows], dtype=np.int64)
+        found = np.array([int(r[1]) for r in rows], dtype=np.int64)
+        n_corners = np.array([int(r[5]) for r in rows], dtype=np.int64)
+        f = np.array([[float(v) for v in (r[3], r[4], *r[6:])] for r in rows]).reshape(-1, 10)
+    except ValueError:
+        raise InputError(f"{path}: non-numeric value") from None
+    if np.any((found != 0) & (found != 1)):
+        raise InputError(f"{path}: found must be 0 or 1")
+    check_timestamps(t, path)
+    ok = found == 1
+    if not np.all(np.isfinite(f[ok, 3:])):
+        raise InputError(f"{path}: a found row has a non-finite pose")
+    return VisionPoses(
+        t,
+        ok,
+        tuple(r[2] for r in rows),
+        f[:, 0],
+        f[:, 1],
+        n_corners,
+        f[:, 2],
+        f[:, 3:6],
+        f[:, 6:10],
+    )
+
+
+def poses_from_rows(rows: Sequence[PoseRow]) -> VisionPoses:
+    """The :class:`VisionPoses` of ``rows`` (what :func:`read_poses` returns for their file)."""
+    nan3 = (math.nan,) * 3
+    return VisionPoses(
+        np.array([r.timestamp_ns for r in rows], dtype=np.int64),
+        np.array([r.found for r in rows], dtype=bool),
+        tuple(r.reason for r in rows),
+        np.array([r.detect_ms for r in rows], dtype=np.float64),
+        np.array([r.pnp_ms for r in rows], dtype=np.float64),
+        np.array([r.n_corners for r in rows], dtype=np.int64),
+        np.array([r.reproj_rms_px for r in rows], dtype=np.float64),
+        np.array([r.p_WB if r.found else nan3 for r in rows], dtype=np.float64).reshape(-1, 3),
+        np.array([r.q_WB for r in rows], dtype=np.float64).reshape(-1, 4),
+    )
+
+
+def rows_from_poses(poses: VisionPoses) -> list[PoseRow]:
+    """One :class:`PoseRow` per frame of ``poses``."""
+    return [
+        PoseRow(
+            int(poses.timestamps_ns[k]),
+            bool(poses.found[k]),
+            poses.reason[k],
+            float(poses.detect_ms[k]),
+            float(poses.pnp_ms[k]),
+            int(poses.n_corners[k]),
+            float(poses.reproj_rms_px[k]),
+            (float(poses.p_WB[k, 0]), float(poses.p_WB[k, 1]), float(poses.p_WB[k, 2])),
+            (
+                float(poses.q_WB[k, 0]),
+                float(poses.q_WB[k, 1]),
+                float(poses.q_WB[k, 2]),
+                float(poses.q_WB[k, 3]),
+            ),
+        )  # fmt: skip
+        for k in range(len(poses.timestamps_ns))
+    ]
+
+
+def write_vision_poses(path: Path, poses: VisionPoses) -> None:
+    """Write ``poses`` atomically in the ``poses.csv`` layout."""
+    write_poses(Path(path), rows_from_poses(poses))
+
+
+def corners_path(paths: RunPaths) -> Path:
+    """``RUN/vision/corners.csv``."""
+    return paths.root / "vision" / "corners.csv"
+
+
+def format_corners(n_corners: int, rows: dict[int, FloatArray]) -> str:
+    """``corners.csv`` text: header, then one line per found frame in timestamp order."""
+    head = ",".join(["#timestamp [ns]"] + [f"{a}_{k} [px]" for k in range(n_corners) for a in "uv"])
+    lines = [head] + [
+        str(t) + "," + ",".join(f"{v:.4f}" for v in np.asarray(rows[t]).ravel())
+        for t in sorted(rows)
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_corners(path: Path, n_corners: int, rows: dict[int, FloatArray]) -> None:
+    """Write ``corners.csv`` atomically: ``rows`` maps timestamp [ns] to (n_corners, 2) [px]."""
+    write_text_atomic(Path(path), format_corners(n_corners, rows))
+
+
+def read_corners(path: Path) -> dict[int, FloatArray]:
+    """``corners.csv`` as {timestamp [ns]: (K, 2) [px]}; empty if the file is absent.
+
+    A malformed line is skipped (it only loses its overlay on the contact sheet).
+    """
+    out: dict[int, FloatArray] = {}
+    path = Path(path)
+    if not path.is_file():
+        return out
+    for line in path.read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split(",")
+        try:
+            out[int(parts[0])] = np.array([float(v) for v in parts[1:]]).reshape(-1, 2)
+        except ValueError:
+            continue
+    return out

@@ -1,0 +1,100 @@
+"""The figures of one evaluated run (``RUN/plots/``), written as one directory swap."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pipeline import metrics as M
+from pipeline.camera import (
+    T_B_C,
+    board_corners_W,
+    board_outline_W,
+    camera_pose,
+    intrinsics,
+    project,
+)
+from pipeline.config import Config
+from pipeline.estimators.common import GroundTruth
+from pipeline.estimators.runner import MethodResult, VisionPoseInput
+from pipeline.files import rundir
+from pipeline.files.atomic import atomic_dir
+from pipeline.files.rundir import RunPaths
+from pipeline.files.visionfiles import corners_path, read_corners
+from pipeline.geometry import FloatArray
+from pipeline.report import plots
+from pipeline.vision.poses import VisionPoses
+
+
+def write_plots(
+    paths: RunPaths, cfg: Config, gt: GroundTruth, methods: dict[str, MethodResult],
+    vision: VisionPoseInput, title: str,
+) -> list[str]:  # fmt: skip
+    """Render every figure into a temporary directory, then swap it onto ``RUN/plots``.
+
+    Returns the PNG file names written.
+    """
+    final = paths.root / "plots"
+    with atomic_dir(final) as tmp:
+        make_plots(tmp, paths, cfg, gt, methods, vision, title)
+        names = sorted(p.name for p in tmp.glob("*.png"))
+    return names
+
+
+def make_plots(
+    plot_dir: Path, paths: RunPaths, cfg: Config, gt: GroundTruth,
+    res_methods: dict[str, MethodResult],
+    vision: VisionPoseInput, title: str,
+) -> None:  # fmt: skip
+    """Write the figures into ``plot_dir`` (a fresh directory)."""
+    from pipeline.report import plots
+
+    ests: dict[str, FloatArray] = {}
+    for name, r in res_methods.items():
+        m = r.metrics
+        idx = M.match_timestamps(gt.timestamps_ns, r.estimate.timestamps_ns, name)
+        if m.n_matched == len(gt.timestamps_ns):
+            ests[name] = r.estimate.p_W[idx.est_index]
+    plots.plot_axis_errors(plot_dir / "position_error_xyz.png", gt.t_s, gt.p_W, ests, title)
+    plots.plot_top_view(plot_dir / "top_view.png", gt.p_W, ests, board_outline_W(cfg.board), title)
+    if vision.poses is not None and rundir.frames_present(paths):
+        sheet = contact_frames(
+            paths, cfg, gt, vision.poses, cfg.estimators.evaluation.contact_sheet_frames
+        )
+        if sheet:
+            plots.contact_sheet(plot_dir / "contact_sheet.png", sheet, title)
+
+
+def contact_frames(
+    paths: RunPaths, cfg: Config, gt: GroundTruth, poses: VisionPoses, n: int
+) -> list[Any]:
+    """Tiles of the contact sheet: ``n`` frames spread over the run, found ones first."""
+    order = np.concatenate([np.flatnonzero(poses.found), np.flatnonzero(~poses.found)])
+    pick = (
+        sorted(order[np.linspace(0, len(order) - 1, min(n, len(order))).astype(int)])
+        if len(order)
+        else []
+    )
+    corners_W = board_corners_W(cfg.board)
+    T_BC = T_B_C(cfg.camera)
+    detected = read_corners(corners_path(paths))
+    tiles = []
+    for j in pick:
+        t = int(poses.timestamps_ns[j])
+        img = cv2.imread(str(paths.frame(t)), cv2.IMREAD_COLOR)
+        if img is None:
+            continue  # a missing/corrupt frame is already recorded in poses.csv's reason
+        h, w = img.shape[:2]
+        K = intrinsics(cfg.camera, w, h).K
+        k = int(np.searchsorted(gt.timestamps_ns, t))
+        uv_true = project(K, camera_pose(gt.p_W[k], gt.q_WB[k], T_BC), corners_W)
+        uv_vis = None
+        if poses.found[j]:
+            uv_vis = project(K, camera_pose(poses.p_WB[j], poses.q_WB[j], T_BC), corners_W)
+        label = f"{t * 1e-9:.1f} s: {poses.reason[j]}"
+        rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        tiles.append(plots.SheetFrame(rgb, label, uv_true, uv_vis, detected.get(t)))
+    return tiles

@@ -1,0 +1,50 @@
+"""The seed-stream registry: every random stream of a run, derived from the run seed.
+
+A run has one integer seed (``seed`` in the config). Each consumer draws from its own
+independent stream, so adding noise to one sensor never changes another's samples:
+
+- :data:`SPAWNED` streams come from ``SeedSequence(seed).spawn(len(SPAWNED))`` in this order
+  (never reorder or insert in the middle: appending keeps old runs' streams);
+- :data:`KEYED` streams are ``SeedSequence([seed, key])`` for consumers outside the simulation
+  (they predate the spawned list's growth and keep their values).
+
+Both lists are recorded in every run's ``config.yaml`` (``run.streams``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Order of the streams spawned from the run seed (never reorder).
+SPAWNED = ("initial_state", "accel", "gyro", "mag", "gps", "render")
+#: Streams keyed by a fixed integer next to the run seed.
+KEYED: dict[str, int] = {"synthetic_vision": 0x5157}
+
+
+def spawn_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """One independent ``SeedSequence`` per simulation consumer, spawned from ``seed``."""
+    return dict(zip(SPAWNED, np.random.SeedSequence(seed).spawn(len(SPAWNED))))
+
+
+def stream(seed: int, name: str) -> np.random.SeedSequence:
+    """The ``SeedSequence`` of stream ``name`` (spawned or keyed) of run seed ``seed``."""
+    if name in KEYED:
+        return np.random.SeedSequence([int(seed), KEYED[name]])
+    if name in SPAWNED:
+        return spawn_streams(seed)[name]
+    raise KeyError(f"no random stream {name!r} (spawned: {SPAWNED}, keyed: {tuple(KEYED)})")
+
+
+def rng(seed: int, name: str) -> np.random.Generator:
+    """A generator on stream ``name`` of run seed ``seed``."""
+    return np.random.default_rng(stream(seed, name))
+
+
+def cycles_seed(seed: int) -> int:
+    """Cycles' integer seed, derived from the run seed's ``render`` stream."""
+    return int(stream(seed, "render").generate_state(1)[0] % (2**31 - 1))
+
+
+def registry() -> dict[str, list[str]]:
+    """The stream names, as recorded in ``config.yaml``."""
+    return {"spawned": list(SPAWNED), "keyed": list(KEYED)}

@@ -1,0 +1,19 @@
+"""The stages: one module per ``python -m pipeline STAGE``, each ``add_arguments`` + ``run_cli``.
+
+Each stage's work is a function returning a typed result (tests call it); ``run_cli`` is the thin
+shell. Shared helpers: :mod:`pipeline.files.runconfig` (the one config precedence rule and the run
+block), :mod:`pipeline.files.atomic` (atomic files, directory swaps), :mod:`pipeline.seeds`
+(random streams), :mod:`pipeline.stages.common` (launching the renderer).
+"""
+
+#: stage name -> (module, one-line help)
+STAGES: dict[str, tuple[str, str]] = {
+    "simulate": ("pipeline.stages.simulate", "fly a trajectory and write a run directory"),
+    "render": ("pipeline.stages.render", "render a run's frames with Blender Cycles"),
+    "calibrate": ("pipeline.stages.calibrate", "render calibration views and estimate K"),
+    "detect": ("pipeline.stages.detect", "board detection + PnP per frame: vision/poses.csv"),
+    "evaluate": ("pipeline.stages.evaluate", "run the estimators on a run and score them"),
+    "paper": ("pipeline.stages.paper", "reproduce the paper's Tables III-V over several episodes"),
+    "train": ("pipeline.stages.train", "train the PPO motor-force policy (stable-baselines3)"),
+    "export-policy": ("pipeline.stages.export_policy", "copy a trained policy into the package"),
+}

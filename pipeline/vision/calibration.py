@@ -1,0 +1,113 @@
+"""Camera calibration from views of the board (paper §4): the views and the OpenCV fit (pure).
+
+The calibrate stage (:mod:`pipeline.stages.calibrate`) renders the views and writes
+``calibration.yaml``; this module only computes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pipeline.camera import board_corners_W, intrinsics
+from pipeline.config import Config
+from pipeline.errors import InputError
+from pipeline.geometry import FloatArray
+from pipeline.vision.detect import detect_board
+from pipeline.vision.synthetic import sample_views
+
+#: the paper's fit: distortion fixed to zero (a virtual camera has none)
+ZERO_DISTORTION_FLAGS = (
+    cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3
+)
+_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+
+
+@dataclass(frozen=True)
+class Fit:
+    """One ``calibrateCamera`` result."""
+
+    K: FloatArray  # (3, 3) [px]
+    dist: FloatArray  # (5,) k1 k2 p1 p2 k3
+    rms_px: float  # OpenCV's RMS reprojection error [px]
+
+    def errors(self, K_true: FloatArray) -> dict[str, float]:
+        """fx, fy errors [%] and cx, cy errors [px] against ``K_true``."""
+        return {
+            "fx_pct": float(100.0 * (self.K[0, 0] - K_true[0, 0]) / K_true[0, 0]),
+            "fy_pct": float(100.0 * (self.K[1, 1] - K_true[1, 1]) / K_true[1, 1]),
+            "cx_px": float(self.K[0, 2] - K_true[0, 2]),
+            "cy_px": float(self.K[1, 2] - K_true[1, 2]),
+        }
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Both fits and their bookkeeping."""
+
+    fit: Fit  # distortion fixed to zero (paper)
+    free: Fit  # free distortion (check)
+    K_true: FloatArray
+    width_px: int
+    height_px: int
+    n_images: int  # views given
+    n_used: int  # views in which every inner corner was found
+
+
+def calibration_views(cfg: Config, width_px: int, height_px: int) -> list[FloatArray]:
+    """The seeded calibration camera poses ``T_W_C`` (4, 4) for this camera and resolution."""
+    c = cfg.vision.calibration
+    K = intrinsics(cfg.camera, width_px, height_px).K
+    rng = np.random.default_rng(c.seed)
+    return sample_views(
+        K, cfg.board, width_px, height_px, c.n_images, rng,
+        distance_m=c.distance_m, tilt_deg=c.tilt_deg, roll_deg=c.roll_deg,
+        target_jitter_m=c.target_jitter_m, margin_px=c.margin_frac * width_px,
+    )  # fmt: skip
+
+
+def fit_intrinsics(
+    corners_px: list[FloatArray], corners_W: FloatArray, size: tuple[int, int], flags: int
+) -> Fit:
+    """``cv2.calibrateCamera`` on per-view corners (each (N, 2) [px]) of the planar board."""
+    obj = [np.asarray(corners_W, np.float32).reshape(-1, 1, 3)] * len(corners_px)
+    img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corners_px]
+    rms, K, dist, _, _ = cv2.calibrateCamera(
+        obj, img, size, np.eye(3), np.zeros(5), flags=flags, criteria=_CRITERIA
+    )
+    return Fit(np.asarray(K, np.float64), np.asarray(dist, np.float64).ravel()[:5], float(rms))
+
+
+def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult:
+    """Detect the board in ``images`` (all of one resolution) and fit both calibrations.
+
+    Raises
+    ------
+    InputError
+        Fewer than 4 usable views, or images of different sizes.
+    """
+    if not images:
+        raise InputError("no calibration images")
+    H, W = images[0].shape[:2]
+    corners_W = board_corners_W(cfg.board)
+    pattern = cfg.board.inner_corners
+    # Offline: a generous budget; the detector's cheap rejection still applies.
+    vision = dataclasses.replace(cfg.vision, budget_ms=1e4)
+    found = []
+    for img in images:
+        if img.shape[:2] != (H, W):
+            raise InputError(f"calibration images differ in size: {img.shape[:2]} vs {(H, W)}")
+        det = detect_board(img, pattern, corners_W, vision)
+        if det.found and det.corners_px is not None:
+            found.append(det.corners_px)
+    if len(found) < 4:
+        raise InputError(
+            f"the board was found in only {len(found)} of {len(images)} calibration images"
+        )
+    fit = fit_intrinsics(found, corners_W, (W, H), ZERO_DISTORTION_FLAGS)
+    free = fit_intrinsics(found, corners_W, (W, H), 0)
+    K_true = intrinsics(cfg.camera, W, H).K
+    return CalibrationResult(fit, free, K_true, W, H, len(images), len(found))
