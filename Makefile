@@ -18,11 +18,11 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate paper train bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate paper train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | evaluate | paper | train | bench"
-	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG)"
+	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | paper | train | export-policy | bench"
+	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON_SYS) -m venv $(VENV)
@@ -47,7 +47,7 @@ $(SIM_RUN)/config.yaml: | setup
 simulate: setup
 	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force
 
-# The world and its renders (README "Rendering"). `make render` simulates $(SIM_RUN) if it does
+# The world and its renders (docs/rendering.md). `make render` simulates $(SIM_RUN) if it does
 # not exist yet; RUN=DIR on the command line renders that run instead.
 SCENE ?= scenes/world.blend
 RENDER_RUN := $(if $(filter command line environment,$(origin RUN)),$(RUN),$(SIM_RUN))
@@ -55,27 +55,32 @@ scene: setup
 	$(PY) -m blender.scene --out $(SCENE) $(CONFIG_ARG)
 
 render: $(RENDER_RUN)/config.yaml | setup
-	$(PY) -m blender.render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
+	$(PY) -m pipeline render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
 
-# Camera calibration (README "Vision"): render the 70 calibration views with preset QUALITY
+# Camera calibration (docs/vision.md): render the 70 calibration views with preset QUALITY
 # (cached in runs/calib/<key>/, reused by every run with the same camera and preset) and fit K.
 # QUALITY=paper is the paper's 1920 x 1080: about 70 x 30 s of Cycles on 2 cores.
 calibrate: setup
 	$(PY) -m pipeline calibrate --quality $(QUALITY) $(CONFIG_ARG)
 
-# PPO policy (README "PPO controller"): resumes TRAIN_RUN if it has a checkpoint, else starts
-# afresh (TRAIN_ARGS=--force to discard it); exports controller.ppo_policy when done.
+# PPO policy (docs/controller.md): resumes TRAIN_RUN if it has a checkpoint, else starts
+# afresh (TRAIN_ARGS=--force to discard it); writes TRAIN_RUN/policy.npz, never the package's.
 TRAIN_RUN ?= runs/train/ppo-seed$(SEED)
 TRAIN_ARGS ?=
 train: setup
 	$(PY) -m pipeline train --run $(TRAIN_RUN) --seed $(SEED) --resume $(CONFIG_ARG) $(TRAIN_ARGS)
 
-# Evaluate a run (README "Estimators and results"): calibrate (cached, when the run has frames;
-# QUALITY= the preset it was rendered with), detect + PnP, every estimator, metrics.json,
-# report.md, plots/. VISION=synthetic: ground truth + noise instead of frames; VISION=none.
+# Put TRAIN_RUN's policy into the package (controller.ppo_policy); says what it replaces.
+export-policy: setup
+	$(PY) -m pipeline export-policy --from $(TRAIN_RUN)/policy.npz $(CONFIG_ARG)
+
+# Evaluate a run (docs/estimators.md): calibrate (cached, when the run has frames; QUALITY= the
+# preset it was rendered with), detect + PnP, every estimator, metrics.json, report.md, plots/.
+# VISION (the vision source, same values for every target): auto | frames | synthetic | none.
 evaluate: VISION ?= auto
 evaluate: setup
-	if [ "$(VISION)" = auto ] && compgen -G "$(RUN)/mav0/cam0/data/*.png" > /dev/null; then
+	if [[ "$(VISION)" == auto || "$(VISION)" == frames ]] && \
+	   compgen -G "$(RUN)/mav0/cam0/data/*.png" > /dev/null; then
 	  $(PY) -m pipeline calibrate --run $(RUN) --quality $(QUALITY)
 	fi
 	$(PY) -m pipeline evaluate --run $(RUN) --vision $(VISION)
@@ -84,7 +89,7 @@ evaluate: setup
 # (hours of rendering; resumes where it stopped). Quick version:
 #   make paper QUALITY=fast VISION=synthetic
 paper: QUALITY = paper
-paper: VISION ?= render
+paper: VISION ?= frames
 paper: setup
 	$(PY) -m pipeline paper --out runs/paper-$(QUALITY)-$(VISION) --quality $(QUALITY) \
 	  --vision $(VISION) $(CONFIG_ARG)

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from pipeline.configio import build, deep_merge, load_yaml, to_plain
 from pipeline.errors import ConfigError
-from pipeline.geometry import FloatArray
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = REPO_ROOT / "configs"
@@ -77,7 +77,7 @@ class VehicleConfig:
     gyroscopic: bool
 
     @property
-    def inertia_kg_m2(self) -> FloatArray:
+    def inertia_kg_m2(self) -> npt.NDArray[np.float64]:
         """The symmetric 3x3 inertia matrix J [kg m^2] (paper Table I)."""
         jxx, jyy, jzz = self.inertia_diag_kg_m2
         jxy, jxz, jyz = self.inertia_offdiag_kg_m2

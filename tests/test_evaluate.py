@@ -79,7 +79,10 @@ def test_board_never_visible_is_reported_not_fatal(run):
     (run / "vision" / "poses.csv").write_text("\n".join(rows) + "\n")
     res = evaluate(run, progress=False, plots=False)
     assert any("never found" in n for n in res.evaluation.notes)
-    h, c = res.evaluation.methods["hybrid"].estimate, res.evaluation.methods["conventional"].estimate
+    h, c = (
+        res.evaluation.methods["hybrid"].estimate,
+        res.evaluation.methods["conventional"].estimate,
+    )
     assert np.array_equal(h.p_W, c.p_W)
     assert res.evaluation.timing_ms["image_detection_ms"] == pytest.approx(99.0)
     assert "never found" in (run / "report.md").read_text()
@@ -134,7 +137,9 @@ def write_drawn_frames(cfg, run, size=(640, 360), corrupt=(), missing=()):
 def test_evaluate_detects_on_frames_with_corrupt_and_missing_ones(cfg, run):
     write_drawn_frames(cfg, run, corrupt={3}, missing={7})
     res = evaluate(run, progress=False, calib_cache=run / "no-cache")
-    assert res.evaluation.vision.source == "poses.csv" and "detected" in res.evaluation.vision.message
+    assert (
+        res.evaluation.vision.source == "poses.csv" and "detected" in res.evaluation.vision.message
+    )
     p = res.evaluation.vision.poses
     assert p is not None
     assert p.reason[3] == "corrupt_frame" and p.reason[7] == "missing_frame"
