@@ -9,12 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
-from pipeline.camera import T_B_C, intrinsics
+from pipeline.camera import T_B_C, camera_pose, intrinsics
 from pipeline.cli import main
 from pipeline.errors import InputError
 from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
 from pipeline.files.tum import read_tum
-from pipeline.geometry import quat_to_rotmat, transform
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.simulate import simulate
 from pipeline.vision.synthetic import draw_frame
@@ -123,7 +122,7 @@ def write_drawn_frames(cfg, run, size=(640, 360), corrupt=(), missing=()):
     paths.cam_frames.mkdir(parents=True, exist_ok=True)
     for j, t in enumerate(read_cam_index(paths.cam)[0]):
         k = int(np.searchsorted(gt.timestamps_ns, t))
-        T_W_C = transform(quat_to_rotmat(gt.q_WB[k]), gt.p_W[k]) @ T_B_C(cfg.camera)
+        T_W_C = camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C(cfg.camera))
         if j in missing:
             continue
         f = paths.frame(int(t))

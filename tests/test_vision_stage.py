@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -10,14 +12,14 @@ import numpy as np
 import pytest
 
 from pipeline import cli
-from pipeline.camera import T_B_C, intrinsics
+from pipeline.camera import T_B_C, camera_pose, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files.calibration_file import read_calibration
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
 from pipeline.files.visionfiles import POSES_HEADER, PoseRow, poses_path, read_poses, write_poses
-from pipeline.geometry import quat_angle_rad, quat_to_rotmat, transform
+from pipeline.geometry import quat_angle_rad
 from pipeline.stages.calibrate import calibrate, calibration_key, write_calibration_run
 from pipeline.stages.detect import detect_run
 from pipeline.stages.simulate import simulate
@@ -37,7 +39,7 @@ def _draw_run(cfg: Config, run: Path) -> RunPaths:
     paths.cam_frames.mkdir(parents=True)
     for t in cam_t:
         k = int(np.searchsorted(gt.timestamps_ns, t))
-        T_W_C = transform(quat_to_rotmat(gt.q_WB[k]), gt.p_W[k]) @ T_B_C(cfg.camera)
+        T_W_C = camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C(cfg.camera))
         cv2.imwrite(str(paths.frame(int(t))), syn.draw_frame(K, T_W_C, cfg.board, W, H, rng))
     return paths
 
@@ -45,6 +47,31 @@ def _draw_run(cfg: Config, run: Path) -> RunPaths:
 @pytest.fixture
 def run(cfg: Config, tmp_path: Path) -> RunPaths:
     return _draw_run(cfg, tmp_path / "run")
+
+
+def test_detect_then_evaluate_equals_evaluate_frames(run: RunPaths, tmp_path: Path, capsys) -> None:
+    """One rule for a run's config: detect + evaluate --vision auto ≡ evaluate --vision frames."""
+    other = tmp_path / "copy"
+    shutil.copytree(run.root, other)
+    cache = ["--calib-cache", str(tmp_path / "no-cache")]
+    overlay = tmp_path / "vision.yaml"
+    overlay.write_text("vision: {prior_max_age_s: 0.0, pnp_method: iterative}\n")
+    for extra in ([], ["--config", str(overlay)]):
+        assert cli.main(["detect", "--run", str(run.root), "--no-progress", *cache, *extra]) == 0
+        args = ["--no-plots", *cache, *extra]
+        assert cli.main(["evaluate", "--run", str(run.root), "--vision", "auto", *args]) == 0
+        assert "vision poses from poses.csv" in capsys.readouterr().out
+        assert cli.main(["evaluate", "--run", str(other), "--vision", "frames", *args]) == 0
+        for name in ("poses.csv", "corners.csv"):
+            a = (run.root / "vision" / name).read_bytes()
+            assert a == (other / "vision" / name).read_bytes(), name
+        a_doc = json.loads((run.root / "metrics.json").read_text())["methods"]["ekf"]
+        b_doc = json.loads((other / "metrics.json").read_text())["methods"]["ekf"]
+        assert a_doc["position_paper"] == b_doc["position_paper"]
+        if not extra:
+            default_poses = (run.root / "vision" / "poses.csv").read_bytes()
+    # the overlay reached detection (other PnP method: other bytes)
+    assert (run.root / "vision" / "poses.csv").read_bytes() != default_poses
 
 
 def test_poses_match_ground_truth(run: RunPaths) -> None:

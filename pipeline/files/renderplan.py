@@ -113,7 +113,7 @@ def read_render_log(path: Path) -> dict[int, str]:
     if not path.is_file():
         return {}
     rows: dict[int, str] = {}
-    for line in path.read_text().splitlines():
+    for line in rundir.read_text(path).splitlines():
         if not line or line.startswith("#"):
             continue
         parts = line.split(",")
@@ -256,7 +256,7 @@ def _completed_frames(
     record_path = paths.render_log.with_name("render.yaml")
     if record_path.is_file():
         try:
-            old = yaml.safe_load(record_path.read_text()) or {}
+            old = yaml.safe_load(rundir.read_text(record_path)) or {}
         except yaml.YAMLError:
             raise InputError(f"{record_path}: malformed render record") from None
         same = all(old.get(k) == record[k] for k in ("quality", "preset", "cycles_seed"))

@@ -141,6 +141,19 @@ def write_csv_atomic(
 # Reading
 
 
+def read_text(path: Path) -> str:
+    """The text of ``path`` (InputError naming it if missing, unreadable or not UTF-8 text)."""
+    path = Path(path)
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (binary or corrupt)") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror}") from None
+
+
 def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
     """Read a EuRoC CSV with ``n_values`` float columns after the timestamp.
 
@@ -181,7 +194,7 @@ def read_cam_index(path: Path) -> tuple[np.ndarray, list[str]]:
         raise InputError(f"{path}: file not found")
     ts: list[int] = []
     names: list[str] = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    for n, line in enumerate(read_text(path).splitlines(), start=1):
         if not line.strip() or line.startswith("#"):
             continue
         parts = line.split(",")
@@ -215,7 +228,10 @@ def read_run_config(paths: RunPaths) -> dict[str, Any]:
     """The resolved config stored with a run (InputError if missing)."""
     if not paths.config.is_file():
         raise InputError(f"{paths.root}: not a run directory (no config.yaml)")
-    data = yaml.safe_load(paths.config.read_text())
+    try:
+        data = yaml.safe_load(read_text(paths.config))
+    except yaml.YAMLError:
+        raise InputError(f"{paths.config}: malformed run config (invalid YAML)") from None
     if not isinstance(data, dict) or "config" not in data:
         raise InputError(f"{paths.config}: malformed run config")
     return data

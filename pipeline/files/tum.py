@@ -14,6 +14,7 @@ import numpy as np
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate
 from pipeline.files.atomic import write_text_atomic
+from pipeline.files.rundir import read_text
 from pipeline.geometry import FloatArray, quat_wxyz_to_xyzw, quat_xyzw_to_wxyz
 from pipeline.timestamps import check_timestamps
 
@@ -54,7 +55,7 @@ def read_tum(path: Path) -> tuple[np.ndarray, FloatArray, FloatArray]:
         raise InputError(f"{path}: file not found")
     t: list[int] = []
     vals: list[list[float]] = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    for n, line in enumerate(read_text(path).splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         parts = line.split()

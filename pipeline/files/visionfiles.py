@@ -2,10 +2,14 @@
 
 ``poses.csv`` holds one row per ``cam0`` frame, in timestamp order, with this header::
 
-    #timestamp [ns],found,reason,detect_ms,pnp_ms,n_corners,reproj_rms_px,
+    #timestamp [ns],found,reason,n_corners,reproj_rms_px,
     p_WB_x [m],p_WB_y [m],p_WB_z [m],q_WB_w [],q_WB_x [],q_WB_y [],q_WB_z []
 
-(``found`` 0/1; the columns are those of :class:`pipeline.vision.poses.VisionPoses`).
+(``found`` 0/1; the columns are those of :class:`pipeline.vision.poses.VisionPoses`). It is a
+pure function of the frames and the config, so the same run detected twice gives the same bytes
+(as long as no frame hits ``vision.budget_ms``). The wall times, which are not, go beside it in
+``poses_timing.csv`` (``#timestamp [ns],detect_ms,pnp_ms``; NaN where not run). A ``poses.csv``
+of the earlier layout, with the two timing columns after ``reason``, is still read.
 ``corners.csv`` holds, for each found frame, ``timestamp, u_0, v_0, u_1, v_1, ...``: the detected
 inner corners [px] in :func:`pipeline.camera.board_corners_W` order.
 """
@@ -21,16 +25,19 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.files.atomic import write_text_atomic
-from pipeline.files.rundir import RunPaths
+from pipeline.files.rundir import RunPaths, read_text
 from pipeline.geometry import FloatArray
 from pipeline.timestamps import check_timestamps
 from pipeline.vision.poses import REASONS, VisionPoses
 
 POSES_HEADER = (
-    "#timestamp [ns]", "found", "reason", "detect_ms", "pnp_ms", "n_corners", "reproj_rms_px",
+    "#timestamp [ns]", "found", "reason", "n_corners", "reproj_rms_px",
     "p_WB_x [m]", "p_WB_y [m]", "p_WB_z [m]",
     "q_WB_w []", "q_WB_x []", "q_WB_y []", "q_WB_z []",
 )  # fmt: skip
+TIMING_HEADER = ("#timestamp [ns]", "detect_ms", "pnp_ms")
+#: the layout before the timing moved out (read only)
+LEGACY_POSES_HEADER = (*POSES_HEADER[:3], "detect_ms", "pnp_ms", *POSES_HEADER[3:])
 
 
 def poses_path(paths: RunPaths) -> Path:
@@ -53,25 +60,38 @@ class PoseRow:
     q_WB: tuple[float, float, float, float] = (math.nan, math.nan, math.nan, math.nan)
 
     def csv(self) -> str:
+        """The row of ``poses.csv``."""
         values = [
             str(int(self.timestamp_ns)), str(int(self.found)), self.reason,
-            *(repr(float(v)) for v in (self.detect_ms, self.pnp_ms)),
             str(int(self.n_corners)), repr(float(self.reproj_rms_px)),
             *(repr(float(v)) for v in (*self.p_WB, *self.q_WB)),
         ]  # fmt: skip
         return ",".join(values)
 
+    def timing_csv(self) -> str:
+        """The row of ``poses_timing.csv``."""
+        return f"{int(self.timestamp_ns)},{float(self.detect_ms)!r},{float(self.pnp_ms)!r}"
+
+
+def timing_path(poses_csv: Path) -> Path:
+    """The wall-time file beside a poses file: ``<stem>_timing.csv``."""
+    return Path(poses_csv).with_name(Path(poses_csv).stem + "_timing.csv")
+
 
 def write_poses(path: Path, rows: Sequence[PoseRow]) -> None:
-    """Write ``poses.csv`` atomically (InputError if rows are not in strict timestamp order)."""
+    """Write ``poses.csv`` and its ``_timing.csv`` atomically (InputError if unsorted)."""
     check_timestamps(np.array([r.timestamp_ns for r in rows], dtype=np.int64), path)
-    write_text_atomic(
-        Path(path), "\n".join([",".join(POSES_HEADER), *(r.csv() for r in rows)]) + "\n"
-    )
+    lines = [",".join(TIMING_HEADER), *(r.timing_csv() for r in rows)]
+    write_text_atomic(timing_path(path), "\n".join(lines) + "\n")
+    lines = [",".join(POSES_HEADER), *(r.csv() for r in rows)]
+    write_text_atomic(Path(path), "\n".join(lines) + "\n")
 
 
 def read_poses(paths: RunPaths | Path) -> VisionPoses:
     """Read a run's ``vision/poses.csv`` (a :class:`RunPaths` or the file's path).
+
+    The wall times come from the ``_timing.csv`` beside it when it matches the poses'
+    timestamps (else NaN), or from the legacy layout's own columns.
 
     Raises
     ------
@@ -82,41 +102,54 @@ def read_poses(paths: RunPaths | Path) -> VisionPoses:
     path = poses_path(paths) if isinstance(paths, RunPaths) else Path(paths)
     if not path.is_file():
         raise InputError(f"{path}: file not found (run `python -m pipeline detect` first)")
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    if not lines or lines[0].split(",") != list(POSES_HEADER):
+    lines = [ln for ln in read_text(path).splitlines() if ln.strip()]
+    header = lines[0].split(",") if lines else []
+    legacy = header == list(LEGACY_POSES_HEADER)
+    if not legacy and header != list(POSES_HEADER):
         raise InputError(f"{path}: expected header {','.join(POSES_HEADER)}")
     rows = [ln.split(",") for ln in lines[1:]]
     for n, r in enumerate(rows, start=2):
-        if len(r) != len(POSES_HEADER):
-            raise InputError(
-                f"{path}: line {n}: expected {len(POSES_HEADER)} columns, found {len(r)}"
-            )
+        if len(r) != len(header):
+            raise InputError(f"{path}: line {n}: expected {len(header)} columns, found {len(r)}")
         if r[2] not in REASONS:
             raise InputError(f"{path}: line {n}: unknown reason {r[2]!r}")
+    if legacy:  # move the timing columns to the end: timestamp..reason, rest, detect, pnp
+        rows = [[*r[:3], *r[5:], r[3], r[4]] for r in rows]
     try:
         t = np.array([int(r[0]) for r in rows], dtype=np.int64)
         found = np.array([int(r[1]) for r in rows], dtype=np.int64)
-        n_corners = np.array([int(r[5]) for r in rows], dtype=np.int64)
-        f = np.array([[float(v) for v in (r[3], r[4], *r[6:])] for r in rows]).reshape(-1, 10)
+        n_corners = np.array([int(r[3]) for r in rows], dtype=np.int64)
+        f = np.array([[float(v) for v in r[4:12]] for r in rows]).reshape(-1, 8)
+        timing = np.array([[float(v) for v in r[12:14]] for r in rows]).reshape(-1, 2)
     except ValueError:
         raise InputError(f"{path}: non-numeric value") from None
     if np.any((found != 0) & (found != 1)):
         raise InputError(f"{path}: found must be 0 or 1")
     check_timestamps(t, path)
     ok = found == 1
-    if not np.all(np.isfinite(f[ok, 3:])):
+    if not np.all(np.isfinite(f[ok, 1:])):
         raise InputError(f"{path}: a found row has a non-finite pose")
+    if not legacy:
+        timing = _read_timing(timing_path(path), t)
     return VisionPoses(
-        t,
-        ok,
-        tuple(r[2] for r in rows),
-        f[:, 0],
-        f[:, 1],
-        n_corners,
-        f[:, 2],
-        f[:, 3:6],
-        f[:, 6:10],
-    )
+        t, ok, tuple(r[2] for r in rows), timing[:, 0], timing[:, 1], n_corners, f[:, 0],
+        f[:, 1:4], f[:, 4:8],
+    )  # fmt: skip
+
+
+def _read_timing(path: Path, t: np.ndarray) -> FloatArray:
+    """(F, 2) detect and PnP wall times [ms] for timestamps ``t``; NaN if absent or mismatched."""
+    out = np.full((len(t), 2), np.nan)
+    if not path.is_file():
+        return out
+    try:
+        raw = [ln.split(",") for ln in path.read_text().splitlines()[1:] if ln.strip()]
+        times = {int(r[0]): (float(r[1]), float(r[2])) for r in raw}
+    except (ValueError, IndexError):
+        return out  # timing is informative only: a damaged file loses it, not the poses
+    for k, ts in enumerate(t):
+        out[k] = times.get(int(ts), (np.nan, np.nan))
+    return out
 
 
 def poses_from_rows(rows: Sequence[PoseRow]) -> VisionPoses:

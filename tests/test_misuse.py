@@ -1,0 +1,248 @@
+"""A corpus of command-line and config misuse, run as a user would (``python -m ...``).
+
+Every case must end in exactly one line ``error: ...`` on stderr, exit code 2, no traceback, and
+leave the working directory and the inputs exactly as they were (nothing written).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pipeline.stages.simulate import simulate
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: config overlays, by name: each is wrong in one way
+BAD_CONFIGS = {
+    "yaml_syntax": "sim: {rate_hz: [100\n",
+    "top_level_list": "- 1\n- 2\n",
+    "unknown_top": "sime: {rate_hz: 100}\n",
+    "misspelt_nested": "vehicle: {mas_kg: 1.0}\n",
+    "misspelt_deep": "render: {presets: {fast: {sampels: 4}}}\n",
+    "wrong_type": "sim: {rate_hz: fast}\n",
+    "bool_for_int": "sim: {camera_every_n_steps: true}\n",
+    "negative_mass": "vehicle: {mass_kg: -1.0}\n",
+    "infinite": "vehicle: {mass_kg: .inf}\n",
+    "nan": "sensors: {gps: {position_std_m: .nan}}\n",
+    "not_positive_definite": "vehicle: {inertia_offdiag_kg_m2: [0.05, 0.0, 0.0]}\n",
+    "gps_rate_not_dividing": "sensors: {gps: {rate_hz: 30.0}}\n",
+    "preset_taller_than_sensor": "render: {presets: {fast: {height_px: 2000}}}\n",
+    "ground_above_board": "world: {ground_offset_m: 0.0005}\n",
+    "huge_duration": "trajectories: {hover: {duration_s: 1.0e+9}}\n",
+    "tuple_length": "camera: {p_B_C_m: [0.0, 0.0]}\n",
+    "unknown_preset_default": "render: {quality: ultra}\n",
+    "literal_choice": "controller: {kind: pid}\n",
+}
+
+
+def _snapshot(*roots: Path) -> dict[str, tuple[int, int]]:
+    """(size, mtime_ns) of every file and folder under ``roots``."""
+    out = {}
+    for root in roots:
+        for p in [root, *root.rglob("*")]:
+            st = p.stat()
+            out[str(p)] = (st.st_size if p.is_file() else -1, st.st_mtime_ns)
+    return out
+
+
+@pytest.fixture(scope="module")
+def corpus_dir(tmp_path_factory, cfg) -> Path:
+    """A folder with a simulated run, a copy with a corrupt IMU file, and bad input files."""
+    d = tmp_path_factory.mktemp("misuse")
+    simulate(cfg, "hover", d / "run", 0.5, progress=False)
+    shutil.copytree(d / "run", d / "bad_imu")
+    imu = d / "bad_imu" / "mav0" / "imu0" / "data.csv"
+    imu.write_text("\n".join(imu.read_text().splitlines()[:5]) + "\n1,2,3\n")
+    garbage = bytes(range(256)) * 4
+    for name, rel in (("bin_config", "config.yaml"), ("bin_poses", "vision/poses.csv"),
+                      ("bin_cam", "mav0/cam0/data.csv"), ("bin_gt",
+                      "mav0/state_groundtruth_estimate0/data.csv")):  # fmt: skip
+        shutil.copytree(d / "run", d / name)
+        (d / name / rel).parent.mkdir(parents=True, exist_ok=True)
+        (d / name / rel).write_bytes(garbage)
+    (d / "yaml_config_run").mkdir()
+    (d / "yaml_config_run" / "config.yaml").write_text("run: [\n")
+    for name, text in BAD_CONFIGS.items():
+        (d / f"{name}.yaml").write_text(text)
+    (d / "binary.yaml").write_bytes(bytes(range(256)) * 4)
+    (d / "garbage.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    (d / "garbage_calibration.yaml").write_text("fit: {K: [[1, 2], [3]]}\nresolution: [1]\n")
+    (d / "a_file").write_text("not a directory\n")
+    return d
+
+
+def _cases() -> list[tuple[str, list[str]]]:
+    sim = ["-m", "pipeline", "simulate", "--traj", "hover", "--run", "new"]
+    cases: list[tuple[str, list[str]]] = [
+        ("simulate: no arguments", ["-m", "pipeline", "simulate"]),
+        ("simulate: unknown option", [*sim, "--fast"]),
+        (
+            "simulate: unknown trajectory",
+            ["-m", "pipeline", "simulate", "--traj", "loop", "--run", "new"],
+        ),  # fmt: skip
+        ("simulate: huge duration", [*sim, "--duration", "1e9"]),
+        ("simulate: zero duration", [*sim, "--duration", "0"]),
+        ("simulate: negative duration", [*sim, "--duration", "-3"]),
+        ("simulate: nan duration", [*sim, "--duration", "nan"]),
+        ("simulate: tiny duration", [*sim, "--duration", "1e-9"]),
+        ("simulate: negative seed", [*sim, "--seed", "-1"]),
+        ("simulate: non-integer seed", [*sim, "--seed", "abc"]),
+        ("simulate: missing config", [*sim, "--config", "missing.yaml"]),
+        ("simulate: binary config", [*sim, "--config", "binary.yaml"]),
+        (
+            "simulate: existing run",
+            ["-m", "pipeline", "simulate", "--traj", "hover", "--run", "run"],
+        ),  # fmt: skip
+        (
+            "simulate: run under a file",
+            ["-m", "pipeline", "simulate", "--traj", "hover", "--run", "a_file/run"],
+        ),  # fmt: skip
+        ("unknown stage", ["-m", "pipeline", "simulat"]),
+    ]
+    cases += [(f"simulate: config {n}", [*sim, "--config", f"{n}.yaml"]) for n in BAD_CONFIGS]
+    cases += [
+        ("render: missing run", ["-m", "pipeline", "render", "--run", "nowhere"]),
+        ("render: not a run", ["-m", "pipeline", "render", "--run", "."]),
+        (
+            "render: unknown preset",
+            ["-m", "pipeline", "render", "--run", "run", "--quality", "ultra"],
+        ),  # fmt: skip
+        (
+            "render: negative threads",
+            ["-m", "pipeline", "render", "--run", "run", "--threads", "-1"],
+        ),  # fmt: skip
+        (
+            "render: missing world",
+            [
+                "-m",
+                "pipeline",
+                "render",
+                "--run",
+                "run",
+                "--quality",
+                "test",
+                "--scene",
+                "missing.blend",
+            ],
+        ),  # fmt: skip
+        (
+            "blender.render: unknown preset",
+            ["-m", "blender.render", "--run", "run", "--quality", "ultra"],
+        ),  # fmt: skip
+        ("calibrate: unknown preset", ["-m", "pipeline", "calibrate", "--quality", "ultra"]),
+        ("calibrate: not a run", ["-m", "pipeline", "calibrate", "--run", "a_file"]),
+        (
+            "calibrate: bad config",
+            ["-m", "pipeline", "calibrate", "--config", "negative_mass.yaml"],
+        ),  # fmt: skip
+        ("detect: missing run", ["-m", "pipeline", "detect", "--run", "nowhere"]),
+        (
+            "detect: missing calibration",
+            ["-m", "pipeline", "detect", "--run", "run", "--calibration", "missing.yaml"],
+        ),  # fmt: skip
+        (
+            "detect: corrupt calibration",
+            [
+                "-m",
+                "pipeline",
+                "detect",
+                "--run",
+                "run",
+                "--calibration",
+                "garbage_calibration.yaml",
+            ],
+        ),  # fmt: skip
+        (
+            "detect: misspelt key over the run",
+            ["-m", "pipeline", "detect", "--run", "run", "--config", "misspelt_nested.yaml"],
+        ),  # fmt: skip
+        (
+            "evaluate: unknown vision source",
+            ["-m", "pipeline", "evaluate", "--run", "run", "--vision", "render"],
+        ),  # fmt: skip
+        ("evaluate: missing run", ["-m", "pipeline", "evaluate", "--run", "nowhere"]),
+        (
+            "evaluate: frames of a run without frames",
+            ["-m", "pipeline", "evaluate", "--run", "run", "--vision", "frames"],
+        ),  # fmt: skip
+        (
+            "evaluate: YAML error over the run",
+            ["-m", "pipeline", "evaluate", "--run", "run", "--config", "yaml_syntax.yaml"],
+        ),  # fmt: skip
+        (
+            "evaluate: corrupt IMU file",
+            ["-m", "pipeline", "evaluate", "--run", "bad_imu", "--vision", "none"],
+        ),  # fmt: skip
+        ("evaluate: binary run config", ["-m", "pipeline", "evaluate", "--run", "bin_config"]),
+        (
+            "evaluate: invalid YAML run config",
+            ["-m", "pipeline", "evaluate", "--run", "yaml_config_run"],
+        ),  # fmt: skip
+        ("evaluate: binary poses.csv", ["-m", "pipeline", "evaluate", "--run", "bin_poses"]),
+        ("evaluate: binary ground truth", ["-m", "pipeline", "evaluate", "--run", "bin_gt"]),
+        ("detect: binary frame index", ["-m", "pipeline", "detect", "--run", "bin_cam"]),
+        (
+            "render: binary ground truth",
+            ["-m", "pipeline", "render", "--run", "bin_gt", "--quality", "test"],
+        ),  # fmt: skip
+        ("train: negative seed", ["-m", "pipeline", "train", "--seed", "-5", "--run", "t"]),
+        ("train: zero timesteps", ["-m", "pipeline", "train", "--timesteps", "0", "--run", "t"]),
+        (
+            "train: bad config",
+            ["-m", "pipeline", "train", "--config", "unknown_top.yaml", "--run", "t"],
+        ),  # fmt: skip
+        (
+            "train: missing policy",
+            ["-m", "pipeline", "train", "--validate-only", "--policy", "missing.npz", "--run", "t"],
+        ),  # fmt: skip
+        (
+            "train: corrupt policy",
+            ["-m", "pipeline", "train", "--validate-only", "--policy", "garbage.npz", "--run", "t"],
+        ),  # fmt: skip
+        (
+            "export-policy: missing policy",
+            ["-m", "pipeline", "export-policy", "--from", "missing.npz", "--to", "p.npz"],
+        ),  # fmt: skip
+        (
+            "export-policy: corrupt policy",
+            ["-m", "pipeline", "export-policy", "--from", "garbage.npz", "--to", "p.npz"],
+        ),  # fmt: skip
+        ("paper: unknown preset", ["-m", "pipeline", "paper", "--out", "p", "--quality", "x"]),
+        (
+            "paper: out is a file",
+            ["-m", "pipeline", "paper", "--out", "a_file", "--vision", "none"],
+        ),  # fmt: skip
+    ]
+    return cases
+
+
+CASES = _cases()
+
+
+def test_the_corpus_is_large_enough():
+    stages = {c[1][2] if c[1][1] == "pipeline" else c[1][1] for c in CASES if len(c[1]) > 2}
+    assert len(CASES) >= 60
+    assert {"simulate", "render", "calibrate", "detect", "evaluate", "train"} <= stages
+
+
+@pytest.mark.parametrize(("name", "argv"), CASES, ids=[c[0] for c in CASES])
+def test_misuse_is_one_line_exit_2_and_writes_nothing(name, argv, corpus_dir):
+    before = _snapshot(corpus_dir)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    proc = subprocess.run(
+        [sys.executable, *argv], cwd=corpus_dir, capture_output=True, text=True, env=env,
+        timeout=120,
+    )  # fmt: skip
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2, (name, proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    assert _snapshot(corpus_dir) == before, f"{name}: wrote something"
