@@ -18,7 +18,14 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
     (
         "base",
         0,
-        ("pipeline", "pipeline.errors", "pipeline.config", "pipeline.configio", "pipeline.seeds"),
+        (
+            "pipeline",
+            "pipeline.errors",
+            "pipeline.config",
+            "pipeline.config_sections",
+            "pipeline.configio",
+            "pipeline.seeds",
+        ),
     ),  # fmt: skip
     (
         "maths",

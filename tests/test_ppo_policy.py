@@ -23,6 +23,7 @@ from pipeline.controllers.ppo import (
 from pipeline.controllers.validation import validate_controller, validation_initial_states
 from pipeline.dynamics import make_vehicle
 from pipeline.errors import PolicyError
+from pipeline.files.atomic import write_bytes_atomic
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +88,7 @@ def test_saved_policy_round_trips(model_and_task, tmp_path):
 
     model, task = model_and_task
     policy = export_policy(model, task)
-    policy.save(tmp_path / "p.npz")
+    write_bytes_atomic(tmp_path / "p.npz", policy.to_npz_bytes())
     back = load_policy(tmp_path / "p.npz")
     obs = np.random.default_rng(1).uniform(-1, 1, (20, 12))
     np.testing.assert_allclose(back.action(obs), policy.action(obs), atol=1e-6)

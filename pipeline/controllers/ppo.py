@@ -22,6 +22,7 @@ neither torch nor gymnasium).
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -84,15 +85,14 @@ class NumpyPolicy:
         u = self.hover_force_N + a * (self.motor_force_max_N - self.hover_force_N)
         return np.clip(u, self.motor_force_min_N, self.motor_force_max_N)
 
-    def save(self, path: Path) -> None:
-        """Write the policy file ``path`` (format above)."""
+    def to_npz_bytes(self) -> bytes:
+        """The policy file's content (format above); write it with an atomic writer."""
         arrays: dict[str, FloatArray] = {}
         for k, (W, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{k}"], arrays[f"b{k}"] = W.astype(np.float32), b.astype(np.float32)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
+        buf = io.BytesIO()
         np.savez(
-            tmp,
+            buf,
             format_version=np.array(FORMAT_VERSION),
             obs_scale=self.obs_scale,
             obs_clip=np.array(self.obs_clip),
@@ -102,7 +102,7 @@ class NumpyPolicy:
             motor_force_max_N=np.array(self.motor_force_max_N),
             **arrays,
         )
-        tmp.replace(path)
+        return buf.getvalue()
 
 
 def load_policy(path: Path) -> NumpyPolicy:
