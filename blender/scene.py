@@ -127,7 +127,7 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
     The ground is a plane, so the noise and Voronoi textures are 2-D (a 3-D texture sampled on
     a plane has the same statistics at about twice the cost), and the surface is a rough
     diffuse (Oren-Nayar) BSDF: asphalt, concrete and grass have no visible specular lobe from
-    above, and the Principled BSDF cost about 15 % of a frame (README "Rendering").
+    above, and the Principled BSDF cost about 15 % of a frame (docs/rendering.md).
     """
     look = GROUND_LOOKS[world.ground_texture]
     mat, bsdf = _bsdf_material("ground", world.ground_roughness, "ShaderNodeBsdfDiffuse")

@@ -140,7 +140,7 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class PpoConfig:
-    """PPO training of the motor-force policy (paper §3; README "PPO controller").
+    """PPO training of the motor-force policy (paper §3; docs/controller.md).
 
     Episodes start from trajectory ``trajectory``'s initial distribution and are truncated after
     ``episode_s``. The reward per step is ``mean_i exp(-|e| / reward_scales[i]) -
@@ -369,7 +369,7 @@ class CalibrationConfig:
 
 @dataclass(frozen=True)
 class VisionConfig:
-    """Bounded-time chessboard detection and PnP (``pipeline.vision``; README "Vision")."""
+    """Bounded-time chessboard detection and PnP (``pipeline.vision``; docs/vision.md)."""
 
     budget_ms: float = field(metadata=POS)  # no new detection stage starts after this [ms]
     search_width_px: int = field(metadata={"min": 64})  # width of the downscaled full search

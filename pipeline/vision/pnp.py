@@ -1,6 +1,6 @@
 """Board pose from its detected corners: PnP, the planar and symmetric ambiguities, body pose.
 
-The board lies at the world origin (DESIGN.md), so its corner coordinates are world
+The board lies at the world origin (README "Conventions"), so its corner coordinates are world
 coordinates and PnP gives ``T_C_W`` directly. With rotation matrices throughout (replacing the
 paper's hand-made axis flips and Euler angles, eqs. 13-16):
 

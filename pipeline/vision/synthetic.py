@@ -34,7 +34,7 @@ class SyntheticFrame:
 
     image: np.ndarray  # (H, W) uint8 grey
     T_W_C: FloatArray  # (4, 4) camera pose
-    corners_px: FloatArray  # (35, 2) projected inner corners, board_corners_W order
+    corners_px: FloatArray  # (N, 2) projected inner corners, board_corners_W order
 
 
 @functools.lru_cache(maxsize=4)
