@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -186,7 +187,7 @@ def test_cli_exit_code_2_on_bad_policy(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "missing.npz" in err and len(err.strip().splitlines()) == 1
     assert not run.exists()
-    code = cli_main(["train", "--validate-only", "--export", str(missing), "--run", str(run)])
+    code = cli_main(["train", "--validate-only", "--policy", str(missing), "--run", str(run)])
     assert code == 2 and "missing.npz" in capsys.readouterr().err
 
 
@@ -237,3 +238,27 @@ def test_short_training_raises_mean_return(tmp_path):
     more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)
     assert res2.timesteps > res.timesteps
+
+
+def test_export_policy_is_explicit_and_says_what_it_replaces(cfg, tmp_path, capsys):
+    """export-policy copies a checked policy into place and names what it replaced."""
+    source = tmp_path / "train" / "policy.npz"
+    source.parent.mkdir()
+    shutil.copy(policy_path(cfg.controller), source)
+    (source.with_suffix(".yaml")).write_text("validation: 198/200 test record\n")
+    target = tmp_path / "pkg" / "ppo_policy.npz"
+    assert cli_main(["export-policy", "--from", str(source), "--to", str(target)]) == 0
+    out = capsys.readouterr().out
+    assert "replaced" in out and "sha256 none" in out and "198/200 test record" in out
+    assert target.read_bytes() == source.read_bytes()
+    assert target.with_suffix(".yaml").read_text() == source.with_suffix(".yaml").read_text()
+    assert cli_main(["export-policy", "--from", str(source), "--to", str(target)]) == 0
+    assert "sha256 none" not in capsys.readouterr().out  # now it replaces a real file
+    heavier = tmp_path / "heavy.yaml"
+    heavier.write_text("vehicle: {mass_kg: 1.2}\n")  # another hover force: not this policy's
+    before = target.read_bytes()
+    code = cli_main(["export-policy", "--from", str(source), "--to", str(target),
+                     "--config", str(heavier)])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "hover/min/max forces" in err and "\n" not in err
+    assert target.read_bytes() == before
