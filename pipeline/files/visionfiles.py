@@ -152,22 +152,6 @@ def _read_timing(path: Path, t: np.ndarray) -> FloatArray:
     return out
 
 
-def poses_from_rows(rows: Sequence[PoseRow]) -> VisionPoses:
-    """The :class:`VisionPoses` of ``rows`` (what :func:`read_poses` returns for their file)."""
-    nan3 = (math.nan,) * 3
-    return VisionPoses(
-        np.array([r.timestamp_ns for r in rows], dtype=np.int64),
-        np.array([r.found for r in rows], dtype=bool),
-        tuple(r.reason for r in rows),
-        np.array([r.detect_ms for r in rows], dtype=np.float64),
-        np.array([r.pnp_ms for r in rows], dtype=np.float64),
-        np.array([r.n_corners for r in rows], dtype=np.int64),
-        np.array([r.reproj_rms_px for r in rows], dtype=np.float64),
-        np.array([r.p_WB if r.found else nan3 for r in rows], dtype=np.float64).reshape(-1, 3),
-        np.array([r.q_WB for r in rows], dtype=np.float64).reshape(-1, 4),
-    )
-
-
 def rows_from_poses(poses: VisionPoses) -> list[PoseRow]:
     """One :class:`PoseRow` per frame of ``poses``."""
     return [
