@@ -19,7 +19,7 @@ QUICK = {
 }
 #: the sensor and truth files whose bytes the paper profile keeps
 RUN_FILES = ("state_groundtruth_estimate0", "imu0", "mag0", "gps0", "cam0")
-_SKIP = ("ms", "seconds", "timing")
+_SKIP = ("timing", "seconds", "ms_per_step")
 
 
 def flatten(doc: Any, prefix: str = "") -> dict[str, float | int | str]:
@@ -27,7 +27,7 @@ def flatten(doc: Any, prefix: str = "") -> dict[str, float | int | str]:
     out: dict[str, float | int | str] = {}
     if isinstance(doc, dict):
         for k, v in doc.items():
-            if any(s in k for s in _SKIP):
+            if any(s in k for s in _SKIP) or k.endswith("_ms"):
                 continue
             out.update(flatten(v, f"{prefix}{k}."))
     elif isinstance(doc, list):
