@@ -1,5 +1,7 @@
 # Every default of the project. A file given with --config overlays this one key by key.
 # Units are SI unless the key says otherwise; frames are in the key names (see README).
+# The defaults fly a realistic flight (wind, motor lag, estimate feedback, cold-started filter);
+# configs/paper.yaml switches back to the paper's idealised conditions (make paper uses it).
 seed: 0
 
 sim:
@@ -27,11 +29,25 @@ vehicle:                      # Gyrofly-UFABC, paper Table I
   rotational_drag: true
   gyroscopic: true
 
+disturbances:                 # docs/flight.md; all off in configs/paper.yaml (still air)
+  wind:
+    mean_W_m_s: [2.0, 1.0, 0.0]   # 2.2 m/s: Beaufort 2, "light breeze" (1.6-3.3 m/s)
+    turbulence: light         # Dryden, MIL-F-8785C §3.7 low altitude: light = W20 15 kt
+    min_airspeed_m_s: 1.0     # the Dryden forms need V > 0: turbulence advected at max(|mean|, V)
+  motors:
+    time_constant_s: 0.03     # brushless ESC + 8-10 in propeller: thrust stands give 20-60 ms
+    thrust_noise_frac: 0.01   # ≈ 1 % RMS thrust ripple on a thrust stand
+  vibration:                  # optional: unfiltered airframe vibration at the rotor frequency
+    accel_amplitude_m_s2: 0.0 # soft-mounted flight controllers see ≈ 0.5-3 m/s^2 (set > 0 to add)
+    gyro_amplitude_rad_s: 0.0
+
 sensors:                      # paper Table II
   bias_model: random_walk     # or per_step (the paper's literal reading; see README)
-  accel: {noise_std: 0.1, bias_drift: 0.001, initial_bias_max_frac: 0.01}      # m/s^2
-  gyro: {noise_std: 0.035, bias_drift: 0.0003, initial_bias_max_frac: 0.01}    # rad/s
-  mag: {noise_std: 15.0, bias_drift: 0.15, initial_bias_max_frac: 0.01}        # mG
+  # turn_on_bias_std: per-axis σ of the power-on bias. BMI088 class: zero-g offset ±20 mg
+  # (0.2 m/s^2) and zero-rate offset ±1 °/s (17 mrad/s) before calibration; σ = half of that.
+  accel: {noise_std: 0.1, bias_drift: 0.001, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.1}
+  gyro: {noise_std: 0.035, bias_drift: 0.0003, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.005}
+  mag: {noise_std: 15.0, bias_drift: 0.15, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.0}
   mag_field_W_mG: [178.0, 0.0, 144.0]   # ≈ UFABC (Santo André): 229 mG, inclination -39° (up)
   gps: {rate_hz: 10.0, position_std_m: 1.71, velocity_std_m_s: 0.5}
 
@@ -47,6 +63,8 @@ controller:
     max_position_error_m: 1.5  # position error fed to the LQR is clipped to this norm
     max_velocity_error_m_s: 2.0
   ppo_policy: pipeline/controllers/ppo_policy.npz
+  feedback: truth             # or estimate: the online gps_ekf flies it (GPS-only: 0.2-0.5 m wander)
+  estimate_init_attitude_std_rad: 0.02   # the online filter has levelled before take-off (≈ 1°)
 
 camera:                       # paper §4
   sensor_width_mm: 36.0
@@ -138,16 +156,19 @@ estimators:
   conventional:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)
     triad_accel_gate: 0.01    # TRIAD only when | |a| - g | <= 1% of g (quasi-static)
+    accel_sample: previous    # the force stamped t_{k-1} acts over k-1 → k (paper: current)
   ekf:                        # ours: error-state EKF (IMU noise from `sensors`)
-    initialisation: truth     # truth (as the paper's integrators) or sensors (TRIAD + first fix)
+    initialisation: sensors   # cold start: TRIAD + first GPS fix + first vision pose; or truth
+    triad_attitude_std_rad: 0.3   # P0 of the TRIAD attitude: covers the random start's tilt
+    converged_position_m: 0.01    # time to converge: position error stays under this after
     vision_position_std_m: 0.003
     vision_attitude_std_rad: 0.002
     vision_reference_rms_px: 0.3
     vision_reference_width_px: 1920   # the σ above hold at 1920 px; ∝ 1/width for others
     vision_covariance: pnp    # pnp: first-order PnP covariance per frame (frames only); fixed: σ
     vision_min_pixel_std_px: 0.05
-    vision_model_position_std_m: 0.001    # unmodelled error (biases) added to the pnp covariance
-    vision_model_attitude_std_rad: 0.0002
+    vision_model_position_std_m: 0.0      # extra error added to the pnp covariance (none: the
+    vision_model_attitude_std_rad: 0.0    # covariance is the PnP Jacobian and the corner noise)
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
     use_magnetometer: true
     use_gps: true

@@ -24,11 +24,13 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     CameraConfig,
     ControllerConfig,
     ConventionalConfig,
+    DisturbancesConfig,
     EkfConfig,
     EstimatorsConfig,
     EvaluationConfig,
     GpsConfig,
     LqrConfig,
+    MotorConfig,
     NoiseConfig,
     PpoConfig,
     RenderConfig,
@@ -38,7 +40,9 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     SyntheticVisionConfig,
     TrajectoryConfig,
     VehicleConfig,
+    VibrationConfig,
     VisionConfig,
+    WindConfig,
     WorldConfig,
 )
 from pipeline.configio import build, deep_merge, load_yaml, to_plain
@@ -56,6 +60,7 @@ class Config:
     seed: int = field(metadata=NONNEG)
     sim: SimConfig
     vehicle: VehicleConfig
+    disturbances: DisturbancesConfig
     sensors: SensorsConfig
     controller: ControllerConfig
     camera: CameraConfig

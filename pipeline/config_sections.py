@@ -90,6 +90,7 @@ class NoiseConfig:
     noise_std: float = field(metadata=NONNEG)  # per-sample standard deviation, sensor units
     bias_drift: float = field(metadata=NONNEG)  # see SensorsConfig.bias_model for its unit
     initial_bias_max_frac: float = field(metadata=NONNEG)  # |b0| <= frac * noise_std per axis
+    turn_on_bias_std: float = field(metadata=NONNEG)  # N(0, σ²) per axis added at power-on
 
 
 @dataclass(frozen=True)
@@ -133,9 +134,52 @@ class LqrConfig:
 
 @dataclass(frozen=True)
 class ControllerConfig:
+    """Which controller flies, and on what.
+
+    ``feedback``: ``truth`` (the exact state, the paper's simulation) or ``estimate``: the
+    ``gps_ekf`` (IMU + GPS + magnetometer) runs online in the loop and the controller acts on its
+    estimate, as on a flight computer (pipeline/flight.py).
+    """
+
     kind: Literal["classical", "ppo"]
     lqr: LqrConfig
     ppo_policy: str  # path of the exported NumPy policy, relative to the repository root
+    feedback: Literal["truth", "estimate"]
+    estimate_init_attitude_std_rad: float = field(metadata=NONNEG)  # online filter's start error
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Mean wind plus Dryden turbulence (MIL-F-8785C low-altitude forms; pipeline/wind.py)."""
+
+    mean_W_m_s: tuple[float, float, float]  # mean wind velocity in W (air moving towards +x...)
+    turbulence: Literal["none", "light", "moderate", "severe"]  # W20 = 15, 30, 45 kt
+    min_airspeed_m_s: float = field(metadata=POS)  # Dryden's V floor (hovering in calm air)
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    """Motor and propeller response between the commanded and the produced force."""
+
+    time_constant_s: float = field(metadata=NONNEG)  # first-order lag τ; 0: instantaneous
+    thrust_noise_frac: float = field(metadata=NONNEG)  # white per-step thrust noise, of the force
+
+
+@dataclass(frozen=True)
+class VibrationConfig:
+    """Airframe vibration at the rotor frequency, seen by the IMU (0 amplitudes: off)."""
+
+    accel_amplitude_m_s2: float = field(metadata=NONNEG)  # in-plane imbalance, per rotor sum
+    gyro_amplitude_rad_s: float = field(metadata=NONNEG)
+
+
+@dataclass(frozen=True)
+class DisturbancesConfig:
+    """What the paper's still-air simulation leaves out; each on its own seeded stream."""
+
+    wind: WindConfig
+    motors: MotorConfig
+    vibration: VibrationConfig
 
 
 @dataclass(frozen=True)
@@ -289,6 +333,7 @@ class ConventionalConfig:
 
     triad_gain: float = field(metadata={"min": 0.0, "max": 1.0})
     triad_accel_gate: float = field(metadata=NONNEG)  # relative: use TRIAD if ||a|-g| <= gate g
+    accel_sample: Literal["previous", "current"]  # step k-1 → k integrates a_{k-1} or a_k
 
 
 @dataclass(frozen=True)
@@ -300,6 +345,8 @@ class EkfConfig:
     """
 
     initialisation: Literal["truth", "sensors"]  # truth: p0, v0, q0 as the paper's integrators
+    triad_attitude_std_rad: float = field(metadata=POS)  # P0 of a TRIAD start (covers a tilt)
+    converged_position_m: float = field(metadata=POS)  # "time to converge" threshold
     vision_position_std_m: float = field(metadata=POS)  # per axis, at the reference RMS
     vision_attitude_std_rad: float = field(metadata=POS)  # per axis, at the reference RMS
     vision_reference_rms_px: float = field(metadata=POS)  # larger reprojection RMS scales σ up

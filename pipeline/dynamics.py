@@ -121,7 +121,7 @@ def rotor_speeds(vehicle: Vehicle, u: FloatArray) -> FloatArray:
 
 def rates(
     vehicle: Vehicle, v_W: Sequence[Any], q_WB: Sequence[Any], omega_B: Sequence[Any],
-    wrench: Sequence[Any], w_r: Any,
+    wrench: Sequence[Any], w_r: Any, wind_W: Sequence[float] | None = None,
 ) -> tuple[Any, ...]:  # fmt: skip
     """The 13 state rates of paper eqs. 1-6 (with the corrections of the module docstring).
 
@@ -136,6 +136,9 @@ def rates(
         ``[thrust, m_x, m_y, m_z]`` = mixer @ u (eq. 1) [N, N m].
     w_r : scalar or (N,) array
         ``-w1 + w2 - w3 + w4`` [rad s^-1] (ignored without the gyroscopic term).
+    wind_W : 3 floats, optional
+        Air velocity in W [m s^-1]: the translational drag acts on ``v_W - wind_W``
+        (:mod:`pipeline.wind`); None is still air.
 
     Returns
     -------
@@ -157,7 +160,9 @@ def rates(
     r20 = 2 * (q1 * q3 - q0 * q2)
     r21 = 2 * (q2 * q3 + q0 * q1)
     r22 = 1 - 2 * (q1 * q1 + q2 * q2)
-    # Body-frame translational drag (eq. 2), then rotate to W and add gravity (eq. 3).
+    # Body-frame translational drag (eq. 2) on the airspeed, then rotate to W and add gravity.
+    if wind_W is not None:
+        vx, vy, vz = vx - wind_W[0], vy - wind_W[1], vz - wind_W[2]
     bx = r00 * vx + r10 * vy + r20 * vz
     by = r01 * vx + r11 * vy + r21 * vz
     bz = r02 * vx + r12 * vy + r22 * vz
@@ -189,9 +194,9 @@ def rates(
     (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = vehicle.J_inv_list
     # Quaternion kinematics (eq. 6 with the ½): q̇ = ½ Ω(ω) q.
     return (
-        vx,
-        vy,
-        vz,
+        v_W[0],
+        v_W[1],
+        v_W[2],
         ax,
         ay,
         az,
@@ -205,33 +210,46 @@ def rates(
     )
 
 
-def derivatives(vehicle: Vehicle, x: FloatArray, u: FloatArray) -> FloatArray:
-    """Time derivative of the flat state (13,) under motor forces ``u`` (4,) [N] (:func:`rates`)."""
+def derivatives(
+    vehicle: Vehicle, x: FloatArray, u: FloatArray, wind_W: FloatArray | None = None
+) -> FloatArray:
+    """Time derivative of the flat state (13,) under motor forces ``u`` (4,) [N] (:func:`rates`).
+
+    ``wind_W`` (3,): air velocity in W [m s^-1] (None: still air).
+    """
     s = x.tolist()
     w_r = 0.0
     if vehicle.config.gyroscopic:
         w1, w2, w3, w4 = rotor_speeds(vehicle, u).tolist()
         w_r = -w1 + w2 - w3 + w4
     wrench = (vehicle.mixer @ u).tolist()
-    return np.array(rates(vehicle, s[3:6], s[6:10], s[10:13], wrench, w_r))
+    wind = None if wind_W is None else wind_W.tolist()
+    return np.array(rates(vehicle, s[3:6], s[6:10], s[10:13], wrench, w_r, wind))
 
 
-def specific_force_B(vehicle: Vehicle, state: State, u: FloatArray) -> FloatArray:
+def specific_force_B(
+    vehicle: Vehicle, state: State, u: FloatArray, wind_W: FloatArray | None = None
+) -> FloatArray:
     """What an ideal accelerometer at the CG reads: ``R_BW (a_W + g e_z)`` [m s^-2]."""
     x = state.to_vector()
-    a_W = derivatives(vehicle, x, u)[3:6]
+    a_W = derivatives(vehicle, x, u, wind_W)[3:6]
     g = np.array([0.0, 0.0, vehicle.config.gravity_m_s2])
     return quat_to_rotmat(state.q_WB).T @ (a_W + g)
 
 
-def step(vehicle: Vehicle, state: State, u: FloatArray, dt_s: float, substeps: int = 1) -> State:
+def step(
+    vehicle: Vehicle, state: State, u: FloatArray, dt_s: float, substeps: int = 1,
+    wind_W: FloatArray | None = None,
+) -> State:  # fmt: skip
     """Advance ``state`` by ``dt_s`` under motor forces ``u`` (clipped to the motor range).
 
-    Classical RK4, ``substeps`` equal substeps, zero-order hold on ``u``; the quaternion is
-    renormalised after every substep. Pure: the input state is not modified.
+    Classical RK4, ``substeps`` equal substeps, zero-order hold on ``u`` and on the wind
+    ``wind_W`` (3,) [m s^-1] (None: still air); the quaternion is renormalised after every
+    substep. Pure: the input state is not modified.
     """
     u = clip_forces(vehicle, np.asarray(u, dtype=np.float64))
-    x = rk4(derivatives, vehicle, state.to_vector(), u, dt_s, substeps)
+    f = derivatives if wind_W is None else functools.partial(derivatives, wind_W=wind_W)
+    x = rk4(f, vehicle, state.to_vector(), u, dt_s, substeps)
     return State.from_vector(x)
 
 

@@ -1,8 +1,24 @@
 """The simulation loop: a controller flies a trajectory; the sensors sample the flight (pure).
 
-The controller flies on ground truth; the estimators run and are scored offline by the
-``evaluate`` stage. Nothing here touches a file: :func:`fly` returns arrays, and the ``simulate``
-stage (:mod:`pipeline.stages.simulate`) writes them as a run directory.
+Every step k: the wind and the sensors' noise are drawn for the whole flight beforehand (each on
+its own stream, :mod:`pipeline.seeds`); the gyroscope, magnetometer and GPS sample the true state
+at t_k; with ``controller.feedback: estimate`` the onboard ``gps_ekf`` takes those samples (and
+the accelerometer sample of step k-1) and the controller acts on its estimate, otherwise on the
+true state; the commanded forces pass the motor model (:mod:`pipeline.motors`); the
+accelerometer samples the specific force of the forces applied from t_k; the dynamics advance
+under those forces and the wind (:mod:`pipeline.wind`).
+
+Onboard filter: it is :class:`pipeline.estimators.ekf.Ekf` without vision (the offline
+``gps_ekf``), started as a filter that has run since before take-off: its covariance is the
+level-hover steady state (:func:`~pipeline.estimators.ekf.steady_state_covariance`, attitude
+std floored at ``controller.estimate_init_attitude_std_rad``) and its initial error is one draw
+from it (stream ``onboard_estimator``), biases included. The controller gets the estimated
+position, velocity and attitude and the gyro rate minus the estimated bias. Replaying the saved
+start through :func:`~pipeline.estimators.ekf.run_ekf` on the run's files gives the same
+estimate (a test says so).
+
+Nothing here touches a file: :func:`fly` returns arrays, and the ``simulate`` stage
+(:mod:`pipeline.stages.simulate`) writes them as a run directory.
 """
 
 from __future__ import annotations
@@ -15,10 +31,30 @@ from tqdm import tqdm
 from pipeline import seeds
 from pipeline.config import Config
 from pipeline.controllers import make_controller
-from pipeline.dynamics import State, make_vehicle, specific_force_B, step
-from pipeline.geometry import FloatArray, quat_to_rotmat
-from pipeline.sensors import Measurements, SensorStreams, simulate_sensors
+from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_B, step
+from pipeline.estimators.ekf import (
+    N_ERR,
+    Ekf,
+    NominalState,
+    StepMeasurements,
+    UpdateCounts,
+    ekf_model,
+    steady_state_covariance,
+)
+from pipeline.geometry import FloatArray, quat_from_rotvec, quat_mul, quat_normalize, quat_to_rotmat
+from pipeline.motors import motor_step
+from pipeline.sensors import Measurements, SensorModel, SensorStreams, draw_noise
 from pipeline.trajectories import make_flight
+from pipeline.wind import wind_series
+
+
+@dataclass(frozen=True)
+class OnboardEstimate:
+    """The onboard filter's estimate at every step (``controller.feedback: estimate``)."""
+
+    x: FloatArray  # (N, 19) p_W, v_W, q_WB (wxyz), b_g, b_a, b_m
+    std: FloatArray  # (N, 9) standard deviations of δp, δv, δθ [m, m/s, rad]
+    P0: FloatArray  # (18, 18) the covariance it started with
 
 
 @dataclass(frozen=True)
@@ -28,10 +64,13 @@ class Flight:
     trajectory: str
     t_ns: np.ndarray  # (N,) int64 [ns]
     X: FloatArray  # (N, 13) state rows: p_W, v_W, q_WB (wxyz), omega_B (State.to_vector)
-    U: FloatArray  # (N, 4) motor forces applied from t_k [N]
+    U: FloatArray  # (N, 4) motor forces applied from t_k (mean over the step) [N]
+    U_cmd: FloatArray  # (N, 4) commanded motor forces [N]
     A_W: FloatArray  # (N, 3) inertial acceleration [m s^-2]
+    wind_W: FloatArray  # (N, 3) air velocity held over step k [m s^-1]
     sensors: Measurements
     camera_t_ns: np.ndarray  # (F,) frame timestamps [ns], every ``sim.camera_every_n_steps``
+    onboard: OnboardEstimate | None  # None with truth feedback
 
     @property
     def n_steps(self) -> int:
@@ -40,6 +79,33 @@ class Flight:
     @property
     def duration_s(self) -> float:
         return int(self.t_ns[-1]) / 1e9
+
+
+def onboard_start(
+    cfg: Config, truth0: State, biases0: tuple[FloatArray, FloatArray, FloatArray],
+    rng: np.random.Generator,
+) -> tuple[NominalState, FloatArray]:  # fmt: skip
+    """Initial state and covariance of the onboard filter: truth plus one draw from its P0.
+
+    ``biases0``: the true gyro, accelerometer and magnetometer biases at t = 0.
+    """
+    model = ekf_model(cfg, use_vision=False)
+    every = int(round(cfg.sim.rate_hz / cfg.sensors.gps.rate_hz))
+    P0 = steady_state_covariance(model, every)
+    floor = cfg.controller.estimate_init_attitude_std_rad**2
+    for i in range(6, 9):  # floor the attitude std (rescaling its row and column)
+        if P0[i, i] < floor:
+            s = np.sqrt(floor / P0[i, i])
+            P0[:, i] *= s
+            P0[i, :] *= s
+    d = np.linalg.cholesky(P0) @ rng.standard_normal(N_ERR)  # δx = truth - estimate
+    b_g, b_a, b_m = biases0
+    x0 = NominalState(
+        truth0.p_W - d[0:3], truth0.v_W - d[3:6],
+        quat_normalize(quat_mul(truth0.q_WB, quat_from_rotvec(-d[6:9]))),
+        b_g - d[9:12], b_a - d[12:15], b_m - d[15:18],
+    )  # fmt: skip
+    return x0, P0
 
 
 def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
@@ -59,28 +125,60 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
     vehicle = make_vehicle(cfg.vehicle)
     controller = make_controller(cfg.controller, vehicle, dt)
     flight = make_flight(traj, cfg.sim.altitude_m, n, dt, rng["initial_state"])
+    dist = cfg.disturbances
+    streams = SensorStreams(
+        rng["accel"], rng["gyro"], rng["mag"], rng["gps"],
+        seeds.rng(cfg.seed, "turn_on_bias"), seeds.rng(cfg.seed, "vibration"),
+    )  # fmt: skip
+    noise = draw_noise(cfg.sensors, n, dt, streams)
+    sensors = SensorModel(cfg.sensors, dist.vibration, noise, n, dt)
+    wind = wind_series(dist.wind, cfg.sim.altitude_m, n, dt, seeds.rng(cfg.seed, "wind"))
+    still_air = dist.wind.turbulence == "none" and not np.any(dist.wind.mean_W_m_s)
+    motor_noise = seeds.rng(cfg.seed, "motors").standard_normal((n, 4))
+    onboard = cfg.controller.feedback == "estimate"
 
     X = np.empty((n, 13))
     U = np.empty((n, 4))
-    F_B = np.empty((n, 3))
+    U_cmd = np.empty((n, 4))
     A_W = np.empty((n, 3))
+    est_x = np.full((n, 19), np.nan)
+    est_sd = np.full((n, 9), np.nan)
     state: State = flight.initial
     g = np.array([0.0, 0.0, cfg.vehicle.gravity_m_s2])
+    f_motor = np.full(4, vehicle.hover_force_N)  # the motors were holding hover before t = 0
+    lo, hi = cfg.vehicle.motor_force_min_N, cfg.vehicle.motor_force_max_N
+    if onboard:
+        ekf = Ekf(ekf_model(cfg, use_vision=False))
+        counts = UpdateCounts()
+        bias0 = (noise.gyro.bias[0], noise.accel.bias[0], noise.mag.bias[0])
+        x_hat, P = onboard_start(cfg, state, bias0, seeds.rng(cfg.seed, "onboard_estimator"))
+        P0 = P.copy()
     for k in tqdm(range(n), desc=f"simulate {traj_name}", unit="step", disable=not progress):
-        u = np.clip(
-            controller(state, flight.p_ref_W[k]),
-            cfg.vehicle.motor_force_min_N, cfg.vehicle.motor_force_max_N,
-        )  # fmt: skip
-        X[k], U[k] = state.to_vector(), u
-        F_B[k] = specific_force_B(vehicle, state, u)
-        A_W[k] = quat_to_rotmat(state.q_WB) @ F_B[k] - g
+        R_WB = quat_to_rotmat(state.q_WB)
+        gyro, mag, fix = sensors.sample_motion(k, state.omega_B, R_WB, state.p_W, state.v_W)
+        seen = state
+        if onboard:
+            if k > 0:
+                z = StepMeasurements(sensors.gyro[k - 1], gyro, sensors.accel[k - 1], mag, fix)
+                x_hat, P = ekf.step(x_hat, P, z, counts)
+            est_x[k] = np.concatenate(
+                [x_hat.p_W, x_hat.v_W, x_hat.q_WB, x_hat.b_g, x_hat.b_a, x_hat.b_m]
+            )
+            est_sd[k] = np.sqrt(np.diag(P)[:9])
+            seen = State(x_hat.p_W, x_hat.v_W, x_hat.q_WB, gyro - x_hat.b_g)
+        u_cmd = np.clip(controller(seen, flight.p_ref_W[k]), lo, hi)
+        u_mean, f_motor = motor_step(dist.motors, f_motor, u_cmd, dt, motor_noise[k])
+        u = np.clip(u_mean, lo, hi)
+        w = None if still_air else wind[k]
+        X[k], U[k], U_cmd[k] = state.to_vector(), u, u_cmd
+        F_B = specific_force_B(vehicle, state, u, w)
+        A_W[k] = R_WB @ F_B - g
+        sensors.sample_accel(k, F_B, rotor_speeds(vehicle, u))
         if k + 1 < n:
-            state = step(vehicle, state, u, dt, cfg.sim.dynamics_substeps)
-
-    R_WB = quat_to_rotmat(X[:, 6:10])
-    sens = simulate_sensors(
-        cfg.sensors, dt, F_B, X[:, 10:13], R_WB, X[:, 0:3], X[:, 3:6],
-        SensorStreams(rng["accel"], rng["gyro"], rng["mag"], rng["gps"]),
-    )  # fmt: skip
+            state = step(vehicle, state, u, dt, cfg.sim.dynamics_substeps, w)
     t_ns = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
-    return Flight(traj_name, t_ns, X, U, A_W, sens, t_ns[:: cfg.sim.camera_every_n_steps])
+    ob = OnboardEstimate(est_x, est_sd, P0) if onboard else None
+    return Flight(
+        traj_name, t_ns, X, U, U_cmd, A_W, wind, sensors.measurements(),
+        t_ns[:: cfg.sim.camera_every_n_steps], ob,
+    )  # fmt: skip

@@ -22,6 +22,7 @@ squared); the std is reported too. The norm ``|p_true - p_est|`` is reported sep
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -282,3 +283,16 @@ def navigation_nees(
         values = nees(e, P[:, idx][:, :, idx])
         out[name] = nees_summary(values, len(idx), confidence)
     return out
+
+
+def time_to_converge(t_ns: np.ndarray, err: FloatArray, t_start_ns: int, threshold: float) -> float:
+    """Time [s] from ``t_start_ns`` to the first sample after which ``err`` stays below
+    ``threshold`` for good (0 if it is never above it after the start; NaN if the last sample is
+    not below it or no sample follows the start).
+    """
+    after = np.flatnonzero(np.asarray(t_ns) >= t_start_ns)
+    if len(after) == 0 or not err[after[-1]] < threshold:
+        return math.nan
+    above = after[~(err[after] < threshold)]
+    k = after[0] if len(above) == 0 else above[-1] + 1
+    return float(int(t_ns[k]) - int(t_start_ns)) * 1e-9

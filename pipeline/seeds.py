@@ -5,8 +5,9 @@ independent stream, so adding noise to one sensor never changes another's sample
 
 - :data:`SPAWNED` streams come from ``SeedSequence(seed).spawn(len(SPAWNED))`` in this order
   (never reorder or insert in the middle: appending keeps old runs' streams);
-- :data:`KEYED` streams are ``SeedSequence([seed, key])`` for consumers outside the simulation
-  (they predate the spawned list's growth and keep their values).
+- :data:`KEYED` streams are ``SeedSequence([seed, key])``: consumers added later (the
+  disturbances, the onboard filter's start) and those outside the simulation; drawing from one
+  never shifts another, so a profile without them keeps the paper runs' bytes.
 
 Both lists are recorded in every run's ``config.yaml`` (``run.streams``).
 """
@@ -18,7 +19,14 @@ import numpy as np
 #: Order of the streams spawned from the run seed (never reorder).
 SPAWNED = ("initial_state", "accel", "gyro", "mag", "gps", "render")
 #: Streams keyed by a fixed integer next to the run seed.
-KEYED: dict[str, int] = {"synthetic_vision": 0x5157}
+KEYED: dict[str, int] = {
+    "synthetic_vision": 0x5157,
+    "wind": 0x57AD,
+    "motors": 0x3070,
+    "turn_on_bias": 0x7B1A,
+    "vibration": 0x71B0,
+    "onboard_estimator": 0x0B0A,
+}
 
 
 def spawn_streams(seed: int) -> dict[str, np.random.SeedSequence]:

@@ -4,6 +4,16 @@ Every measurement is the true value plus a drifting bias plus white Gaussian noi
 derived from an estimator. Each sensor draws from its own ``numpy.random.Generator`` (streams
 spawned from the run seed), so changing one sensor's settings never changes another's noise.
 
+Turn-on bias: ``turn_on_bias_std`` > 0 adds a constant ``N(0, σ²)`` per axis to the bias (the
+power-on offset of a consumer MEMS part), drawn from its own keyed stream ``turn_on_bias``.
+Vibration (``disturbances.vibration``): each rotor's imbalance adds a vector of amplitude A/4
+rotating at the rotor speed in the body x-y plane to the accelerometer (and to the gyroscope),
+sampled at the IMU instants without an anti-alias filter (a raw MEMS output).
+
+The noise (bias series and white noise) does not depend on the signal, so it is drawn for the
+whole flight before it flies (:func:`draw_noise`), and :class:`SensorModel` samples one step at a
+time: that lets an estimator run inside the simulation loop on exactly the recorded data.
+
 Bias models (``sensors.bias_model``):
 
 ``random_walk`` (default)
@@ -23,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import NoiseConfig, SensorsConfig
+from pipeline.config import NoiseConfig, SensorsConfig, VibrationConfig
 from pipeline.geometry import FloatArray
 
 
@@ -51,14 +61,24 @@ def bias_series(
     raise ValueError(f"unknown bias model {model!r}")
 
 
-def measure(
-    true: FloatArray, noise: NoiseConfig, model: str, dt_s: float, rng: np.random.Generator
-) -> SensorErrors:
-    """Corrupt a true (N, 3) signal sampled every ``dt_s`` with bias and white noise."""
-    true = np.asarray(true, dtype=np.float64)
-    bias = bias_series(noise, model, len(true), dt_s, rng)
-    white = rng.standard_normal(true.shape) * noise.noise_std
-    return SensorErrors(bias, true + bias + white)
+@dataclass(frozen=True)
+class AxisNoise:
+    """The error of one three-axis sensor over a flight: measured = true + bias + white."""
+
+    bias: FloatArray  # (N, 3)
+    white: FloatArray  # (N, 3)
+
+
+def axis_noise(
+    noise: NoiseConfig, model: str, n: int, dt_s: float, rng: np.random.Generator,
+    turn_on: np.random.Generator,
+) -> AxisNoise:  # fmt: skip
+    """Bias series (plus the turn-on offset) and white noise of one sensor, drawn in that order."""
+    bias = bias_series(noise, model, n, dt_s, rng)
+    white = rng.standard_normal((n, 3)) * noise.noise_std
+    if noise.turn_on_bias_std > 0.0:
+        bias = bias + turn_on.standard_normal(3) * noise.turn_on_bias_std
+    return AxisNoise(bias, white)
 
 
 @dataclass(frozen=True)
@@ -69,6 +89,35 @@ class SensorStreams:
     gyro: np.random.Generator
     mag: np.random.Generator
     gps: np.random.Generator
+    turn_on_bias: np.random.Generator
+    vibration: np.random.Generator
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Every sensor error of a flight, drawn before it flies."""
+
+    accel: AxisNoise
+    gyro: AxisNoise
+    mag: AxisNoise
+    gps_every: int  # a fix every this many steps, from step 0
+    gps_p: FloatArray  # (M, 3) [m]
+    gps_v: FloatArray  # (M, 3) [m/s]
+    rotor_phase0: FloatArray  # (4,) imbalance phase of each rotor at t = 0 [rad]
+
+
+def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) -> SensorNoise:
+    """Draw the errors of ``n`` samples (same draws, in the same order, as the paper runs)."""
+    model = cfg.bias_model
+    accel = axis_noise(cfg.accel, model, n, dt_s, streams.accel, streams.turn_on_bias)
+    gyro = axis_noise(cfg.gyro, model, n, dt_s, streams.gyro, streams.turn_on_bias)
+    mag = axis_noise(cfg.mag, model, n, dt_s, streams.mag, streams.turn_on_bias)
+    every = max(1, int(round(1.0 / (cfg.gps.rate_hz * dt_s))))
+    m = len(range(0, n, every))
+    gps_p = streams.gps.standard_normal((m, 3)) * cfg.gps.position_std_m
+    gps_v = streams.gps.standard_normal((m, 3)) * cfg.gps.velocity_std_m_s
+    phase0 = streams.vibration.uniform(0.0, 2 * np.pi, 4)
+    return SensorNoise(accel, gyro, mag, every, gps_p, gps_v, phase0)
 
 
 @dataclass(frozen=True)
@@ -83,6 +132,81 @@ class Measurements:
     gps_v_W: FloatArray  # (M, 3) [m s^-1]
 
 
+#: spin direction of rotors 1-4 seen from above (dynamics: 1 and 3 counter-clockwise)
+SPIN = np.array([1.0, -1.0, 1.0, -1.0])
+
+
+class SensorModel:
+    """Samples the sensors one step at a time on pre-drawn noise, and keeps what it measured.
+
+    Call :meth:`sample_motion` (gyro, magnetometer, GPS: they depend on the state only) and then
+    :meth:`sample_accel` (the specific force also depends on the motor forces of the step) once
+    per step, in step order; :meth:`measurements` returns the whole record.
+    """
+
+    def __init__(
+        self, cfg: SensorsConfig, vibration: VibrationConfig, noise: SensorNoise, n: int,
+        dt_s: float,
+    ) -> None:  # fmt: skip
+        self.cfg, self.vib, self.noise, self.dt_s = cfg, vibration, noise, dt_s
+        self.field_W = np.asarray(cfg.mag_field_W_mG)
+        self.gyro = np.empty((n, 3))
+        self.mag = np.empty((n, 3))
+        self.accel = np.empty((n, 3))
+        self.gps_index = np.arange(0, n, noise.gps_every)
+        self.gps_p = np.empty((len(self.gps_index), 3))
+        self.gps_v = np.empty((len(self.gps_index), 3))
+        self.phase = noise.rotor_phase0.copy()
+
+    def _vibration(self, amplitude: float) -> FloatArray:
+        """The rotors' summed in-plane imbalance vector at the current phases."""
+        if amplitude == 0.0:
+            return np.zeros(3)
+        return np.array(
+            [np.sum(np.cos(self.phase)), np.sum(SPIN * np.sin(self.phase)), 0.0]
+        ) * (amplitude / 4.0)  # fmt: skip
+
+    def sample_motion(
+        self, k: int, omega_B: FloatArray, R_WB: FloatArray, p_W: FloatArray, v_W: FloatArray
+    ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray] | None]:
+        """Gyro [rad/s], magnetometer [mG] and (GPS position, velocity) or None at step ``k``."""
+        n = self.noise
+        gyro_true = omega_B + self._vibration(self.vib.gyro_amplitude_rad_s)
+        self.gyro[k] = gyro_true + n.gyro.bias[k] + n.gyro.white[k]
+        field_B = np.einsum("ji,j->i", R_WB, self.field_W)
+        self.mag[k] = field_B + n.mag.bias[k] + n.mag.white[k]
+        fix = None
+        if k % n.gps_every == 0:
+            j = k // n.gps_every
+            self.gps_p[j] = p_W + n.gps_p[j]
+            self.gps_v[j] = v_W + n.gps_v[j]
+            fix = (self.gps_p[j], self.gps_v[j])
+        return self.gyro[k], self.mag[k], fix
+
+    def sample_accel(self, k: int, specific_force_B: FloatArray, rotor_speed: FloatArray) -> None:
+        """Accelerometer at step ``k`` [m/s²]; then advance the rotor phases over the step."""
+        n = self.noise
+        f = specific_force_B + self._vibration(self.vib.accel_amplitude_m_s2)
+        self.accel[k] = f + n.accel.bias[k] + n.accel.white[k]
+        self.phase = self.phase + rotor_speed * self.dt_s
+
+    def measurements(self) -> Measurements:
+        n = self.noise
+        return Measurements(
+            SensorErrors(n.accel.bias, self.accel), SensorErrors(n.gyro.bias, self.gyro),
+            SensorErrors(n.mag.bias, self.mag), self.gps_index, self.gps_p, self.gps_v,
+        )  # fmt: skip
+
+
+def measure(
+    true: FloatArray, noise: NoiseConfig, model: str, dt_s: float, rng: np.random.Generator
+) -> SensorErrors:
+    """Corrupt a true (N, 3) signal sampled every ``dt_s`` with bias and white noise."""
+    true = np.asarray(true, dtype=np.float64)
+    e = axis_noise(noise, model, len(true), dt_s, rng, rng)
+    return SensorErrors(e.bias, true + e.bias + e.white)
+
+
 def simulate_sensors(
     cfg: SensorsConfig,
     dt_s: float,
@@ -92,8 +216,9 @@ def simulate_sensors(
     p_W: FloatArray,
     v_W: FloatArray,
     streams: SensorStreams,
+    vibration: VibrationConfig | None = None,
 ) -> Measurements:
-    """Measure a flight sampled every ``dt_s``.
+    """Measure a whole recorded flight sampled every ``dt_s`` (rotors at rest for vibration).
 
     Parameters
     ----------
@@ -104,14 +229,10 @@ def simulate_sensors(
     p_W, v_W : (N, 3)
         True position [m] and velocity [m s^-1]; GPS samples them at ``cfg.gps.rate_hz``.
     """
-    model = cfg.bias_model
-    accel = measure(specific_force_B, cfg.accel, model, dt_s, streams.accel)
-    gyro = measure(omega_B, cfg.gyro, model, dt_s, streams.gyro)
-    field_B = np.einsum("nji,j->ni", R_WB, np.asarray(cfg.mag_field_W_mG))
-    mag = measure(field_B, cfg.mag, model, dt_s, streams.mag)
-    every = max(1, int(round(1.0 / (cfg.gps.rate_hz * dt_s))))
-    idx = np.arange(0, len(p_W), every)
-    rng = streams.gps
-    gps_p = p_W[idx] + rng.standard_normal((len(idx), 3)) * cfg.gps.position_std_m
-    gps_v = v_W[idx] + rng.standard_normal((len(idx), 3)) * cfg.gps.velocity_std_m_s
-    return Measurements(accel, gyro, mag, idx, gps_p, gps_v)
+    n = len(p_W)
+    vib = vibration or VibrationConfig(0.0, 0.0)
+    model = SensorModel(cfg, vib, draw_noise(cfg, n, dt_s, streams), n, dt_s)
+    for k in range(n):
+        model.sample_motion(k, omega_B[k], R_WB[k], p_W[k], v_W[k])
+        model.sample_accel(k, specific_force_B[k], np.zeros(4))
+    return model.measurements()

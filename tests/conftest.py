@@ -6,18 +6,29 @@ import dataclasses
 
 import pytest
 
-from pipeline.config import Config, load_config
+from pipeline.config import CONFIG_DIR, Config, load_config
+
+PAPER_CONFIG = CONFIG_DIR / "paper.yaml"
 
 
 @pytest.fixture(scope="session")
 def cfg() -> Config:
+    """The default config: the realistic flight."""
     return load_config()
+
+
+@pytest.fixture(scope="session")
+def paper_cfg() -> Config:
+    """The paper's idealised conditions (``configs/paper.yaml``)."""
+    return load_config(PAPER_CONFIG)
 
 
 def noise_free(cfg: Config) -> Config:
     """``cfg`` with every sensor's noise and bias set to zero."""
     s = cfg.sensors
-    zero = {"noise_std": 0.0, "bias_drift": 0.0, "initial_bias_max_frac": 0.0}
+    zero = {
+        "noise_std": 0.0, "bias_drift": 0.0, "initial_bias_max_frac": 0.0, "turn_on_bias_std": 0.0
+    }  # fmt: skip
     sensors = dataclasses.replace(
         s,
         accel=dataclasses.replace(s.accel, **zero),

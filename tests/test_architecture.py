@@ -39,20 +39,22 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.dynamics",
             "pipeline.sensors",
             "pipeline.trajectories",
-            "pipeline.flight",
             "pipeline.controllers",
+            "pipeline.wind",
+            "pipeline.motors",
         ),
     ),  # fmt: skip
     ("vision", 2, ("pipeline.vision",)),
     ("estimators", 2, ("pipeline.estimators",)),
-    ("files", 3, ("pipeline.files",)),
-    ("report", 4, ("pipeline.report",)),
+    ("closed_loop", 3, ("pipeline.flight",)),  # the flight: simulation + the onboard filter
+    ("files", 4, ("pipeline.files",)),
+    ("report", 5, ("pipeline.report",)),
     (
         "rl",
-        5,
+        6,
         ("pipeline.envs", "pipeline.controllers.ppo_train", "pipeline.controllers.validation"),
     ),
-    ("stages", 6, ("pipeline.stages", "pipeline.cli", "pipeline.__main__")),
+    ("stages", 7, ("pipeline.stages", "pipeline.cli", "pipeline.__main__")),
 ]
 #: peer imports allowed inside rank 2: (importer layer, imported module prefix)
 PEER_EXCEPTIONS = {("estimators", "pipeline.vision.poses")}
@@ -60,7 +62,7 @@ PEER_EXCEPTIONS = {("estimators", "pipeline.vision.poses")}
 CONFINED = {"torch": {"rl"}, "gymnasium": {"rl"}, "stable_baselines3": {"rl"}}
 FORBIDDEN_EVERYWHERE = {"bpy", "mathutils", "bmesh"}  # Blender: only blender/
 #: modules that are pure computation: no file system, no subprocess, no plotting
-PURE_LAYERS = {"maths", "simulation", "vision", "estimators"}
+PURE_LAYERS = {"maths", "simulation", "vision", "estimators", "closed_loop"}
 IMPURE_STDLIB = {"subprocess", "tempfile", "shutil", "matplotlib", "yaml"}
 
 

@@ -5,9 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from pipeline.estimators.common import SensorLog
 from pipeline.estimators.conventional import mems_model, run_conventional, triad, triad_quat
 from pipeline.files.rundir import RunPaths, read_groundtruth
 from pipeline.files.sensorlog import read_sensor_log
+from pipeline.flight import fly
 from pipeline.geometry import euler321_to_quat, quat_angle_rad, quat_normalize, quat_to_rotmat
 from pipeline.stages.simulate import simulate
 from tests.conftest import noise_free
@@ -44,17 +46,33 @@ def run_noise_free(cfg, tmp_path, traj, rate_hz=100.0, gain=0.0):
 
 
 @pytest.mark.parametrize("gain", [0.0, 0.02])
-def test_conventional_tracks_truth_noise_free(cfg, tmp_path, gain):
+def test_conventional_tracks_truth_noise_free(paper_cfg, tmp_path, gain):
     # Hover: exact. Survey (gentle): Euler integration error of a few mm over 10 s.
-    assert run_noise_free(cfg, tmp_path, "hover", gain=gain) == (0.0, 0.0)
-    p_err, q_err = run_noise_free(cfg, tmp_path, "survey", gain=0.0)
+    assert run_noise_free(paper_cfg, tmp_path, "hover", gain=gain) == (0.0, 0.0)
+    p_err, q_err = run_noise_free(paper_cfg, tmp_path, "survey", gain=0.0)
     assert p_err < 0.01 and q_err < 1e-3
 
 
+def test_previous_accel_sample_is_the_force_over_the_step(paper_cfg):
+    # Noise-free survey: the sample stamped k-1 (the force applied over k-1 → k, rotated at the
+    # step's mid attitude) halves the velocity error of the paper's sample k, one step late.
+    c = noise_free(paper_cfg)
+    f = fly(c, "survey", progress=False)
+    s = f.sensors
+    log = SensorLog(f.t_ns, s.gyro.measured, s.accel.measured, s.mag.measured,
+                    f.t_ns[s.gps_index], s.gps_p_W, s.gps_v_W)  # fmt: skip
+    err = {}
+    for previous in (False, True):
+        m = dataclasses.replace(mems_model(c), triad_gain=0.0, accel_previous=previous)
+        e = run_conventional(m, log, f.X[0, :3], f.X[0, 3:6], f.X[0, 6:10])
+        err[previous] = np.abs(e.v_W - f.X[:, 3:6]).max()
+    assert err[True] < 0.6 * err[False], err
+
+
 @pytest.mark.slow
-def test_conventional_integration_error_is_first_order(cfg, tmp_path):
+def test_conventional_integration_error_is_first_order(paper_cfg, tmp_path):
     # An aggressive random start: eqs. 8-10 are explicit Euler, so the error halves with Δt.
-    errs = [run_noise_free(cfg, tmp_path, "random", rate) for rate in (100.0, 200.0, 400.0)]
+    errs = [run_noise_free(paper_cfg, tmp_path, "random", r) for r in (100.0, 200.0, 400.0)]
     p = np.array([e[0] for e in errs])
     q = np.array([e[1] for e in errs])
     assert np.all(np.abs(p[:-1] / p[1:] - 2.0) < 0.15), p

@@ -36,14 +36,14 @@ def with_vision_noise(cfg: Config, pos_m: float, att_rad: float) -> Config:
     return dataclasses.replace(cfg, estimators=dataclasses.replace(e, synthetic_vision=sv))
 
 
-def test_hybrid_replaces_exactly_on_found_frames(cfg, hover_run):
+def test_hybrid_replaces_exactly_on_found_frames(paper_cfg, hover_run):
     _, gt, log, frame_t = hover_run
-    vis = synthesize_vision_poses(cfg, gt, frame_t, np.random.default_rng(3))
+    vis = synthesize_vision_poses(paper_cfg, gt, frame_t, np.random.default_rng(3))
     found = vis.found.copy()
     found[1::3] = False  # some frames without the board
     vis = dataclasses.replace(vis, found=found)
     x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
-    model = mems_model(cfg)
+    model = mems_model(paper_cfg)
     est = run_hybrid(model, log, vis, *x0)
     steps = frame_steps(log.timestamps_ns, vis.timestamps_ns)
     for j, k in enumerate(steps):
@@ -78,15 +78,15 @@ def test_frame_off_the_imu_clock_is_refused():
         frame_steps(np.arange(10) * 10, np.array([0, 15]))
 
 
-def test_ekf_converges_to_truth_on_noise_free_data(cfg, tmp_path):
-    quiet = with_vision_noise(noise_free(cfg), 0.0, 0.0)
+def test_ekf_converges_to_truth_on_noise_free_data(paper_cfg, tmp_path):
+    quiet = with_vision_noise(noise_free(paper_cfg), 0.0, 0.0)
     d = tmp_path / "quiet"
     simulate(quiet, "hover", d, 6.0, progress=False)
     paths = RunPaths(d)
     gt, log = read_groundtruth(paths), read_sensor_log(paths)
     vis = synthesize_vision_poses(quiet, gt, read_cam_index(paths.cam)[0], np.random.default_rng(0))
     # The filter keeps the noisy default model; it starts 0.3 m, 0.2 m/s and 0.05 rad off.
-    model = dataclasses.replace(ekf_model(cfg, True), truth_init_std=(0.5, 0.5, 0.1))
+    model = dataclasses.replace(ekf_model(paper_cfg, True), truth_init_std=(0.5, 0.5, 0.1))
     q0 = quat_mul(gt.q_WB[0], quat_from_rotvec([0.03, -0.02, 0.05]))
     res = run_ekf(model, log, vis, gt.p_W[0] + [0.3, -0.2, 0.1], gt.v_W[0] + 0.2, q0)
     e = res.estimate
@@ -145,13 +145,18 @@ def test_ekf_nees_is_consistent_monte_carlo(cfg):
     assert 0.8 * dof < avg.mean() < 1.2 * dof
 
 
-def test_ekf_gates_a_vision_outlier(cfg):
-    log, vis = stationary_log(cfg, 200, np.random.default_rng(7))
+def test_ekf_gates_a_vision_outlier(paper_cfg):
+    log, vis = stationary_log(paper_cfg, 200, np.random.default_rng(7))
     p = vis.p_WB.copy()
     p[10] += [0.5, 0.0, 0.0]  # a 0.5 m outlier at 1 s
     vis = dataclasses.replace(vis, p_WB=p)
     res = run_ekf(
-        ekf_model(cfg, True), log, vis, np.array([0, 0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0])
+        ekf_model(paper_cfg, True),
+        log,
+        vis,
+        np.array([0, 0, 3.0]),
+        np.zeros(3),
+        np.array([1.0, 0, 0, 0]),
     )
     assert res.n_vision_rejected == 1
     assert np.abs(res.estimate.p_W[:, 0]).max() < 0.02

@@ -11,7 +11,7 @@ from tests.conftest import noise_free
 
 
 def streams(seed):
-    return SensorStreams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
+    return SensorStreams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)))
 
 
 def flight_at_rest(n, attitude=(0.2, -0.4, 1.0)):
@@ -36,7 +36,9 @@ def test_sensor_at_rest_reads_rotated_gravity_and_field(cfg):
 
 
 def test_white_noise_std_matches_config():
-    noise = NoiseConfig(noise_std=0.1, bias_drift=0.0, initial_bias_max_frac=0.0)
+    noise = NoiseConfig(
+        noise_std=0.1, bias_drift=0.0, initial_bias_max_frac=0.0, turn_on_bias_std=0.0
+    )
     rng = np.random.default_rng(1)
     e = measure(np.zeros((200_000, 3)), noise, "random_walk", 0.01, rng)
     std = e.measured.std(axis=0)
@@ -47,7 +49,9 @@ def test_white_noise_std_matches_config():
 
 def test_random_walk_bias_grows_as_sqrt_time():
     beta, dt, n, runs = 0.001, 0.01, 3001, 600
-    noise = NoiseConfig(noise_std=0.1, bias_drift=beta, initial_bias_max_frac=0.01)
+    noise = NoiseConfig(
+        noise_std=0.1, bias_drift=beta, initial_bias_max_frac=0.01, turn_on_bias_std=0.0
+    )
     rng = np.random.default_rng(2)
     end = np.array([bias_series(noise, "random_walk", n, dt, rng)[[0, -1]] for _ in range(runs)])
     drift = end[:, 1] - end[:, 0]  # (runs, 3)
@@ -59,7 +63,9 @@ def test_random_walk_bias_grows_as_sqrt_time():
 
 
 def test_per_step_bias_is_the_papers_linear_ramp():
-    noise = NoiseConfig(noise_std=0.1, bias_drift=0.001, initial_bias_max_frac=0.01)
+    noise = NoiseConfig(
+        noise_std=0.1, bias_drift=0.001, initial_bias_max_frac=0.01, turn_on_bias_std=0.0
+    )
     b = bias_series(noise, "per_step", 3001, 0.01, np.random.default_rng(3))
     steps = np.diff(b, axis=0)
     assert np.allclose(np.abs(steps), 0.001)

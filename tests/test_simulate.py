@@ -49,10 +49,10 @@ def test_same_seed_same_bytes_other_seed_other_data(cfg, tmp_path):
         assert a[name] != c[name], name
 
 
-def test_hover_starts_and_stays_at_setpoint(cfg, tmp_path):
-    simulate(cfg, "hover", tmp_path / "h", 5.0, progress=False)
+def test_hover_starts_and_stays_at_setpoint(paper_cfg, tmp_path):
+    simulate(paper_cfg, "hover", tmp_path / "h", 5.0, progress=False)
     gt = read_groundtruth(RunPaths(tmp_path / "h"))
-    err = np.linalg.norm(gt.p_W - [0, 0, cfg.sim.altitude_m], axis=1)
+    err = np.linalg.norm(gt.p_W - [0, 0, paper_cfg.sim.altitude_m], axis=1)
     assert err.max() < 0.01
 
 

@@ -45,8 +45,8 @@ def _draw_run(cfg: Config, run: Path) -> RunPaths:
 
 
 @pytest.fixture
-def run(cfg: Config, tmp_path: Path) -> RunPaths:
-    return _draw_run(cfg, tmp_path / "run")
+def run(paper_cfg: Config, tmp_path: Path) -> RunPaths:
+    return _draw_run(paper_cfg, tmp_path / "run")
 
 
 def test_detect_then_evaluate_equals_evaluate_frames(run: RunPaths, tmp_path: Path, capsys) -> None:

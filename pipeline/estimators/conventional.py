@@ -9,12 +9,17 @@ Choices the paper leaves open, made here:
   the vehicle does not accelerate, so a TRIAD sample is used only when the measured specific
   force is within ``triad_accel_gate`` (relative) of g; a small α keeps eq. 10's smoothness while
   TRIAD bounds its drift.
-- **Which sample eq. 8 uses.** The step from k-1 to k uses the samples stamped k (the newest
-  one available when the estimate for k is formed), as the paper's ``Ẍ_k``.
+- **Which sample eq. 8 uses** (``accel_sample``). A sample stamped t_k is the specific force
+  of the motor forces applied from t_k, so the step from k-1 to k integrates the sample stamped
+  k-1 (``previous``, the default, as the ``ekf``). The paper's ``Ẍ_k`` reads as the sample
+  stamped k (``current``, kept by ``configs/paper.yaml``): one step late, which under a changing
+  thrust puts a bias of ``ȧ Δt`` on the integrated velocity. TRIAD always takes the sample of
+  step k with the magnetometer sample it is paired with.
 - **Gravity.** An accelerometer measures specific force, so eq. 7 is ``Ẍ = R_b^I A - G e_z``.
-- **Initial state.** The integrators start from the true initial position, velocity and
-  attitude (the paper's simulation starts from the known initial state; a random start is
-  usually a manoeuvre, where TRIAD's gravity assumption fails); nothing else comes from the truth.
+- **Initial state** (``estimators.ekf.initialisation``, shared by every estimator): ``truth``
+  starts the integrators from the true p0, v0, q0 (the paper's simulation starts from the known
+  state); ``sensors`` (the default) from :func:`cold_start`: TRIAD of the first accelerometer
+  and magnetometer samples and the first GPS fix, as a vehicle does that knows nothing else.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.config import Config
+from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.geometry import FloatArray, rotmat_to_quat
 
@@ -71,6 +77,7 @@ class MemsModel:
     mag_field_W_mG: FloatArray  # (3,)
     triad_gain: float
     triad_accel_gate: float  # use TRIAD only if | |a| - g | <= gate * g
+    accel_previous: bool = True  # step k-1 → k integrates sample k-1 (else sample k, the paper)
 
     @functools.cached_property
     def triad_frame_W(self) -> list[list[float]]:
@@ -121,10 +128,13 @@ def _triad_quat_fast(
 
 
 def mems_step(
-    model: MemsModel, prev: MemsState, gyro_B: FloatArray, accel_B: FloatArray, mag_B: FloatArray
-) -> MemsState:
+    model: MemsModel, prev: MemsState, gyro_B: FloatArray, accel_B: FloatArray, mag_B: FloatArray,
+    accel_step_B: FloatArray | None = None,
+) -> MemsState:  # fmt: skip
     """One step of paper eqs. 7-10 from ``prev`` (step k-1) with the samples of step k.
 
+    ``accel_step_B``: the specific force integrated over the step (default ``accel_B``, the
+    paper's reading; :func:`run_conventional` passes sample k-1 under ``accel_previous``).
     Scalar arithmetic throughout: this is the estimator's per-step hot path.
     """
     dt = model.dt_s
@@ -146,10 +156,25 @@ def mems_step(
         w, x, y, z = (w + a * (tw - w), x + a * (tx - x), y + a * (ty - y), z + a * (tz - z))
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
+    rw, rx, ry, rz = w, x, y, z  # the attitude the force is rotated with
+    if accel_step_B is not None:  # the force over the step, at the step's mid attitude
+        ax, ay, az = accel_step_B.tolist()
+        rw, rx, ry, rz = w + q0, x + q1, y + q2, z + q3
+        n = math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        rw, rx, ry, rz = rw / n, rx / n, ry / n, rz / n
     # eq. 7: rotate the specific force to W and remove gravity.
-    awx = (1 - 2 * (y * y + z * z)) * ax + 2 * (x * y - w * z) * ay + 2 * (x * z + w * y) * az
-    awy = 2 * (x * y + w * z) * ax + (1 - 2 * (x * x + z * z)) * ay + 2 * (y * z - w * x) * az
-    awz = 2 * (x * z - w * y) * ax + 2 * (y * z + w * x) * ay + (1 - 2 * (x * x + y * y)) * az - g
+    awx = (
+        (1 - 2 * (ry * ry + rz * rz)) * ax + 2 * (rx * ry - rw * rz) * ay
+        + 2 * (rx * rz + rw * ry) * az
+    )  # fmt: skip
+    awy = (
+        2 * (rx * ry + rw * rz) * ax + (1 - 2 * (rx * rx + rz * rz)) * ay
+        + 2 * (ry * rz - rw * rx) * az
+    )  # fmt: skip
+    awz = (
+        2 * (rx * rz - rw * ry) * ax + 2 * (ry * rz + rw * rx) * ay
+        + (1 - 2 * (rx * rx + ry * ry)) * az - g
+    )  # fmt: skip
     vx, vy, vz = prev.v_W.tolist()
     px, py, pz = prev.p_W.tolist()
     vx, vy, vz = vx + awx * dt, vy + awy * dt, vz + awz * dt  # eq. 8
@@ -174,9 +199,31 @@ def run_conventional(
     state = MemsState(np.asarray(p0_W, float), np.asarray(v0_W, float), np.asarray(q0_WB, float))
     P[0], V[0], Q[0] = state.p_W, state.v_W, state.q_WB
     for k in range(1, n):
-        state = mems_step(model, state, log.gyro_B[k], log.accel_B[k], log.mag_B[k])
+        state = mems_step(model, state, *step_samples(model, log, k))
         P[k], V[k], Q[k] = state.p_W, state.v_W, state.q_WB
     return Estimate(log.timestamps_ns.copy(), P, Q, V)
+
+
+def step_samples(
+    model: MemsModel, log: SensorLog, k: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+    """The samples :func:`mems_step` takes for the step k-1 → k (gyro, accel, mag, integrated)."""
+    a_step = log.accel_B[k - 1] if model.accel_previous else None
+    return log.gyro_B[k], log.accel_B[k], log.mag_B[k], a_step
+
+
+def cold_start(model: MemsModel, log: SensorLog) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """p0, v0, q0 from the sensors alone: the first GPS fix (zeros without one) and TRIAD.
+
+    Raises
+    ------
+    InputError
+        No GPS fix at the first IMU sample.
+    """
+    if not len(log.gps_timestamps_ns) or log.gps_timestamps_ns[0] != log.timestamps_ns[0]:
+        raise InputError("a cold start needs a GPS fix at the first IMU sample")
+    q0 = triad_quat(model, log.accel_B[0], log.mag_B[0])
+    return log.gps_p_W[0].copy(), log.gps_v_W[0].copy(), q0
 
 
 def mems_model(cfg: Config) -> MemsModel:
@@ -184,5 +231,5 @@ def mems_model(cfg: Config) -> MemsModel:
     c = cfg.estimators.conventional
     return MemsModel(
         cfg.sim.dt_s, cfg.vehicle.gravity_m_s2, np.asarray(cfg.sensors.mag_field_W_mG, float),
-        c.triad_gain, c.triad_accel_gate,
+        c.triad_gain, c.triad_accel_gate, c.accel_sample == "previous",
     )  # fmt: skip

@@ -56,12 +56,13 @@ sensor model's initial bias (uniform in ±frac σ: std frac σ / √3). No updat
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import chi2
 
-from pipeline.config import Config
+from pipeline.config import Config, NoiseConfig
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.estimators.conventional import triad
 from pipeline.estimators.hybrid import frame_steps
@@ -105,6 +106,7 @@ class EkfModel:
     vision_reference_rms_px: float
     gate_probability: float  # 1.0 disables the gate
     initialisation: str  # "truth" or "sensors"
+    triad_attitude_std_rad: float  # P0 attitude std of a TRIAD start [rad]
     use_vision: bool
     use_gps: bool
     use_magnetometer: bool
@@ -126,8 +128,9 @@ def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) 
     def rw(beta: float) -> float:  # random-walk density [unit/√s]
         return beta if s.bias_model == "random_walk" else beta / np.sqrt(dt)
 
-    def b0(n: object) -> float:
-        return float(n.initial_bias_max_frac * n.noise_std / np.sqrt(3.0)) + 1e-9  # type: ignore[attr-defined]
+    def b0(n: NoiseConfig) -> float:  # uniform ±frac σ (std frac σ / √3) plus the turn-on σ
+        uniform = n.initial_bias_max_frac * n.noise_std / np.sqrt(3.0)
+        return float(np.hypot(uniform, n.turn_on_bias_std)) + 1e-9
 
     return EkfModel(
         dt_s=dt,
@@ -149,6 +152,7 @@ def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) 
         vision_reference_rms_px=e.vision_reference_rms_px,
         gate_probability=e.gate_probability,
         initialisation=e.initialisation,
+        triad_attitude_std_rad=e.triad_attitude_std_rad,
         use_vision=use_vision,
         use_gps=e.use_gps or not use_vision,
         use_magnetometer=e.use_magnetometer,
@@ -333,26 +337,111 @@ def initial_state(
             R0 = triad(
                 log.accel_B[0], log.mag_B[0], np.array([0.0, 0.0, 1.0]), model.mag_field_W_mG
             )
-            q0, sd_th = rotmat_to_quat(R0), 0.1
+            q0, sd_th = rotmat_to_quat(R0), model.triad_attitude_std_rad
             p0, sd_p = (log.gps_p_W[0].copy(), model.gps_position_std_m) if has_gps0 else (z3, 10.0)
-    sd = np.concatenate(
-        [
-            np.full(3, sd_p),
-            np.full(3, sd_v),
-            np.full(3, sd_th),
-            np.full(3, model.gyro_bias0_std),
-            np.full(3, model.accel_bias0_std),
-            np.full(3, model.mag_bias0_std),
-        ]
-    )
+    sd = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th), bias_std(model)])
     x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy())
     return x, np.diag(sd**2)
+
+
+def bias_std(model: EkfModel) -> FloatArray:
+    """(9,) initial std of the gyro, accelerometer and magnetometer biases (P0's bias blocks)."""
+    return np.repeat([model.gyro_bias0_std, model.accel_bias0_std, model.mag_bias0_std], 3)
 
 
 def _gate(model: EkfModel, dof: int) -> float:
     if model.gate_probability >= 1.0:
         return float("inf")
     return float(chi2.ppf(model.gate_probability, dof))
+
+
+@dataclass(frozen=True)
+class StepMeasurements:
+    """What reaches the filter at one IMU step k > 0 (the propagation's samples and updates)."""
+
+    gyro_prev_B: FloatArray  # (3,) sample k-1 [rad/s]
+    gyro_B: FloatArray  # (3,) sample k [rad/s]
+    accel_prev_B: FloatArray  # (3,) sample k-1 [m/s²]: the force that acts over k-1 → k
+    mag_B: FloatArray | None  # (3,) sample k [mG]
+    gps: tuple[FloatArray, FloatArray] | None = None  # (p_W [m], v_W [m/s]) stamped k
+    vision: tuple[FloatArray, FloatArray, FloatArray] | None = None  # (p_WB, q_WB, Σ (6, 6))
+
+
+@dataclass
+class UpdateCounts:
+    """How many measurements the filter used and rejected (mutable tallies of one run)."""
+
+    vision_used: int = 0
+    vision_rejected: int = 0
+    gps_used: int = 0
+    gps_rejected: int = 0
+    mag_rejected: int = 0
+
+
+class Ekf:
+    """The filter's fixed matrices, and one step of it (:meth:`step`), online or offline.
+
+    The state lives outside (``x``, ``P``), so the same object runs a whole log
+    (:func:`run_ekf`) or a step at a time inside the simulation loop (:mod:`pipeline.flight`).
+    """
+
+    def __init__(self, model: EkfModel) -> None:
+        self.model = model
+        self.g3, self.g6 = _gate(model, 3), _gate(model, 6)
+        self.q_diag = process_noise(model)
+        self.H_vis = np.zeros((6, N_ERR))
+        self.H_vis[0:3, P_] = np.eye(3)
+        self.H_vis[3:6, TH] = np.eye(3)
+        self.H_gps = np.zeros((6, N_ERR))
+        self.H_gps[0:3, P_] = np.eye(3)
+        self.H_gps[3:6, V_] = np.eye(3)
+        self.R_gps = np.diag(
+            [model.gps_position_std_m**2] * 3 + [model.gps_velocity_std_m_s**2] * 3
+        )
+        self.R_mag = np.eye(3) * model.mag_std**2
+        self.H_mag = np.zeros((3, N_ERR))
+        self.H_mag[:, BM] = np.eye(3)
+
+    def step(
+        self, x: NominalState, P: FloatArray, z: StepMeasurements, counts: UpdateCounts
+    ) -> tuple[NominalState, FloatArray]:
+        """Propagate from step k-1 to k, then apply the step's magnetometer, GPS and vision.
+
+        A cold-started filter (``initialisation: sensors``) takes its first vision pose without
+        the gate: it is what pins down the TRIAD attitude and the GPS position.
+        """
+        model = self.model
+        gyro = 0.5 * (z.gyro_prev_B + z.gyro_B)
+        x, P = propagate(model, x, P, gyro, z.accel_prev_B, self.q_diag)
+        if model.use_magnetometer and z.mag_B is not None:
+            m_B = quat_to_rotmat(x.q_WB).T @ model.mag_field_W_mG
+            self.H_mag[:, TH] = skew(m_B)
+            r = z.mag_B - (m_B + x.b_m)
+            x, P, ok = update(x, P, r, self.H_mag, self.R_mag, self.g3)
+            counts.mag_rejected += not ok
+        if model.use_gps and z.gps is not None:
+            r = np.concatenate([z.gps[0] - x.p_W, z.gps[1] - x.v_W])
+            x, P, ok = update(x, P, r, self.H_gps, self.R_gps, self.g6)
+            counts.gps_used += ok
+            counts.gps_rejected += not ok
+        if model.use_vision and z.vision is not None:
+            p_z, q_z, R_vis = z.vision
+            cold = model.initialisation == "sensors" and counts.vision_used == 0
+            r = np.concatenate([p_z - x.p_W, attitude_residual(x.q_WB, q_z)])
+            x, P, ok = update(x, P, r, self.H_vis, R_vis, float("inf") if cold else self.g6)
+            counts.vision_used += ok
+            counts.vision_rejected += not ok
+        return x, P
+
+
+def fixed_vision_covariance(model: EkfModel, reproj_rms_px: float) -> FloatArray:
+    """Per-axis vision covariance (6, 6) of ``vision_covariance: fixed`` (module docstring)."""
+    rms = float(reproj_rms_px)
+    scale = max(1.0, rms / model.vision_reference_rms_px) if np.isfinite(rms) else 1.0
+    return np.diag(
+        [(model.vision_position_std_m * scale) ** 2] * 3
+        + [(model.vision_attitude_std_rad * scale) ** 2] * 3
+    )
 
 
 def run_ekf(
@@ -363,6 +452,7 @@ def run_ekf(
     v0_W: FloatArray,
     q0_WB: FloatArray,
     vision_cov: FloatArray | None = None,
+    initial: tuple[NominalState, FloatArray] | None = None,
 ) -> EkfResult:
     """Run the filter over a whole sensor log.
 
@@ -374,6 +464,8 @@ def run_ekf(
         Per-frame covariance of the vision pose error (δp [m], δθ [rad]); else the model's σ.
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
+    initial : (NominalState, (18, 18)), optional
+        Start from this state and covariance instead (the onboard filter's start, to replay it).
 
     Returns
     -------
@@ -381,7 +473,10 @@ def run_ekf(
         Estimate on the IMU clock, with the covariance after each step's updates.
     """
     n = len(log.timestamps_ns)
-    x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB))
+    if initial is None:
+        x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB))
+    else:
+        x, P = initial
     vis_at = np.full(n, -1, dtype=np.int64)
     if model.use_vision and vision is not None:
         steps = frame_steps(log.timestamps_ns, vision.timestamps_ns)
@@ -391,68 +486,58 @@ def run_ekf(
         gps_at[frame_steps(log.timestamps_ns, log.gps_timestamps_ns)] = np.arange(
             len(log.gps_timestamps_ns)
         )
-    g3, g6 = _gate(model, 3), _gate(model, 6)
-    q_diag = process_noise(model)
-    H_vis = np.zeros((6, N_ERR))
-    H_vis[0:3, P_] = np.eye(3)
-    H_vis[3:6, TH] = np.eye(3)
-    H_gps = np.zeros((6, N_ERR))
-    H_gps[0:3, P_] = np.eye(3)
-    H_gps[3:6, V_] = np.eye(3)
-    R_gps = np.diag([model.gps_position_std_m**2] * 3 + [model.gps_velocity_std_m_s**2] * 3)
-    R_mag = np.eye(3) * model.mag_std**2
-    H_mag = np.zeros((3, N_ERR))
-    H_mag[:, BM] = np.eye(3)
+    ekf = Ekf(model)
+    counts = UpdateCounts()
     out_p = np.empty((n, 3))
     out_v = np.empty((n, 3))
     out_q = np.empty((n, 4))
     out_b = np.empty((n, 9))
     out_P = np.empty((n, N_ERR, N_ERR))
-    used = {"vision": 0, "gps": 0}
-    rejected = {"vision": 0, "gps": 0, "mag": 0}
     for k in range(n):
         if k > 0:
-            gyro = 0.5 * (log.gyro_B[k - 1] + log.gyro_B[k])
-            accel = log.accel_B[k - 1]
-            x, P = propagate(model, x, P, gyro, accel, q_diag)
-            if model.use_magnetometer:
-                m_B = quat_to_rotmat(x.q_WB).T @ model.mag_field_W_mG
-                H_mag[:, TH] = skew(m_B)
-                r = log.mag_B[k] - (m_B + x.b_m)
-                x, P, ok = update(x, P, r, H_mag, R_mag, g3)
-                rejected["mag"] += not ok
-            j = gps_at[k]
-            if j >= 0:
-                r = np.concatenate([log.gps_p_W[j] - x.p_W, log.gps_v_W[j] - x.v_W])
-                x, P, ok = update(x, P, r, H_gps, R_gps, g6)
-                used["gps"] += ok
-                rejected["gps"] += not ok
-            j = vis_at[k]
-            if j >= 0 and vision is not None and vision_cov is not None:
-                r = np.concatenate(
-                    [vision.p_WB[j] - x.p_W, attitude_residual(x.q_WB, vision.q_WB[j])]
-                )
-                x, P, ok = update(x, P, r, H_vis, vision_cov[j], g6)
-                used["vision"] += ok
-                rejected["vision"] += not ok
-            elif j >= 0 and vision is not None:
-                rms = float(vision.reproj_rms_px[j])
-                scale = max(1.0, rms / model.vision_reference_rms_px) if np.isfinite(rms) else 1.0
-                R_vis = np.diag(
-                    [(model.vision_position_std_m * scale) ** 2] * 3
-                    + [(model.vision_attitude_std_rad * scale) ** 2] * 3
-                )
-                r = np.concatenate(
-                    [vision.p_WB[j] - x.p_W, attitude_residual(x.q_WB, vision.q_WB[j])]
-                )
-                x, P, ok = update(x, P, r, H_vis, R_vis, g6)
-                used["vision"] += ok
-                rejected["vision"] += not ok
+            j, i = gps_at[k], vis_at[k]
+            vis = None
+            if i >= 0 and vision is not None:
+                cov = (
+                    vision_cov[i] if vision_cov is not None
+                    else fixed_vision_covariance(model, vision.reproj_rms_px[i])
+                )  # fmt: skip
+                vis = (vision.p_WB[i], vision.q_WB[i], cov)
+            z = StepMeasurements(
+                log.gyro_B[k - 1], log.gyro_B[k], log.accel_B[k - 1], log.mag_B[k],
+                (log.gps_p_W[j], log.gps_v_W[j]) if j >= 0 else None, vis,
+            )  # fmt: skip
+            x, P = ekf.step(x, P, z, counts)
         out_p[k], out_v[k], out_q[k] = x.p_W, x.v_W, x.q_WB
         out_b[k] = np.concatenate([x.b_g, x.b_a, x.b_m])
         out_P[k] = P
     est = Estimate(log.timestamps_ns.copy(), out_p, out_q, out_v)
     return EkfResult(
-        est, out_P, out_b[:, 0:3], out_b[:, 3:6], out_b[:, 6:9],
-        used["vision"], rejected["vision"], used["gps"], rejected["gps"], rejected["mag"],
+        est, out_P, out_b[:, 0:3], out_b[:, 3:6], out_b[:, 6:9], counts.vision_used,
+        counts.vision_rejected, counts.gps_used, counts.gps_rejected, counts.mag_rejected,
     )  # fmt: skip
+
+
+def steady_state_covariance(
+    model: EkfModel, gps_every_steps: int, duration_s: float = 120.0
+) -> FloatArray:
+    """The covariance (18, 18) a filter without vision settles to in a level hover.
+
+    The filter is run on measurements that agree exactly with its state (zero residuals), so
+    only the covariance recursion acts: what an onboard filter running since before take-off
+    carries. Used to start the onboard ``gps_ekf`` of ``controller.feedback: estimate``.
+    """
+    z3 = np.zeros(3)
+    x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3)
+    sd = np.concatenate([
+        np.full(3, model.gps_position_std_m), np.full(3, model.gps_velocity_std_m_s),
+        np.full(3, model.triad_attitude_std_rad), bias_std(model),
+    ])  # fmt: skip
+    P = np.diag(sd**2)
+    ekf = Ekf(dataclasses.replace(model, use_vision=False, gate_probability=1.0))
+    f = np.array([0.0, 0.0, model.gravity_m_s2])
+    counts = UpdateCounts()
+    for k in range(1, int(round(duration_s / model.dt_s)) + 1):
+        gps = (z3, z3) if k % gps_every_steps == 0 else None
+        x, P = ekf.step(x, P, StepMeasurements(z3, z3, f, model.mag_field_W_mG, gps), counts)
+    return P

@@ -20,8 +20,8 @@ Choices the paper leaves open, made here:
   at that timestamp, i.e. as if detection were instantaneous (offline evaluation). On board the
   result would arrive ``detect_ms + pnp_ms`` later (reported in Table V); the paper's suggestion of
   a second core does not remove that delay.
-- **Initial state** as the conventional estimator: the true p0, v0, q0, unless the frame at t = 0
-  is found, which then replaces p0 and q0.
+- **Initial state** as the conventional estimator (the truth or the sensors' cold start), unless
+  the frame at t = 0 is found, which then replaces p0 and q0.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, SensorLog
-from pipeline.estimators.conventional import MemsModel, MemsState, mems_step
+from pipeline.estimators.conventional import MemsModel, MemsState, mems_step, step_samples
 from pipeline.estimators.vision_input import VisionPoses
 from pipeline.geometry import FloatArray
 
@@ -82,7 +82,7 @@ def run_hybrid(
     state = MemsState(np.asarray(p0_W, float), np.asarray(v0_W, float), np.asarray(q0_WB, float))
     for k in range(n):
         if k > 0:
-            state = mems_step(model, state, log.gyro_B[k], log.accel_B[k], log.mag_B[k])
+            state = mems_step(model, state, *step_samples(model, log, k))
         j = replace_at[k]
         if j >= 0:  # the image's pose replaces the propagated one before the next step
             state = MemsState(vision.p_WB[j].copy(), state.v_W, vision.q_WB[j].copy())

@@ -19,7 +19,7 @@ from pipeline.camera import T_B_C, board_corners_W, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
-from pipeline.estimators.conventional import mems_model, run_conventional
+from pipeline.estimators.conventional import cold_start, mems_model, run_conventional
 from pipeline.estimators.ekf import EkfResult, ekf_model, run_ekf
 from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.vision_input import pnp_pose_covariance
@@ -147,8 +147,9 @@ def run_estimators(
     k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
     if k0 >= len(gt.timestamps_ns) or gt.timestamps_ns[k0] != sensor_log.timestamps_ns[0]:
         raise InputError("the first IMU sample has no ground truth (needed for the initial state)")
-    x0 = (gt.p_W[k0], gt.v_W[k0], gt.q_WB[k0])
     mems = mems_model(cfg)
+    truth0 = (gt.p_W[k0], gt.v_W[k0], gt.q_WB[k0])
+    x0 = truth0 if cfg.estimators.ekf.initialisation == "truth" else cold_start(mems, sensor_log)
     out: dict[str, MethodResult] = {}
     est, s = timed(lambda: run_conventional(mems, sensor_log, *x0))
     out["conventional"] = score("conventional", est, s, gt, cfg)
@@ -167,7 +168,7 @@ def run_estimators(
     width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
         model = ekf_model(cfg, use_vision, width)
-        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *x0, cov))  # type: ignore[misc]
+        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov))  # type: ignore[misc]
         r = score(name, res.estimate, s + (cov_s if use_vision else 0.0), gt, cfg)
         match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
         r.nees = ekf_nees(res, gt, match, conf)
@@ -181,7 +182,34 @@ def run_estimators(
             "final_accel_bias_error_m_s2": _final_bias_error(res.b_a, gt.b_accel_B, match),
         }
         out[name] = r
+    if vision is not None:
+        t_seen = first_sighting_ns(vision)
+        for name in ("hybrid", "ekf"):
+            out[name].extra["time_to_converge_s"] = convergence_time(
+                out[name].estimate, gt, t_seen, cfg.estimators.ekf.converged_position_m
+            )
     return {k: out[k] for k in METHODS if k in out}
+
+
+def first_sighting_ns(vision: VisionPoses) -> int | None:
+    """Timestamp of the first frame in which the board was found (None: never)."""
+    f = np.flatnonzero(vision.found)
+    return int(vision.timestamps_ns[f[0]]) if len(f) else None
+
+
+def convergence_time(
+    est: Estimate, gt: GroundTruth, t_start_ns: int | None, threshold_m: float
+) -> float:
+    """Seconds from ``t_start_ns`` after which the position error stays under ``threshold_m``.
+
+    NaN when the board was never seen or the error is above the threshold at the end.
+    """
+    if t_start_ns is None:
+        return math.nan
+    m = M.match_timestamps(gt.timestamps_ns, est.timestamps_ns, "estimate")
+    t = est.timestamps_ns[m.est_index]
+    err = np.linalg.norm(gt.p_W[m.ref_index] - est.p_W[m.est_index], axis=1)
+    return M.time_to_converge(t, err, t_start_ns, threshold_m)
 
 
 def _final_bias_error(est: FloatArray, true: FloatArray, match: M.Match) -> float:

@@ -46,6 +46,21 @@ TRUTH_HEADER = (
     "a_W_x [m s^-2]", "a_W_y [m s^-2]", "a_W_z [m s^-2]",
     "u_1 [N]", "u_2 [N]", "u_3 [N]", "u_4 [N]",
     "b_m_S_x [mG]", "b_m_S_y [mG]", "b_m_S_z [mG]",
+    "wind_W_x [m s^-1]", "wind_W_y [m s^-1]", "wind_W_z [m s^-1]",
+    "u_cmd_1 [N]", "u_cmd_2 [N]", "u_cmd_3 [N]", "u_cmd_4 [N]",
+)  # fmt: skip
+#: the onboard filter's estimate (``controller.feedback: estimate``), ``mav0/onboard0``
+ONBOARD_HEADER = (
+    "#timestamp [ns]",
+    "p_W_x [m]", "p_W_y [m]", "p_W_z [m]",
+    "q_WB_w []", "q_WB_x []", "q_WB_y []", "q_WB_z []",
+    "v_W_x [m s^-1]", "v_W_y [m s^-1]", "v_W_z [m s^-1]",
+    "b_g_x [rad s^-1]", "b_g_y [rad s^-1]", "b_g_z [rad s^-1]",
+    "b_a_x [m s^-2]", "b_a_y [m s^-2]", "b_a_z [m s^-2]",
+    "b_m_x [mG]", "b_m_y [mG]", "b_m_z [mG]",
+    "std_p_x [m]", "std_p_y [m]", "std_p_z [m]",
+    "std_v_x [m s^-1]", "std_v_y [m s^-1]", "std_v_z [m s^-1]",
+    "std_theta_x [rad]", "std_theta_y [rad]", "std_theta_z [rad]",
 )  # fmt: skip
 CAM_HEADER = ("#timestamp [ns]", "filename")
 
@@ -72,6 +87,16 @@ class RunPaths:
     def truth_extra(self) -> Path:
         """Extra ground truth: body rates, inertial acceleration, motor forces, mag bias."""
         return self.mav0 / "truth0" / "data.csv"
+
+    @property
+    def onboard(self) -> Path:
+        """The onboard filter's estimate (``controller.feedback: estimate`` only)."""
+        return self.mav0 / "onboard0" / "data.csv"
+
+    @property
+    def onboard_sensor(self) -> Path:
+        """The onboard filter's start: its initial covariance."""
+        return self.mav0 / "onboard0" / "sensor.yaml"
 
     @property
     def imu(self) -> Path:

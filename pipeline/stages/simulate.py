@@ -80,7 +80,9 @@ def write_flight(paths: rundir.RunPaths, cfg: Config, flight: Flight) -> None:
     X, t_ns, sens = flight.X, flight.t_ns, flight.sensors
     gt = np.hstack([X[:, 0:3], X[:, 6:10], X[:, 3:6], sens.gyro.bias, sens.accel.bias])
     rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
-    extra = np.hstack([X[:, 10:13], flight.A_W, flight.U, sens.mag.bias])
+    extra = np.hstack(
+        [X[:, 10:13], flight.A_W, flight.U, sens.mag.bias, flight.wind_W, flight.U_cmd]
+    )
     rundir.write_csv_atomic(paths.truth_extra, rundir.TRUTH_HEADER, t_ns, extra)
     imu = np.hstack([sens.gyro.measured, sens.accel.measured])
     rundir.write_csv_atomic(paths.imu, rundir.IMU_HEADER, t_ns, imu)
@@ -88,6 +90,16 @@ def write_flight(paths: rundir.RunPaths, cfg: Config, flight: Flight) -> None:
     gps = np.hstack([sens.gps_p_W, sens.gps_v_W])
     rundir.write_csv_atomic(paths.gps, rundir.GPS_HEADER, t_ns[sens.gps_index], gps)
     rundir.write_cam_index(paths.cam, flight.camera_t_ns)
+    if flight.onboard is not None:
+        ob = flight.onboard
+        rundir.write_csv_atomic(
+            paths.onboard, rundir.ONBOARD_HEADER, t_ns, np.hstack([ob.x, ob.std])
+        )
+        write_yaml_atomic(paths.onboard_sensor, {
+            "comment": "onboard gps_ekf (controller.feedback: estimate): its start",
+            "initial_covariance": ob.P0.tolist(),
+            "error_state": "dp_W [m], dv_W [m/s], dtheta_B [rad], db_g, db_a, db_m",
+        })  # fmt: skip
     write_yaml_atomic(paths.imu_sensor, imu_sensor_yaml(cfg))
     block = RunBlock(flight.trajectory, flight.duration_s, cfg.seed, flight.n_steps,
                      len(flight.camera_t_ns))  # fmt: skip
