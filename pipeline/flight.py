@@ -52,7 +52,7 @@ from pipeline.wind import wind_series
 class OnboardEstimate:
     """The onboard filter's estimate at every step (``controller.feedback: estimate``)."""
 
-    x: FloatArray  # (N, 19) p_W, v_W, q_WB (wxyz), b_g, b_a, b_m
+    x: FloatArray  # (N, 19) p_W, q_WB (wxyz), v_W, b_g, b_a, b_m (rundir.ONBOARD_HEADER)
     std: FloatArray  # (N, 9) standard deviations of δp, δv, δθ [m, m/s, rad]
     P0: FloatArray  # (18, 18) the covariance it started with
 
@@ -162,7 +162,7 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
                 z = StepMeasurements(sensors.gyro[k - 1], gyro, sensors.accel[k - 1], mag, fix)
                 x_hat, P = ekf.step(x_hat, P, z, counts)
             est_x[k] = np.concatenate(
-                [x_hat.p_W, x_hat.v_W, x_hat.q_WB, x_hat.b_g, x_hat.b_a, x_hat.b_m]
+                [x_hat.p_W, x_hat.q_WB, x_hat.v_W, x_hat.b_g, x_hat.b_a, x_hat.b_m]
             )
             est_sd[k] = np.sqrt(np.diag(P)[:9])
             seen = State(x_hat.p_W, x_hat.v_W, x_hat.q_WB, gyro - x_hat.b_g)

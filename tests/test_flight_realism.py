@@ -1,0 +1,181 @@
+"""The realistic flight: Dryden wind, motor lag, onboard feedback, cold start, the paper profile."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.integrate import trapezoid
+from scipy.signal import welch
+
+from pipeline.config import MotorConfig, WindConfig, config_from_layers, load_config
+from pipeline.configio import deep_merge, load_yaml
+from pipeline.estimators.ekf import NominalState, ekf_model, run_ekf
+from pipeline.files.rundir import ONBOARD_HEADER, TRUTH_HEADER, RunPaths, read_csv
+from pipeline.files.sensorlog import read_sensor_log
+from pipeline.flight import fly
+from pipeline.motors import motor_step
+from pipeline.stages.evaluate import evaluate
+from pipeline.stages.paper import reproduce
+from pipeline.stages.simulate import simulate
+from pipeline.wind import dryden_parameters, dryden_psd, turbulence_series, wind_series
+from tests.conftest import PAPER_CONFIG
+from tests.paper_reference import QUICK, snapshot
+
+REFERENCE = Path(__file__).parent / "data" / "paper_quick_reference.json"
+
+
+def test_dryden_parameters_follow_mil_f_8785c_low_altitude():
+    p = dryden_parameters("light", 5.0, 5.0)
+    h = 5.0 / 0.3048
+    k = 0.177 + 0.000823 * h
+    assert p.sigma_m_s[2] == pytest.approx(0.1 * 15 * 0.514444)
+    assert p.sigma_m_s[0] == p.sigma_m_s[1] == pytest.approx(p.sigma_m_s[2] / k**0.4)
+    assert p.length_m[2] == pytest.approx(h * 0.3048)
+    assert p.length_m[0] == pytest.approx(h / k**1.2 * 0.3048)
+    assert dryden_parameters("light", 1.0, 5.0).length_m[2] == pytest.approx(3.048)  # 10 ft floor
+    assert dryden_parameters("moderate", 3.0, 5.0).sigma_m_s[2] == pytest.approx(2 * 0.77166, 1e-4)
+    # the one-sided PSDs integrate to σ²
+    f = np.linspace(0.0, 2000.0, 2_000_001)
+    for c in range(3):
+        assert trapezoid(dryden_psd(c, f, p), f) == pytest.approx(p.sigma_m_s[c] ** 2, rel=0.01)
+
+
+def test_dryden_turbulence_matches_its_power_spectral_density():
+    # 2^18 samples at 50 Hz (87 min) of moderate turbulence advected at 10 m/s.
+    dt, n = 0.02, 2**18
+    p = dryden_parameters("moderate", 3.0, 10.0)
+    x = turbulence_series(p, n, dt, np.random.default_rng(11))
+    for c in range(3):
+        assert np.var(x[:, c]) == pytest.approx(p.sigma_m_s[c] ** 2, rel=0.1)
+        f, pxx = welch(x[:, c], fs=1 / dt, nperseg=4096)
+        edges = np.geomspace(0.06, 5.0, 9)  # log bands from below the corner to Nyquist / 5
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            band = (f >= lo) & (f < hi)
+            ratio = np.mean(pxx[band]) / np.mean(dryden_psd(c, f[band], p))
+            assert abs(ratio - 1.0) < 0.1, (c, lo, hi, ratio)
+    # the components are independent
+    assert abs(np.corrcoef(x[:, 0], x[:, 1])[0, 1]) < 0.05
+
+
+def test_wind_series_rotates_turbulence_into_the_mean_wind():
+    cfg = WindConfig((3.0, 3.0, 0.0), "light", 1.0)
+    w = wind_series(cfg, 3.0, 20_000, 0.01, np.random.default_rng(1))
+    d = w - [3.0, 3.0, 0.0]
+    along = d @ np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
+    p = dryden_parameters("light", 3.0, math.hypot(3, 3))
+    assert np.std(d[:, 2]) < np.std(along)  # σ_w < σ_u at 3 m
+    assert np.all(w == [3.0, 3.0, 0.0]) is np.False_
+    calm = wind_series(WindConfig((0.0, 0.0, 0.0), "none", 1.0), 3.0, 10, 0.01, None)  # type: ignore[arg-type]
+    assert np.all(calm == 0.0) and p.airspeed_m_s > 4
+
+
+def test_motor_lag_step_response_is_first_order():
+    tau, dt = 0.03, 0.01
+    cfg = MotorConfig(tau, 0.0)
+    f, u = np.zeros(4), np.full(4, 2.0)
+    impulse = 0.0
+    for k in range(1, 31):
+        mean, f = motor_step(cfg, f, u, dt, np.zeros(4))
+        impulse += mean[0] * dt
+        t = k * dt
+        assert f[0] == pytest.approx(2.0 * (1 - math.exp(-t / tau)), abs=1e-12)
+        exact = 2.0 * (t - tau * (1 - math.exp(-t / tau)))  # ∫ 2 (1 - e^{-t/τ}) dt
+        assert impulse == pytest.approx(exact, abs=1e-12)
+    # τ = 0 and no noise: the paper's instantaneous motor
+    mean, end = motor_step(MotorConfig(0.0, 0.0), f, np.full(4, 1.5), dt, np.ones(4))
+    assert np.all(mean == 1.5) and np.all(end == 1.5)
+
+
+def test_default_hover_moves_and_records_the_wind(cfg, tmp_path):
+    simulate(cfg, "hover", tmp_path / "h", 10.0, progress=False)
+    paths = RunPaths(tmp_path / "h")
+    t, truth = read_csv(paths.truth_extra, len(TRUTH_HEADER) - 1)
+    f = fly(dataclasses.replace(cfg, trajectories={
+        "hover": dataclasses.replace(cfg.trajectories["hover"], duration_s=10.0)}),
+        "hover", progress=False)  # fmt: skip
+    assert np.array_equal(truth[:, 13:16], f.wind_W)  # the ground truth records the wind
+    assert np.std(truth[:, 13]) > 0.05  # turbulence
+    std = np.std(f.X[:, 0:3], axis=0)
+    assert np.all(std > 1e-3) and np.all(std < 0.3), std  # it moves, by centimetres
+    lag = truth[:, 6:10] - truth[:, 16:20]  # applied minus commanded force
+    assert np.abs(lag).max() > 1e-3
+    # consecutive frames see different poses
+    cams = f.X[:: cfg.sim.camera_every_n_steps, 0:3]
+    assert np.all(np.linalg.norm(np.diff(cams, axis=0), axis=1) > 1e-5)
+
+
+def test_online_gps_ekf_equals_the_offline_one_on_the_recorded_data(cfg, tmp_path):
+    c = dataclasses.replace(
+        cfg, controller=dataclasses.replace(cfg.controller, feedback="estimate")
+    )
+    simulate(c, "random", tmp_path / "r", 3.0, progress=False)
+    paths = RunPaths(tmp_path / "r")
+    t, onboard = read_csv(paths.onboard, len(ONBOARD_HEADER) - 1)
+    P0 = np.array(yaml.safe_load(paths.onboard_sensor.read_text())["initial_covariance"])
+    x = onboard[0]
+    x0 = NominalState(x[0:3], x[7:10], x[3:7], x[10:13], x[13:16], x[16:19])
+    log = read_sensor_log(paths)
+    z3 = np.zeros(3)
+    res = run_ekf(ekf_model(c, use_vision=False), log, None, z3, z3, z3, initial=(x0, P0))
+    assert np.array_equal(res.estimate.p_W, onboard[:, 0:3])
+    assert np.array_equal(res.estimate.q_WB, onboard[:, 3:7])
+    assert np.array_equal(res.estimate.v_W, onboard[:, 7:10])
+    assert np.array_equal(np.sqrt(np.diagonal(res.P, axis1=1, axis2=2)[:, :9]), onboard[:, 19:28])
+
+
+def test_feedback_estimate_flies_on_the_onboard_estimate(cfg):
+    c = dataclasses.replace(
+        cfg, controller=dataclasses.replace(cfg.controller, feedback="estimate")
+    )
+    f = fly(c, "hover", progress=False)
+    assert f.onboard is not None
+    err = f.onboard.x[:, 0:3] - f.X[:, 0:3]
+    nees = np.einsum("ni,ni->n", err, err / f.onboard.std[:, 0:3] ** 2)  # per-axis NEES
+    assert 1.5 < np.mean(nees) < 6.0  # 3 dof: the onboard filter's covariance is honest
+    # the vehicle follows its estimate's error: it wanders by decimetres around the set-point
+    assert np.all(np.std(f.X[:, 0:2], axis=0) > 0.05)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cold_start_converges_on_random_starts(cfg, tmp_path, seed):
+    c = dataclasses.replace(cfg, seed=seed)
+    simulate(c, "random", tmp_path / "r", 10.0, progress=False)
+    res = evaluate(tmp_path / "r", vision="synthetic", progress=False, plots=False)
+    doc = json.loads(res.metrics_path.read_text())
+    ekf = doc["methods"]["ekf"]
+    assert c.estimators.ekf.initialisation == "sensors"
+    assert math.isfinite(ekf["time_to_converge_s"]) and ekf["time_to_converge_s"] < 5.0
+    assert ekf["nees"]["position"]["mean"] < 3 * 3  # the P0 covered the cold start's error
+
+
+def test_paper_profile_reproduces_the_quick_reproduction_to_the_digit(tmp_path):
+    data = deep_merge(load_yaml(PAPER_CONFIG), QUICK)
+    cfg = config_from_layers([(data, "paper.yaml + quick")])
+    reproduce(tmp_path / "paper", cfg, "fast", "synthetic", progress=False)
+    ref = json.loads(REFERENCE.read_text())
+    new = snapshot(tmp_path / "paper")
+    for name, ep in ref["episodes"].items():
+        assert new["episodes"][name]["files"] == ep["files"], name
+        got = new["episodes"][name]["methods"]
+        diff = {k: (v, got.get(k)) for k, v in ep["methods"].items() if got.get(k) != v}
+        assert not diff, diff
+    diff = {k: (v, new["tables"].get(k)) for k, v in ref["tables"].items()
+            if new["tables"].get(k) != v}  # fmt: skip
+    assert not diff, diff
+
+
+def test_default_and_paper_profiles_differ_where_documented(cfg, paper_cfg):
+    assert cfg.controller.feedback == "truth" == paper_cfg.controller.feedback
+    assert cfg.disturbances.wind.turbulence == "light"
+    assert paper_cfg.disturbances.wind.turbulence == "none"
+    assert paper_cfg.disturbances.motors.time_constant_s == 0.0
+    assert paper_cfg.estimators.ekf.initialisation == "truth"
+    assert cfg.estimators.ekf.initialisation == "sensors"
+    assert paper_cfg.estimators.conventional.accel_sample == "current"
+    assert load_config(PAPER_CONFIG) == paper_cfg
