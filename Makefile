@@ -86,13 +86,14 @@ evaluate: setup
 	$(PY) -m pipeline evaluate --run $(RUN) --vision $(VISION)
 
 # Reproduce the paper's Tables III-V: hover and random-start episodes at the paper's 1920 x 1080
-# (hours of rendering; resumes where it stopped). Quick version:
+# under the paper's conditions (configs/paper.yaml, or CONFIG=...; hours of rendering; resumes
+# where it stopped). Quick version:
 #   make paper QUALITY=fast VISION=synthetic
 paper: QUALITY = paper
 paper: VISION ?= frames
 paper: setup
 	$(PY) -m pipeline paper --out runs/paper-$(QUALITY)-$(VISION) --quality $(QUALITY) \
-	  --vision $(VISION) $(CONFIG_ARG)
+	  --vision $(VISION) --config $(or $(CONFIG),configs/paper.yaml)
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

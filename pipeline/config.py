@@ -119,6 +119,25 @@ class Config:
         if self.ppo.batch_size > self.ppo.n_envs * self.ppo.n_steps:
             raise ValueError("ppo.batch_size must not exceed ppo.n_envs * ppo.n_steps")
 
+    def conditions(self) -> dict[str, Any]:
+        """The flight and estimator conditions a result depends on (named in every report)."""
+        d = self.disturbances
+        wind = "still air" if d.wind.turbulence == "none" and not any(d.wind.mean_W_m_s) else (
+            f"mean {list(d.wind.mean_W_m_s)} m/s, {d.wind.turbulence} Dryden turbulence"
+        )  # fmt: skip
+        return {
+            "wind": wind,
+            "motors": f"lag {1e3 * d.motors.time_constant_s:g} ms, thrust noise "
+            f"{100 * d.motors.thrust_noise_frac:g} %",
+            "feedback": self.controller.feedback,
+            "start": self.estimators.ekf.initialisation,
+            "accel_sample": self.estimators.conventional.accel_sample,
+            "turn_on_bias_std": {"accel_m_s2": self.sensors.accel.turn_on_bias_std,
+                                 "gyro_rad_s": self.sensors.gyro.turn_on_bias_std},
+            "converged_position_m": self.estimators.ekf.converged_position_m,
+            "seed": self.seed,
+        }  # fmt: skip
+
     def trajectory(self, name: str) -> TrajectoryConfig:
         """The named trajectory (ConfigError naming the choices if unknown)."""
         try:

@@ -47,11 +47,16 @@ block of the reset Jacobian ``I - ½[δθ]×`` applied to P.
 
 Initialisation (``estimators.ekf.initialisation``)
 --------------------------------------------------
-``truth`` (default): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the same start as
-the paper's conventional and hybrid integrators, so the comparison is fair. ``sensors``: q0 from
-the vision pose at t = 0 if found, else TRIAD; p0 from that vision pose, else the GPS fix at t = 0;
-v0 from GPS; stds of the source (0.1 rad for TRIAD). Biases start at zero with the std of the
-sensor model's initial bias (uniform in ±frac σ: std frac σ / √3). No update is applied at t = 0.
+``sensors`` (default, a cold start): q0 from the vision pose at t = 0 if found, else TRIAD; p0
+from that vision pose, else the GPS fix at t = 0; v0 from GPS; stds of the source
+(``triad_attitude_std_rad`` for TRIAD, which reads the thrust direction as "up" and so misses
+the tilt of a manoeuvre). The first vision pose is taken without the gate. ``truth`` (the paper
+profile): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the start of the paper's
+integrators. Biases start at zero with the std of the sensor model's initial bias (uniform in
+±frac σ: std frac σ / √3) combined with the turn-on bias σ. No update is applied at t = 0.
+
+The same :class:`Ekf` runs offline (:func:`run_ekf`) and onboard inside the simulation loop
+(``controller.feedback: estimate``, :mod:`pipeline.flight`).
 """
 
 from __future__ import annotations

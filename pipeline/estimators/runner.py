@@ -73,6 +73,7 @@ class Evaluation:
     timing_ms: dict[str, float]
     notes: tuple[str, ...]
     vision_accuracy: dict[str, Any] | None = None
+    conditions: dict[str, Any] = field(default_factory=dict)  # Config.conditions()
 
 
 def timed(fn: Callable[[], T]) -> tuple[T, float]:

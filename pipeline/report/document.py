@@ -50,6 +50,7 @@ def metrics_document(res: Evaluation) -> dict[str, Any]:
                     "run": res.run_name,
                     "trajectory": res.trajectory,
                     "seed": res.seed,
+                    "conditions": res.conditions,
                     "metric_definitions": {
                         "position_paper": "mean over samples of mean_i |p_true,i - p_est,i|, "
                         "1e-1 m",

@@ -48,6 +48,21 @@ def render_report(res: Evaluation, doc: dict[str, Any], plot_files: Sequence[str
         )
     for note in res.notes:
         lines.append(f"- {note}")
+    if res.conditions:
+        c = res.conditions
+        lines.append(
+            f"- Conditions: {c['wind']}; motors {c['motors']}; controller on the {c['feedback']}; "
+            f"estimators start from {c['start']}; seed {c['seed']}."
+        )
+    conv = {n: r.extra["time_to_converge_s"] for n, r in res.methods.items()
+            if "time_to_converge_s" in r.extra}  # fmt: skip
+    if conv and res.conditions:
+        lines.append(
+            "- Time to converge (first board sighting → position error under "
+            f"{100 * res.conditions['converged_position_m']:g} cm for good): "
+            + ", ".join(f"{n} {_fmt(v, 2)} s" for n, v in conv.items())
+            + "."
+        )
     table = TABLE_OF.get(kind or "", None)
     lines += ["", "## Paper metric (mean ± variance; std in brackets)", ""]
     head = "| method | position (10⁻¹ m) | quaternion (10⁻³) | matched samples |"

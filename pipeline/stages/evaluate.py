@@ -161,13 +161,18 @@ def evaluate(
         notes.append(
             "all estimators start from the true initial p, v, q (as the paper's integrators)"
         )
+    else:
+        notes.append(
+            "cold start: every estimator starts from TRIAD and the first GPS fix (the ekf and "
+            "the hybrid then take the first vision pose)"
+        )
     size = frame_size(paths) if vis.source == "poses.csv" else None
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, size)
     seed = run_info.get("seed")
     ev = Evaluation(
         paths.root.name, traj, None if seed is None else int(seed), vis, methods,
         timing_table(methods, vis.poses), tuple(notes),
-        None if vis.poses is None else vision_accuracy(vis.poses, gt),
+        None if vis.poses is None else vision_accuracy(vis.poses, gt), cfg.conditions(),
     )  # fmt: skip
     # --- writing: estimates, synthetic poses, plots (one swap), metrics.json, report.md last
     est_dir = paths.root / "estimates"
