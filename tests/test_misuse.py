@@ -38,6 +38,11 @@ BAD_CONFIGS = {
     "ground_above_board": "world: {ground_offset_m: 0.0005}\n",
     "huge_duration": "trajectories: {hover: {duration_s: 1.0e+9}}\n",
     "tuple_length": "camera: {p_B_C_m: [0.0, 0.0]}\n",
+    "unknown_turbulence": "disturbances: {wind: {turbulence: hurricane}}\n",
+    "wind_not_a_vector": "disturbances: {wind: {mean_W_m_s: [1.0]}}\n",
+    "negative_motor_lag": "disturbances: {motors: {time_constant_s: -0.01}}\n",
+    "unknown_feedback": "controller: {feedback: psychic}\n",
+    "negative_turn_on_bias": "sensors: {accel: {turn_on_bias_std: -0.1}}\n",
     "unknown_preset_default": "render: {quality: ultra}\n",
     "literal_choice": "controller: {kind: pid}\n",
 }

@@ -175,7 +175,9 @@ def checks(tables: dict[str, Any]) -> list[tuple[str, bool]]:
     return out
 
 
-def render_paper_report(tables: dict[str, Any], quality: str, vision: str) -> str:
+def render_paper_report(
+    tables: dict[str, Any], quality: str, vision: str, conditions: dict[str, Any] | None = None
+) -> str:
     """``report.md`` of the reproduction: our Tables III-V beside the paper's."""
     src = (
         f"rendered frames (preset `{quality}`), detected and PnP-solved"
@@ -185,6 +187,13 @@ def render_paper_report(tables: dict[str, Any], quality: str, vision: str) -> st
         else "none (MEMS/GPS methods only)"
     )
     lines = ["# Reproduction of the paper's Tables III-V", "", f"Vision: {src}.", ""]
+    if conditions:
+        c = conditions
+        lines += [
+            f"Conditions: {c['wind']}; motors {c['motors']}; controller on the {c['feedback']}; "
+            f"estimators start from {c['start']} (configs/paper.yaml is the paper's).",
+            "",
+        ]
     for kind, roman in TABLE_OF.items():
         if kind not in tables:
             continue

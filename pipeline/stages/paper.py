@@ -168,11 +168,14 @@ def reproduce(
     doc = {
         "quality": quality,
         "vision": vision,
+        "conditions": cfg.conditions(),
         "tables": tables,
         "checks": [{"claim": c, "ok": ok} for c, ok in checks(tables)],
     }
     write_text_atomic(out / "metrics.json", to_json_text(doc))
-    write_text_atomic(out / "report.md", render_paper_report(tables, quality, vision))
+    write_text_atomic(
+        out / "report.md", render_paper_report(tables, quality, vision, cfg.conditions())
+    )
     return doc
 
 
@@ -183,7 +186,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--vision", choices=VISION_SOURCES, default="frames",
         help="vision source: frames (render + detect; auto means the same), synthetic, none",
     )  # fmt: skip
-    p.add_argument("--config", type=Path, help="YAML overlaying configs/default.yaml")
+    p.add_argument(
+        "--config", type=Path,
+        help="YAML overlaying configs/default.yaml (make paper: configs/paper.yaml)",
+    )  # fmt: skip
 
 
 def run_cli(args: argparse.Namespace) -> int:
