@@ -13,8 +13,15 @@ import yaml
 from scipy.integrate import trapezoid
 from scipy.signal import welch
 
-from pipeline.config import MotorConfig, WindConfig, config_from_layers, load_config
+from pipeline.config import (
+    MotorConfig,
+    VibrationConfig,
+    WindConfig,
+    config_from_layers,
+    load_config,
+)
 from pipeline.configio import deep_merge, load_yaml
+from pipeline.dynamics import make_vehicle
 from pipeline.estimators.ekf import NominalState, ekf_model, run_ekf
 from pipeline.files.rundir import ONBOARD_HEADER, TRUTH_HEADER, RunPaths, read_csv
 from pipeline.files.sensorlog import read_sensor_log
@@ -24,7 +31,7 @@ from pipeline.stages.evaluate import evaluate
 from pipeline.stages.paper import reproduce
 from pipeline.stages.simulate import simulate
 from pipeline.wind import dryden_parameters, dryden_psd, turbulence_series, wind_series
-from tests.conftest import PAPER_CONFIG
+from tests.conftest import PAPER_CONFIG, noise_free
 from tests.paper_reference import QUICK, snapshot
 
 REFERENCE = Path(__file__).parent / "data" / "paper_quick_reference.json"
@@ -179,3 +186,21 @@ def test_default_and_paper_profiles_differ_where_documented(cfg, paper_cfg):
     assert cfg.estimators.ekf.initialisation == "sensors"
     assert paper_cfg.estimators.conventional.accel_sample == "current"
     assert load_config(PAPER_CONFIG) == paper_cfg
+
+
+def test_vibration_adds_the_rotor_frequency_aliased_into_the_imu(paper_cfg):
+    quiet = noise_free(paper_cfg)
+    shaking = dataclasses.replace(quiet, disturbances=dataclasses.replace(
+        quiet.disturbances, vibration=VibrationConfig(2.0, 0.05)))  # fmt: skip
+    a = fly(quiet, "hover", progress=False).sensors
+    b = fly(shaking, "hover", progress=False).sensors
+    dx = b.accel.measured[:, 0] - a.accel.measured[:, 0]
+    assert np.abs(dx).max() <= 2.0 + 1e-9 and np.std(dx) > 0.01
+    assert np.abs(b.gyro.measured - a.gyro.measured).max() <= 0.05 + 1e-12
+    w = math.sqrt(make_vehicle(quiet.vehicle).hover_force_N / quiet.vehicle.thrust_coeff_N_s2)
+    fs = quiet.sim.rate_hz
+    f_rot = w / (2 * math.pi)
+    alias = abs(f_rot - round(f_rot / fs) * fs)
+    spectrum = np.abs(np.fft.rfft(dx * np.hanning(len(dx))))
+    f = np.fft.rfftfreq(len(dx), 1 / fs)
+    assert abs(f[np.argmax(spectrum)] - alias) < 0.1, (f[np.argmax(spectrum)], alias)
