@@ -245,3 +245,23 @@ def test_refuses_to_resume_with_another_preset(two_frame_run: Path) -> None:
     assert res.returncode == 2
     assert "partly rendered with preset 'test'" in res.stderr
     assert _files(two_frame_run) == before
+
+
+def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: Path) -> None:
+    # The realistic default flight moves (wind, motor lag), so its frames differ; the paper's
+    # still-air hover is one view rendered again and again (only the render noise differs).
+    import cv2
+
+    from blender.render import render_run
+    from pipeline.stages.simulate import simulate
+    from tests.conftest import PAPER_CONFIG
+
+    change = {}
+    for name, cfg in (("default", load_config()), ("paper", load_config(PAPER_CONFIG))):
+        run = tmp_path / name
+        simulate(cfg, "hover", run, 3.0, progress=False)
+        render_run(run, QUALITY, threads=2, progress=False)
+        first, last = sorted((run / "mav0" / "cam0" / "data").glob("*.png"))[::30][:2]
+        a, b = (cv2.imread(str(f), cv2.IMREAD_GRAYSCALE).astype(float) for f in (first, last))
+        change[name] = float(np.mean(np.abs(a - b)))
+    assert change["default"] > 3 * change["paper"], change
