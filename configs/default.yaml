@@ -32,7 +32,8 @@ vehicle:                      # Gyrofly-UFABC, paper Table I
 disturbances:                 # docs/flight.md; all off in configs/paper.yaml (still air)
   wind:
     mean_W_m_s: [2.0, 1.0, 0.0]   # 2.2 m/s: Beaufort 2, "light breeze" (1.6-3.3 m/s)
-    turbulence: light         # Dryden, MIL-F-8785C §3.7 low altitude: light = W20 15 kt
+    turbulence: mean_wind     # Dryden, MIL-F-8785C §3.7 low altitude, intensity from the mean
+                              # wind (W20 by the standard's log profile; or light = W20 15 kt)
     min_airspeed_m_s: 1.0     # the Dryden forms need V > 0: turbulence advected at max(|mean|, V)
   motors:
     time_constant_s: 0.03     # brushless ESC + 8-10 in propeller: thrust stands give 20-60 ms
@@ -156,7 +157,7 @@ estimators:
   conventional:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)
     triad_accel_gate: 0.01    # TRIAD only when | |a| - g | <= 1% of g (quasi-static)
-    accel_sample: previous    # the force stamped t_{k-1} acts over k-1 → k (paper: current)
+    accel_sample: previous    # sample k-1 (the force over k-1 → k) at the mid attitude; paper: current
   ekf:                        # ours: error-state EKF (IMU noise from `sensors`)
     initialisation: sensors   # cold start: TRIAD + first GPS fix + first vision pose; or truth
     triad_attitude_std_rad: 0.3   # P0 of the TRIAD attitude: covers the random start's tilt

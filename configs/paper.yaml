@@ -2,6 +2,10 @@
 # instantaneous noiseless motors, the controller flying on the true state, the integrators and
 # filters started on the truth, Table II's sensors without a turn-on bias, and the paper's
 # reading of eq. 8 (the step k-1 → k integrates the accelerometer sample stamped k).
+# It reproduces the flights, the sensor data and every synthetic-vision score of the code before
+# the realistic flight to the digit (tests/test_flight_realism.py). On rendered frames the ekf
+# differs on purpose: its vision covariance is the PnP one without the former tuned 1 mm /
+# 0.2 mrad term (estimators.ekf.vision_model_*_std, now 0 in both profiles).
 disturbances:
   wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}
   motors: {time_constant_s: 0.0, thrust_noise_frac: 0.0}

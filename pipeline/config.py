@@ -51,6 +51,9 @@ from pipeline.errors import ConfigError
 REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = REPO_ROOT / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
+#: the paper's idealised conditions; also what a run stored before the realistic flight existed
+#: (its config has no ``disturbances`` section) was flown and scored under
+PAPER_CONFIG = CONFIG_DIR / "paper.yaml"
 
 
 @dataclass(frozen=True)
@@ -122,13 +125,18 @@ class Config:
     def conditions(self) -> dict[str, Any]:
         """The flight and estimator conditions a result depends on (named in every report)."""
         d = self.disturbances
-        wind = "still air" if d.wind.turbulence == "none" and not any(d.wind.mean_W_m_s) else (
-            f"mean {list(d.wind.mean_W_m_s)} m/s, {d.wind.turbulence} Dryden turbulence"
+        turb = {"none": "no turbulence", "mean_wind": "Dryden turbulence of that wind"}.get(
+            d.wind.turbulence, f"{d.wind.turbulence} Dryden turbulence"
         )  # fmt: skip
+        calm = d.wind.turbulence == "none" and not any(d.wind.mean_W_m_s)
+        v = d.vibration
         return {
-            "wind": wind,
+            "wind": "still air" if calm else f"mean wind {list(d.wind.mean_W_m_s)} m/s, {turb}",
             "motors": f"lag {1e3 * d.motors.time_constant_s:g} ms, thrust noise "
             f"{100 * d.motors.thrust_noise_frac:g} %",
+            "vibration": "none" if v.accel_amplitude_m_s2 == v.gyro_amplitude_rad_s == 0 else (
+                f"{v.accel_amplitude_m_s2:g} m/s², {v.gyro_amplitude_rad_s:g} rad/s"
+            ),  # fmt: skip
             "feedback": self.controller.feedback,
             "start": self.estimators.ekf.initialisation,
             "accel_sample": self.estimators.conventional.accel_sample,
@@ -222,10 +230,15 @@ def config_to_dict(cfg: Config) -> dict[str, Any]:
     return to_plain(cfg)  # type: ignore[no-any-return]
 
 
-def config_from_dict(data: dict[str, Any], where: str) -> Config:
-    """Rebuild a :class:`Config` from its plain form (e.g. a run's stored ``config.yaml``).
+def stored_config_layers(data: Mapping[str, Any], where: str) -> list[Layer]:
+    """The layers of a run's stored config over default.yaml.
 
     The stored values overlay today's defaults, so a run written before a config key existed
-    still loads (the new key takes its default); a stored key that no longer exists is an error.
+    still loads with the new key's default; a stored key that no longer exists is an error. A run
+    stored before the realistic flight (no ``disturbances`` section) gets the paper profile
+    underneath, so the keys it predates take the values it was flown and scored with.
     """
-    return config_from_layers([(data, where)])
+    layers: list[Layer] = []
+    if "disturbances" not in data:
+        layers.append((load_yaml(PAPER_CONFIG), f"{PAPER_CONFIG.name} (run predates its keys)"))
+    return [*layers, (data, where)]

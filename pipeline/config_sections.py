@@ -153,7 +153,8 @@ class WindConfig:
     """Mean wind plus Dryden turbulence (MIL-F-8785C low-altitude forms; pipeline/wind.py)."""
 
     mean_W_m_s: tuple[float, float, float]  # mean wind velocity in W (air moving towards +x...)
-    turbulence: Literal["none", "light", "moderate", "severe"]  # W20 = 15, 30, 45 kt
+    # mean_wind: W20 from the mean wind (log profile); light, moderate, severe: 15, 30, 45 kt
+    turbulence: Literal["none", "mean_wind", "light", "moderate", "severe"]
     min_airspeed_m_s: float = field(metadata=POS)  # Dryden's V floor (hovering in calm air)
 
 

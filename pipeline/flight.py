@@ -10,9 +10,12 @@ under those forces and the wind (:mod:`pipeline.wind`).
 
 Onboard filter: it is :class:`pipeline.estimators.ekf.Ekf` without vision (the offline
 ``gps_ekf``), started as a filter that has run since before take-off: its covariance is the
-level-hover steady state (:func:`~pipeline.estimators.ekf.steady_state_covariance`, attitude
-std floored at ``controller.estimate_init_attitude_std_rad``) and its initial error is one draw
-from it (stream ``onboard_estimator``), biases included. The controller gets the estimated
+level-hover steady state at the start's heading
+(:func:`~pipeline.estimators.ekf.steady_state_covariance`), its attitude std floored at
+``controller.estimate_init_attitude_std_rad`` (rows and columns rescaled, so the floored P0 is
+no longer exactly a steady state, but the start is consistent with it), and its initial error is
+one draw from that P0 (stream ``onboard_estimator``), biases included; the start's tilt and
+velocity (a random start) are not in the steady state. The controller gets the estimated
 position, velocity and attitude and the gyro rate minus the estimated bias. Replaying the saved
 start through :func:`~pipeline.estimators.ekf.run_ekf` on the run's files gives the same
 estimate (a test says so).
@@ -41,7 +44,14 @@ from pipeline.estimators.ekf import (
     ekf_model,
     steady_state_covariance,
 )
-from pipeline.geometry import FloatArray, quat_from_rotvec, quat_mul, quat_normalize, quat_to_rotmat
+from pipeline.geometry import (
+    FloatArray,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    quat_to_euler321,
+    quat_to_rotmat,
+)
 from pipeline.motors import motor_step
 from pipeline.sensors import Measurements, SensorModel, SensorStreams, draw_noise
 from pipeline.trajectories import make_flight
@@ -91,7 +101,7 @@ def onboard_start(
     """
     model = ekf_model(cfg, use_vision=False)
     every = int(round(cfg.sim.rate_hz / cfg.sensors.gps.rate_hz))
-    P0 = steady_state_covariance(model, every)
+    P0 = steady_state_covariance(model, every, float(quat_to_euler321(truth0.q_WB)[2]))
     floor = cfg.controller.estimate_init_attitude_std_rad**2
     for i in range(6, 9):  # floor the attitude std (rescaling its row and column)
         if P0[i, i] < floor:

@@ -287,8 +287,8 @@ def navigation_nees(
 
 def time_to_converge(t_ns: np.ndarray, err: FloatArray, t_start_ns: int, threshold: float) -> float:
     """Time [s] from ``t_start_ns`` to the first sample after which ``err`` stays below
-    ``threshold`` for good (0 if it is never above it after the start; NaN if the last sample is
-    not below it or no sample follows the start).
+    ``threshold`` for good (the first sample at or after the start if it is never above it
+    there; NaN if the last sample is not below it or no sample follows the start).
     """
     after = np.flatnonzero(np.asarray(t_ns) >= t_start_ns)
     if len(after) == 0 or not err[after[-1]] < threshold:

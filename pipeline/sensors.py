@@ -71,13 +71,14 @@ class AxisNoise:
 
 def axis_noise(
     noise: NoiseConfig, model: str, n: int, dt_s: float, rng: np.random.Generator,
-    turn_on: np.random.Generator,
+    turn_on_draw: FloatArray,
 ) -> AxisNoise:  # fmt: skip
-    """Bias series (plus the turn-on offset) and white noise of one sensor, drawn in that order."""
+    """Bias series plus the turn-on offset (``turn_on_draw`` (3,) standard normal, scaled by
+    ``turn_on_bias_std``) and white noise of one sensor; bias then noise drawn from ``rng``."""
     bias = bias_series(noise, model, n, dt_s, rng)
     white = rng.standard_normal((n, 3)) * noise.noise_std
     if noise.turn_on_bias_std > 0.0:
-        bias = bias + turn_on.standard_normal(3) * noise.turn_on_bias_std
+        bias = bias + turn_on_draw * noise.turn_on_bias_std
     return AxisNoise(bias, white)
 
 
@@ -109,9 +110,10 @@ class SensorNoise:
 def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) -> SensorNoise:
     """Draw the errors of ``n`` samples (same draws, in the same order, as the paper runs)."""
     model = cfg.bias_model
-    accel = axis_noise(cfg.accel, model, n, dt_s, streams.accel, streams.turn_on_bias)
-    gyro = axis_noise(cfg.gyro, model, n, dt_s, streams.gyro, streams.turn_on_bias)
-    mag = axis_noise(cfg.mag, model, n, dt_s, streams.mag, streams.turn_on_bias)
+    turn_on = streams.turn_on_bias.standard_normal((3, 3))  # one row per sensor, always drawn
+    accel = axis_noise(cfg.accel, model, n, dt_s, streams.accel, turn_on[0])
+    gyro = axis_noise(cfg.gyro, model, n, dt_s, streams.gyro, turn_on[1])
+    mag = axis_noise(cfg.mag, model, n, dt_s, streams.mag, turn_on[2])
     every = max(1, int(round(1.0 / (cfg.gps.rate_hz * dt_s))))
     m = len(range(0, n, every))
     gps_p = streams.gps.standard_normal((m, 3)) * cfg.gps.position_std_m
@@ -196,43 +198,3 @@ class SensorModel:
             SensorErrors(n.accel.bias, self.accel), SensorErrors(n.gyro.bias, self.gyro),
             SensorErrors(n.mag.bias, self.mag), self.gps_index, self.gps_p, self.gps_v,
         )  # fmt: skip
-
-
-def measure(
-    true: FloatArray, noise: NoiseConfig, model: str, dt_s: float, rng: np.random.Generator
-) -> SensorErrors:
-    """Corrupt a true (N, 3) signal sampled every ``dt_s`` with bias and white noise."""
-    true = np.asarray(true, dtype=np.float64)
-    e = axis_noise(noise, model, len(true), dt_s, rng, rng)
-    return SensorErrors(e.bias, true + e.bias + e.white)
-
-
-def simulate_sensors(
-    cfg: SensorsConfig,
-    dt_s: float,
-    specific_force_B: FloatArray,
-    omega_B: FloatArray,
-    R_WB: FloatArray,
-    p_W: FloatArray,
-    v_W: FloatArray,
-    streams: SensorStreams,
-    vibration: VibrationConfig | None = None,
-) -> Measurements:
-    """Measure a whole recorded flight sampled every ``dt_s`` (rotors at rest for vibration).
-
-    Parameters
-    ----------
-    specific_force_B, omega_B : (N, 3)
-        True specific force [m s^-2] and angular rate [rad s^-1] in the body frame.
-    R_WB : (N, 3, 3)
-        True attitude; the magnetometer reads ``R_WB^T m_W``.
-    p_W, v_W : (N, 3)
-        True position [m] and velocity [m s^-1]; GPS samples them at ``cfg.gps.rate_hz``.
-    """
-    n = len(p_W)
-    vib = vibration or VibrationConfig(0.0, 0.0)
-    model = SensorModel(cfg, vib, draw_noise(cfg, n, dt_s, streams), n, dt_s)
-    for k in range(n):
-        model.sample_motion(k, omega_B[k], R_WB[k], p_W[k], v_W[k])
-        model.sample_accel(k, specific_force_B[k], np.zeros(4))
-    return model.measurements()

@@ -4,7 +4,10 @@ Turbulence model
 ----------------
 The low-altitude (h < 1000 ft) Dryden forms, with the altitude ``h`` in feet (below 10 ft the
 forms are taken at 10 ft) and ``W20`` the wind speed at 20 ft of the intensity class
-(``light`` 15 kt, ``moderate`` 30 kt, ``severe`` 45 kt; MIL-F-8785C §3.7.2.3):
+(``light`` 15 kt, ``moderate`` 30 kt, ``severe`` 45 kt; MIL-F-8785C §3.7.2.3), or, with
+``mean_wind``, the configured mean wind carried to 20 ft by the standard's logarithmic profile
+``W(h) = W20 ln(h / z0) / ln(20 / z0)`` (z0 = 0.15 ft), which ties the intensity to the wind
+actually blowing (at 3 m, a 2.2 m/s mean gives σ_u = 0.51 m/s, σ_w = 0.26 m/s):
 
     σ_w = 0.1 W20,       σ_u = σ_v = σ_w / (0.177 + 0.000823 h)^0.4
     L_w = h,             L_u = L_v = h / (0.177 + 0.000823 h)^1.2        [ft]
@@ -56,11 +59,28 @@ class DrydenParameters:
     airspeed_m_s: float  # V [m/s]
 
 
-def dryden_parameters(turbulence: str, altitude_m: float, airspeed_m_s: float) -> DrydenParameters:
-    """Low-altitude Dryden σ and L (module docstring) for an intensity class and altitude."""
+Z0_FT = 0.15  # surface roughness of the standard's wind profile [ft]
+
+
+def w20_from_wind(speed_m_s: float, altitude_m: float) -> float:
+    """W20 [m/s] of a mean wind ``speed_m_s`` blowing at ``altitude_m`` (logarithmic profile)."""
+    h = max(altitude_m / FT, 10.0)
+    return speed_m_s * math.log(20.0 / Z0_FT) / math.log(h / Z0_FT)
+
+
+def dryden_parameters(
+    turbulence: str, altitude_m: float, airspeed_m_s: float, w20_m_s: float | None = None
+) -> DrydenParameters:
+    """Low-altitude Dryden σ and L (module docstring) for an intensity class and altitude.
+
+    ``w20_m_s``: the wind at 20 ft for ``turbulence: mean_wind`` (:func:`w20_from_wind`).
+    """
     h = max(altitude_m / FT, 10.0)
     k = 0.177 + 0.000823 * h
-    sigma_w = 0.1 * W20_M_S[turbulence]
+    w20 = w20_m_s if turbulence == "mean_wind" else W20_M_S[turbulence]
+    if w20 is None:
+        raise ValueError("turbulence mean_wind needs w20_m_s")
+    sigma_w = 0.1 * w20
     sigma_uv = sigma_w / k**0.4
     L_uv = h / k**1.2 * FT
     return DrydenParameters(
@@ -111,7 +131,7 @@ def turbulence_series(
         Qd = 0.5 * (Qd + Qd.T)
         P_inf = solve_discrete_lyapunov(Phi, Qd)
         gain = p.sigma_m_s[c] / math.sqrt(float((C @ P_inf @ C.T)[0, 0]))
-        Lq = np.linalg.cholesky(Qd + 1e-300 * np.eye(m))
+        Lq = np.linalg.cholesky(Qd)
         noise = rng.standard_normal((n, m)) @ Lq.T
         x = np.linalg.cholesky(P_inf) @ rng.standard_normal(m)
         states = np.empty((n, m))
@@ -135,5 +155,7 @@ def wind_series(
     heading = math.atan2(mean[1], mean[0]) if speed_h > 0 else 0.0
     c, s = math.cos(heading), math.sin(heading)
     R_W_uvw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    turb = turbulence_series(dryden_parameters(cfg.turbulence, altitude_m, V), n, dt_s, rng)
+    w20 = w20_from_wind(float(np.linalg.norm(mean)), altitude_m)
+    p = dryden_parameters(cfg.turbulence, altitude_m, V, w20)
+    turb = turbulence_series(p, n, dt_s, rng)
     return wind + turb @ R_W_uvw.T

@@ -2,7 +2,8 @@
 
 ``tests/data/paper_quick_reference.json`` was written by :func:`snapshot` from the code before
 the realistic-flight profile existed (commit 924e0e6, default config = the paper's conditions);
-the paper profile must reproduce it to the last digit.
+the paper profile must reproduce it to the last digit. Synthetic vision only: on rendered frames
+the ekf's vision covariance changed on purpose (no tuned model term; configs/paper.yaml says so).
 """
 
 from __future__ import annotations

@@ -23,6 +23,7 @@ from pipeline.config import (
 from pipeline.configio import deep_merge, load_yaml
 from pipeline.dynamics import make_vehicle
 from pipeline.estimators.ekf import NominalState, ekf_model, run_ekf
+from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import ONBOARD_HEADER, TRUTH_HEADER, RunPaths, read_csv
 from pipeline.files.sensorlog import read_sensor_log
 from pipeline.flight import fly
@@ -30,7 +31,13 @@ from pipeline.motors import motor_step
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.paper import reproduce
 from pipeline.stages.simulate import simulate
-from pipeline.wind import dryden_parameters, dryden_psd, turbulence_series, wind_series
+from pipeline.wind import (
+    dryden_parameters,
+    dryden_psd,
+    turbulence_series,
+    w20_from_wind,
+    wind_series,
+)
 from tests.conftest import PAPER_CONFIG, noise_free
 from tests.paper_reference import QUICK, snapshot
 
@@ -68,6 +75,43 @@ def test_dryden_turbulence_matches_its_power_spectral_density():
             assert abs(ratio - 1.0) < 0.1, (c, lo, hi, ratio)
     # the components are independent
     assert abs(np.corrcoef(x[:, 0], x[:, 1])[0, 1]) < 0.05
+
+
+def test_mean_wind_intensity_follows_the_standards_log_profile():
+    # W(h) = W20 ln(h / z0) / ln(20 / z0), z0 = 0.15 ft: at 20 ft the mean wind is W20
+    assert w20_from_wind(5.0, 20 * 0.3048) == pytest.approx(5.0)
+    w20 = w20_from_wind(2.0, 3.0)
+    assert w20 == pytest.approx(2.0 * math.log(20 / 0.15) / math.log(10.0 / 0.15))
+    p = dryden_parameters("mean_wind", 3.0, 2.0, w20)
+    assert p.sigma_m_s[2] == pytest.approx(0.1 * w20)
+    with pytest.raises(ValueError):
+        dryden_parameters("mean_wind", 3.0, 2.0)
+
+
+def test_a_run_stored_before_the_realistic_flight_resolves_to_the_paper_profile(
+    paper_cfg, tmp_path
+):
+    simulate(paper_cfg, "hover", tmp_path / "old", 0.5, progress=False)
+    paths = RunPaths(tmp_path / "old")
+    doc = yaml.safe_load(paths.config.read_text())
+    c = doc["config"]  # remove what the run predates
+    del c["disturbances"], c["controller"]["feedback"]
+    del c["controller"]["estimate_init_attitude_std_rad"]
+    for s in ("accel", "gyro", "mag"):
+        del c["sensors"][s]["turn_on_bias_std"]
+    del c["estimators"]["conventional"]["accel_sample"]
+    del (
+        c["estimators"]["ekf"]["triad_attitude_std_rad"],
+        c["estimators"]["ekf"]["converged_position_m"],
+    )
+    paths.config.write_text(yaml.safe_dump(doc))
+    cfg = resolve_config(run_dir=paths.root).cfg
+    assert cfg.disturbances == paper_cfg.disturbances and cfg.sensors == paper_cfg.sensors
+    assert cfg.estimators.conventional.accel_sample == "current"
+    assert cfg.controller.feedback == "truth"
+    # a run of today keeps its own stored values
+    simulate(load_config(), "hover", tmp_path / "new", 0.5, progress=False)
+    assert resolve_config(run_dir=tmp_path / "new").cfg.disturbances == load_config().disturbances
 
 
 def test_wind_series_rotates_turbulence_into_the_mean_wind():
@@ -179,7 +223,7 @@ def test_paper_profile_reproduces_the_quick_reproduction_to_the_digit(tmp_path):
 
 def test_default_and_paper_profiles_differ_where_documented(cfg, paper_cfg):
     assert cfg.controller.feedback == "truth" == paper_cfg.controller.feedback
-    assert cfg.disturbances.wind.turbulence == "light"
+    assert cfg.disturbances.wind.turbulence == "mean_wind"
     assert paper_cfg.disturbances.wind.turbulence == "none"
     assert paper_cfg.disturbances.motors.time_constant_s == 0.0
     assert paper_cfg.estimators.ekf.initialisation == "truth"

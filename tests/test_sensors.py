@@ -4,10 +4,34 @@ import dataclasses
 
 import numpy as np
 
-from pipeline.config import NoiseConfig
+from pipeline.config import NoiseConfig, VibrationConfig
 from pipeline.geometry import euler321_to_quat, quat_to_rotmat
-from pipeline.sensors import SensorStreams, bias_series, measure, simulate_sensors
+from pipeline.sensors import (
+    Measurements,
+    SensorErrors,
+    SensorModel,
+    SensorStreams,
+    axis_noise,
+    bias_series,
+    draw_noise,
+)
 from tests.conftest import noise_free
+
+
+def measure(true, noise, model, dt_s, rng):
+    """A true (N, 3) signal with one sensor's bias and white noise (no turn-on bias)."""
+    e = axis_noise(noise, model, len(true), dt_s, rng, np.zeros(3))
+    return SensorErrors(e.bias, true + e.bias + e.white)
+
+
+def simulate_sensors(cfg, dt_s, f_B, omega_B, R_WB, p_W, v_W, streams) -> Measurements:
+    """Every sensor over a recorded flight, one step at a time (rotors off: no vibration)."""
+    n = len(p_W)
+    model = SensorModel(cfg, VibrationConfig(0.0, 0.0), draw_noise(cfg, n, dt_s, streams), n, dt_s)
+    for k in range(n):
+        model.sample_motion(k, omega_B[k], R_WB[k], p_W[k], v_W[k])
+        model.sample_accel(k, f_B[k], np.zeros(4))
+    return model.measurements()
 
 
 def streams(seed):

@@ -11,10 +11,11 @@ Choices the paper leaves open, made here:
   TRIAD bounds its drift.
 - **Which sample eq. 8 uses** (``accel_sample``). A sample stamped t_k is the specific force
   of the motor forces applied from t_k, so the step from k-1 to k integrates the sample stamped
-  k-1 (``previous``, the default, as the ``ekf``). The paper's ``Ẍ_k`` reads as the sample
-  stamped k (``current``, kept by ``configs/paper.yaml``): one step late, which under a changing
-  thrust puts a bias of ``ȧ Δt`` on the integrated velocity. TRIAD always takes the sample of
-  step k with the magnetometer sample it is paired with.
+  k-1 (``previous``, the default, as the ``ekf``), rotated at the step's mid attitude
+  (normalised mean of q_{k-1} and q_k). The paper's ``Ẍ_k`` reads as the sample stamped k
+  (``current``, kept by ``configs/paper.yaml``): a force that acts only from t_k, one step
+  early, so the integrated velocity is off by ``Δt (a(t) - a(0))`` under a changing thrust.
+  TRIAD always takes the sample of step k with the magnetometer sample it is paired with.
 - **Gravity.** An accelerometer measures specific force, so eq. 7 is ``Ẍ = R_b^I A - G e_z``.
 - **Initial state** (``estimators.ekf.initialisation``, shared by every estimator): ``truth``
   starts the integrators from the true p0, v0, q0 (the paper's simulation starts from the known
@@ -213,7 +214,7 @@ def step_samples(
 
 
 def cold_start(model: MemsModel, log: SensorLog) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """p0, v0, q0 from the sensors alone: the first GPS fix (zeros without one) and TRIAD.
+    """p0, v0, q0 from the sensors alone: the first GPS fix and TRIAD of the first samples.
 
     Raises
     ------

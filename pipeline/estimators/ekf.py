@@ -524,14 +524,19 @@ def run_ekf(
 
 
 def steady_state_covariance(
-    model: EkfModel, gps_every_steps: int, duration_s: float = 120.0
+    model: EkfModel, gps_every_steps: int, yaw_rad: float = 0.0, duration_s: float = 120.0
 ) -> FloatArray:
-    """The covariance (18, 18) a filter without vision settles to in a level hover.
+    """The covariance (18, 18) a filter without vision settles to in a level hover at a heading.
 
     The filter is run on measurements that agree exactly with its state (zero residuals), so
     only the covariance recursion acts: what an onboard filter running since before take-off
-    carries. Used to start the onboard ``gps_ekf`` of ``controller.feedback: estimate``.
+    carries. It is run in the heading frame (yaw 0, the field rotated by ``-yaw_rad``), and the
+    world-frame blocks δp, δv are rotated back. About 12,000 filter steps (≈ 1-4 s of CPU).
+    Used to start the onboard ``gps_ekf`` of ``controller.feedback: estimate``.
     """
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    model = dataclasses.replace(model, mag_field_W_mG=Rz.T @ model.mag_field_W_mG)
     z3 = np.zeros(3)
     x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3)
     sd = np.concatenate([
@@ -545,4 +550,7 @@ def steady_state_covariance(
     for k in range(1, int(round(duration_s / model.dt_s)) + 1):
         gps = (z3, z3) if k % gps_every_steps == 0 else None
         x, P = ekf.step(x, P, StepMeasurements(z3, z3, f, model.mag_field_W_mG, gps), counts)
-    return P
+    T = np.eye(N_ERR)
+    T[P_, P_] = Rz
+    T[V_, V_] = Rz
+    return T @ P @ T.T

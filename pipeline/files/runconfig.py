@@ -6,6 +6,9 @@ configuration). Every stage that writes a run writes it through :func:`write_run
 every stage resolves its configuration through :func:`resolve_config`:
 
     configs/default.yaml < RUN/config.yaml (stages given --run) < --config FILE < CLI options
+
+(a run stored before the realistic flight existed gets ``configs/paper.yaml`` under its stored
+config: :func:`pipeline.config.stored_config_layers`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline import seeds
-from pipeline.config import Config, Layer, config_from_layers, config_to_dict
+from pipeline.config import Config, Layer, config_from_layers, config_to_dict, stored_config_layers
 from pipeline.configio import load_yaml
 from pipeline.errors import InputError
 from pipeline.files.atomic import write_yaml_atomic
@@ -76,7 +79,7 @@ def resolve_config(
         stored = read_run_config(paths)
         if not isinstance(stored["config"], dict):
             raise InputError(f"{paths.config}: malformed run config (config is not a mapping)")
-        layers.append((stored["config"], str(paths.config)))
+        layers += stored_config_layers(stored["config"], str(paths.config))
         run = dict(stored.get("run") or {})
     if config_file is not None:
         layers.append((load_yaml(Path(config_file)), str(config_file)))

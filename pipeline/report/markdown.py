@@ -51,8 +51,9 @@ def render_report(res: Evaluation, doc: dict[str, Any], plot_files: Sequence[str
     if res.conditions:
         c = res.conditions
         lines.append(
-            f"- Conditions: {c['wind']}; motors {c['motors']}; controller on the {c['feedback']}; "
-            f"estimators start from {c['start']}; seed {c['seed']}."
+            f"- Conditions: {c['wind']}; motors {c['motors']}; IMU vibration {c['vibration']}; "
+            f"controller on the {c['feedback']}; estimators start from {c['start']}; "
+            f"accelerometer sample {c['accel_sample']}; seed {c['seed']}."
         )
     conv = {n: r.extra["time_to_converge_s"] for n, r in res.methods.items()
             if "time_to_converge_s" in r.extra}  # fmt: skip
