@@ -144,6 +144,7 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
   reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
   ambiguity_ratio: 1.5        # planar twin poses this close in error: the prior decides
+  latency_ms: 0.0             # a pose reaches the ekf this long after its exposure (whole steps)
   calibration:                # paper §4: 70 views of the board
     n_images: 70
     seed: 0

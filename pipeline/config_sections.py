@@ -429,4 +429,5 @@ class VisionConfig:
     pnp_method: Literal["ippe", "iterative", "sqpnp"]
     reproj_max_px: float = field(metadata=POS)  # reject a pose above this RMS [px]
     ambiguity_ratio: float = field(metadata={"min": 1.0})  # planar twins this close: use prior
+    latency_ms: float = field(metadata=NONNEG)  # exposure → pose at the estimator [ms]
     calibration: CalibrationConfig

@@ -243,3 +243,31 @@ def test_pnp_covariance_matches_monte_carlo_pnp(cfg):
     corr = cov[0, 4] / np.sqrt(cov[0, 0] * cov[4, 4])  # PnP's x / pitch coupling
     assert abs(corr) > 0.9
     assert sample[0, 4] / np.sqrt(sample[0, 0] * sample[4, 4]) == pytest.approx(corr, abs=0.03)
+
+
+@pytest.mark.parametrize("lag", [3, 13])  # 30 ms, and longer than the 100 ms frame interval
+def test_delayed_vision_gives_the_undelayed_estimate_once_the_buffer_catches_up(
+    cfg, hover_run, lag
+):
+    _, gt, log, frame_t = hover_run
+    vis = synthesize_vision_poses(cfg, gt, frame_t, np.random.default_rng(5))
+    found = vis.found.copy()
+    found[25:] = False  # the board leaves the view at 2.5 s: every pose has arrived after that
+    vis = dataclasses.replace(vis, found=found)
+    model = ekf_model(cfg, True)
+    x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
+    now = run_ekf(model, log, vis, *x0)
+    late = run_ekf(dataclasses.replace(model, vision_latency_steps=lag), log, vis, *x0)
+    stamps = frame_steps(log.timestamps_ns, vis.timestamps_ns)[vis.found]
+    stamps = stamps[stamps > 0]
+    n = len(log.timestamps_ns)
+    same = np.zeros(n, dtype=bool)  # steps where every pose stamped so far has arrived
+    for k in range(n):
+        same[k] = not np.any((stamps <= k) & (stamps + lag > k))
+    assert same.sum() > 50 and (~same).sum() > 50
+    assert np.array_equal(late.estimate.p_W[same], now.estimate.p_W[same])
+    assert np.array_equal(late.estimate.q_WB[same], now.estimate.q_WB[same])
+    assert np.array_equal(late.P[same], now.P[same])
+    # while a pose is on its way the filter does not know it yet
+    assert np.all(np.any(late.estimate.p_W[~same] != now.estimate.p_W[~same], axis=1))
+    assert late.n_vision_used == now.n_vision_used > 20 and late.n_gps_used == now.n_gps_used

@@ -62,6 +62,7 @@ The same :class:`Ekf` runs offline (:func:`run_ekf`) and onboard inside the simu
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,6 +117,7 @@ class EkfModel:
     use_gps: bool
     use_magnetometer: bool
     truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
+    vision_latency_steps: int = 0  # a pose stamped k reaches the filter at step k + this
 
 
 def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) -> EkfModel:
@@ -161,6 +163,7 @@ def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) 
         use_vision=use_vision,
         use_gps=e.use_gps or not use_vision,
         use_magnetometer=e.use_magnetometer,
+        vision_latency_steps=int(round(cfg.vision.latency_ms * 1e-3 / dt)),
     )
 
 
@@ -415,7 +418,18 @@ class Ekf:
         A cold-started filter (``initialisation: sensors``) takes its first vision pose without
         the gate: it is what pins down the TRIAD attitude and the GPS position.
         """
+        x, P = self.predict_and_aid(x, P, z, counts)
+        return self.update_vision(x, P, z.vision, counts)
+
+    def predict_and_aid(
+        self, x: NominalState, P: FloatArray, z: StepMeasurements, counts: UpdateCounts | None
+    ) -> tuple[NominalState, FloatArray]:
+        """Propagate from step k-1 to k and apply the step's magnetometer and GPS (not vision).
+
+        ``counts`` None: a replay (:func:`run_ekf` with latency), whose updates are not counted.
+        """
         model = self.model
+        tally = counts if counts is not None else UpdateCounts()
         gyro = 0.5 * (z.gyro_prev_B + z.gyro_B)
         x, P = propagate(model, x, P, gyro, z.accel_prev_B, self.q_diag)
         if model.use_magnetometer and z.mag_B is not None:
@@ -423,20 +437,56 @@ class Ekf:
             self.H_mag[:, TH] = skew(m_B)
             r = z.mag_B - (m_B + x.b_m)
             x, P, ok = update(x, P, r, self.H_mag, self.R_mag, self.g3)
-            counts.mag_rejected += not ok
+            tally.mag_rejected += not ok
         if model.use_gps and z.gps is not None:
             r = np.concatenate([z.gps[0] - x.p_W, z.gps[1] - x.v_W])
             x, P, ok = update(x, P, r, self.H_gps, self.R_gps, self.g6)
-            counts.gps_used += ok
-            counts.gps_rejected += not ok
-        if model.use_vision and z.vision is not None:
-            p_z, q_z, R_vis = z.vision
+            tally.gps_used += ok
+            tally.gps_rejected += not ok
+        return x, P
+
+    def update_vision(
+        self, x: NominalState, P: FloatArray,
+        vision: tuple[FloatArray, FloatArray, FloatArray] | None, counts: UpdateCounts,
+    ) -> tuple[NominalState, FloatArray]:  # fmt: skip
+        """Apply one vision pose ``(p_WB, q_WB, Σ)`` stamped at the state's step (None: none)."""
+        model = self.model
+        if model.use_vision and vision is not None:
+            p_z, q_z, R_vis = vision
             cold = model.initialisation == "sensors" and counts.vision_used == 0
             r = np.concatenate([p_z - x.p_W, attitude_residual(x.q_WB, q_z)])
             x, P, ok = update(x, P, r, self.H_vis, R_vis, float("inf") if cold else self.g6)
             counts.vision_used += ok
             counts.vision_rejected += not ok
         return x, P
+
+
+def _step_delayed(
+    ekf: Ekf,
+    history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]],
+    k: int, x: NominalState, P: FloatArray, z: StepMeasurements, counts: UpdateCounts,
+) -> tuple[NominalState, FloatArray]:  # fmt: skip
+    """Step k of a filter whose vision poses arrive ``L = vision_latency_steps`` late.
+
+    The step's IMU, magnetometer and GPS are applied at once; the state before vision is kept
+    for the last L + 1 steps. The vision pose stamped k - L arrives now: the filter goes back to
+    the kept state of step k - L, applies it there, and re-propagates through the kept inputs of
+    steps k - L + 1 … k (a buffer and re-propagation), so from step k on the estimate is the
+    undelayed filter's, bit for bit; between the stamp and the arrival it is what the filter
+    could know. Replayed magnetometer and GPS updates are not counted again.
+    """
+    x, P = ekf.predict_and_aid(x, P, z, counts)
+    history.append((k, x, P, z))
+    L = ekf.model.vision_latency_steps
+    stamped, xs, Ps, zs = history[0]
+    if stamped != k - L or zs.vision is None:
+        return x, P
+    xs, Ps = ekf.update_vision(xs, Ps, zs.vision, counts)
+    for i in range(1, len(history)):
+        ki, _, _, zi = history[i]
+        xs, Ps = ekf.predict_and_aid(xs, Ps, zi, None)
+        history[i] = (ki, xs, Ps, zi)  # later arrivals replay from the corrected states
+    return xs, Ps
 
 
 def fixed_vision_covariance(model: EkfModel, reproj_rms_px: float) -> FloatArray:
@@ -493,6 +543,8 @@ def run_ekf(
         )
     ekf = Ekf(model)
     counts = UpdateCounts()
+    lag = model.vision_latency_steps
+    history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]] = deque(maxlen=lag + 1)
     out_p = np.empty((n, 3))
     out_v = np.empty((n, 3))
     out_q = np.empty((n, 4))
@@ -512,7 +564,10 @@ def run_ekf(
                 log.gyro_B[k - 1], log.gyro_B[k], log.accel_B[k - 1], log.mag_B[k],
                 (log.gps_p_W[j], log.gps_v_W[j]) if j >= 0 else None, vis,
             )  # fmt: skip
-            x, P = ekf.step(x, P, z, counts)
+            if lag == 0:
+                x, P = ekf.step(x, P, z, counts)
+            else:
+                x, P = _step_delayed(ekf, history, k, x, P, z, counts)
         out_p[k], out_v[k], out_q[k] = x.p_W, x.v_W, x.q_WB
         out_b[k] = np.concatenate([x.b_g, x.b_a, x.b_m])
         out_P[k] = P

@@ -108,7 +108,8 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
 
     σ_px = the frame's reprojection RMS × √(2N / (2N - 6)) (unbiased for 6 fitted parameters),
     floored at ``estimators.ekf.vision_min_pixel_std_px``; exact intrinsics at the frame size;
-    plus ``vision_model_*_std`` per axis for what the first-order model misses (biases).
+    plus ``vision_model_*_std`` per axis (an optional extra floor, 0 by default: nothing in the
+    covariance is tuned on ground-truth errors).
     """
     K = intrinsics(cfg.camera, *size).K
     T_BC = T_B_C(cfg.camera)

@@ -3,8 +3,9 @@
 The detect stage's :class:`~pipeline.vision.poses.VisionPoses` (``vision/poses.csv``, see
 :mod:`pipeline.files.visionfiles`) hold the BODY pose in the world frame (already through the
 camera extrinsics), NaN where the board was not found. A frame's timestamp is the instant its
-pose was taken from, so estimators apply a pose at that timestamp; the detection latency
-(``detect_ms + pnp_ms``) is reported, not simulated.
+pose was taken from; the ``ekf`` receives it ``vision.latency_ms`` later and applies it at that
+timestamp by re-propagation (:mod:`pipeline.estimators.ekf`); the measured detection time
+(``detect_ms + pnp_ms``) is reported.
 
 :func:`synthesize_vision_poses` makes the same poses from ground truth plus noise, for unit tests
 and for ``evaluate --vision synthetic`` while no rendered frames exist; the report says so.
