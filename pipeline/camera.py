@@ -51,6 +51,19 @@ def T_B_C(camera: CameraConfig) -> FloatArray:
     return transform(R, camera.p_B_C_m)
 
 
+def T_B_C_mounted(camera: CameraConfig) -> FloatArray:
+    """The camera as mounted: ``T_B_C @ T_err`` with the configured mount error (in C).
+
+    Frames are rendered from it; the estimators and PnP use the nominal :func:`T_B_C`. With no
+    mount error it is the nominal transform itself (the same array values).
+    """
+    T = T_B_C(camera)
+    if not any(camera.mount_error_euler321_deg) and not any(camera.mount_error_m):
+        return T
+    roll, pitch, yaw = np.deg2rad(camera.mount_error_euler321_deg)
+    return T @ transform(quat_to_rotmat(euler321_to_quat(roll, pitch, yaw)), camera.mount_error_m)
+
+
 def camera_pose(p_W: FloatArray, q_WB: FloatArray, T_BC: FloatArray) -> FloatArray:
     """Camera pose ``T_W_C = T_W_B @ T_B_C`` (4, 4) of the body pose ``p_W`` [m], ``q_WB`` (wxyz).
 

@@ -258,6 +258,10 @@ class CameraConfig:
     p_B_C_m: tuple[float, float, float]  # camera centre in the body frame
     clip_start_m: float = field(metadata=POS)
     clip_end_m: float = field(metadata=POS)
+    # the camera as mounted: the nominal T_B_C composed with this rotation and offset (in C);
+    # frames are rendered from it, estimators use the nominal one
+    mount_error_euler321_deg: tuple[float, float, float]
+    mount_error_m: tuple[float, float, float]
 
 
 @dataclass(frozen=True)

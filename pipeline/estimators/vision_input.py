@@ -17,11 +17,18 @@ import math
 
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_W, camera_pose, intrinsics, project
+from pipeline.camera import T_B_C, T_B_C_mounted, board_corners_W, camera_pose, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
-from pipeline.geometry import FloatArray, quat_from_rotvec, quat_mul, quat_normalize
+from pipeline.geometry import (
+    FloatArray,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    rotmat_to_quat,
+    transform_inv,
+)
 from pipeline.vision.poses import VisionPoses
 
 __all__ = ["VisionPoses", "pnp_pose_covariance", "synthesize_vision_poses"]
@@ -38,7 +45,9 @@ def synthesize_vision_poses(
     attitude error), ``n ~ N(0, I)``, with both σ of ``estimators.synthetic_vision`` scaled by
     ``d / reference_distance_m`` (d = camera distance to the board centre [m]). The errors are
     independent from frame to frame; a real PnP's position and tilt errors are correlated, so
-    this is an idealised detector. Timings are NaN (nothing was detected).
+    this is an idealised detector. Timings are NaN (nothing was detected). With a camera mount
+    error (``camera.mount_error_*``) the true camera pose is the mounted one and the pose is the
+    body pose the nominal extrinsics give for it, as a detector would report.
 
     Parameters
     ----------
@@ -55,7 +64,9 @@ def synthesize_vision_poses(
         raise InputError("frame timestamps are not on the ground-truth clock")
     preset = cfg.preset()
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
-    T_BC = T_B_C(cfg.camera)
+    T_BC = T_B_C_mounted(cfg.camera)  # the camera as mounted sees the board
+    T_CB_nominal = transform_inv(T_B_C(cfg.camera))
+    mounted = any(cfg.camera.mount_error_euler321_deg) or any(cfg.camera.mount_error_m)
     corners_W = board_corners_W(cfg.board)
     n = len(idx)
     found = np.zeros(n, dtype=bool)
@@ -75,8 +86,12 @@ def synthesize_vision_poses(
         noise_q = rng.standard_normal(3) * sv.attitude_std_rad * scale
         if inside:
             found[j] = True
-            p[j] = gt.p_W[k] + noise_p
-            q[j] = quat_normalize(quat_mul(gt.q_WB[k], quat_from_rotvec(noise_q)))
+            p_B, q_B = gt.p_W[k], gt.q_WB[k]
+            if mounted:  # the body pose the nominal extrinsics give for the true camera pose
+                T_WB = T_WC @ T_CB_nominal
+                p_B, q_B = T_WB[:3, 3], rotmat_to_quat(T_WB[:3, :3])
+            p[j] = p_B + noise_p
+            q[j] = quat_normalize(quat_mul(q_B, quat_from_rotvec(noise_q)))
     nan = np.full(n, math.nan)
     n_corners = np.where(found, len(corners_W), 0)
     reason = tuple("ok" if f else "out_of_view" for f in found)

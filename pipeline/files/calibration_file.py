@@ -58,7 +58,8 @@ def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
     scene_script = REPO_ROOT / "blender" / "scene.py"
     what = {
         "scene_script_sha256": hashlib.sha256(scene_script.read_bytes()).hexdigest(),
-        "camera": to_plain(cfg.camera), "preset": to_plain(cfg.preset(quality)),
+        "camera": {k: v for k, v in to_plain(cfg.camera).items() if not k.startswith("mount_")},
+        "preset": to_plain(cfg.preset(quality)),
         "board": to_plain(cfg.board), "world": to_plain(cfg.world),
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
     }  # fmt: skip

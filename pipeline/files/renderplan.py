@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pipeline.camera import T_B_C, Intrinsics, camera_pose, intrinsics
+from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, camera_pose, intrinsics
 from pipeline.config import Config, RenderPreset
 from pipeline.configio import to_plain
 from pipeline.errors import InputError
@@ -92,9 +92,15 @@ def resolve_threads(threads: int | None) -> int:
 
 
 def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
-    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, zero distortion, ``T_BS``."""
-    T_BS = T_B_C(cfg.camera)
+    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, zero distortion, ``T_BS`` (the
+    camera as mounted, the frames' ground truth) and ``T_BS_nominal`` (what the estimators use)."""
+    T_BS = T_B_C_mounted(cfg.camera)
     return {
+        "T_BS_nominal": {
+            "cols": 4,
+            "rows": 4,
+            "data": [float(v) for v in T_B_C(cfg.camera).ravel()],
+        },
         "sensor_type": "camera",
         "comment": "rendered with Blender Cycles; intrinsics in OpenCV pixel convention "
         "(centre of the top-left pixel is (0, 0)); T_BS maps camera (OpenCV) to body",
@@ -222,7 +228,7 @@ def plan_render(
         if n != f"{int(t)}.png":
             raise InputError(f"{paths.cam}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
 
-    T_B_C_ = T_B_C(cfg.camera)
+    T_B_C_ = T_B_C_mounted(cfg.camera)  # the camera as mounted renders the frames
     T_W_C = [camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_) for k in range(len(gt.timestamps_ns))]
     frames = tuple(
         FramePlan(

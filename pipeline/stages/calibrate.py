@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 
 from pipeline import seeds
-from pipeline.camera import T_B_C, intrinsics
+from pipeline.camera import T_B_C_mounted, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
@@ -58,7 +58,7 @@ def write_calibration_run(cfg: Config, quality: str, run_dir: Path) -> list[Floa
     N = cfg.sim.camera_every_n_steps
     n_steps = len(views) * N
     t_ns = np.arange(n_steps, dtype=np.int64) * cfg.sim.dt_ns
-    T_C_B = transform_inv(T_B_C(cfg.camera))
+    T_C_B = transform_inv(T_B_C_mounted(cfg.camera))  # the renderer's camera sees the views
     gt = np.zeros((n_steps, len(rundir.GROUNDTRUTH_HEADER) - 1))
     for k in range(n_steps):
         # Frame f is at step f * N; steps within N/2 of it keep its pose (no motion blur).

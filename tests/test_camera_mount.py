@@ -1,0 +1,71 @@
+"""Camera mounting error: frames come from the mounted camera, estimators use the nominal one."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.camera import T_B_C, T_B_C_mounted, camera_pose
+from pipeline.estimators.common import GroundTruth
+from pipeline.estimators.vision_input import synthesize_vision_poses
+from pipeline.files.calibration_file import calibration_key
+from pipeline.files.renderplan import plan_render
+from pipeline.flight import fly
+from pipeline.geometry import quat_conj, quat_mul, quat_to_rotvec
+from pipeline.stages.simulate import simulate
+
+
+def mounted(cfg, deg=(0.2, 0.0, 0.0), m=(0.0, 0.0, 0.0)):
+    cam = dataclasses.replace(cfg.camera, mount_error_euler321_deg=deg, mount_error_m=m)
+    return dataclasses.replace(cfg, camera=cam)
+
+
+def test_no_mount_error_is_the_nominal_transform(paper_cfg):
+    assert np.array_equal(T_B_C_mounted(paper_cfg.camera), T_B_C(paper_cfg.camera))
+    c = mounted(paper_cfg, (0.0, 0.2, 0.0), (0.001, 0.0, 0.0))
+    T = np.linalg.inv(T_B_C(c.camera)) @ T_B_C_mounted(c.camera)  # the error, in C
+    assert np.degrees(np.linalg.norm(quat_to_rotvec_of(T[:3, :3]))) == pytest.approx(0.2)
+    assert np.allclose(T[:3, 3], [0.001, 0.0, 0.0])
+    # the calibration does not depend on how the camera is mounted
+    assert calibration_key(c, "fast", False) == calibration_key(paper_cfg, "fast", False)
+
+
+def quat_to_rotvec_of(R):
+    from pipeline.geometry import rotmat_to_quat
+
+    return quat_to_rotvec(rotmat_to_quat(R))
+
+
+def test_frames_are_planned_from_the_mounted_camera(paper_cfg, tmp_path):
+    c = mounted(paper_cfg)
+    simulate(c, "hover", tmp_path / "m", 0.2, progress=False)
+    plan = plan_render(tmp_path / "m", "test")
+    X = fly(dataclasses.replace(c, trajectories={
+        "hover": dataclasses.replace(c.trajectories["hover"], duration_s=0.2)}),
+        "hover", progress=False).X  # fmt: skip
+    T = camera_pose(X[0, 0:3], X[0, 6:10], T_B_C_mounted(c.camera))
+    assert np.allclose(plan.frames[0].T_W_C, T)
+    assert not np.allclose(
+        plan.frames[0].T_W_C, camera_pose(X[0, 0:3], X[0, 6:10], T_B_C(c.camera))
+    )
+
+
+def test_synthetic_vision_sees_the_mount_error_as_a_pose_bias(paper_cfg):
+    c = mounted(paper_cfg, (0.2, 0.0, 0.0))
+    sv = dataclasses.replace(
+        c.estimators.synthetic_vision, position_std_m=0.0, attitude_std_rad=0.0
+    )
+    c = dataclasses.replace(c, estimators=dataclasses.replace(c.estimators, synthetic_vision=sv))
+    f = fly(c, "hover", progress=False)
+    z = np.zeros((f.n_steps, 3))
+    gt = GroundTruth(f.t_ns, f.X[:, 0:3], f.X[:, 6:10], f.X[:, 3:6], z, z)
+    v = synthesize_vision_poses(c, gt, f.camera_t_ns, np.random.default_rng(0))
+    k = np.searchsorted(gt.timestamps_ns, v.timestamps_ns[v.found])
+    dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), v.q_WB[v.found]))
+    # the body attitude is off by the mount rotation (0.2° = 3.49 mrad); the lever arm of the
+    # 5 cm camera offset moves the position by 5 cm x 3.49 mrad = 0.17 mm
+    assert np.allclose(np.linalg.norm(dth, axis=1), np.radians(0.2), rtol=1e-6)
+    dp = np.linalg.norm(v.p_WB[v.found] - gt.p_W[k], axis=1)
+    assert np.allclose(dp, 0.05 * np.radians(0.2), rtol=1e-3)
