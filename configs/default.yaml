@@ -77,6 +77,7 @@ camera:                       # paper §4
   clip_end_m: 200.0
   mount_error_euler321_deg: [0.0, 0.0, 0.0]  # as mounted vs nominal (C frame); estimators use
   mount_error_m: [0.0, 0.0, 0.0]             # the nominal T_B_C
+  time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu)
 
 board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈ A2)
   squares_x: 8

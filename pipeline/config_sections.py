@@ -262,6 +262,8 @@ class CameraConfig:
     # frames are rendered from it, estimators use the nominal one
     mount_error_euler321_deg: tuple[float, float, float]
     mount_error_m: tuple[float, float, float]
+    # camera-IMU offset: the frame stamped t was exposed (centred) at t + δ on the IMU clock
+    time_offset_ms: float
 
 
 @dataclass(frozen=True)

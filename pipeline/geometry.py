@@ -132,6 +132,35 @@ def quat_from_rotvec(rotvec: ArrayLike) -> FloatArray:
     return np.concatenate([np.cos(half), k * r], axis=-1)
 
 
+def interpolate_pose(
+    t_ns: np.ndarray, p_W: FloatArray, v_W: FloatArray, q_WB: FloatArray, t_query_ns: int
+) -> tuple[FloatArray, FloatArray]:
+    """Pose ``(p_W [m], q_WB wxyz)`` at ``t_query_ns`` between the samples of a trajectory.
+
+    Position: cubic Hermite between the neighbouring samples with their velocities ``v_W``
+    [m/s] (exact for constant acceleration); attitude: the shortest rotation from one sample to
+    the next, a fraction of the way (slerp). At a sample time it returns that sample; outside the
+    samples, the first or last one.
+    """
+    t = np.asarray(t_ns)
+    i = int(np.searchsorted(t, t_query_ns, side="right")) - 1
+    if i < 0:
+        return p_W[0].copy(), q_WB[0].copy()
+    if i >= len(t) - 1 or t[i] == t_query_ns:
+        return p_W[i].copy(), q_WB[i].copy()
+    h = float(t[i + 1] - t[i]) * 1e-9
+    s = float(t_query_ns - t[i]) * 1e-9 / h
+    h00, h10, h01, h11 = (
+        2 * s**3 - 3 * s**2 + 1,
+        s**3 - 2 * s**2 + s,
+        -2 * s**3 + 3 * s**2,
+        s**3 - s**2,
+    )
+    p = h00 * p_W[i] + h10 * h * v_W[i] + h01 * p_W[i + 1] + h11 * h * v_W[i + 1]
+    dq = quat_to_rotvec(quat_mul(quat_conj(q_WB[i]), q_WB[i + 1]))
+    return p, quat_normalize(quat_mul(q_WB[i], quat_from_rotvec(s * dq)))
+
+
 def quat_to_rotvec(q_wxyz: ArrayLike) -> FloatArray:
     """Rotation vector(s) [rad] of unit quaternion(s), angle in [0, π] (the logarithm map)."""
     q = quat_normalize(q_wxyz)

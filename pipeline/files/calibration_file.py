@@ -52,13 +52,17 @@ def read_calibration(path: Path) -> CameraCalibration:
     return CameraCalibration(K, dist, w, h)
 
 
+#: camera keys that do not change the calibration images (where the camera sits, and when)
+NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms")
+
+
 def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
     """Hash of what the calibration images depend on (camera, preset, board, world, views and
     the script that builds the world from them, ``blender/scene.py``, read as bytes)."""
     scene_script = REPO_ROOT / "blender" / "scene.py"
     what = {
         "scene_script_sha256": hashlib.sha256(scene_script.read_bytes()).hexdigest(),
-        "camera": {k: v for k, v in to_plain(cfg.camera).items() if not k.startswith("mount_")},
+        "camera": {k: v for k, v in to_plain(cfg.camera).items() if k not in NOT_INTRINSIC},
         "preset": to_plain(cfg.preset(quality)),
         "board": to_plain(cfg.board), "world": to_plain(cfg.world),
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",

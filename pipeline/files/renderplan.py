@@ -30,7 +30,7 @@ from pipeline.configio import to_plain
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
-from pipeline.geometry import FloatArray
+from pipeline.geometry import FloatArray, interpolate_pose
 
 RENDER_LOG_HEADER = (
     "#timestamp [ns]", "render_time [s]", "samples []", "cycles_seed []", "threads []", "rss [MiB]",
@@ -96,6 +96,7 @@ def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
     camera as mounted, the frames' ground truth) and ``T_BS_nominal`` (what the estimators use)."""
     T_BS = T_B_C_mounted(cfg.camera)
     return {
+        "timeshift_cam_imu": cfg.camera.time_offset_ms * 1e-3,  # [s] t_imu = t_cam + shift
         "T_BS_nominal": {
             "cols": 4,
             "rows": 4,
@@ -229,17 +230,32 @@ def plan_render(
             raise InputError(f"{paths.cam}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
 
     T_B_C_ = T_B_C_mounted(cfg.camera)  # the camera as mounted renders the frames
-    T_W_C = [camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_) for k in range(len(gt.timestamps_ns))]
+    offset_ns = int(round(cfg.camera.time_offset_ms * 1e6))
+    if offset_ns == 0:
+        T_W_C = [camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_) for k in range(len(gt.timestamps_ns))]
+        shutter = [(T_W_C[max(k - 1, 0)], T_W_C[min(k + 1, len(T_W_C) - 1)]) for k in index_c]
+        centre = [T_W_C[k] for k in index_c]
+    else:  # exposed at t + δ: the truth interpolated there (and one step either side)
+        step = int(np.median(np.diff(gt.timestamps_ns))) if len(gt.timestamps_ns) > 1 else 0
+
+        def pose(t_ns: int) -> FloatArray:
+            p, q = interpolate_pose(gt.timestamps_ns, gt.p_W, gt.v_W, gt.q_WB, t_ns)
+            return camera_pose(p, q, T_B_C_)
+
+        centre = [pose(int(t) + offset_ns) for t in cam_t]
+        shutter = [
+            (pose(int(t) + offset_ns - step), pose(int(t) + offset_ns + step)) for t in cam_t
+        ]
     frames = tuple(
         FramePlan(
             timestamp_ns=int(t),
-            T_W_C=T_W_C[k],
-            T_W_C_shutter=(T_W_C[max(k - 1, 0)], T_W_C[min(k + 1, len(T_W_C) - 1)]),
+            T_W_C=centre[j],
+            T_W_C_shutter=shutter[j],
             cycles_seed=frame_seed(run_seed, int(t)),
             png=paths.frame(int(t)),
             exr=paths.depth(int(t)) if preset.depth else None,
         )
-        for t, k in zip(cam_t, index_c)
+        for j, t in enumerate(cam_t)
     )
     dt_s = float(np.median(np.diff(gt.timestamps_ns))) * 1e-9 if len(gt.timestamps_ns) > 1 else 0.0
 

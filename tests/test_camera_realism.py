@@ -1,4 +1,5 @@
-"""Camera mounting error: frames come from the mounted camera, estimators use the nominal one."""
+"""Camera realism: mounting error (frames from the mounted camera, estimators on the nominal one)
+and the camera-IMU time offset."""
 
 from __future__ import annotations
 
@@ -11,9 +12,15 @@ from pipeline.camera import T_B_C, T_B_C_mounted, camera_pose
 from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.vision_input import synthesize_vision_poses
 from pipeline.files.calibration_file import calibration_key
-from pipeline.files.renderplan import plan_render
+from pipeline.files.renderplan import camera_sensor_yaml, plan_render
 from pipeline.flight import fly
-from pipeline.geometry import quat_conj, quat_mul, quat_to_rotvec
+from pipeline.geometry import (
+    interpolate_pose,
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
+    quat_to_rotvec,
+)
 from pipeline.stages.simulate import simulate
 
 
@@ -69,3 +76,40 @@ def test_synthetic_vision_sees_the_mount_error_as_a_pose_bias(paper_cfg):
     assert np.allclose(np.linalg.norm(dth, axis=1), np.radians(0.2), rtol=1e-6)
     dp = np.linalg.norm(v.p_WB[v.found] - gt.p_W[k], axis=1)
     assert np.allclose(dp, 0.05 * np.radians(0.2), rtol=1e-3)
+
+
+def test_interpolated_pose_is_exact_for_constant_acceleration_and_rate():
+    t = np.arange(5, dtype=np.int64) * 10_000_000
+    ts = t * 1e-9
+    a, v0, w = np.array([0.3, -0.2, 0.1]), np.array([1.0, 0.5, -0.2]), np.array([0.4, -0.1, 0.7])
+    p = v0 * ts[:, None] + 0.5 * a * ts[:, None] ** 2
+    v = v0 + a * ts[:, None]
+    q = quat_from_rotvec(w * ts[:, None])
+    for tq in (12_345_678, 25_000_000, 39_999_999):
+        pi, qi = interpolate_pose(t, p, v, q, tq)
+        s = tq * 1e-9
+        assert np.allclose(pi, v0 * s + 0.5 * a * s**2, atol=1e-12)
+        assert np.allclose(qi, quat_from_rotvec(w * s), atol=1e-12)
+    pi, qi = interpolate_pose(t, p, v, q, 20_000_000)
+    assert np.array_equal(pi, p[2]) and np.array_equal(qi, q[2])
+
+
+def test_time_offset_renders_each_frame_at_t_plus_delta(cfg, tmp_path):
+    def planned(offset_ms):
+        c = dataclasses.replace(
+            cfg, camera=dataclasses.replace(cfg.camera, time_offset_ms=offset_ms)
+        )
+        run = tmp_path / f"o{offset_ms}"
+        simulate(c, "random", run, 0.5, progress=False)
+        return plan_render(run, "test"), camera_sensor_yaml(c, plan_render(run, "test").intrinsics)
+
+    (base, _), (whole, _), (half, yaml5) = planned(0.0), planned(10.0), planned(5.0)
+    # 10 ms = one step: exactly the next step's camera pose (the truth at t + δ)
+    for f0, f1 in zip(base.frames, whole.frames):
+        assert np.allclose(f1.T_W_C, f0.T_W_C_shutter[1], atol=1e-12)
+    moved = [
+        np.linalg.norm(h.T_W_C[:3, 3] - b.T_W_C[:3, 3]) for b, h in zip(base.frames, half.frames)
+    ]
+    assert min(moved[:-1]) > 1e-4  # the random start moves metres per second
+    assert moved[-1] == 0.0  # past the last ground-truth sample: the last pose
+    assert yaml5["timeshift_cam_imu"] == pytest.approx(0.005)
