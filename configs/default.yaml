@@ -79,6 +79,22 @@ camera:                       # paper §4
   mount_error_m: [0.0, 0.0, 0.0]             # the nominal T_B_C
   time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu)
 
+imaging:                      # the image sensor on the linear render (pipeline/imaging.py)
+  enabled: false              # the camera issue switches it on once the renderer applies it
+  full_well_e: 10500.0        # Sony IMX264 class (EMVA 1288 data: ≈ 10.5 ke-)
+  read_noise_e: 2.5           # same class: ≈ 2-3 e-
+  dark_offset_dn: 64.0        # a 12-bit black level
+  adc_bits: 12
+  iso: 100.0
+  base_iso: 100.0
+  shot_noise: true
+  exposure: auto              # average metering: the auto_percentile of luminance ...
+  reference_radiance: 0.8     # (fixed exposure: this linear radiance reaches target_fraction)
+  auto_percentile: 99.0
+  target_fraction: 0.85       # ... reaches 85 % of full scale
+  output_bits: 8
+  jpeg_quality: 0             # 0: PNG; else JPEG quality of the encoded frames
+
 board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈ A2)
   squares_x: 8
   squares_y: 6

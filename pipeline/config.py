@@ -29,6 +29,7 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     EstimatorsConfig,
     EvaluationConfig,
     GpsConfig,
+    ImagingConfig,
     LqrConfig,
     MotorConfig,
     NoiseConfig,
@@ -67,6 +68,7 @@ class Config:
     sensors: SensorsConfig
     controller: ControllerConfig
     camera: CameraConfig
+    imaging: ImagingConfig
     board: BoardConfig
     world: WorldConfig
     render: RenderConfig
@@ -242,3 +244,8 @@ def stored_config_layers(data: Mapping[str, Any], where: str) -> list[Layer]:
     if "disturbances" not in data:
         layers.append((load_yaml(PAPER_CONFIG), f"{PAPER_CONFIG.name} (run predates its keys)"))
     return [*layers, (data, where)]
+
+
+def config_from_dict(data: dict[str, Any], where: str) -> Config:
+    """Rebuild a :class:`Config` from its plain form (e.g. a run's stored ``config.yaml``)."""
+    return config_from_layers(stored_config_layers(data, where))

@@ -267,6 +267,26 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class ImagingConfig:
+    """The image sensor applied to the linear render (pipeline/imaging.py; EMVA 1288)."""
+
+    enabled: bool  # false: Blender's own encoding of the render (no sensor noise)
+    full_well_e: float = field(metadata=POS)  # full-well capacity W [e-]
+    read_noise_e: float = field(metadata=NONNEG)  # σ_r [e-]
+    dark_offset_dn: float = field(metadata=NONNEG)  # black level D [DN]
+    adc_bits: int = field(metadata={"min": 8, "max": 16})
+    iso: float = field(metadata=POS)
+    base_iso: float = field(metadata=POS)  # the ISO at which W fills the ADC (gain 1)
+    shot_noise: bool
+    exposure: Literal["auto", "fixed"]
+    reference_radiance: float = field(metadata=POS)  # fixed: radiance reaching target_fraction
+    auto_percentile: float = field(metadata={"gt": 0.0, "max": 100.0})  # auto: metered value
+    target_fraction: float = field(metadata={"gt": 0.0, "max": 1.0})  # of full scale
+    output_bits: Literal[8, 16]
+    jpeg_quality: int = field(metadata={"min": 0, "max": 100})  # 0: lossless PNG
+
+
+@dataclass(frozen=True)
 class BoardConfig:
     """Printed chessboard landmark lying flat at the world origin."""
 

@@ -42,6 +42,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.controllers",
             "pipeline.wind",
             "pipeline.motors",
+            "pipeline.imaging",
         ),
     ),  # fmt: skip
     ("vision", 2, ("pipeline.vision",)),

@@ -21,6 +21,7 @@ from pipeline.geometry import (
     quat_mul,
     quat_to_rotvec,
 )
+from pipeline.imaging import develop, digitise, jpeg_roundtrip, srgb_encode
 from pipeline.stages.simulate import simulate
 
 
@@ -113,3 +114,45 @@ def test_time_offset_renders_each_frame_at_t_plus_delta(cfg, tmp_path):
     assert min(moved[:-1]) > 1e-4  # the random start moves metres per second
     assert moved[-1] == 0.0  # past the last ground-truth sample: the last pose
     assert yaml5["timeshift_cam_imu"] == pytest.approx(0.005)
+
+
+def imaging_cfg(cfg, **kw):
+    return dataclasses.replace(cfg.imaging, enabled=True, **kw)
+
+
+def test_photon_transfer_curve_recovers_gain_and_read_noise(cfg):
+    # EMVA 1288 photon transfer: flat patches from dark to 90 % of full scale; the temporal
+    # variance of the DN against their mean is a line of slope K and intercept K² σ_r² (+1/12).
+    im = imaging_cfg(cfg, exposure="fixed", reference_radiance=1.0, target_fraction=1.0,
+                     iso=400.0, read_noise_e=6.0)  # fmt: skip
+    rng = np.random.default_rng(3)
+    levels = np.linspace(0.02, 0.9, 12)
+    mean, var = [], []
+    for L in levels:
+        a = digitise(im, np.full((200, 200, 3), L), rng)
+        b = digitise(im, np.full((200, 200, 3), L), rng)
+        mean.append(np.mean(a) - im.dark_offset_dn)
+        var.append(np.var(a - b) / 2)  # two frames remove any fixed pattern
+    slope, intercept = np.polyfit(mean, var, 1)
+    K = 400 / 100 * (2**im.adc_bits - 1) / im.full_well_e
+    assert slope == pytest.approx(K, rel=0.02)
+    read = np.sqrt(max(intercept - 1 / 12, 0.0)) / slope
+    assert read == pytest.approx(6.0, rel=0.1)
+
+
+def test_noiseless_sensor_reproduces_the_srgb_encoding(cfg):
+    im = imaging_cfg(cfg, shot_noise=False, read_noise_e=0.0, exposure="fixed",
+                     reference_radiance=1.0, target_fraction=1.0, adc_bits=16)  # fmt: skip
+    L = np.random.default_rng(0).uniform(0.0, 1.0, (50, 50, 3))
+    out = develop(im, L, np.random.default_rng(1))
+    ref = np.round(srgb_encode(L) * 255)
+    assert out.dtype == np.uint8 and np.abs(out.astype(int) - ref).max() <= 1
+    # auto exposure meters the frame: a frame twice as bright gives the same image
+    auto = imaging_cfg(cfg, shot_noise=False, read_noise_e=0.0)
+    a = develop(auto, L * 0.5, np.random.default_rng(1))
+    b = develop(auto, L, np.random.default_rng(1))
+    assert np.abs(a.astype(int) - b.astype(int)).max() <= 1
+    smooth = np.repeat(np.linspace(0.0, 255.0, 64)[None, :, None], 64, axis=0).repeat(3, axis=2)
+    smooth = smooth.astype(np.uint8)
+    j = jpeg_roundtrip(smooth, 75)
+    assert j.shape == smooth.shape and 0 < np.abs(j.astype(int) - smooth).mean() < 2
