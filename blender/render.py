@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 
 PIXEL_FILTERS = {"box": "BOX", "gaussian": "GAUSSIAN", "blackman_harris": "BLACKMAN_HARRIS"}
 DEPTH_PASS = "ViewLayer.Depth.Z"
+COMBINED_PASS = "ViewLayer.Combined"
 
 
 @dataclass(frozen=True)
@@ -201,6 +202,22 @@ def read_depth_pass(path: Path) -> FloatArray:
     raise RuntimeError(f"{path}: no {DEPTH_PASS} channel")
 
 
+def read_combined_pass(path: Path) -> FloatArray:
+    """The linear ``Combined`` RGB (H, W, 3) of a Blender multilayer EXR (scene-linear)."""
+    with OpenEXR.File(str(path)) as f:  # the bindings group R, G, B, A into one channel
+        for part in f.parts:
+            if COMBINED_PASS in part.channels:
+                return np.asarray(part.channels[COMBINED_PASS].pixels, dtype=np.float32)[..., :3]
+    raise RuntimeError(f"{path}: no {COMBINED_PASS} channel")
+
+
+def write_linear_exr(path: Path, rgb: np.ndarray) -> None:
+    """RGB float32 EXR, ZIP-compressed (channels R, G, B)."""
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, dtype=np.float32)}) as f:
+        f.write(str(path))
+
+
 def write_depth_exr(path: Path, depth_m: np.ndarray) -> None:
     """Single-channel (``Z``) float32 EXR, ZIP-compressed."""
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
@@ -227,11 +244,15 @@ def render_frame(
     with native_output_silenced():
         bpy.ops.render.render(write_still=False)
     seconds = time.perf_counter() - t0
-    if frame.exr is not None:
+    if frame.exr is not None or frame.linear is not None:
         layers = work / "passes.exr"
         _save_render(scene, layers, exr=True)
+    if frame.exr is not None:
         with atomic.atomic_path(frame.exr) as tmp:
             write_depth_exr(tmp, read_depth_pass(layers))
+    if frame.linear is not None:  # the sensor model (pipeline develop) starts from it
+        with atomic.atomic_path(frame.linear) as tmp:
+            write_linear_exr(tmp, read_combined_pass(layers))
     with atomic.atomic_path(frame.png) as tmp:
         _save_render(scene, tmp, exr=False)
         strip_png_text(tmp)
@@ -250,6 +271,8 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
         plan.paths.cam_frames.mkdir(parents=True, exist_ok=True)
         if plan.preset.depth:
             plan.paths.depth_frames.mkdir(parents=True, exist_ok=True)
+        if plan.cfg.imaging.enabled:
+            plan.paths.linear_frames.mkdir(parents=True, exist_ok=True)
         fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as e:
         raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None
@@ -265,7 +288,9 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
 
 def _remove_stale_temporaries(plan: RenderPlan) -> None:
     """Delete ``.tmp-*`` files a killed render left (we hold the run's lock)."""
-    for folder in (plan.paths.cam_frames, plan.paths.depth_frames, plan.paths.render_log.parent):
+    folders = (plan.paths.cam_frames, plan.paths.depth_frames, plan.paths.linear_frames,
+               plan.paths.render_log.parent)  # fmt: skip
+    for folder in folders:
         if folder.is_dir():
             for p in folder.glob(".tmp-*"):
                 p.unlink(missing_ok=True)

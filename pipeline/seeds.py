@@ -26,6 +26,7 @@ KEYED: dict[str, int] = {
     "turn_on_bias": 0x7B1A,
     "vibration": 0x71B0,
     "onboard_estimator": 0x0B0A,
+    "imaging": 0x1A6E,
 }
 
 
@@ -46,6 +47,13 @@ def stream(seed: int, name: str) -> np.random.SeedSequence:
 def rng(seed: int, name: str) -> np.random.Generator:
     """A generator on stream ``name`` of run seed ``seed``."""
     return np.random.default_rng(stream(seed, name))
+
+
+def frame_rng(seed: int, name: str, timestamp_ns: int) -> np.random.Generator:
+    """A generator for one frame of keyed stream ``name`` (independent of the other frames)."""
+    return np.random.default_rng(
+        np.random.SeedSequence([int(seed), KEYED[name], int(timestamp_ns)])
+    )
 
 
 def cycles_seed(seed: int) -> int:

@@ -265,3 +265,54 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
         a, b = (cv2.imread(str(f), cv2.IMREAD_GRAYSCALE).astype(float) for f in (first, last))
         change[name] = float(np.mean(np.abs(a - b)))
     assert change["default"] > 3 * change["paper"], change
+
+
+def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_path: Path) -> None:
+    # The renderer keeps the linear radiance; `develop` applies the image sensor: re-applying
+    # it gives the same bytes, and the photon transfer curve of rendered flat patches (two noise
+    # realisations of the same linear frame, at several exposures) recovers K and σ_r.
+    import dataclasses
+
+    import cv2
+
+    from blender.render import render_run
+    from pipeline.files.exr import read_linear_exr
+    from pipeline.files.rundir import RunPaths
+    from pipeline.imaging import digitise
+    from pipeline.stages.develop import develop_run
+
+    base = load_config()
+    cfg = dataclasses.replace(base, imaging=dataclasses.replace(base.imaging, enabled=True))
+    run = tmp_path / "im"
+    pose_run(run, cfg, [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)])
+    render_run(run, QUALITY, threads=2, progress=False)
+    paths = RunPaths(run)
+    t = int(sorted(paths.linear_frames.glob("*.exr"))[0].stem)
+    develop_run(run, progress=False)
+    first = paths.frame(t).read_bytes()
+    develop_run(run, progress=False)
+    assert paths.frame(t).read_bytes() == first  # same settings, same bytes
+    assert yaml.safe_load(paths.develop_record.read_text())["imaging"]["enabled"] is True
+    png = cv2.imread(str(paths.frame(t)))
+    assert png.shape[:2] == (180, 320) and png.std() > 10  # an image, not a flat frame
+    linear = read_linear_exr(paths.linear(t))
+    luma = linear @ [0.2126, 0.7152, 0.0722]
+    im = dataclasses.replace(cfg.imaging, exposure="fixed", target_fraction=1.0, iso=800.0,
+                             read_noise_e=5.0)  # fmt: skip
+    rng = np.random.default_rng(0)
+    mean, var = [], []
+    for ref in (8.0, 4.0, 2.0, 1.2):  # exposures: the same patches at other signal levels
+        e = dataclasses.replace(im, reference_radiance=float(np.percentile(luma, 99)) * ref)
+        a, b = digitise(e, linear, rng)[..., 1], digitise(e, linear, rng)[..., 1]
+        for lo, hi in ((0.0, 0.2), (0.2, 0.5), (0.5, 0.8), (0.8, 1.0)):  # flat patches by level
+            q = np.quantile(luma, [lo, hi])
+            m = (luma >= q[0]) & (luma < q[1])
+            if max(a[m].max(), b[m].max()) >= 2**im.adc_bits - 1:
+                continue  # a patch that touches full scale is clipped: not on the curve
+            mean.append(np.mean(a[m]) - e.dark_offset_dn)
+            var.append(np.var(a[m] - b[m]) / 2)
+    assert len(mean) >= 12
+    slope, intercept = np.polyfit(mean, var, 1)
+    K = 800 / 100 * (2**im.adc_bits - 1) / im.full_well_e
+    assert slope == pytest.approx(K, rel=0.05)
+    assert np.sqrt(max(intercept - 1 / 12, 0.0)) / slope == pytest.approx(5.0, rel=0.25)

@@ -47,6 +47,7 @@ class FramePlan:
     cycles_seed: int
     png: Path
     exr: Path | None  # None when the preset writes no depth
+    linear: Path | None = None  # linear radiance EXR (imaging.enabled), for the sensor model
 
 
 @dataclass(frozen=True)
@@ -254,6 +255,7 @@ def plan_render(
             cycles_seed=frame_seed(run_seed, int(t)),
             png=paths.frame(int(t)),
             exr=paths.depth(int(t)) if preset.depth else None,
+            linear=paths.linear(int(t)) if cfg.imaging.enabled else None,
         )
         for j, t in enumerate(cam_t)
     )
@@ -296,7 +298,10 @@ def _completed_frames(
     return {
         f.timestamp_ns: log[f.timestamp_ns]
         for f in frames
-        if f.timestamp_ns in log and f.png.is_file() and (f.exr is None or f.exr.is_file())
+        if f.timestamp_ns in log
+        and f.png.is_file()
+        and (f.exr is None or f.exr.is_file())
+        and (f.linear is None or f.linear.is_file())
     }
 
 

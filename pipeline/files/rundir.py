@@ -141,6 +141,19 @@ class RunPaths:
     def depth(self, timestamp_ns: int) -> Path:
         return self.depth_frames / f"{timestamp_ns}.exr"
 
+    @property
+    def linear_frames(self) -> Path:
+        """Linear radiance of every frame (``imaging.enabled``): RGB float32 EXRs."""
+        return self.mav0 / "cam0" / "linear"
+
+    def linear(self, timestamp_ns: int) -> Path:
+        return self.linear_frames / f"{timestamp_ns}.exr"
+
+    @property
+    def develop_record(self) -> Path:
+        """What ``develop`` applied to the linear frames (imaging config, frame hashes)."""
+        return self.mav0 / "cam0" / "develop.yaml"
+
 
 # ---------------------------------------------------------------------------------------------
 # Writing (atomically, through pipeline.files.atomic)

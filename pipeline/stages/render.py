@@ -15,8 +15,10 @@ import argparse
 from pathlib import Path
 
 from pipeline.errors import InputError
+from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths
 from pipeline.stages.common import launch_renderer
+from pipeline.stages.develop import develop_run
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -34,4 +36,6 @@ def run_cli(args: argparse.Namespace) -> int:
         raise InputError(f"{args.run}: not a run directory (no config.yaml)")
     launch_renderer(args.run, args.quality, scene=args.scene, threads=args.threads,
                     progress=not args.no_progress)  # fmt: skip
+    if resolve_config(run_dir=args.run).cfg.imaging.enabled:  # the sensor model, at once
+        develop_run(args.run, progress=not args.no_progress)
     return 0
