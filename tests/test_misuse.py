@@ -78,6 +78,7 @@ def corpus_dir(tmp_path_factory, cfg) -> Path:
     for name, text in BAD_CONFIGS.items():
         (d / f"{name}.yaml").write_text(text)
     (d / "binary.yaml").write_bytes(bytes(range(256)) * 4)
+    (d / "imaging_on.yaml").write_text("imaging: {enabled: true}\n")  # valid, but no linear frames
     (d / "garbage.npz").write_bytes(b"PK\x03\x04 not really a zip")
     (d / "garbage_calibration.yaml").write_text("fit: {K: [[1, 2], [3]]}\nresolution: [1]\n")
     (d / "a_file").write_text("not a directory\n")
@@ -224,6 +225,16 @@ def _cases() -> list[tuple[str, list[str]]]:
         (
             "paper: out is a file",
             ["-m", "pipeline", "paper", "--out", "a_file", "--vision", "none"],
+        ),  # fmt: skip
+        ("develop: missing run", ["-m", "pipeline", "develop", "--run", "nowhere"]),
+        ("develop: imaging off", ["-m", "pipeline", "develop", "--run", "run"]),
+        (
+            "develop: no linear frames",
+            ["-m", "pipeline", "develop", "--run", "run", "--config", "imaging_on.yaml"],
+        ),  # fmt: skip
+        (
+            "develop: bad config",
+            ["-m", "pipeline", "develop", "--run", "run", "--config", "unknown_turbulence.yaml"],
         ),  # fmt: skip
     ]
     return cases
