@@ -71,8 +71,16 @@ class RenderResult:
 # Applying the plan to Blender
 
 
-def apply_preset(scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps: float) -> None:
-    """Set Cycles, film, colour management and output from a render preset."""
+def apply_preset(
+    scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps: float,
+    shutter_s: float = 0.0, rolling_duration: float = 1.0,
+) -> None:  # fmt: skip
+    """Set Cycles, film, colour management and output from a render preset.
+
+    ``shutter_s``: the window the camera's exposure keys span (exposure + rolling read-out);
+    ``rolling_duration`` < 1: a top-to-bottom rolling shutter, each row exposed for that
+    fraction of the window (Cycles' rolling shutter duration).
+    """
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
     c.device = "CPU"
@@ -100,9 +108,11 @@ def apply_preset(scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps
     c.volume_bounces = 0
     c.use_animated_seed = False
     r.fps, r.fps_base = max(1, round(fps)), max(1, round(fps)) / fps
-    r.use_motion_blur = preset.motion_blur and preset.shutter_s > 0.0
-    r.motion_blur_shutter = preset.shutter_s * fps  # in frames; one frame = one system step
+    r.use_motion_blur = shutter_s > 0.0
+    r.motion_blur_shutter = shutter_s * fps  # in frames; one frame = one system step
     r.motion_blur_position = "CENTER"
+    c.rolling_shutter_type = "TOP" if rolling_duration < 1.0 else "NONE"
+    c.rolling_shutter_duration = rolling_duration
     v = scene.view_settings
     scene.display_settings.display_device = "sRGB"
     v.view_transform, v.look = preset.view_transform, "None"
@@ -141,16 +151,18 @@ def blender_camera_pose(T_W_C: FloatArray) -> tuple[Vector, Quaternion]:
 
 
 def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan) -> None:
-    """Put the camera at the frame's pose; with motion blur, key it one step before and after.
+    """Put the camera at the frame's pose; with motion blur, key it across the shutter window.
 
-    Blender frame 1 is the frame's instant; frames 0 and 2 are one system step away, so the
-    shutter (``motion_blur_shutter`` frames, centred) sweeps the true motion.
+    Blender frame 1 is the frame's instant and one frame is one system step; the keys
+    (``frame.exposure_keys``, ≤ 1 ms apart, linear in between) sit at fractional frames, so the
+    shutter (``motion_blur_shutter`` frames, centred) sweeps the flight's own sub-step motion.
     """
     cam.animation_data_clear()
     loc, q = blender_camera_pose(frame.T_W_C)
+    fps = scene.render.fps / scene.render.fps_base
     if scene.render.use_motion_blur:
-        before, after = frame.T_W_C_shutter
-        for f, T in ((0, before), (2, after), (1, frame.T_W_C)):
+        for tau, T in frame.exposure_keys:
+            f = 1.0 + tau * fps
             loc_f, q_f = blender_camera_pose(T)
             q_f.make_compatible(q)
             cam.location, cam.rotation_quaternion = loc_f, q_f
@@ -334,7 +346,8 @@ def render_run(
         raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")
     scene.camera = cam
     apply_camera(cam, plan.cfg.camera)
-    apply_preset(scene, plan.preset, plan.threads, 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0)
+    fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
+    apply_preset(scene, plan.preset, plan.threads, fps, plan.shutter_s, plan.rolling_duration)
     bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
 
     with _run_lock(plan):

@@ -78,6 +78,7 @@ camera:                       # paper §4
   mount_error_euler321_deg: [0.0, 0.0, 0.0]  # as mounted vs nominal (C frame); estimators use
   mount_error_m: [0.0, 0.0, 0.0]             # the nominal T_B_C
   time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu)
+  readout_ms: 0.0             # rolling-shutter read-out, first to last row (0: global shutter)
 
 imaging:                      # the image sensor on the linear render (pipeline/imaging.py)
   enabled: false              # the camera issue switches it on once the renderer applies it

@@ -264,6 +264,7 @@ class CameraConfig:
     mount_error_m: tuple[float, float, float]
     # camera-IMU offset: the frame stamped t was exposed (centred) at t + δ on the IMU clock
     time_offset_ms: float
+    readout_ms: float = field(metadata=NONNEG)  # rolling shutter: top to bottom row; 0: global
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.vision_input import synthesize_vision_poses
 from pipeline.files.calibration_file import calibration_key
 from pipeline.files.renderplan import camera_sensor_yaml, plan_render
+from pipeline.files.rundir import read_groundtruth
 from pipeline.flight import fly
 from pipeline.geometry import (
     interpolate_pose,
@@ -106,8 +107,11 @@ def test_time_offset_renders_each_frame_at_t_plus_delta(cfg, tmp_path):
 
     (base, _), (whole, _), (half, yaml5) = planned(0.0), planned(10.0), planned(5.0)
     # 10 ms = one step: exactly the next step's camera pose (the truth at t + δ)
-    for f0, f1 in zip(base.frames, whole.frames):
-        assert np.allclose(f1.T_W_C, f0.T_W_C_shutter[1], atol=1e-12)
+    gt = read_groundtruth(base.paths)
+    for f1 in whole.frames[:-1]:
+        k = int(np.searchsorted(gt.timestamps_ns, f1.timestamp_ns)) + 1
+        T = camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_mounted(cfg.camera))
+        assert np.allclose(f1.T_W_C, T, atol=1e-12)
     moved = [
         np.linalg.norm(h.T_W_C[:3, 3] - b.T_W_C[:3, 3]) for b, h in zip(base.frames, half.frames)
     ]

@@ -316,3 +316,86 @@ def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_pat
     K = 800 / 100 * (2**im.adc_bits - 1) / im.full_well_e
     assert slope == pytest.approx(K, rel=0.05)
     assert np.sqrt(max(intercept - 1 / 12, 0.0)) / slope == pytest.approx(5.0, rel=0.25)
+
+
+def _moving_run(tmp: Path, name: str, preset: dict, camera: dict, speed_m_s: float) -> Path:
+    """Three frames of a level camera 1.6 m above the board moving along x_W (image x)."""
+    import dataclasses
+
+    from pipeline.config import config_from_layers, config_to_dict
+    from pipeline.files.renderplan import write_pose_run
+
+    base = config_to_dict(load_config())
+    over = {"render": {"presets": {name: {**base["render"]["presets"]["test"], **preset}}},
+            "camera": camera}  # fmt: skip
+    cfg = config_from_layers([(base, "default"), (over, "test")])
+    p0, q = looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)
+    t = np.arange(3) * cfg.sim.dt_s
+    p = p0 + np.outer(t - t[1], [speed_m_s, 0.0, 0.0])
+    run = tmp / name
+    write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (3, 1)), cycles_seed=7,
+                   v_W=np.tile([speed_m_s, 0.0, 0.0], (3, 1)))  # fmt: skip
+    from blender.render import render_run
+
+    render_run(run, name, threads=2, progress=False)
+    return run
+
+
+def _edge_profiles(png: Path, rows: slice) -> np.ndarray:
+    import cv2
+
+    img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).astype(float)
+    return np.gradient(img[rows].mean(axis=0))
+
+
+def _edges(d: np.ndarray, half: int) -> list[tuple[float, float]]:
+    """(centroid, second central moment) of |d| around each strong gradient peak."""
+    a = np.abs(d)
+    out, x = [], half
+    while x < len(a) - half:
+        if a[x] > 0.5 * a.max() and a[x] == a[x - half : x + half + 1].max():
+            w = a[x - half : x + half + 1]
+            xs = np.arange(x - half, x + half + 1)
+            c = float(np.sum(w * xs) / np.sum(w))
+            out.append((c, float(np.sum(w * (xs - c) ** 2) / np.sum(w))))
+            x += half
+        x += 1
+    return out
+
+
+def test_exposure_blurs_an_edge_by_v_T_fx_over_Z(tmp_path: Path) -> None:
+    # 2 m/s, 8 ms at 1.6 m with fx = 400 px: the board's vertical edges smear over 8 px.
+    v, T, Z, fx = 2.0, 0.008, 1.6, 400.0
+    still = _moving_run(tmp_path, "still", {}, {}, 0.0)
+    blur = _moving_run(tmp_path, "blur", {"motion_blur": True, "shutter_s": T}, {}, v)
+    name = "10000000.png"
+    rows = slice(70, 110)
+    e0 = _edges(_edge_profiles(still / "mav0/cam0/data" / name, rows), 10)
+    e1 = _edges(_edge_profiles(blur / "mav0/cam0/data" / name, rows), 10)
+    assert len(e0) >= 4 and len(e1) == len(e0)
+    widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(e0, e1)]
+    assert np.median(widths) == pytest.approx(v * T * fx / Z, rel=0.1), widths
+
+
+def test_rolling_shutter_shears_a_sideways_moving_board(tmp_path: Path) -> None:
+    # Top-to-bottom read-out of 20 ms while moving 2 m/s sideways at 1.6 m: each row is
+    # R/H later, so the board's vertical edges lean by v R fx / (Z H) px per row.
+    v, R, Z, fx, H = 2.0, 0.020, 1.6, 400.0, 180
+    still = _moving_run(tmp_path, "still", {}, {}, 0.0) / "mav0/cam0/data" / "10000000.png"
+    run = _moving_run(tmp_path, "rolling", {}, {"readout_ms": 1e3 * R}, v)
+    png = run / "mav0/cam0/data" / "10000000.png"
+    bands = [slice(r, r + 8) for r in range(50, 130, 8)]
+    rows = np.array([b.start + 3.5 for b in bands])
+    ref = [c for c, _ in _edges(_edge_profiles(still, slice(50, 130)), 6)]  # vertical edges
+    shift: dict[int, list[tuple[float, float]]] = {}  # edge index -> (row, shift) per band
+    for row, band in zip(rows, bands):
+        base = np.array([c for c, _ in _edges(_edge_profiles(still, band), 6)])
+        got = np.array([c for c, _ in _edges(_edge_profiles(png, band), 6)])
+        for i, c in enumerate(ref):
+            b0, b1 = base[np.abs(base - c) < 2], got[np.abs(got - c) < 6]
+            if len(b0) == 1 and len(b1) == 1:
+                shift.setdefault(i, []).append((float(row), float(b1[0] - b0[0])))
+    slopes = [np.polyfit(*np.array(d).T, 1)[0] for d in shift.values() if len(d) >= 4]
+    assert len(slopes) >= 3
+    predicted = -v * R * fx / (Z * H)  # later rows see the camera further along +x
+    assert np.median(slopes) == pytest.approx(predicted, rel=0.1), slopes

@@ -170,9 +170,11 @@ def test_calibration_run_is_renderable(cfg: Config, tmp_path: Path) -> None:
     views = write_calibration_run(cfg, "test", tmp_path / "calib")
     plan = plan_render(tmp_path / "calib", "test")
     assert len(plan.frames) == cfg.vision.calibration.n_images
-    for f, T in zip(plan.frames, views):
-        assert np.allclose(f.T_W_C, T, atol=1e-9)
-        assert np.allclose(f.T_W_C_shutter[0], T, atol=1e-9)  # still camera: no motion blur
+    blurred = plan_render(tmp_path / "calib", "high")  # 4 ms of motion blur: keys, all still
+    for f, fb, T in zip(plan.frames, blurred.frames, views):
+        assert np.allclose(f.T_W_C, T, atol=1e-9) and f.exposure_keys == ()
+        assert len(fb.exposure_keys) >= 5
+        assert all(np.allclose(K, T, atol=1e-9) for _, K in fb.exposure_keys)
     assert calibration_key(cfg, "test", False) != calibration_key(cfg, "fast", False)
     assert calibration_key(cfg, "test", False) != calibration_key(cfg, "test", True)
 

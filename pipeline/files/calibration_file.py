@@ -53,7 +53,7 @@ def read_calibration(path: Path) -> CameraCalibration:
 
 
 #: camera keys that do not change the calibration images (where the camera sits, and when)
-NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms")
+NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms", "readout_ms")
 
 
 def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:

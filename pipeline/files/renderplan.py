@@ -43,7 +43,9 @@ class FramePlan:
 
     timestamp_ns: int
     T_W_C: FloatArray  # (4, 4) OpenCV camera pose at the timestamp
-    T_W_C_shutter: tuple[FloatArray, FloatArray]  # poses one system step before and after
+    # camera poses across the shutter window (offset from the frame's centre [s], T_W_C), every
+    # ≤ 1 ms: the flight's own motion during the exposure and read-out; () without blur
+    exposure_keys: tuple[tuple[float, FloatArray], ...]
     cycles_seed: int
     png: Path
     exr: Path | None  # None when the preset writes no depth
@@ -61,7 +63,9 @@ class RenderPlan:
     intrinsics: Intrinsics
     cycles_seed: int  # the run's seed for Cycles (``run.cycles_seed`` of config.yaml)
     threads: int
-    dt_s: float  # system step between the poses of ``T_W_C_shutter``
+    dt_s: float  # system step: one Blender frame
+    shutter_s: float  # the window the keys span: exposure (motion blur) + rolling read-out [s]
+    rolling_duration: float  # each row's exposure as a fraction of the window (1: global)
     frames: tuple[FramePlan, ...]  # every frame of the run, in timestamp order
     done: dict[int, str]  # timestamp -> its render.csv row, for frames already complete
     record: dict[str, Any]  # the content of render.yaml
@@ -141,11 +145,12 @@ def format_render_log(rows: dict[int, str]) -> str:
 
 def write_pose_run(
     run_dir: Path, cfg: Config, p_W: FloatArray, q_WB: FloatArray, *, cycles_seed: int,
-    name: str = "poses",
+    name: str = "poses", v_W: FloatArray | None = None,
 ) -> rundir.RunPaths:  # fmt: skip
     """Write a minimal run directory that renders one frame per given body pose.
 
-    The frames get timestamps ``k * cfg.sim.dt_ns``; velocities and biases are zero. This is
+    The frames get timestamps ``k * cfg.sim.dt_ns``; velocities are ``v_W`` (N, 3) [m/s] or
+    zero (what the exposure's sub-step poses are interpolated with), biases zero. This is
     what stages that need renders of arbitrary poses (e.g. calibration) hand to
     ``python -m blender.render --run DIR``: only ``config.yaml``, the ground truth and
     ``cam0/data.csv`` are written.
@@ -171,7 +176,8 @@ def write_pose_run(
         raise ValueError("p_W and q_WB must hold the same, non-zero number of poses")
     paths = rundir.RunPaths(Path(run_dir))
     t_ns = np.arange(len(p), dtype=np.int64) * cfg.sim.dt_ns
-    gt = np.hstack([p, q, np.zeros((len(p), 9))])
+    v = np.zeros((len(p), 3)) if v_W is None else np.asarray(v_W, dtype=np.float64).reshape(-1, 3)
+    gt = np.hstack([p, q, v, np.zeros((len(p), 6))])
     rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
     rundir.write_cam_index(paths.cam, t_ns)
     block = RunBlock(name, int(t_ns[-1]) / 1e9, cfg.seed, len(p), len(p), int(cycles_seed))
@@ -232,26 +238,26 @@ def plan_render(
 
     T_B_C_ = T_B_C_mounted(cfg.camera)  # the camera as mounted renders the frames
     offset_ns = int(round(cfg.camera.time_offset_ms * 1e6))
-    if offset_ns == 0:
-        T_W_C = [camera_pose(gt.p_W[k], gt.q_WB[k], T_B_C_) for k in range(len(gt.timestamps_ns))]
-        shutter = [(T_W_C[max(k - 1, 0)], T_W_C[min(k + 1, len(T_W_C) - 1)]) for k in index_c]
-        centre = [T_W_C[k] for k in index_c]
-    else:  # exposed at t + δ: the truth interpolated there (and one step either side)
-        step = int(np.median(np.diff(gt.timestamps_ns))) if len(gt.timestamps_ns) > 1 else 0
+    exposure_s = preset.shutter_s if preset.motion_blur else 0.0
+    readout_s = cfg.camera.readout_ms * 1e-3
+    window_s = exposure_s + readout_s
+    n_keys = max(3, int(np.ceil(window_s / 1e-3)) + 1) if window_s > 0 else 0
 
-        def pose(t_ns: int) -> FloatArray:
-            p, q = interpolate_pose(gt.timestamps_ns, gt.p_W, gt.v_W, gt.q_WB, t_ns)
-            return camera_pose(p, q, T_B_C_)
+    def pose(t_ns: int) -> FloatArray:  # the truth interpolated at t (exact at its samples)
+        p, q = interpolate_pose(gt.timestamps_ns, gt.p_W, gt.v_W, gt.q_WB, t_ns)
+        return camera_pose(p, q, T_B_C_)
 
-        centre = [pose(int(t) + offset_ns) for t in cam_t]
-        shutter = [
-            (pose(int(t) + offset_ns - step), pose(int(t) + offset_ns + step)) for t in cam_t
-        ]
+    centre = [pose(int(t) + offset_ns) for t in cam_t]  # exposed at t + δ
+    taus = np.linspace(-0.5 * window_s, 0.5 * window_s, n_keys)
+    keys = [
+        tuple((float(tau), pose(int(t) + offset_ns + int(round(tau * 1e9)))) for tau in taus)
+        for t in cam_t
+    ]
     frames = tuple(
         FramePlan(
             timestamp_ns=int(t),
             T_W_C=centre[j],
-            T_W_C_shutter=shutter[j],
+            exposure_keys=keys[j],
             cycles_seed=frame_seed(run_seed, int(t)),
             png=paths.frame(int(t)),
             exr=paths.depth(int(t)) if preset.depth else None,
@@ -267,9 +273,11 @@ def plan_render(
         "cycles_seed": run_seed,
     }
     done = _completed_frames(paths, frames, record)
+    rolling = exposure_s / window_s if readout_s > 0 else 1.0
     return RenderPlan(
-        paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, frames, done, record
-    )
+        paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, window_s, rolling,
+        frames, done, record,
+    )  # fmt: skip
 
 
 def _completed_frames(
