@@ -102,6 +102,8 @@ def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
     T_BS = T_B_C_mounted(cfg.camera)
     return {
         "timeshift_cam_imu": cfg.camera.time_offset_ms * 1e-3,  # [s] t_imu = t_cam + shift
+        "shutter": "rolling" if cfg.camera.readout_ms > 0 else "global",
+        "line_delay_s": cfg.camera.readout_ms * 1e-3 / K.height_px,  # row k read k × this later
         "T_BS_nominal": {
             "cols": 4,
             "rows": 4,
