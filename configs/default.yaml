@@ -79,6 +79,7 @@ camera:                       # paper §4
   mount_error_m: [0.0, 0.0, 0.0]             # the nominal T_B_C
   time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu)
   readout_ms: 0.0             # rolling-shutter read-out, first to last row (0: global shutter)
+  distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]   # radtan lens (needs imaging.enabled)
 
 imaging:                      # the image sensor on the linear render (pipeline/imaging.py)
   enabled: false              # the camera issue switches it on once the renderer applies it
@@ -173,6 +174,7 @@ vision:                       # bounded-time detection and PnP (README "Vision")
     roll_deg: 30.0
     target_jitter_m: 0.1
     margin_frac: 0.03
+    distortion: fixed_zero    # fit used by detection: fixed_zero (the paper) or free (radtan)
 
 estimators:
   conventional:

@@ -116,6 +116,11 @@ class Config:
                 f"world.ground_offset_m ({self.world.ground_offset_m:g} m) must exceed "
                 f"board.thickness_m ({self.board.thickness_m:g} m): the ground lies under the sheet"
             )
+        if any(cam.distortion_k1_k2_p1_p2_k3) and not self.imaging.enabled:
+            raise ValueError(
+                "camera.distortion_k1_k2_p1_p2_k3 needs imaging.enabled: the distortion is "
+                "applied to the linear frames with the sensor model"
+            )
         if self.ppo.trajectory not in self.trajectories:
             raise ValueError(
                 f"ppo.trajectory: {self.ppo.trajectory!r} is not a trajectory "

@@ -265,6 +265,8 @@ class CameraConfig:
     # camera-IMU offset: the frame stamped t was exposed (centred) at t + δ on the IMU clock
     time_offset_ms: float
     readout_ms: float = field(metadata=NONNEG)  # rolling shutter: top to bottom row; 0: global
+    # radial-tangential lens distortion (OpenCV k1 k2 p1 p2 k3) applied to the images
+    distortion_k1_k2_p1_p2_k3: tuple[float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -436,6 +438,7 @@ class CalibrationConfig:
     roll_deg: float = field(metadata={"min": 0.0, "max": 180.0})
     target_jitter_m: float = field(metadata=NONNEG)
     margin_frac: float = field(metadata={"min": 0.0, "max": 0.4})
+    distortion: Literal["fixed_zero", "free"]  # the fit detection uses (paper: fixed_zero)
 
     def validate(self) -> None:
         if self.distance_m[0] > self.distance_m[1] or self.tilt_deg[0] > self.tilt_deg[1]:

@@ -91,6 +91,25 @@ def develop(cfg: ImagingConfig, linear_rgb: FloatArray, rng: np.random.Generator
     return code.astype(np.uint8 if cfg.output_bits == 8 else np.uint16)
 
 
+def distort_image(image: np.ndarray, K: FloatArray, dist: FloatArray) -> np.ndarray:
+    """``image`` as a lens with radial-tangential ``dist`` (OpenCV k1 k2 p1 p2 k3) sees it.
+
+    Every output pixel takes the pinhole image at its undistorted position (the iterative
+    inverse of OpenCV's distortion, to 1e-10 px), bilinear; outside the pinhole frame it is 0.
+    """
+    H, W = image.shape[:2]
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    pts = np.stack([u, v], axis=-1).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    und = cv2.undistortPointsIter(pts, K, np.asarray(dist, float), np.eye(3), K, crit)
+    und = np.asarray(und).reshape(H, W, 2)
+    mx, my = und[..., 0].astype(np.float32), und[..., 1].astype(np.float32)
+    out = cv2.remap(
+        image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(0,)
+    )
+    return np.asarray(out)
+
+
 def jpeg_roundtrip(image_rgb: np.ndarray, quality: int) -> np.ndarray:
     """``image_rgb`` (uint8) through a JPEG encoder at ``quality`` and back (no file)."""
     ok, buf = cv2.imencode(".jpg", image_rgb[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])

@@ -160,3 +160,61 @@ def test_noiseless_sensor_reproduces_the_srgb_encoding(cfg):
     smooth = smooth.astype(np.uint8)
     j = jpeg_roundtrip(smooth, 75)
     assert j.shape == smooth.shape and 0 < np.abs(j.astype(int) - smooth).mean() < 2
+
+
+def distorted(cfg, dist=(-0.08, 0.02, 0.0006, -0.0004, 0.0)):
+    cam = dataclasses.replace(cfg.camera, distortion_k1_k2_p1_p2_k3=dist)
+    return dataclasses.replace(
+        cfg, camera=cam, imaging=dataclasses.replace(cfg.imaging, enabled=True)
+    )
+
+
+def test_distorted_image_puts_the_corners_where_opencv_projects_them(cfg):
+    import cv2
+
+    from pipeline.camera import board_corners_W, intrinsics
+    from pipeline.imaging import distort_image
+    from pipeline.vision import synthetic as syn
+    from tests.renderutil import looking_at_board
+
+    c = distorted(cfg)
+    W, H = 640, 360
+    K = intrinsics(c.camera, W, H).K
+    p, q = looking_at_board(c, (5.0, -4.0, 10.0), 2.0)
+    T_W_C = camera_pose(p, q, T_B_C(c.camera))
+    img = distort_image(syn.draw_frame(K, T_W_C, c.board, W, H, np.random.default_rng(0)), K,
+                        np.array(c.camera.distortion_k1_k2_p1_p2_k3))  # fmt: skip
+    ok, found = cv2.findChessboardCorners(img, c.board.inner_corners)
+    assert ok
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    found = cv2.cornerSubPix(img, found, (5, 5), (-1, -1), crit)
+    T_C_W = np.linalg.inv(T_W_C)
+    rvec, _ = cv2.Rodrigues(T_C_W[:3, :3])
+    uv, _ = cv2.projectPoints(board_corners_W(c.board), rvec, T_C_W[:3, 3], K,
+                              np.array(c.camera.distortion_k1_k2_p1_p2_k3))  # fmt: skip
+    gap = np.linalg.norm(found.reshape(-1, 1, 2) - uv.reshape(1, -1, 2), axis=2)
+    d = gap.min(axis=1)  # each detected corner against its projection (any corner order)
+    assert np.sqrt(np.mean(d**2)) < 0.1, d.max()
+
+
+def test_a_distorted_camera_calibrates_back_to_its_coefficients(cfg, tmp_path):
+    import cv2
+
+    from pipeline.stages.calibrate import calibrate
+
+    true = (-0.08, 0.02, 0.0006, -0.0004, 0.0)
+    _, data = calibrate(distorted(cfg, true), "fast", cache_dir=tmp_path, synthetic=True)
+    free = np.array(data["free_distortion"]["dist"])
+    K = np.array(data["free_distortion"]["K"])
+    assert abs(free[0] - true[0]) < 0.004 and np.all(np.abs(free[2:4] - true[2:4]) < 2e-4), free
+    # k2 is weakly determined by views 1-1.8 m away; the distortion itself agrees where the
+    # views put corners (the central 60 % of the frame) to a fraction of a pixel
+    u, v = np.meshgrid(np.linspace(-0.3, 0.3, 9) * 640, np.linspace(-0.3, 0.3, 9) * 360)
+    xy = np.stack([u.ravel() / K[0, 0], v.ravel() / K[1, 1], np.ones(u.size)], axis=1)
+
+    def image(d):
+        uv, _ = cv2.projectPoints(xy, np.zeros(3), np.zeros(3), K, np.array(d))
+        return uv.reshape(-1, 2)
+
+    assert np.abs(image(free) - image(true)).max() < 0.2
+    assert data["free_distortion"]["rms_px"] < 0.1 < data["fit"]["rms_px"]  # zero-fit cannot

@@ -32,14 +32,18 @@ class CameraCalibration:
     height_px: int
 
 
-def read_calibration(path: Path) -> CameraCalibration:
-    """Read the ``fit`` of a ``calibration.yaml`` (InputError if missing or malformed)."""
+def read_calibration(path: Path, which: str = "fixed_zero") -> CameraCalibration:
+    """Read a fit of a ``calibration.yaml`` (InputError if missing or malformed).
+
+    ``which``: ``fixed_zero`` (``fit``, distortion fixed to zero: the paper) or ``free``
+    (``free_distortion``, radial-tangential estimated), as ``vision.calibration.distortion``.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: calibration file not found")
     try:
         data = yaml.safe_load(path.read_text())
-        fit = data["fit"]
+        fit = data["fit" if which == "fixed_zero" else "free_distortion"]
         K = np.array(fit["K"], dtype=np.float64).reshape(3, 3)
         dist = np.array(fit["dist"], dtype=np.float64).ravel()
         w, h = (int(v) for v in data["resolution"])

@@ -97,7 +97,7 @@ def resolve_threads(threads: int | None) -> int:
 
 
 def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
-    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, zero distortion, ``T_BS`` (the
+    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, the lens distortion, ``T_BS`` (the
     camera as mounted, the frames' ground truth) and ``T_BS_nominal`` (what the estimators use)."""
     T_BS = T_B_C_mounted(cfg.camera)
     return {
@@ -117,8 +117,9 @@ def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
         "resolution": [K.width_px, K.height_px],
         "camera_model": "pinhole",
         "intrinsics": [K.fx, K.fy, K.cx, K.cy],
-        "distortion_model": "radial-tangential",
-        "distortion_coefficients": [0.0, 0.0, 0.0, 0.0],
+        "distortion_model": "radial-tangential",  # EuRoC's k1 k2 p1 p2, and OpenCV's k3
+        "distortion_coefficients": [float(v) for v in cfg.camera.distortion_k1_k2_p1_p2_k3[:4]],
+        "distortion_k3": float(cfg.camera.distortion_k1_k2_p1_p2_k3[4]),
     }
 
 

@@ -43,7 +43,9 @@ from pipeline.files.atomic import write_yaml_atomic
 from pipeline.files.calibration_file import DEFAULT_CACHE, calibration_key
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.geometry import FloatArray, rotmat_to_quat, transform_inv
+from pipeline.imaging import distort_image
 from pipeline.stages.common import launch_renderer
+from pipeline.stages.develop import develop_run
 from pipeline.vision.calibration import CalibrationResult, Fit, calibrate_images, calibration_views
 from pipeline.vision.synthetic import draw_frame
 
@@ -135,9 +137,14 @@ def calibrate(
         K = intrinsics(cfg.camera, W, H).K
         rng = np.random.default_rng(cfg.vision.calibration.seed)
         images = [draw_frame(K, T, cfg.board, W, H, rng) for T in views]
+        dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+        if np.any(dist):  # the lens, as the develop step applies it to rendered frames
+            images = [distort_image(img, K, dist) for img in images]
         source = "synthetic (pipeline.vision.synthetic)"
     else:
         launch_renderer(run_dir, quality)
+        if cfg.imaging.enabled:  # the sensor model (and lens) on the linear views
+            develop_run(run_dir, progress=False)
         images = []
         for n in names:
             img = cv2.imread(str(paths.cam_frames / n), cv2.IMREAD_GRAYSCALE)

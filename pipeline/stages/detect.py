@@ -99,7 +99,7 @@ def _intrinsics(
     if calibration is None and size is not None:
         calibration = cached_calibration(cfg, size, cache_dir)
     if calibration is not None:
-        cal = read_calibration(calibration)
+        cal = read_calibration(calibration, cfg.vision.calibration.distortion)
         if size is not None and size != (cal.width_px, cal.height_px):
             raise InputError(
                 f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "

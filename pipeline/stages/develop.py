@@ -7,8 +7,10 @@ With ``imaging.enabled`` the renderer keeps each frame's linear radiance
 again without re-rendering, e.g. under another ISO or JPEG quality (``--config``): every PNG
 of ``cam0/data`` is replaced atomically by :func:`pipeline.imaging.develop` of its linear frame
 (sensor noise on the per-frame stream ``imaging`` of the run seed and the timestamp, so the same
-settings give the same bytes), then ``cam0/develop.yaml`` records the settings and the frames'
-SHA-256. The run's stored config is not changed: ``develop.yaml`` says what the PNGs hold.
+settings give the same bytes; the lens distortion ``camera.distortion_k1_k2_p1_p2_k3`` first,
+:func:`pipeline.imaging.distort_image`), then ``cam0/develop.yaml`` records the settings and
+the frames' SHA-256. The run's stored config is not changed: ``develop.yaml`` says what the
+PNGs hold.
 """
 
 from __future__ import annotations
@@ -19,16 +21,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
+import numpy as np
 from tqdm import tqdm
 
 from pipeline import seeds
+from pipeline.camera import intrinsics
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
 from pipeline.files.exr import read_linear_exr
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths, read_cam_index
-from pipeline.imaging import develop, jpeg_roundtrip
+from pipeline.imaging import develop, distort_image, jpeg_roundtrip
 
 
 @dataclass(frozen=True)
@@ -63,9 +67,13 @@ def develop_run(
             "with imaging.enabled first"
         )
     seed = int(resolved.run.get("seed", cfg.seed))
+    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    K = intrinsics(cfg.camera, *rundir_size(paths, cam_t)).K
     hashes = {}
     for t in tqdm(cam_t, desc="develop", unit="frame", disable=not progress):
         rgb = read_linear_exr(paths.linear(int(t)))
+        if np.any(dist):
+            rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
         img = develop(im, rgb, seeds.frame_rng(seed, "imaging", int(t)))
         if im.jpeg_quality:
             img = jpeg_roundtrip(img, im.jpeg_quality)
@@ -78,6 +86,12 @@ def develop_run(
     write_yaml_atomic(paths.develop_record, {"imaging": to_plain(im), "seed": seed,
                                              "frames_sha256": hashes})  # fmt: skip
     return DevelopResult(paths.root, len(cam_t))
+
+
+def rundir_size(paths: RunPaths, cam_t: np.ndarray) -> tuple[int, int]:
+    """(width, height) of the run's linear frames (the first one's)."""
+    h, w = read_linear_exr(paths.linear(int(cam_t[0]))).shape[:2]
+    return w, h
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
