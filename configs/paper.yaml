@@ -19,3 +19,13 @@ controller:
 estimators:
   conventional: {accel_sample: current}
   ekf: {initialisation: truth}
+# the ideal camera: no lens distortion, global shutter, exact mounting and timing, no latency,
+# Blender's own noiseless encoding
+camera:
+  mount_error_euler321_deg: [0.0, 0.0, 0.0]
+  mount_error_m: [0.0, 0.0, 0.0]
+  time_offset_ms: 0.0
+  readout_ms: 0.0
+  distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]
+imaging: {enabled: false}
+vision: {latency_ms: 0.0}
