@@ -161,9 +161,7 @@ class SensorModel:
         self.phase = noise.rotor_phase0.copy()
 
     def _vibration(self, amplitude: float) -> FloatArray:
-        """The rotors' summed in-plane imbalance vector at the current phases."""
-        if amplitude == 0.0:
-            return np.zeros(3)
+        """The rotors' summed in-plane imbalance vector at the current phases (amplitude > 0)."""
         return np.array(
             [np.sum(np.cos(self.phase)), np.sum(SPIN * np.sin(self.phase)), 0.0]
         ) * (amplitude / 4.0)  # fmt: skip
@@ -173,7 +171,8 @@ class SensorModel:
     ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray] | None]:
         """Gyro [rad/s], magnetometer [mG] and (GPS position, velocity) or None at step ``k``."""
         n = self.noise
-        gyro_true = omega_B + self._vibration(self.vib.gyro_amplitude_rad_s)
+        a = self.vib.gyro_amplitude_rad_s
+        gyro_true = omega_B + self._vibration(a) if a > 0.0 else omega_B
         self.gyro[k] = gyro_true + n.gyro.bias[k] + n.gyro.white[k]
         field_B = np.einsum("ji,j->i", R_WB, self.field_W)
         self.mag[k] = field_B + n.mag.bias[k] + n.mag.white[k]
@@ -188,7 +187,8 @@ class SensorModel:
     def sample_accel(self, k: int, specific_force_B: FloatArray, rotor_speed: FloatArray) -> None:
         """Accelerometer at step ``k`` [m/s²]; then advance the rotor phases over the step."""
         n = self.noise
-        f = specific_force_B + self._vibration(self.vib.accel_amplitude_m_s2)
+        a = self.vib.accel_amplitude_m_s2
+        f = specific_force_B + self._vibration(a) if a > 0.0 else specific_force_B
         self.accel[k] = f + n.accel.bias[k] + n.accel.white[k]
         self.phase = self.phase + rotor_speed * self.dt_s
 

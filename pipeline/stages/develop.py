@@ -68,11 +68,11 @@ def develop_run(
         )
     seed = int(resolved.run.get("seed", cfg.seed))
     dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
-    K = intrinsics(cfg.camera, *rundir_size(paths, cam_t)).K
     hashes = {}
     for t in tqdm(cam_t, desc="develop", unit="frame", disable=not progress):
         rgb = read_linear_exr(paths.linear(int(t)))
         if np.any(dist):
+            K = intrinsics(cfg.camera, rgb.shape[1], rgb.shape[0]).K
             rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
         img = develop(im, rgb, seeds.frame_rng(seed, "imaging", int(t)))
         if im.jpeg_quality:
@@ -86,12 +86,6 @@ def develop_run(
     write_yaml_atomic(paths.develop_record, {"imaging": to_plain(im), "seed": seed,
                                              "frames_sha256": hashes})  # fmt: skip
     return DevelopResult(paths.root, len(cam_t))
-
-
-def rundir_size(paths: RunPaths, cam_t: np.ndarray) -> tuple[int, int]:
-    """(width, height) of the run's linear frames (the first one's)."""
-    h, w = read_linear_exr(paths.linear(int(cam_t[0]))).shape[:2]
-    return w, h
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
