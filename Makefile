@@ -18,10 +18,10 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate paper train export-policy bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate sweep paper train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | paper | train | export-policy | bench"
+	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | paper | train | export-policy | bench"
 	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
@@ -94,6 +94,11 @@ paper: VISION ?= frames
 paper: setup
 	$(PY) -m pipeline paper --out runs/paper-$(QUALITY)-$(VISION) --quality $(QUALITY) \
 	  --vision $(VISION) --config $(or $(CONFIG),configs/paper.yaml)
+
+# One flight under a list of settings (docs/sweeps.md): every distinct render once, cached and
+# resumed; results.csv, report.md and plots/ in runs/sweeps/<file stem>.
+sweep: setup
+	$(PY) -m pipeline sweep --config $(or $(CONFIG),configs/sweep-camera.yaml)
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

@@ -12,7 +12,11 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from pipeline.config import REPO_ROOT
 from pipeline.errors import UserError
@@ -43,7 +47,7 @@ def launch_renderer(
     RenderFailed
         The renderer exited non-zero; the message says why and that rerunning resumes.
     """
-    cmd = [sys.executable, "-m", "blender.render", "--run", str(run_dir)]
+    cmd = ["--run", str(run_dir)]
     if quality is not None:
         cmd += ["--quality", quality]
     if scene is not None:
@@ -52,28 +56,62 @@ def launch_renderer(
         cmd += ["--threads", str(threads)]
     if not progress:
         cmd.append("--no-progress")
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
-    with tempfile.TemporaryDirectory(prefix="quadvision-render-error-") as tmp:
-        error_file = Path(tmp) / "error.txt"
-        cmd += ["--error-file", str(error_file)]
-        log.info("rendering: %s", " ".join(cmd[1:-2]))
-        try:
-            proc = subprocess.run(cmd, env=env)
-        except OSError as e:
-            raise RenderFailed(f"cannot start the renderer: {e.strerror}") from None
-        message = error_file.read_text().strip() if error_file.is_file() else ""
-    if proc.returncode == 0:
+    code, message = _run_blender_module("blender.render", cmd)
+    if code == 0:
         return
     if message:
         raise RenderFailed(message)
-    if proc.returncode < 0:
+    if code < 0:
         raise RenderFailed(
-            f"{run_dir}: the renderer was killed (signal {-proc.returncode}); rerunning resumes"
+            f"{run_dir}: the renderer was killed (signal {-code}); rerunning resumes"
         )
-    if proc.returncode == 130:
+    if code == 130:
         raise RenderFailed(f"{run_dir}: rendering interrupted; rerunning resumes")
     raise RenderFailed(
-        f"{run_dir}: the renderer failed (exit {proc.returncode}, its output is above); "
-        "rerunning resumes"
+        f"{run_dir}: the renderer failed (exit {code}, its output is above); rerunning resumes"
     )
+
+
+def _bpy_env() -> dict[str, str]:
+    """The environment of a bpy subprocess: this checkout first on its path."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def _run_blender_module(module: str, args: list[str]) -> tuple[int, str]:
+    """Run ``python -m module args`` (a bpy process): (exit code, its one-line error or "").
+
+    ``module`` must take ``--error-file`` (``pipeline.cli.run_user_errors`` writes a user
+    error there instead of printing it).
+    """
+    env = _bpy_env()
+    with tempfile.TemporaryDirectory(prefix="quadvision-blender-error-") as tmp:
+        error_file = Path(tmp) / "error.txt"
+        cmd = [sys.executable, "-m", module, *args, "--error-file", str(error_file)]
+        log.info("running: %s", " ".join(cmd[1:-2]))
+        try:
+            proc = subprocess.run(cmd, env=env)
+        except OSError as e:
+            raise RenderFailed(f"cannot start {module}: {e.strerror}") from None
+        message = error_file.read_text().strip() if error_file.is_file() else ""
+    return proc.returncode, message
+
+
+def build_scene(out: Path, overlay: Mapping[str, Any]) -> None:
+    """Build the world ``.blend`` ``out`` for a config ``overlay`` (``python -m blender.scene``).
+
+    Raises
+    ------
+    RenderFailed
+        The scene builder failed.
+    """
+    with tempfile.TemporaryDirectory(prefix="quadvision-scene-") as tmp:
+        cfg_file = Path(tmp) / "world.yaml"
+        cfg_file.write_text(yaml.safe_dump(dict(overlay), sort_keys=False))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        cmd = [sys.executable, "-m", "blender.scene", "--config", str(cfg_file), "--out", str(out)]
+        proc = subprocess.run(cmd, env=_bpy_env(), capture_output=True, text=True)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+        raise RenderFailed(f"{out}: building the world failed: {last}")

@@ -1,0 +1,152 @@
+"""A sweep's results: one row per setting × seed, as CSV, a Markdown table and PNG figures.
+
+The rows are made by :mod:`pipeline.stages.sweep`; this module only formats them. Figures:
+``accuracy.png`` (PnP and ``ekf`` position error and the detection rate per setting, the first
+setting's value as a dashed reference) and ``cost.png`` (PnP position error against render
+seconds per frame, one point per setting, the Pareto front of the two joined).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import astuple, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.report.plots import plt, save_figure
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """The results of one setting × seed (units in the names)."""
+
+    setting: str
+    seed: int
+    render_key: str
+    detection_rate: float  # frames with an accepted pose / frames
+    reproj_rms_px: float  # PnP reprojection RMS, median over frames [px]
+    pnp_position_rms_mm: float  # vision pose against the true camera pose
+    pnp_attitude_rms_mrad: float
+    ekf_position_mm: float  # mean |p_est - p_true| over the flight
+    ekf_attitude_deg: float  # mean attitude error angle
+    ekf_nees_pose: float  # mean NEES of the 6-dof pose (consistent: 6)
+    hybrid_position_mm: float
+    hybrid_attitude_deg: float
+    calib_rms_px: float  # the calibration fit used by detection: its reprojection RMS
+    calib_fx_error_pct: float  # its fx against the true one
+    render_s_per_frame: float  # Cycles seconds per frame (after the first frame)
+    render_rss_mib: float  # the render process's peak resident memory
+
+
+COLUMNS = tuple(f.name for f in fields(SweepRow))
+
+
+def sweep_csv(rows: Sequence[SweepRow]) -> str:
+    """The rows as CSV text (header: the field names; floats with 6 significant digits)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in astuple(r)])
+    return buf.getvalue()
+
+
+def _mean_by_setting(rows: Sequence[SweepRow], attr: str) -> dict[str, float]:
+    out: dict[str, list[float]] = {}
+    for r in rows:
+        out.setdefault(r.setting, []).append(float(getattr(r, attr)))
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
+def _f(x: float, nd: int) -> str:
+    return "–" if not math.isfinite(x) else f"{x:.{nd}f}"
+
+
+def render_sweep_report(
+    title: str, spec_name: str, rows: Sequence[SweepRow], plots: Sequence[str]
+) -> str:
+    """The sweep's ``report.md``: the table (seed means per setting) and the figures."""
+    settings = list(dict.fromkeys(r.setting for r in rows))
+    seeds = sorted({r.seed for r in rows})
+    cols = [
+        ("detection rate", "detection_rate", 3), ("reproj. RMS [px]", "reproj_rms_px", 3),
+        ("PnP position RMS [mm]", "pnp_position_rms_mm", 2),
+        ("PnP attitude RMS [mrad]", "pnp_attitude_rms_mrad", 2),
+        ("ekf position [mm]", "ekf_position_mm", 2),
+        ("ekf attitude [deg]", "ekf_attitude_deg", 3), ("ekf pose NEES (6)", "ekf_nees_pose", 2),
+        ("hybrid position [mm]", "hybrid_position_mm", 2),
+        ("calib. RMS [px]", "calib_rms_px", 3), ("calib. fx error [%]", "calib_fx_error_pct", 3),
+        ("render [s/frame]", "render_s_per_frame", 2), ("render RSS [MiB]", "render_rss_mib", 0),
+    ]  # fmt: skip
+    means = {attr: _mean_by_setting(rows, attr) for _, attr, _ in cols}
+    lines = [
+        f"# {title}", "",
+        f"Sweep file `{spec_name}`; seeds {seeds}; values are means over the seeds. "
+        "Columns: `pipeline/report/sweep.py` (SweepRow); every row's settings are in "
+        "`sweep.yaml` and each run's `config.yaml`.", "",
+        "| setting | " + " | ".join(c for c, _, _ in cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]  # fmt: skip
+    for s in settings:
+        cells = [_f(means[attr][s], nd) for _, attr, nd in cols]
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines += [f"![{p}](plots/{p})" for p in plots]
+    return "\n".join(lines) + "\n"
+
+
+def _pareto(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Indices of the points no other point beats in both x and y (lower is better), by x."""
+    order = np.lexsort((y, x))
+    front, best = [], math.inf
+    for i in order:
+        if y[i] < best:
+            front.append(i)
+            best = y[i]
+    return np.array(front, dtype=int)
+
+
+def write_sweep_plots(out_dir: Path, rows: Sequence[SweepRow], title: str) -> list[str]:
+    """``accuracy.png`` and ``cost.png`` in ``out_dir`` (module docstring); their names."""
+    settings = list(dict.fromkeys(r.setting for r in rows))
+    pnp = _mean_by_setting(rows, "pnp_position_rms_mm")
+    ekf = _mean_by_setting(rows, "ekf_position_mm")
+    det = _mean_by_setting(rows, "detection_rate")
+    cost = _mean_by_setting(rows, "render_s_per_frame")
+    y = np.arange(len(settings))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 1.2 + 0.38 * len(settings)), sharey=True)
+    labels = ("PnP position RMS [mm]", "ekf position error [mm]", "detection rate")
+    for ax, data, label in zip(axes, (pnp, ekf, det), labels):
+        vals = np.array([data[s] for s in settings])
+        ax.barh(y, np.nan_to_num(vals), color="tab:blue" if ax is not axes[1] else "tab:green")
+        ax.axvline(vals[0], color="k", ls="--", lw=0.8)
+        ax.set_xlabel(label)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, settings)
+    axes[0].invert_yaxis()
+    fig.suptitle(title + " (dashed: the first setting)")
+    fig.tight_layout()
+    save_figure(fig, out_dir / "accuracy.png")
+    x = np.array([cost[s] for s in settings])
+    v = np.array([pnp[s] for s in settings])
+    ok = np.isfinite(v) & np.isfinite(x)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.scatter(x[ok], v[ok], color="tab:blue")
+    for i in np.flatnonzero(ok):
+        ax.annotate(settings[i], (x[i], v[i]), fontsize=7, xytext=(3, 3),
+                    textcoords="offset points")  # fmt: skip
+    if ok.any():
+        idx = np.flatnonzero(ok)[_pareto(x[ok], v[ok])]
+        ax.plot(x[idx], v[idx], color="tab:orange", lw=1, label="Pareto front")
+        ax.legend()
+    ax.set_xlabel("render time [s / frame]")
+    ax.set_ylabel("PnP position RMS [mm]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, out_dir / "cost.png")
+    return ["accuracy.png", "cost.png"]

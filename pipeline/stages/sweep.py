@@ -1,0 +1,405 @@
+"""The ``sweep`` stage: one flight under a list of settings, each render made once and cached.
+
+``python -m pipeline sweep --config SWEEP.yaml [--out DIR] [--no-progress]``
+
+A sweep file has three blocks (``configs/sweep-camera.yaml`` is an example):
+
+- ``sweep``: the flight (``trajectory``, optional ``duration_s``), the ``seeds``, the render
+  preset ``quality`` and the ``calibration`` (``synthetic``: exact board views drawn at the
+  preset's resolution, through the same lens; ``rendered``: the 70 views rendered with Cycles);
+- ``base``: an overlay of ``configs/default.yaml`` that every setting shares;
+- ``settings``: a list of ``{name, set}``, each ``set`` an overlay of the base (``{}``: the
+  base itself). One axis at a time around the base, or any combination, is a list of these.
+
+Every setting × seed resolves its own config (default.yaml < base < set < seed: the one
+precedence rule, :func:`pipeline.config.config_from_layers`). Its **render key** hashes what the
+frames depend on (the flight, the camera as rendered, board, world, the preset, whether the
+linear frames are kept); settings that differ only in what comes after the render (the image
+sensor model, the lens distortion applied by ``develop``, detection, estimators, latency) share
+one render. Renders live in ``DIR/renders/<key>-seed<N>/`` (a run directory, resumed frame by
+frame); each setting gets ``DIR/settings/<name>-seed<N>/``, hard links to its render with its
+own ``config.yaml``, developed (``imaging.enabled``) and evaluated there. A setting whose
+``sweep-setting.yaml`` records the same config, render and calibration hashes is not redone, so
+growing a sweep renders and evaluates only what is new, and an interrupted sweep resumes.
+
+Outputs: ``DIR/results.csv`` (one row per setting × seed: detection rate, PnP, ``ekf`` and
+``hybrid`` errors, NEES, calibration error, render seconds per frame and memory), ``DIR/
+report.md``, ``DIR/plots/``, and ``DIR/sweep.yaml`` (the sweep file, provenance, and per setting
+its render key and config hash).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import logging
+import os
+import re
+import shutil
+import threading
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from pipeline.config import Config, config_from_layers, config_to_dict, load_config
+from pipeline.configio import build, load_yaml, to_plain
+from pipeline.errors import ConfigError, InputError
+from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
+from pipeline.files.provenance import code_revision, provenance
+from pipeline.files.renderplan import read_render_log
+from pipeline.files.rundir import RunPaths, frames_complete
+from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
+from pipeline.stages.calibrate import calibrate
+from pipeline.stages.common import build_scene, launch_renderer
+from pipeline.stages.develop import develop_run
+from pipeline.stages.evaluate import evaluate
+from pipeline.stages.simulate import simulate
+
+log = logging.getLogger(__name__)
+
+#: config sections that do not change a single rendered pixel (they act after the render)
+AFTER_RENDER_SECTIONS = ("vision", "estimators", "ppo")
+#: keys of ``camera`` / ``imaging`` applied after the render (by develop), besides imaging.enabled
+AFTER_RENDER_CAMERA_KEYS = ("distortion_k1_k2_p1_p2_k3",)
+
+
+@dataclass(frozen=True)
+class SweepBlock:
+    """The ``sweep`` block of a sweep file."""
+
+    trajectory: str
+    quality: str
+    seeds: tuple[int, ...] = (0,)
+    duration_s: float | None = field(default=None, metadata={"gt": 0.0})
+    calibration: Literal["synthetic", "rendered"] = "synthetic"
+
+    def validate(self) -> None:
+        if not self.seeds:
+            raise ValueError("seeds: give at least one seed")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds: repeated seed in {list(self.seeds)}")
+
+
+@dataclass(frozen=True)
+class SweepSetting:
+    """One setting of a sweep: a name and its overlay of the base config."""
+
+    name: str
+    set: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if not slug(self.name):
+            raise ValueError(f"name {self.name!r} has no letter or digit")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A whole sweep file."""
+
+    sweep: SweepBlock
+    settings: tuple[SweepSetting, ...]
+    base: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if not self.settings:
+            raise ValueError("settings: give at least one setting")
+        seen: dict[str, str] = {}
+        for s in self.settings:
+            if slug(s.name) in seen:
+                raise ValueError(f"settings: {s.name!r} and {seen[slug(s.name)]!r} share a name")
+            seen[slug(s.name)] = s.name
+
+
+@dataclass(frozen=True)
+class Job:
+    """One setting × seed, resolved."""
+
+    setting: SweepSetting
+    seed: int
+    cfg: Config
+    render_key: str
+    config_hash: str
+
+    @property
+    def name(self) -> str:
+        return f"{slug(self.setting.name)}-seed{self.seed}"
+
+    @property
+    def render_name(self) -> str:
+        return f"{self.render_key}-seed{self.seed}"
+
+
+def slug(name: str) -> str:
+    """A file-name form of a setting's name: lower case, runs of other characters as ``-``."""
+    return re.sub(r"[^a-z0-9.]+", "-", name.lower()).strip("-.")
+
+
+def _hash(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
+    """What the frames of ``trajectory`` at ``quality`` depend on (the render key's content).
+
+    The flight (seed, vehicle, disturbances, sensors, controller, the trajectory), the camera
+    as rendered (no lens distortion: develop applies it), board, world, the preset, and whether
+    the linear frames are kept (``imaging.enabled``); not the sensor model, detection,
+    estimators or the other presets and trajectories.
+    """
+    d = config_to_dict(cfg)
+    for section in AFTER_RENDER_SECTIONS:
+        d.pop(section)
+    for key in AFTER_RENDER_CAMERA_KEYS:
+        d["camera"].pop(key)
+    d["imaging"] = {"enabled": d["imaging"]["enabled"]}
+    d["render"] = {"preset": d["render"]["presets"][quality]}
+    d["trajectories"] = {trajectory: d["trajectories"][trajectory]}
+    return d
+
+
+def load_spec(path: Path) -> SweepSpec:
+    """The sweep file at ``path``, validated (a ConfigError names the file and the key)."""
+    spec = build(SweepSpec, load_yaml(path), str(path))
+    return spec
+
+
+def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
+    """Every setting × seed with its config, render key and config hash (errors name the key)."""
+    jobs = []
+    for i, s in enumerate(spec.settings):
+        for seed in spec.sweep.seeds:
+            cfg = config_from_layers([
+                (spec.base, f"{where}: base"),
+                (s.set, f"{where}: settings[{i}] ({s.name})"),
+                ({"seed": seed}, f"{where}: sweep.seeds"),
+            ])  # fmt: skip
+            cfg.trajectory(spec.sweep.trajectory)
+            cfg.preset(spec.sweep.quality)
+            if spec.sweep.duration_s is not None:
+                traj = {spec.sweep.trajectory: {"duration_s": spec.sweep.duration_s}}
+                cfg = config_from_layers(
+                    [(config_to_dict(cfg), where), ({"trajectories": traj}, f"{where}: sweep")]
+                )
+            key = _hash(render_inputs(cfg, spec.sweep.trajectory, spec.sweep.quality))
+            jobs.append(Job(s, seed, cfg, key, _hash(config_to_dict(cfg))))
+    return jobs
+
+
+class FrameProgress:
+    """One progress bar over the frames of every render of the sweep (polls ``render.csv``)."""
+
+    def __init__(self, total: int, done: int, enabled: bool) -> None:
+        self.bar = tqdm(total=total, initial=done, desc="sweep frames", unit="frame",
+                        disable=not enabled)  # fmt: skip
+
+    @contextmanager
+    def watching(self, render_csv: Path, before: int) -> Iterator[None]:
+        stop = threading.Event()
+        seen = [before]
+
+        def poll() -> None:
+            while not stop.wait(1.0):
+                n = _n_rendered(render_csv)
+                if n > seen[0]:
+                    self.bar.update(n - seen[0])
+                    seen[0] = n
+
+        t = threading.Thread(target=poll, daemon=True)
+        t.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            t.join()
+            n = _n_rendered(render_csv)
+            self.bar.update(max(n - seen[0], 0))
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _n_rendered(render_csv: Path) -> int:
+    try:
+        return len(read_render_log(render_csv))
+    except (OSError, InputError):
+        return 0
+
+
+def _scene_for(cfg: Config, out: Path) -> Path | None:
+    """The world .blend for ``cfg``: None (the default scene) unless board or world differ."""
+    default = load_config()
+    if to_plain(cfg.board) == to_plain(default.board) and to_plain(cfg.world) == to_plain(
+        default.world
+    ):
+        return None
+    data = {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
+    path = out / "scenes" / f"{_hash(data)}.blend"
+    if not path.is_file():
+        build_scene(path, data)
+    return path
+
+
+def ensure_render(job: Job, spec: SweepSpec, out: Path, bar: FrameProgress) -> RunPaths:
+    """The cached render of ``job``: simulated and rendered if missing, resumed if partial."""
+    paths = RunPaths(out / "renders" / job.render_name)
+    if not paths.config.is_file():
+        simulate(job.cfg, spec.sweep.trajectory, paths.root, force=True, progress=False)
+    done = paths.root / "sweep-render.yaml"
+    if done.is_file():
+        return paths
+    scene = _scene_for(job.cfg, out)
+    with bar.watching(paths.render_log, _n_rendered(paths.render_log)):
+        launch_renderer(paths.root, spec.sweep.quality, scene=scene, progress=False)
+    if not frames_complete(paths):
+        raise InputError(f"{paths.root}: the render ended with frames missing; rerun the sweep")
+    write_yaml_atomic(done, {"render_key": job.render_key, "inputs": render_inputs(
+        job.cfg, spec.sweep.trajectory, spec.sweep.quality)})  # fmt: skip
+    return paths
+
+
+def _link_tree(src: Path, dst: Path) -> None:
+    """``dst`` as hard links to every file of ``src`` (copies where links are not possible)."""
+    for root, _dirs, files in os.walk(src):
+        rel = Path(root).relative_to(src)
+        (dst / rel).mkdir(parents=True, exist_ok=True)
+        for f in files:
+            try:
+                os.link(Path(root) / f, dst / rel / f)
+            except OSError:
+                shutil.copy2(Path(root) / f, dst / rel / f)
+
+
+def _render_stats(paths: RunPaths) -> tuple[float, float]:
+    """(mean render seconds per frame after the first, peak RSS [MiB]) of a render."""
+    rows = [r.split(",") for _, r in sorted(read_render_log(paths.render_log).items())]
+    seconds = [float(r[1]) for r in rows]
+    rss = [float(r[5]) for r in rows]
+    steady = seconds[1:] or seconds
+    return float(np.mean(steady)), float(max(rss))
+
+
+def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths) -> SweepRow:
+    """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory."""
+    calib_path, calib = calibrate(job.cfg, spec.sweep.quality, cache_dir=out / "calib",
+                                  synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
+    stamp = {"config_hash": job.config_hash, "render_key": job.render_key,
+             "calibration": calib.get("key"), "code": code_revision()}  # fmt: skip
+    run_dir = out / "settings" / job.name
+    record = run_dir / "sweep-setting.yaml"
+    if record.is_file():
+        try:
+            old = yaml.safe_load(record.read_text())
+        except (OSError, yaml.YAMLError):
+            old = None
+        if isinstance(old, dict) and old.get("stamp") == stamp and "row" in old:
+            return SweepRow(**old["row"])
+    with atomic_dir(run_dir) as tmp:
+        _link_tree(render.root, tmp)
+        tmp_paths = RunPaths(tmp)
+        stored = yaml.safe_load(render.config.read_text())
+        stored["config"] = config_to_dict(job.cfg)
+        (tmp / "sweep-render.yaml").unlink(missing_ok=True)
+        write_yaml_atomic(tmp_paths.config, stored)
+        if job.cfg.imaging.enabled:
+            develop_run(tmp, progress=False)
+        res = evaluate(tmp, vision="frames", progress=False, plots=False,
+                       calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
+        row = make_row(job, res.metrics_path, calib, _render_stats(render))
+        write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row)})
+    return row
+
+
+def make_row(
+    job: Job, metrics_json: Path, calib: Mapping[str, Any], render: tuple[float, float]
+) -> SweepRow:
+    """The sweep's row of one evaluated setting."""
+    doc = json.loads(metrics_json.read_text())
+    vis, ekf, hyb = doc["vision"], doc["methods"]["ekf"], doc["methods"]["hybrid"]
+    acc = vis.get("accuracy") or {}
+    fit = (
+        calib["fit"]
+        if job.cfg.vision.calibration.distortion == "fixed_zero"
+        else calib["free_distortion"]
+    )
+    fx_true = float(calib["truth"]["K"][0][0])
+    nan = float("nan")
+    return SweepRow(
+        setting=job.setting.name, seed=job.seed, render_key=job.render_key,
+        detection_rate=float(vis["detection_rate"]),
+        reproj_rms_px=float((vis.get("reproj_rms_px") or {}).get("p50", nan)),
+        pnp_position_rms_mm=1e3 * float(acc.get("position_rms_m", nan)),
+        pnp_attitude_rms_mrad=1e3 * float(acc.get("attitude_rms_rad", nan)),
+        ekf_position_mm=1e3 * float(ekf["position_norm"]["mean"]),
+        ekf_attitude_deg=float(ekf["orientation_deg"]["mean"]),
+        ekf_nees_pose=float(ekf["nees"]["pose"]["mean"]),
+        hybrid_position_mm=1e3 * float(hyb["position_norm"]["mean"]),
+        hybrid_attitude_deg=float(hyb["orientation_deg"]["mean"]),
+        calib_rms_px=float(fit["rms_px"]),
+        calib_fx_error_pct=100.0 * (float(fit["K"][0][0]) / fx_true - 1.0),
+        render_s_per_frame=render[0], render_rss_mib=render[1],
+    )  # fmt: skip
+
+
+def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True) -> Path:
+    """Run the sweep of ``spec_path`` into ``out`` (default ``runs/sweeps/<file stem>``).
+
+    Returns the results CSV. Raises UserError on a bad sweep file or a failed stage.
+    """
+    spec = load_spec(spec_path)
+    jobs = resolve_jobs(spec, str(spec_path))
+    out = Path(out) if out is not None else Path("runs/sweeps") / Path(spec_path).stem
+    renders: dict[str, Job] = {}
+    for job in jobs:
+        renders.setdefault(job.render_name, job)
+    total = done = 0
+    for name, job in renders.items():
+        n = int(round(job.cfg.trajectory(spec.sweep.trajectory).duration_s * job.cfg.sim.rate_hz))
+        n_frames = n // job.cfg.sim.camera_every_n_steps + 1
+        total += n_frames
+        csv = out / "renders" / name / "mav0/cam0/render.csv"
+        done += min(_n_rendered(csv), n_frames)
+    log.info(
+        "%s: %d settings × %d seeds, %d distinct renders, %d frames (%d done)",
+        spec_path, len(spec.settings), len(spec.sweep.seeds), len(renders), total, done,
+    )  # fmt: skip
+    bar = FrameProgress(total, done, progress)
+    try:
+        rendered = {name: ensure_render(job, spec, out, bar) for name, job in renders.items()}
+    finally:
+        bar.close()
+    rows = [
+        run_setting(job, spec, out, rendered[job.render_name])
+        for job in tqdm(jobs, desc="sweep settings", unit="setting", disable=not progress)
+    ]
+    title = f"Sweep {Path(spec_path).name}"
+    plots = write_sweep_plots(out / "plots", rows, title)
+    write_yaml_atomic(out / "sweep.yaml", {
+        "sweep_file": load_yaml(spec_path), "provenance": provenance(),
+        "jobs": [{"setting": j.setting.name, "seed": j.seed, "run": f"settings/{j.name}",
+                  "render": f"renders/{j.render_name}", "config_hash": j.config_hash}
+                 for j in jobs],
+    })  # fmt: skip
+    write_text_atomic(out / "results.csv", sweep_csv(rows))
+    write_text_atomic(out / "report.md", render_sweep_report(title, spec_path.name, rows, plots))
+    return out / "results.csv"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", required=True, type=Path, help="sweep file (configs/sweep-*.yaml)")
+    p.add_argument("--out", type=Path, help="output directory (default runs/sweeps/<file stem>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    if not args.config.is_file():
+        raise ConfigError(f"{args.config}: sweep file not found")
+    csv = run_sweep(args.config, args.out, progress=not args.no_progress)
+    print(f"wrote {csv}, {csv.with_name('report.md')} and {csv.with_name('plots')}/")
+    return 0

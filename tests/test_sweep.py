@@ -1,0 +1,114 @@
+"""The sweep stage: settings, render keys, a tiny end-to-end sweep and its cache."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline.cli import main as cli_main
+from pipeline.stages import sweep as S
+
+TINY = {
+    "sweep": {"trajectory": "hover", "duration_s": 0.3, "seeds": [0], "quality": "test"},
+    "base": {
+        "sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180
+        "imaging": {"enabled": True, "shot_noise": False, "read_noise_e": 0.0},
+    },
+    "settings": [
+        {"name": "base", "set": {}},
+        {"name": "JPEG 40", "set": {"imaging": {"jpeg_quality": 40}}},
+        {"name": "exposure 4 ms",
+         "set": {"render": {"presets": {"test": {"motion_blur": True, "shutter_s": 0.004}}}}},
+    ],
+}  # fmt: skip
+
+
+def write(tmp_path: Path, data: dict) -> Path:
+    f = tmp_path / "sweep.yaml"
+    f.write_text(yaml.safe_dump(data, sort_keys=False))
+    return f
+
+
+def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
+    spec = S.load_spec(write(tmp_path, TINY))
+    base, jpeg, blur = S.resolve_jobs(spec, "tiny")
+    assert base.render_key == jpeg.render_key != blur.render_key
+    assert len({base.config_hash, jpeg.config_hash, blur.config_hash}) == 3
+    lens = {"name": "lens", "set": {"camera": {"distortion_k1_k2_p1_p2_k3": [-0.1, 0, 0, 0, 0]}}}
+    late = {"name": "late", "set": {"vision": {"latency_ms": 30.0}}}
+    mount = {"name": "mount", "set": {"camera": {"mount_error_euler321_deg": [0.2, 0.0, 0.0]}}}
+    other = S.resolve_jobs(S.load_spec(write(tmp_path, {**TINY, "settings": [lens, late, mount]})),
+                           "tiny")  # fmt: skip
+    assert other[0].render_key == other[1].render_key == base.render_key != other[2].render_key
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"sweep": {**TINY["sweep"], "quality": "ultra"}}, "ultra"),
+        ({"sweep": {**TINY["sweep"], "seeds": []}}, "seeds"),
+        ({"sweep": {**TINY["sweep"], "bogus": 1}}, "sweep.bogus: unknown key"),
+        ({"settings": []}, "at least one setting"),
+        ({"settings": [{"name": "a", "set": {}}, {"name": "A", "set": {}}]}, "share a name"),
+        ({"settings": [{"name": "x", "set": {"camera": {"readout_ms": -1}}}]}, "readout_ms"),
+        ({"settings": [{"name": "x", "set": {"kamera": {}}}]}, "settings[0] (x): kamera"),
+        ({"settings": [{"name": "x", "sett": {}}]}, "sett"),
+    ],
+)
+def test_bad_sweep_file_is_one_line_exit_2_nothing_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], change: dict, message: str
+) -> None:
+    f = write(tmp_path, {**TINY, **change})
+    out = tmp_path / "out"
+    assert cli_main(["sweep", "--config", str(f), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not out.exists()
+
+
+@pytest.mark.bpy
+@pytest.mark.slow
+def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    f = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    csv_path = S.run_sweep(f, out, progress=False)
+    rows = list(csv.DictReader(csv_path.open()))
+    assert [r["setting"] for r in rows] == ["base", "JPEG 40", "exposure 4 ms"]
+    assert len(list((out / "renders").iterdir())) == 2  # JPEG reuses the base render
+    for r in rows:
+        assert float(r["detection_rate"]) >= 0.75  # 4 frames of 320 × 180
+        assert 0.0 < float(r["pnp_position_rms_mm"]) < 20.0
+        assert float(r["render_s_per_frame"]) > 0.0 and float(r["render_rss_mib"]) > 0.0
+    assert rows[0]["render_key"] == rows[1]["render_key"] != rows[2]["render_key"]
+    assert rows[0]["pnp_position_rms_mm"] != rows[1]["pnp_position_rms_mm"]  # JPEG 40 changed it
+    for name in ("report.md", "sweep.yaml", "plots/accuracy.png", "plots/cost.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert "| exposure 4 ms |" in (out / "report.md").read_text()
+    jpeg_run = out / "settings" / "jpeg-40-seed0"
+    assert (
+        yaml.safe_load((jpeg_run / "config.yaml").read_text())["config"]["imaging"]["jpeg_quality"]
+        == 40
+    )
+    before = csv_path.read_bytes()
+
+    def no_render(*a: object, **k: object) -> None:
+        raise AssertionError("the rerun rendered")
+
+    def no_evaluate(*a: object, **k: object) -> None:
+        raise AssertionError("the rerun evaluated")
+
+    monkeypatch.setattr(S, "launch_renderer", no_render)
+    monkeypatch.setattr(S, "evaluate", no_evaluate)
+    assert S.run_sweep(f, out, progress=False).read_bytes() == before
+    # growing the sweep renders only what is new: a setting sharing the base render
+    grown = {**TINY, "settings": [*TINY["settings"], {"name": "ISO 800", "set": {
+        "imaging": {"shot_noise": True, "read_noise_e": 2.5, "iso": 800.0}}}]}  # fmt: skip
+    monkeypatch.undo()
+    monkeypatch.setattr(S, "launch_renderer", no_render)
+    rows = list(csv.DictReader(S.run_sweep(write(tmp_path, grown), out, progress=False).open()))
+    assert rows[-1]["setting"] == "ISO 800" and rows[-1]["render_key"] == rows[0]["render_key"]
