@@ -75,14 +75,21 @@ camera:                       # paper §4
   p_B_C_m: [0.0, 0.0, -0.05]
   clip_start_m: 0.05
   clip_end_m: 200.0
-  mount_error_euler321_deg: [0.0, 0.0, 0.0]  # as mounted vs nominal (C frame); estimators use
-  mount_error_m: [0.0, 0.0, 0.0]             # the nominal T_B_C
-  time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu)
-  readout_ms: 0.0             # rolling-shutter read-out, first to last row (0: global shutter)
-  distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]   # radtan lens (needs imaging.enabled)
+  # as mounted vs nominal (C frame; estimators use the nominal T_B_C): 0, a mount calibrated
+  # (Kalibr camera-IMU); the 0.2° of an uncalibrated bracket is studied in configs/sweep-camera.yaml
+  mount_error_euler321_deg: [0.0, 0.0, 0.0]
+  mount_error_m: [0.0, 0.0, 0.0]
+  time_offset_ms: 0.0         # frame stamped t exposed at t + δ (Kalibr's timeshift_cam_imu): 0, a
+                              # camera hardware-triggered by the flight controller and stamped at
+                              # mid-exposure; a free-running USB camera is off by 5-30 ms
+  readout_ms: 0.0             # rolling-shutter read-out, first to last row: 0, the IMX264 class
+                              # is a global-shutter sensor (Sony Pregius); CMOS phone-class: 10-30
+  distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]   # radtan lens (needs imaging.enabled);
+                              # 0 until the renderer overscans (a barrel lens shows black corners)
 
 imaging:                      # the image sensor on the linear render (pipeline/imaging.py)
-  enabled: false              # the camera issue switches it on once the renderer applies it
+  enabled: true               # the frames go through this sensor model (and the linear radiance
+                              # is kept: mav0/cam0/linear, 2.4 MB a fast frame, 21 MB at 1080p)
   full_well_e: 10500.0        # Sony IMX264 class (EMVA 1288 data: ≈ 10.5 ke-)
   read_noise_e: 2.5           # same class: ≈ 2-3 e-
   dark_offset_dn: 64.0        # a 12-bit black level
@@ -121,6 +128,8 @@ world:
 
 render:
   quality: fast
+  # shutter_s: the exposure time. 2 ms at fast, paper and high: daylight by the sunny-16 rule
+  # (1/ISO s at f/16 in sun: ISO 100 at f/8 is 2.5 ms); test: none, a test asks for it
   presets:
     test:                     # tiny frames for the test suite
       {width_px: 320, height_px: 180, samples: 4, adaptive_threshold: 0.0, denoiser: none,
@@ -130,17 +139,17 @@ render:
     fast:                     # a quick look
       {width_px: 640, height_px: 360, samples: 8, adaptive_threshold: 0.05, denoiser: none,
        pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Linear,
-       max_bounces: 3, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
+       max_bounces: 3, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
        view_transform: Standard, depth: true}
     paper:                    # the paper's 1920 x 1080
       {width_px: 1920, height_px: 1080, samples: 8, adaptive_threshold: 0.0, denoiser: none,
        pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Smart,
-       max_bounces: 4, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
+       max_bounces: 4, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
        view_transform: Standard, depth: true}
     high:                     # reference quality
       {width_px: 1920, height_px: 1080, samples: 128, adaptive_threshold: 0.005,
        denoiser: openimagedenoise, pixel_filter: blackman_harris, pixel_filter_width_px: 1.5,
-       texture_interpolation: Smart, max_bounces: 8, motion_blur: true, shutter_s: 0.004,
+       texture_interpolation: Smart, max_bounces: 8, motion_blur: true, shutter_s: 0.002,
        exposure_ev: 0.0, view_transform: Standard, depth: true}
 
 trajectories:
@@ -165,7 +174,9 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
   reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
   ambiguity_ratio: 1.5        # planar twin poses this close in error: the prior decides
-  latency_ms: 0.0             # a pose reaches the ekf this long after its exposure (whole steps)
+  latency_ms: 20.0            # a pose reaches the ekf this long after its exposure (whole steps):
+                              # USB3 transfer of a 1080p frame (≈ 5 ms) + the 10 ms detection
+                              # budget + PnP, rounded up to 2 steps; the ekf re-propagates exactly
   calibration:                # paper §4: 70 views of the board
     n_images: 70
     seed: 0

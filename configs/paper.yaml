@@ -29,3 +29,8 @@ camera:
   distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]
 imaging: {enabled: false}
 vision: {latency_ms: 0.0}
+render:                       # no exposure time at fast and paper (high: the former 4 ms)
+  presets:
+    fast: {motion_blur: false, shutter_s: 0.0}
+    paper: {motion_blur: false, shutter_s: 0.0}
+    high: {motion_blur: true, shutter_s: 0.004}

@@ -197,24 +197,51 @@ def test_distorted_image_puts_the_corners_where_opencv_projects_them(cfg):
     assert np.sqrt(np.mean(d**2)) < 0.1, d.max()
 
 
-def test_a_distorted_camera_calibrates_back_to_its_coefficients(cfg, tmp_path):
+TRUE_LENS = (-0.08, 0.02, 0.0006, -0.0004, 0.0)
+
+
+def assert_calibrates_back(data, width_px, height_px, rms_px):
+    """The free-distortion fit finds TRUE_LENS; the zero-distortion fit cannot fit the views."""
     import cv2
 
-    from pipeline.stages.calibrate import calibrate
-
-    true = (-0.08, 0.02, 0.0006, -0.0004, 0.0)
-    _, data = calibrate(distorted(cfg, true), "fast", cache_dir=tmp_path, synthetic=True)
     free = np.array(data["free_distortion"]["dist"])
     K = np.array(data["free_distortion"]["K"])
-    assert abs(free[0] - true[0]) < 0.004 and np.all(np.abs(free[2:4] - true[2:4]) < 2e-4), free
+    assert abs(free[0] - TRUE_LENS[0]) < 0.004, free
+    assert np.all(np.abs(free[2:4] - TRUE_LENS[2:4]) < 2e-4), free
     # k2 is weakly determined by views 1-1.8 m away; the distortion itself agrees where the
     # views put corners (the central 60 % of the frame) to a fraction of a pixel
-    u, v = np.meshgrid(np.linspace(-0.3, 0.3, 9) * 640, np.linspace(-0.3, 0.3, 9) * 360)
+    u, v = np.meshgrid(np.linspace(-0.3, 0.3, 9) * width_px, np.linspace(-0.3, 0.3, 9) * height_px)
     xy = np.stack([u.ravel() / K[0, 0], v.ravel() / K[1, 1], np.ones(u.size)], axis=1)
 
     def image(d):
         uv, _ = cv2.projectPoints(xy, np.zeros(3), np.zeros(3), K, np.array(d))
         return uv.reshape(-1, 2)
 
-    assert np.abs(image(free) - image(true)).max() < 0.2
-    assert data["free_distortion"]["rms_px"] < 0.1 < data["fit"]["rms_px"]  # zero-fit cannot
+    assert np.abs(image(free) - image(TRUE_LENS)).max() < 0.2
+    free_rms, zero_rms = data["free_distortion"]["rms_px"], data["fit"]["rms_px"]
+    assert free_rms < rms_px and zero_rms > 1.5 * free_rms, (free_rms, zero_rms)
+
+
+def test_a_distorted_camera_calibrates_back_to_its_coefficients(cfg, tmp_path):
+    from pipeline.stages.calibrate import calibrate
+
+    _, data = calibrate(distorted(cfg, TRUE_LENS), "fast", cache_dir=tmp_path, synthetic=True)
+    assert_calibrates_back(data, 640, 360, 0.1)
+
+
+@pytest.mark.bpy
+@pytest.mark.slow
+def test_a_distorted_render_calibrates_back_to_its_coefficients(tmp_path):
+    """Rendered views (Cycles, then develop's lens and sensor noise) through the calibration."""
+    from pipeline.config import load_config
+    from pipeline.stages.calibrate import calibrate
+
+    cfg = load_config(overrides={
+        "render": {"presets": {"test": {"width_px": 640, "height_px": 360, "samples": 4}}},
+        "camera": {"distortion_k1_k2_p1_p2_k3": list(TRUE_LENS)},
+        "vision": {"calibration": {"n_images": 40}},
+    })  # fmt: skip
+    assert cfg.imaging.enabled  # the default sensor: noise on the rendered views
+    _, data = calibrate(cfg, "test", cache_dir=tmp_path)
+    assert data["source"].startswith("rendered") and data["n_used"] >= 36
+    assert_calibrates_back(data, 640, 360, 0.25)

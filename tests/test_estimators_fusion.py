@@ -254,7 +254,7 @@ def test_delayed_vision_gives_the_undelayed_estimate_once_the_buffer_catches_up(
     found = vis.found.copy()
     found[25:] = False  # the board leaves the view at 2.5 s: every pose has arrived after that
     vis = dataclasses.replace(vis, found=found)
-    model = ekf_model(cfg, True)
+    model = dataclasses.replace(ekf_model(cfg, True), vision_latency_steps=0)
     x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
     now = run_ekf(model, log, vis, *x0)
     late = run_ekf(dataclasses.replace(model, vision_latency_steps=lag), log, vis, *x0)

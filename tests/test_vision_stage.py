@@ -170,10 +170,10 @@ def test_calibration_run_is_renderable(cfg: Config, tmp_path: Path) -> None:
     views = write_calibration_run(cfg, "test", tmp_path / "calib")
     plan = plan_render(tmp_path / "calib", "test")
     assert len(plan.frames) == cfg.vision.calibration.n_images
-    blurred = plan_render(tmp_path / "calib", "high")  # 4 ms of motion blur: keys, all still
+    blurred = plan_render(tmp_path / "calib", "high")  # 2 ms of motion blur: keys, all still
     for f, fb, T in zip(plan.frames, blurred.frames, views):
         assert np.allclose(f.T_W_C, T, atol=1e-9) and f.exposure_keys == ()
-        assert len(fb.exposure_keys) >= 5
+        assert len(fb.exposure_keys) >= 3
         assert all(np.allclose(K, T, atol=1e-9) for _, K in fb.exposure_keys)
     assert calibration_key(cfg, "test", False) != calibration_key(cfg, "fast", False)
     assert calibration_key(cfg, "test", False) != calibration_key(cfg, "test", True)
