@@ -29,6 +29,11 @@ class SweepRow:
     render_key: str
     detection_rate: float  # frames with an accepted pose / frames
     reproj_rms_px: float  # PnP reprojection RMS, median over frames [px]
+    corner_mean_px: float  # detected corners against the projected truth (vision.corner_error)
+    corner_rms_px: float
+    corner_p95_px: float
+    scale_error_pct: float  # the detected pattern's scale against the truth, mean over frames
+    scale_error_std_pct: float  # its spread over frames
     pnp_position_rms_mm: float  # vision pose against the true camera pose
     pnp_attitude_rms_mrad: float
     ekf_position_mm: float  # mean |p_est - p_true| over the flight
@@ -74,6 +79,8 @@ def render_sweep_report(
     seeds = sorted({r.seed for r in rows})
     cols = [
         ("detection rate", "detection_rate", 3), ("reproj. RMS [px]", "reproj_rms_px", 3),
+        ("corner RMS [px]", "corner_rms_px", 3), ("corner p95 [px]", "corner_p95_px", 3),
+        ("scale error [%]", "scale_error_pct", 4),
         ("PnP position RMS [mm]", "pnp_position_rms_mm", 2),
         ("PnP attitude RMS [mrad]", "pnp_attitude_rms_mrad", 2),
         ("ekf position [mm]", "ekf_position_mm", 2),

@@ -48,19 +48,22 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
+from pipeline.camera import board_corners_W
 from pipeline.config import Config, config_from_layers, config_to_dict, load_config
 from pipeline.configio import build, load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
 from pipeline.files.provenance import code_revision, provenance
-from pipeline.files.renderplan import read_render_log
+from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.files.rundir import RunPaths, frames_complete
+from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
 from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import build_scene, launch_renderer
 from pipeline.stages.develop import develop_run
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.simulate import simulate
+from pipeline.vision.corner_error import CornerErrors, corner_errors, project_corners
 
 log = logging.getLogger(__name__)
 
@@ -311,14 +314,27 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths) -> Sweep
             develop_run(tmp, progress=False)
         res = evaluate(tmp, vision="frames", progress=False, plots=False,
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
-        row = make_row(job, res.metrics_path, calib, _render_stats(render))
+        corners = frame_corner_errors(tmp, job.cfg, spec.sweep.quality)
+        row = make_row(job, res.metrics_path, calib, corners, _render_stats(render))
         write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row)})
     return row
 
 
+def frame_corner_errors(run_dir: Path, cfg: Config, quality: str) -> CornerErrors:
+    """The detected corners of ``run_dir`` against the truth projected through the true camera
+    (the pose each frame was rendered from, the true K and lens)."""
+    plan = plan_render(run_dir, quality)
+    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    corners_W = board_corners_W(cfg.board)
+    truth = {f.timestamp_ns: project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
+             for f in plan.frames}  # fmt: skip
+    return corner_errors(read_corners(corners_path(RunPaths(run_dir))), truth)
+
+
 def make_row(
-    job: Job, metrics_json: Path, calib: Mapping[str, Any], render: tuple[float, float]
-) -> SweepRow:
+    job: Job, metrics_json: Path, calib: Mapping[str, Any], corners: CornerErrors,
+    render: tuple[float, float],
+) -> SweepRow:  # fmt: skip
     """The sweep's row of one evaluated setting."""
     doc = json.loads(metrics_json.read_text())
     vis, ekf, hyb = doc["vision"], doc["methods"]["ekf"], doc["methods"]["hybrid"]
@@ -334,6 +350,8 @@ def make_row(
         setting=job.setting.name, seed=job.seed, render_key=job.render_key,
         detection_rate=float(vis["detection_rate"]),
         reproj_rms_px=float((vis.get("reproj_rms_px") or {}).get("p50", nan)),
+        corner_mean_px=corners.mean_px, corner_rms_px=corners.rms_px, corner_p95_px=corners.p95_px,
+        scale_error_pct=corners.scale_error_pct, scale_error_std_pct=corners.scale_error_std_pct,
         pnp_position_rms_mm=1e3 * float(acc.get("position_rms_m", nan)),
         pnp_attitude_rms_mrad=1e3 * float(acc.get("attitude_rms_rad", nan)),
         ekf_position_mm=1e3 * float(ekf["position_norm"]["mean"]),
