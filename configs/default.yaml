@@ -174,6 +174,8 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
   reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
   ambiguity_ratio: 1.5        # planar twin poses this close in error: the prior decides
+  subpix_blur_px: 1.5         # σ of the Gaussian the corner refiner works on (0: the raw image):
+                              # no pixel-locking, no 0.1 % scale bias at 27 px squares (vision.md)
   latency_ms: 20.0            # a pose reaches the ekf this long after its exposure (whole steps):
                               # USB3 transfer of a 1080p frame (≈ 5 ms) + the 10 ms detection
                               # budget + PnP, rounded up to 2 steps; the ekf re-propagates exactly

@@ -461,3 +461,4 @@ class VisionConfig:
     ambiguity_ratio: float = field(metadata={"min": 1.0})  # planar twins this close: use prior
     latency_ms: float = field(metadata=NONNEG)  # exposure → pose at the estimator [ms]
     calibration: CalibrationConfig
+    subpix_blur_px: float = field(default=1.5, metadata={"min": 0.0, "max": 5.0})  # refiner σ

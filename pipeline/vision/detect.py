@@ -53,7 +53,7 @@ _RING_DY = np.round(_RING_RADIUS_PX * np.sin(_RING)).astype(np.intp)
 _SADDLE_FLOOR = 64.0  # minimum Hessian saddle response (Sobel units²) of a candidate
 _MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
 _CHESS_MIN = 1.2  # minimum ChESS score per unit ring amplitude of a verified X-corner
-_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -376,12 +376,33 @@ def _search(
     # Working pixel centres map to full-resolution ones by x_full + 0.5 = s (x_work + 0.5).
     full = np.column_stack([(c[:, 0] + 0.5) * sx - 0.5 + x0, (c[:, 1] + 0.5) * sy - 0.5 + y0])
     half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
-    refined = cv2.cornerSubPix(
-        gray, full.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1), _SUBPIX_CRITERIA
-    )
+    corners = refine_corners(gray, full, half, cfg.subpix_blur_px)
     stages["subpix"] = clock.wall_ms()
-    corners = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
     return "ok", canonical_chirality(corners, pattern), len(cluster)
+
+
+def refine_corners(
+    gray: np.ndarray, corners_px: FloatArray, half: int, blur_px: float
+) -> FloatArray:
+    """``cv2.cornerSubPix`` of ``corners_px`` (N, 2) in a ``2 half + 1`` window, on ``gray``
+    smoothed by a Gaussian of σ = ``blur_px`` (0: none) around the corners.
+
+    On sharp edges the gradient refiner "pixel-locks": its error is a function of the corner's
+    sub-pixel phase (up to ±0.09 px on 27 px squares); where the board's squares span a near
+    integer number of pixels that error grows with the distance from the centre and reads as
+    a 0.1 % scale error of the pattern (docs/known-issues.md). σ = 1.5 px brings it to ≤ 0.01 px
+    on exact images (:mod:`pipeline.vision.ideal`) and averages render noise.
+    """
+    reach = half + 2 + int(np.ceil(3.0 * blur_px))
+    x0, y0 = (max(int(np.floor(v)) - reach, 0) for v in corners_px.min(axis=0))
+    x1 = min(int(np.ceil(corners_px[:, 0].max())) + reach + 1, gray.shape[1])
+    y1 = min(int(np.ceil(corners_px[:, 1].max())) + reach + 1, gray.shape[0])
+    patch = gray[y0:y1, x0:x1].astype(np.float32)
+    if blur_px > 0:
+        patch = cv2.GaussianBlur(patch, (0, 0), blur_px)
+    start = (corners_px - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
+    refined = cv2.cornerSubPix(patch, start, (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    return np.asarray(refined, dtype=np.float64).reshape(-1, 2) + [x0, y0]
 
 
 class _Clock:
