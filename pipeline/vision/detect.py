@@ -397,9 +397,9 @@ def refine_corners(
     x0, y0 = (max(int(np.floor(v)) - reach, 0) for v in corners_px.min(axis=0))
     x1 = min(int(np.ceil(corners_px[:, 0].max())) + reach + 1, gray.shape[1])
     y1 = min(int(np.ceil(corners_px[:, 1].max())) + reach + 1, gray.shape[0])
-    patch = gray[y0:y1, x0:x1].astype(np.float32)
+    patch = np.asarray(gray[y0:y1, x0:x1], dtype=np.float32)
     if blur_px > 0:
-        patch = cv2.GaussianBlur(patch, (0, 0), blur_px)
+        patch = np.asarray(cv2.GaussianBlur(patch, (0, 0), blur_px), dtype=np.float32)
     start = (corners_px - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
     refined = cv2.cornerSubPix(patch, start, (half, half), (-1, -1), _SUBPIX_CRITERIA)
     return np.asarray(refined, dtype=np.float64).reshape(-1, 2) + [x0, y0]
