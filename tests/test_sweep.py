@@ -22,6 +22,7 @@ TINY = {
         {"name": "JPEG 40", "set": {"imaging": {"jpeg_quality": 40}}},
         {"name": "exposure 4 ms",
          "set": {"render": {"presets": {"test": {"motion_blur": True, "shutter_s": 0.004}}}}},
+        {"name": "ideal", "set": {}, "renderer": "ideal"},
     ],
 }  # fmt: skip
 
@@ -34,9 +35,11 @@ def write(tmp_path: Path, data: dict) -> Path:
 
 def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
     spec = S.load_spec(write(tmp_path, TINY))
-    base, jpeg, blur = S.resolve_jobs(spec, "tiny")
+    base, jpeg, blur, ideal = S.resolve_jobs(spec, "tiny")
     assert base.render_key == jpeg.render_key != blur.render_key
+    assert ideal.render_key not in (base.render_key, blur.render_key)
     assert len({base.config_hash, jpeg.config_hash, blur.config_hash}) == 3
+    assert ideal.config_hash == base.config_hash  # the same config, another renderer
     lens = {"name": "lens", "set": {"camera": {"distortion_k1_k2_p1_p2_k3": [-0.1, 0, 0, 0, 0]}}}
     late = {"name": "late", "set": {"vision": {"latency_ms": 30.0}}}
     mount = {"name": "mount", "set": {"camera": {"mount_error_euler321_deg": [0.2, 0.0, 0.0]}}}
@@ -78,14 +81,17 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     out = tmp_path / "out"
     csv_path = S.run_sweep(f, out, progress=False)
     rows = list(csv.DictReader(csv_path.open()))
-    assert [r["setting"] for r in rows] == ["base", "JPEG 40", "exposure 4 ms"]
-    assert len(list((out / "renders").iterdir())) == 2  # JPEG reuses the base render
+    assert [r["setting"] for r in rows] == ["base", "JPEG 40", "exposure 4 ms", "ideal"]
+    assert len(list((out / "renders").iterdir())) == 3  # JPEG reuses the base render
     for r in rows:
         assert float(r["detection_rate"]) >= 0.75  # 4 frames of 320 × 180
         assert 0.0 < float(r["pnp_position_rms_mm"]) < 20.0
         assert float(r["render_s_per_frame"]) > 0.0 and float(r["render_rss_mib"]) > 0.0
     assert rows[0]["render_key"] == rows[1]["render_key"] != rows[2]["render_key"]
     assert rows[0]["pnp_position_rms_mm"] != rows[1]["pnp_position_rms_mm"]  # JPEG 40 changed it
+    # the ideal image: no path-tracing noise, its corners where the truth projects them
+    assert float(rows[3]["corner_rms_px"]) < min(0.05, float(rows[0]["corner_rms_px"]))
+    assert abs(float(rows[3]["scale_error_pct"])) < 0.02
     for name in ("report.md", "sweep.yaml", "plots/accuracy.png", "plots/cost.png"):
         assert (out / name).stat().st_size > 0, name
     assert "| exposure 4 ms |" in (out / "report.md").read_text()

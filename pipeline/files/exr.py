@@ -21,3 +21,10 @@ def read_linear_exr(path: Path) -> FloatArray:
     if not np.all(np.isfinite(rgb)):
         raise InputError(f"{path}: non-finite radiance")
     return rgb
+
+
+def write_linear_exr(path: Path, rgb: FloatArray) -> None:
+    """RGB float32 EXR, ZIP-compressed (channels R, G, B), written as given (not atomically)."""
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, dtype=np.float32)}) as f:
+        f.write(str(path))

@@ -62,6 +62,7 @@ from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import build_scene, launch_renderer
 from pipeline.stages.develop import develop_run
 from pipeline.stages.evaluate import evaluate
+from pipeline.stages.ideal_render import render_ideal
 from pipeline.stages.simulate import simulate
 from pipeline.vision.corner_error import CornerErrors, corner_errors, project_corners
 
@@ -82,6 +83,7 @@ class SweepBlock:
     seeds: tuple[int, ...] = (0,)
     duration_s: float | None = field(default=None, metadata={"gt": 0.0})
     calibration: Literal["synthetic", "rendered"] = "synthetic"
+    ideal_samples: int = field(default=64, metadata={"min": 1})  # lattice points per pixel
 
     def validate(self) -> None:
         if not self.seeds:
@@ -96,6 +98,7 @@ class SweepSetting:
 
     name: str
     set: dict[str, Any] = field(default_factory=dict)
+    renderer: Literal["cycles", "ideal"] = "cycles"  # ideal: pipeline.vision.ideal, no Cycles
 
     def validate(self) -> None:
         if not slug(self.name):
@@ -190,7 +193,10 @@ def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
                 cfg = config_from_layers(
                     [(config_to_dict(cfg), where), ({"trajectories": traj}, f"{where}: sweep")]
                 )
-            key = _hash(render_inputs(cfg, spec.sweep.trajectory, spec.sweep.quality))
+            inputs = render_inputs(cfg, spec.sweep.trajectory, spec.sweep.quality)
+            if s.renderer == "ideal":
+                inputs = {**inputs, "renderer": "ideal", "samples": spec.sweep.ideal_samples}
+            key = _hash(inputs)
             jobs.append(Job(s, seed, cfg, key, _hash(config_to_dict(cfg))))
     return jobs
 
@@ -257,9 +263,12 @@ def ensure_render(job: Job, spec: SweepSpec, out: Path, bar: FrameProgress) -> R
     done = paths.root / "sweep-render.yaml"
     if done.is_file():
         return paths
-    scene = _scene_for(job.cfg, out)
     with bar.watching(paths.render_log, _n_rendered(paths.render_log)):
-        launch_renderer(paths.root, spec.sweep.quality, scene=scene, progress=False)
+        if job.setting.renderer == "ideal":
+            render_ideal(paths.root, spec.sweep.quality, spec.sweep.ideal_samples, progress=False)
+        else:
+            scene = _scene_for(job.cfg, out)
+            launch_renderer(paths.root, spec.sweep.quality, scene=scene, progress=False)
     if not frames_complete(paths):
         raise InputError(f"{paths.root}: the render ended with frames missing; rerun the sweep")
     write_yaml_atomic(done, {"render_key": job.render_key, "inputs": render_inputs(
