@@ -38,6 +38,7 @@ from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_rec
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
+from pipeline.files.exr import write_linear_exr
 from pipeline.files.renderplan import (
     FramePlan,
     RenderPlan,
@@ -221,13 +222,6 @@ def read_combined_pass(path: Path) -> FloatArray:
             if COMBINED_PASS in part.channels:
                 return np.asarray(part.channels[COMBINED_PASS].pixels, dtype=np.float32)[..., :3]
     raise RuntimeError(f"{path}: no {COMBINED_PASS} channel")
-
-
-def write_linear_exr(path: Path, rgb: np.ndarray) -> None:
-    """RGB float32 EXR, ZIP-compressed (channels R, G, B)."""
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, dtype=np.float32)}) as f:
-        f.write(str(path))
 
 
 def write_depth_exr(path: Path, depth_m: np.ndarray) -> None:

@@ -1,0 +1,33 @@
+# The fast-preset scale bias (docs/known-issues.md): a still hover 2.95 m above the board at
+# 640 x 360 (27.1 px squares), Cycles against the ideal reference image, each through the
+# corner refiner without and with its blur. make sweep CONFIG=configs/sweep-scale-bias.yaml
+# (31 fast frames and 31 ideal ones: a few minutes on 2 cores).
+sweep:
+  trajectory: hover
+  duration_s: 3.0
+  seeds: [0]
+  quality: fast
+  calibration: synthetic
+base:
+  sim: {altitude_m: 2.95}
+  # the paper's still air and ideal motors: every frame of the hover sees the same view
+  disturbances:
+    wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}
+    motors: {time_constant_s: 0.0, thrust_noise_frac: 0.0}
+  sensors: {accel: {turn_on_bias_std: 0.0}, gyro: {turn_on_bias_std: 0.0}}
+  estimators: {ekf: {initialisation: truth}}
+  # the ideal camera: no exposure time, Blender's own encoding, no latency
+  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0}}}
+  imaging: {enabled: false}
+  vision: {latency_ms: 0.0}
+settings:
+  - name: Cycles, raw refiner
+    set: {vision: {subpix_blur_px: 0.0}}
+  - name: Cycles, refiner on a 1.5 px Gaussian
+    set: {vision: {subpix_blur_px: 1.5}}
+  - name: ideal, raw refiner
+    renderer: ideal
+    set: {vision: {subpix_blur_px: 0.0}}
+  - name: ideal, refiner on a 1.5 px Gaussian
+    renderer: ideal
+    set: {vision: {subpix_blur_px: 1.5}}
