@@ -8,6 +8,7 @@ sweep:
   seeds: [0]
   quality: fast
   calibration: synthetic
+  ideal_samples: 256           # corners within 0.004 px of the truth (tests/test_ideal_render.py)
 base:
   sim: {altitude_m: 2.95}
   # the paper's still air and ideal motors: every frame of the hover sees the same view
@@ -25,6 +26,10 @@ settings:
     set: {vision: {subpix_blur_px: 0.0}}
   - name: Cycles, refiner on a 1.5 px Gaussian
     set: {vision: {subpix_blur_px: 1.5}}
+  - name: Cycles, refiner on a 2 px Gaussian
+    set: {vision: {subpix_blur_px: 2.0}}
+  - name: Cycles, refiner on a 3 px Gaussian
+    set: {vision: {subpix_blur_px: 3.0}}
   - name: ideal, raw refiner
     renderer: ideal
     set: {vision: {subpix_blur_px: 0.0}}
