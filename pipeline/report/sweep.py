@@ -131,6 +131,9 @@ def write_sweep_plots(out_dir: Path, rows: Sequence[SweepRow], title: str) -> li
         vals = np.array([data[s] for s in settings])
         ax.barh(y, np.nan_to_num(vals), color="tab:blue" if ax is not axes[1] else "tab:green")
         ax.axvline(vals[0], color="k", ls="--", lw=0.8)
+        pos = vals[np.isfinite(vals) & (vals > 0)]
+        if label != "detection rate" and len(pos) and pos.max() > 20 * pos.min():
+            ax.set_xscale("log")  # effects spanning decades: every bar readable
         ax.set_xlabel(label)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, settings)
