@@ -3,7 +3,8 @@
 The rows are made by :mod:`pipeline.stages.sweep`; this module only formats them. Figures:
 ``accuracy.png`` (PnP and ``ekf`` position error and the detection rate per setting, the first
 setting's value as a dashed reference) and ``cost.png`` (PnP position error against render
-seconds per frame, one point per setting, the Pareto front of the two joined).
+seconds per frame, one point per setting, the Pareto front of the Cycles settings joined; the
+ideal reference image, not a render setting, drawn apart).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class SweepRow:
     calib_fx_error_pct: float  # its fx against the true one
     render_s_per_frame: float  # Cycles seconds per frame (after the first frame)
     render_rss_mib: float  # the render process's peak resident memory
+    renderer: str = "cycles"  # or "ideal" (the reference image: not a render setting)
 
 
 COLUMNS = tuple(f.name for f in fields(SweepRow))
@@ -143,16 +145,20 @@ def write_sweep_plots(out_dir: Path, rows: Sequence[SweepRow], title: str) -> li
     save_figure(fig, out_dir / "accuracy.png")
     x = np.array([cost[s] for s in settings])
     v = np.array([pnp[s] for s in settings])
-    ok = np.isfinite(v) & np.isfinite(x)
+    ideal = {r.setting for r in rows if r.renderer == "ideal"}
+    is_ideal = np.array([s in ideal for s in settings])
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.scatter(x[ok], v[ok], color="tab:blue")
-    for i in np.flatnonzero(ok):
+    ax.scatter(x[~is_ideal], v[~is_ideal], color="tab:blue", label="Cycles")
+    if is_ideal.any():
+        ax.scatter(x[is_ideal], v[is_ideal], color="tab:gray", marker="s", label="ideal image")
+    ok = np.isfinite(v) & np.isfinite(x) & ~is_ideal
+    for i in np.flatnonzero(np.isfinite(v) & np.isfinite(x)):
         ax.annotate(settings[i], (x[i], v[i]), fontsize=7, xytext=(3, 3),
                     textcoords="offset points")  # fmt: skip
     if ok.any():
         idx = np.flatnonzero(ok)[_pareto(x[ok], v[ok])]
-        ax.plot(x[idx], v[idx], color="tab:orange", lw=1, label="Pareto front")
-        ax.legend()
+        ax.plot(x[idx], v[idx], color="tab:orange", lw=1, label="Pareto front (Cycles)")
+    ax.legend()
     ax.set_xlabel("render time [s / frame]")
     ax.set_ylabel("PnP position RMS [mm]")
     ax.set_title(title)

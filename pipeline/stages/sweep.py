@@ -370,7 +370,7 @@ def make_row(
         hybrid_attitude_deg=float(hyb["orientation_deg"]["mean"]),
         calib_rms_px=float(fit["rms_px"]),
         calib_fx_error_pct=100.0 * (float(fit["K"][0][0]) / fx_true - 1.0),
-        render_s_per_frame=render[0], render_rss_mib=render[1],
+        render_s_per_frame=render[0], render_rss_mib=render[1], renderer=job.setting.renderer,
     )  # fmt: skip
 
 
