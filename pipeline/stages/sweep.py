@@ -55,7 +55,7 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
 from pipeline.files.provenance import code_revision, provenance
 from pipeline.files.renderplan import plan_render, read_render_log
-from pipeline.files.rundir import RunPaths, frames_complete
+from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
 from pipeline.stages.calibrate import calibrate
@@ -172,8 +172,7 @@ def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
 
 def load_spec(path: Path) -> SweepSpec:
     """The sweep file at ``path``, validated (a ConfigError names the file and the key)."""
-    spec = build(SweepSpec, load_yaml(path), str(path))
-    return spec
+    return build(SweepSpec, load_yaml(path), str(path))
 
 
 def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
@@ -255,11 +254,19 @@ def _scene_for(cfg: Config, out: Path) -> Path | None:
     return path
 
 
-def ensure_render(job: Job, spec: SweepSpec, out: Path, bar: FrameProgress) -> RunPaths:
-    """The cached render of ``job``: simulated and rendered if missing, resumed if partial."""
+def ensure_simulated(job: Job, spec: SweepSpec, out: Path) -> RunPaths:
+    """The run directory of ``job``'s render, simulated if missing."""
     paths = RunPaths(out / "renders" / job.render_name)
     if not paths.config.is_file():
         simulate(job.cfg, spec.sweep.trajectory, paths.root, force=True, progress=False)
+    return paths
+
+
+def ensure_render(
+    job: Job, spec: SweepSpec, out: Path, paths: RunPaths, bar: FrameProgress
+) -> RunPaths:
+    """The cached render of ``job`` in its simulated run ``paths``: rendered if missing,
+    resumed if partial."""
     done = paths.root / "sweep-render.yaml"
     if done.is_file():
         return paths
@@ -297,12 +304,13 @@ def _render_stats(paths: RunPaths) -> tuple[float, float]:
     return float(np.mean(steady)), float(max(rss))
 
 
-def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths) -> SweepRow:
-    """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory."""
+def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str) -> SweepRow:
+    """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
+    (``code``: the code revision, part of the stamp that lets a rerun skip it)."""
     calib_path, calib = calibrate(job.cfg, spec.sweep.quality, cache_dir=out / "calib",
                                   synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
     stamp = {"config_hash": job.config_hash, "render_key": job.render_key,
-             "calibration": calib.get("key"), "code": code_revision()}  # fmt: skip
+             "calibration": calib.get("key"), "code": code}  # fmt: skip
     run_dir = out / "settings" / job.name
     record = run_dir / "sweep-setting.yaml"
     if record.is_file():
@@ -385,24 +393,23 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
     renders: dict[str, Job] = {}
     for job in jobs:
         renders.setdefault(job.render_name, job)
-    total = done = 0
-    for name, job in renders.items():
-        n = int(round(job.cfg.trajectory(spec.sweep.trajectory).duration_s * job.cfg.sim.rate_hz))
-        n_frames = n // job.cfg.sim.camera_every_n_steps + 1
-        total += n_frames
-        csv = out / "renders" / name / "mav0/cam0/render.csv"
-        done += min(_n_rendered(csv), n_frames)
+    runs = {name: ensure_simulated(job, spec, out) for name, job in renders.items()}
+    total = sum(len(read_cam_index(paths.cam)[0]) for paths in runs.values())
+    done = sum(_n_rendered(paths.render_log) for paths in runs.values())
     log.info(
         "%s: %d settings × %d seeds, %d distinct renders, %d frames (%d done)",
         spec_path, len(spec.settings), len(spec.sweep.seeds), len(renders), total, done,
     )  # fmt: skip
     bar = FrameProgress(total, done, progress)
     try:
-        rendered = {name: ensure_render(job, spec, out, bar) for name, job in renders.items()}
+        rendered = {
+            name: ensure_render(job, spec, out, runs[name], bar) for name, job in renders.items()
+        }
     finally:
         bar.close()
+    code = code_revision()
     rows = [
-        run_setting(job, spec, out, rendered[job.render_name])
+        run_setting(job, spec, out, rendered[job.render_name], code)
         for job in tqdm(jobs, desc="sweep settings", unit="setting", disable=not progress)
     ]
     title = f"Sweep {Path(spec_path).name}"
