@@ -28,7 +28,8 @@ from pipeline.geometry import euler321_to_quat
 FRAMES = {"test": 3, "fast": 3, "paper": 1, "high": 1}
 MEMORY_FRAMES = 200
 MEMORY_PRESET = {
-    "width_px": 64, "height_px": 36, "samples": 1, "adaptive_threshold": 0.0, "denoiser": "none",
+    "width_px": 64, "height_px": 36, "samples": 1, "sampling_pattern": "sobol",
+    "adaptive_threshold": 0.0, "denoiser": "none",
     "pixel_filter": "box", "pixel_filter_width_px": 1.0, "texture_interpolation": "Linear",
     "max_bounces": 1, "motion_blur": False, "shutter_s": 0.0, "exposure_ev": 0.0,
     "view_transform": "Standard", "depth": True,

@@ -52,6 +52,7 @@ from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
 log = logging.getLogger(__name__)
 
 PIXEL_FILTERS = {"box": "BOX", "gaussian": "GAUSSIAN", "blackman_harris": "BLACKMAN_HARRIS"}
+SAMPLING_PATTERNS = {"sobol": "TABULATED_SOBOL", "blue_noise": "BLUE_NOISE"}
 DEPTH_PASS = "ViewLayer.Depth.Z"
 COMBINED_PASS = "ViewLayer.Combined"
 
@@ -95,6 +96,7 @@ def apply_preset(
         if prop.identifier.startswith("use_stamp"):
             setattr(r, prop.identifier, False)
     c.samples = preset.samples
+    c.sampling_pattern = SAMPLING_PATTERNS[preset.sampling_pattern]
     c.use_adaptive_sampling = preset.adaptive_threshold > 0.0
     c.adaptive_threshold = preset.adaptive_threshold
     c.adaptive_min_samples = 0

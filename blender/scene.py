@@ -37,6 +37,7 @@ BOARD_NAME = "board"
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
 CAMERA_NAME = "cam0"
+SKY_RADIANCE_KEY = "uniform_radiance_rgb"  # on the world datablock: what the probe measured
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,8 +313,69 @@ def build_lights(world: WorldConfig) -> bpy.types.Object:
     # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
     # measurable extra noise, and skipping its importance map saves about 15 % of a frame.
     sky_world.cycles.sampling_method = "NONE"
+    if world.sky_model == "uniform":
+        radiance = sky_mean_radiance(sky_world)
+        tree.nodes.remove(sky)
+        bg.inputs["Color"].default_value = (*radiance, 1.0)
+        bg.inputs["Strength"].default_value = 1.0
+        sky_world[SKY_RADIANCE_KEY] = list(radiance)
     bpy.context.scene.world = sky_world
     return sun
+
+
+def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float, float, float]:
+    """Cosine-weighted mean radiance ``E/π`` (linear RGB, W m⁻² sr⁻¹) of a world, by Cycles.
+
+    A probe scene renders a white Lambertian plane (albedo 1, infinite for the sky) lit by the
+    world alone: its radiance is the sky irradiance ``E`` over π, which is the radiance of the
+    uniform sky giving every open horizontal surface the same light. 16 pixels × 1024 samples,
+    the world's importance map on: the estimate's noise is below 0.01 %.
+    """
+    scene = bpy.data.scenes.new("sky_probe")
+    mat, bsdf = _bsdf_material("probe_white", 0.0, "ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    mesh = bpy.data.meshes.new("probe_plane")
+    h = 1.0e4
+    mesh.from_pydata([(-h, -h, 0.0), (h, -h, 0.0), (h, h, 0.0), (-h, h, 0.0)], [], [(0, 1, 2, 3)])
+    mesh.materials.append(mat)
+    plane = bpy.data.objects.new("probe_plane", mesh)
+    cam_data = bpy.data.cameras.new("probe_cam")
+    cam_data.type, cam_data.ortho_scale = "ORTHO", 1.0
+    cam = bpy.data.objects.new("probe_cam", cam_data)
+    cam.location = (0.0, 0.0, 1.0)  # identity rotation: looking down -z
+    for obj in (plane, cam):
+        scene.collection.objects.link(obj)
+    scene.camera, scene.world = cam, sky_world
+    r, c = scene.render, scene.cycles
+    r.engine, c.device = "CYCLES", "CPU"
+    r.resolution_x = r.resolution_y = 4
+    r.resolution_percentage = 100
+    c.samples, c.use_adaptive_sampling, c.use_denoising, c.seed = 1024, False, False, seed
+    c.max_bounces = c.diffuse_bounces = 1
+    method = sky_world.cycles.sampling_method
+    sky_world.cycles.sampling_method = "AUTOMATIC"
+    path = Path(bpy.app.tempdir) / f"sky-probe-{os.getpid()}.exr"
+    s = r.image_settings
+    s.media_type, s.file_format, s.color_depth = "IMAGE", "OPEN_EXR", "32"
+    scene.view_settings.view_transform = "Raw"  # the scene-linear values
+    try:
+        with native_output_silenced():
+            bpy.ops.render.render(write_still=False, scene=scene.name)
+            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+        image = bpy.data.images.load(str(path))
+        px = list(image.pixels)
+        bpy.data.images.remove(image)
+    finally:
+        sky_world.cycles.sampling_method = method
+        path.unlink(missing_ok=True)
+        for obj in (plane, cam):
+            bpy.data.objects.remove(obj)
+        bpy.data.meshes.remove(mesh)
+        bpy.data.cameras.remove(cam_data)
+        bpy.data.materials.remove(mat)
+        bpy.data.scenes.remove(scene)
+    n = len(px) // 4
+    return tuple(sum(px[k::4]) / n for k in range(3))  # type: ignore[return-value]
 
 
 def sky_sun_rotation(world: WorldConfig) -> float:

@@ -125,6 +125,7 @@ world:
   sun_strength_W_m2: 3.0
   sun_angle_deg: 0.53
   sky_strength: 0.03            # the physical sky is bright: keep the white paper below 1.0
+  sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)
 
 render:
   quality: fast
@@ -132,25 +133,28 @@ render:
   # (1/ISO s at f/16 in sun: ISO 100 at f/8 is 2.5 ms); test: none, a test asks for it
   presets:
     test:                     # tiny frames for the test suite
-      {width_px: 320, height_px: 180, samples: 4, adaptive_threshold: 0.0, denoiser: none,
-       pixel_filter: box, pixel_filter_width_px: 1.0, texture_interpolation: Linear,
-       max_bounces: 2, motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0,
-       view_transform: Standard, depth: true}
-    fast:                     # a quick look
-      {width_px: 640, height_px: 360, samples: 8, adaptive_threshold: 0.05, denoiser: none,
-       pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Linear,
-       max_bounces: 3, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
-       view_transform: Standard, depth: true}
-    paper:                    # the paper's 1920 x 1080
-      {width_px: 1920, height_px: 1080, samples: 8, adaptive_threshold: 0.0, denoiser: none,
-       pixel_filter: blackman_harris, pixel_filter_width_px: 1.5, texture_interpolation: Smart,
-       max_bounces: 4, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
-       view_transform: Standard, depth: true}
-    high:                     # reference quality
-      {width_px: 1920, height_px: 1080, samples: 128, adaptive_threshold: 0.005,
-       denoiser: openimagedenoise, pixel_filter: blackman_harris, pixel_filter_width_px: 1.5,
-       texture_interpolation: Smart, max_bounces: 8, motion_blur: true, shutter_s: 0.002,
+      {width_px: 320, height_px: 180, samples: 4, sampling_pattern: sobol,
+       adaptive_threshold: 0.0, denoiser: none, pixel_filter: box, pixel_filter_width_px: 1.0,
+       texture_interpolation: Linear, max_bounces: 2, motion_blur: false, shutter_s: 0.0,
        exposure_ev: 0.0, view_transform: Standard, depth: true}
+    fast:                     # a quick look (docs/rendering.md "Choosing the presets")
+      {width_px: 640, height_px: 360, samples: 8, sampling_pattern: sobol,
+       adaptive_threshold: 0.05, denoiser: none, pixel_filter: box,
+       pixel_filter_width_px: 1.0, texture_interpolation: Linear, max_bounces: 3,
+       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
+       depth: true}
+    paper:                    # the paper's 1920 x 1080 (docs/rendering.md "Choosing the presets")
+      {width_px: 1920, height_px: 1080, samples: 8, sampling_pattern: sobol,
+       adaptive_threshold: 0.0, denoiser: none, pixel_filter: box,
+       pixel_filter_width_px: 1.0, texture_interpolation: Smart, max_bounces: 4,
+       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
+       depth: true}
+    high:                     # reference quality
+      {width_px: 1920, height_px: 1080, samples: 128, sampling_pattern: sobol,
+       adaptive_threshold: 0.005, denoiser: openimagedenoise, pixel_filter: blackman_harris,
+       pixel_filter_width_px: 1.5, texture_interpolation: Smart, max_bounces: 8,
+       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
+       depth: true}
 
 trajectories:
   hover:                      # paper Table III: 30 s at the set-point

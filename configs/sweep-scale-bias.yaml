@@ -36,3 +36,7 @@ settings:
   - name: ideal, refiner on a 1.5 px Gaussian
     renderer: ideal
     set: {vision: {subpix_blur_px: 1.5}}
+  - name: Cycles, uniform sky, refiner on a 1.5 px Gaussian
+    set: {world: {sky_model: uniform}}
+  - name: Cycles, Blackman-Harris 1.5 px (fast before 2026-12-17), refiner on a 1.5 px Gaussian
+    set: {render: {presets: {fast: {pixel_filter: blackman_harris, pixel_filter_width_px: 1.5}}}}

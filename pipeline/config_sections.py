@@ -322,6 +322,9 @@ class WorldConfig:
     sun_strength_W_m2: float = field(metadata=NONNEG)
     sun_angle_deg: float = field(metadata=NONNEG)  # angular diameter: shadow softness
     sky_strength: float = field(metadata=NONNEG)
+    # physical: Blender's multiple-scattering sky texture; uniform: a sky of the same
+    # irradiance on open horizontal ground, one radiance everywhere (docs/rendering.md "Sky")
+    sky_model: Literal["physical", "uniform"]
 
 
 @dataclass(frozen=True)
@@ -331,6 +334,9 @@ class RenderPreset:
     width_px: int = field(metadata={"min": 16})
     height_px: int = field(metadata={"min": 16})
     samples: int = field(metadata={"min": 1})
+    # sobol: Cycles' tabulated Sobol (each pixel's samples stratified, pixels independent);
+    # blue_noise: the same, with the error spread to high spatial frequencies between pixels
+    sampling_pattern: Literal["sobol", "blue_noise"]
     adaptive_threshold: float = field(metadata=NONNEG)  # 0 disables adaptive sampling
     denoiser: Literal["none", "openimagedenoise"]
     pixel_filter: Literal["box", "gaussian", "blackman_harris"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -20,8 +22,12 @@ VIEWS = [([0.0, 0.0, 2.95], 0.0, 0.01), ([0.0, 0.0, 2.9125], 0.0, 0.01),
          ([0.4, -0.3, 2.2], 0.3, 0.02)]  # fmt: skip
 
 
-def encoded(cfg, position, roll, quality="fast"):
-    preset = cfg.preset(quality)
+def encoded(cfg, position, roll, quality="fast", pixel_filter=("blackman_harris", 1.5)):
+    """The ideal frame (8-bit sRGB) and the true corners; Blackman-Harris 1.5 px unless named
+    (a box filter's sharp edges pixel-lock the refiner: the test below)."""
+    preset = dataclasses.replace(
+        cfg.preset(quality), pixel_filter=pixel_filter[0], pixel_filter_width_px=pixel_filter[1]
+    )
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px).K
     T = look_at_T_W_C(position, [0.0, 0.0, 0.0], roll)
     L = ideal_frame(K, T, cfg.board, cfg.world, preset)
@@ -60,3 +66,12 @@ def test_the_raw_refiner_pixel_locks_into_a_scale_error_at_27_px_squares(cfg) ->
     raw = refine_corners(img, truth + 0.4, 5, 0.0)
     assert pattern_scale(raw, truth) - 1.0 < -3e-4
     assert np.sqrt(np.mean(np.linalg.norm(raw - truth, axis=1) ** 2)) > 0.02
+
+
+def test_a_box_filter_leaves_a_pixel_locking_floor_at_27_px_squares(cfg) -> None:
+    """The 2.95 m hover through a 1 px box filter: corners 0.02-0.06 px off even with the
+    refiner's blur, the pattern 0.005-0.08 % large (results/2026-12-17-sampling-and-sky.md)."""
+    img, truth = encoded(cfg, *VIEWS[0][:2], pixel_filter=("box", 1.0))
+    found = refine_corners(img, truth + 0.4, 5, cfg.vision.subpix_blur_px)
+    assert 0.02 < np.sqrt(np.mean(np.linalg.norm(found - truth, axis=1) ** 2)) < 0.06
+    assert 5e-5 < pattern_scale(found, truth) - 1.0 < 8e-4

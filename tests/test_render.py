@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -79,6 +80,27 @@ def test_blender_camera_agrees_with_opencv_model() -> None:
             [ndc[:, 0] * K.width_px - 0.5, (1.0 - ndc[:, 1]) * K.height_px - 0.5]
         )
         np.testing.assert_allclose(uv_blender, project(K.K, T_W_C, p_W), atol=2e-3)
+
+
+@pytest.mark.parametrize("quality", ["test", "fast", "paper", "high"])
+def test_every_preset_key_reaches_cycles(quality: str) -> None:
+    """Each preset's sampling, filter, denoiser and bounces are what Cycles is set to."""
+    from blender.render import PIXEL_FILTERS, SAMPLING_PATTERNS, apply_preset
+    from blender.scene import DEFAULT_SCENE, open_world
+
+    scene = open_world(DEFAULT_SCENE)
+    for pattern in ("sobol", "blue_noise"):
+        preset = dataclasses.replace(load_config().preset(quality), sampling_pattern=pattern)
+        apply_preset(scene, preset, threads=1, fps=100.0)
+        c = scene.cycles
+        assert c.sampling_pattern == SAMPLING_PATTERNS[pattern]
+        assert c.samples == preset.samples
+        assert c.pixel_filter_type == PIXEL_FILTERS[preset.pixel_filter]
+        assert c.filter_width == pytest.approx(preset.pixel_filter_width_px)
+        assert c.use_adaptive_sampling == (preset.adaptive_threshold > 0.0)
+        assert c.use_denoising == (preset.denoiser != "none")
+        assert c.max_bounces == c.diffuse_bounces == preset.max_bounces
+        assert scene.view_settings.view_transform == preset.view_transform
 
 
 def test_exported_intrinsics_and_extrinsics(two_frame_run: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -109,3 +110,59 @@ def test_build_is_reproducible() -> None:
     second = build_world(cfg)
     np.testing.assert_array_equal(_world_vertices(second.objects[BOARD_NAME]), v1)
     assert second[BUILD_KEY] == rec1
+
+
+def _render_linear(scene, tmp_path, seed: int, samples: int) -> np.ndarray:
+    """Green channel of a 192 × 108 render of the hover view (3 m above the board centre)."""
+    import bpy
+
+    from blender.render import apply_camera, apply_preset, blender_camera_pose, read_combined_pass
+    from blender.scene import CAMERA_NAME
+
+    cfg = load_config()
+    preset = dataclasses.replace(
+        cfg.render.presets["test"], width_px=192, height_px=108, samples=samples
+    )
+    apply_preset(scene, preset, threads=2, fps=100.0)
+    cam = scene.objects[CAMERA_NAME]
+    apply_camera(cam, cfg.camera)
+    T_W_C = np.eye(4)
+    T_W_C[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
+    T_W_C[:3, 3] = [0.0, 0.0, 3.0]
+    cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
+    scene.cycles.seed = seed
+    s = scene.render.image_settings
+    s.media_type, s.file_format, s.color_depth = "MULTI_LAYER_IMAGE", "OPEN_EXR_MULTILAYER", "32"
+    bpy.ops.render.render(write_still=False)
+    path = tmp_path / f"sky-{seed}.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    return read_combined_pass(path)[..., 1]
+
+
+def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) -> None:
+    """The uniform sky lights the board as the physical one does (mean radiance of the white
+    paper within 0.5 %) with less than a third of its pixel noise (two seeds, 4 samples)."""
+    from blender.scene import SKY_RADIANCE_KEY, build_world, sky_mean_radiance
+
+    cfg = load_config()
+    physical = build_world(cfg)
+    probes = np.array([sky_mean_radiance(physical.world, seed) for seed in (0, 1)])
+    np.testing.assert_allclose(probes[0], probes[1], rtol=1e-4)  # the probe's noise < 0.01 %
+    ref = np.mean([_render_linear(physical, tmp_path, seed, 64) for seed in (0, 1)], axis=0)
+    white = ref > 0.8 * np.percentile(ref, 99)
+    gy, gx = np.gradient(ref)
+    white &= np.hypot(gx, gy) < 0.01  # away from the edges
+    assert white.sum() > 200
+    noise_physical = np.std(
+        np.subtract(*[_render_linear(physical, tmp_path, seed, 4) for seed in (2, 3)])[white]
+    )
+    uniform_world = dataclasses.replace(cfg.world, sky_model="uniform")
+    uniform = build_world(dataclasses.replace(cfg, world=uniform_world))
+    assert len(uniform.world[SKY_RADIANCE_KEY]) == 3
+    assert "Sky Texture" not in uniform.world.node_tree.nodes
+    uni = np.mean([_render_linear(uniform, tmp_path, seed, 64) for seed in (0, 1)], axis=0)
+    assert uni[white].mean() == pytest.approx(ref[white].mean(), rel=5e-3)
+    noise_uniform = np.std(
+        np.subtract(*[_render_linear(uniform, tmp_path, seed, 4) for seed in (2, 3)])[white]
+    )
+    assert noise_uniform < noise_physical / 3.0, (noise_uniform, noise_physical)

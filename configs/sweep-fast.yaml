@@ -1,0 +1,34 @@
+# The `fast` preset's treatment (640 x 360): samples and pixel filter against the `high`
+# preset's settings at the same resolution, on the 11 hover frames of configs/sweep-render.yaml.
+# make sweep CONFIG=configs/sweep-fast.yaml (≈ 10 min on 2 cores).
+sweep:
+  trajectory: hover
+  duration_s: 1.0             # 11 frames
+  seeds: [0]
+  quality: fast
+  calibration: synthetic
+base:
+  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0}}}   # no blur: the render alone
+  imaging: {enabled: false}   # Blender's encoding: what the path tracer leaves
+  vision: {latency_ms: 0.0}
+settings:
+  - name: fast as of 2026-12-15 (8 samples, adaptive 0.05, Blackman-Harris 1.5 px)
+    set: {}
+  - name: 8 samples, box 1 px
+    set: {render: {presets: {fast: {pixel_filter: box, pixel_filter_width_px: 1.0}}}}
+  - name: 16 samples, box 1 px
+    set: {render: {presets: {fast: {samples: 16, pixel_filter: box, pixel_filter_width_px: 1.0}}}}
+  - name: 32 samples, box 1 px
+    set: {render: {presets: {fast: {samples: 32, pixel_filter: box, pixel_filter_width_px: 1.0}}}}
+  - name: 64 samples, box 1 px
+    set: {render: {presets: {fast: {samples: 64, pixel_filter: box, pixel_filter_width_px: 1.0}}}}
+  - name: 4 samples, box 1 px
+    set: {render: {presets: {fast: {samples: 4, pixel_filter: box, pixel_filter_width_px: 1.0}}}}
+  - name: 16 samples, adaptive off, Blackman-Harris 1.5 px
+    set: {render: {presets: {fast: {samples: 16, adaptive_threshold: 0.0}}}}
+  - name: high's settings at 640 x 360 (128 samples, adaptive 0.005, OpenImageDenoise)
+    set: {render: {presets: {fast: {samples: 128, adaptive_threshold: 0.005,
+                                    denoiser: openimagedenoise, max_bounces: 8}}}}
+  - name: ideal reference
+    renderer: ideal
+    set: {}
