@@ -8,7 +8,9 @@ sweep:
   quality: paper
   calibration: synthetic
 base:
-  render: {presets: {paper: {motion_blur: false, shutter_s: 0.0}}}
+  # no blur: the render alone; the filter `paper` had before 2026-12-17 (this sweep's rows)
+  render: {presets: {paper: {motion_blur: false, shutter_s: 0.0, pixel_filter: blackman_harris,
+                            pixel_filter_width_px: 1.5}}}
   imaging: {enabled: false}   # Blender's encoding: what the path tracer leaves
   vision: {latency_ms: 0.0}
 settings:

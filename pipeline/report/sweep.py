@@ -12,11 +12,13 @@ from __future__ import annotations
 import csv
 import io
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 
 import numpy as np
+from matplotlib import ticker
 
 from pipeline.report.plots import plt, save_figure
 
@@ -119,8 +121,13 @@ def _pareto(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.array(front, dtype=int)
 
 
-def write_sweep_plots(out_dir: Path, rows: Sequence[SweepRow], title: str) -> list[str]:
-    """``accuracy.png`` and ``cost.png`` in ``out_dir`` (module docstring); their names."""
+def write_sweep_plots(
+    out_dir: Path, rows: Sequence[SweepRow], title: str, conditions: str = ""
+) -> list[str]:
+    """``accuracy.png`` and ``cost.png`` in ``out_dir`` (module docstring); their names.
+
+    ``conditions`` (preset, flight, seeds, code revision) is printed under both titles.
+    """
     settings = list(dict.fromkeys(r.setting for r in rows))
     pnp = _mean_by_setting(rows, "pnp_position_rms_mm")
     ekf = _mean_by_setting(rows, "ekf_position_mm")
@@ -140,29 +147,39 @@ def write_sweep_plots(out_dir: Path, rows: Sequence[SweepRow], title: str) -> li
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, settings)
     axes[0].invert_yaxis()
-    fig.suptitle(title + " (dashed: the first setting)")
+    fig.suptitle(title + " (dashed: the first setting)" + (f"\n{conditions}" if conditions else ""))
     fig.tight_layout()
     save_figure(fig, out_dir / "accuracy.png")
     x = np.array([cost[s] for s in settings])
     v = np.array([pnp[s] for s in settings])
     ideal = {r.setting for r in rows if r.renderer == "ideal"}
     is_ideal = np.array([s in ideal for s in settings])
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, (ax, key) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [3, 2]})
     ax.scatter(x[~is_ideal], v[~is_ideal], color="tab:blue", label="Cycles")
     if is_ideal.any():
         ax.scatter(x[is_ideal], v[is_ideal], color="tab:gray", marker="s", label="ideal image")
-    ok = np.isfinite(v) & np.isfinite(x) & ~is_ideal
-    for i in np.flatnonzero(np.isfinite(v) & np.isfinite(x)):
-        ax.annotate(settings[i], (x[i], v[i]), fontsize=7, xytext=(3, 3),
+    finite = np.isfinite(v) & np.isfinite(x)
+    ok = finite & ~is_ideal
+    for i in np.flatnonzero(finite):  # numbered points, the names in the key beside
+        ax.annotate(str(i + 1), (x[i], v[i]), fontsize=8, xytext=(4, 3),
                     textcoords="offset points")  # fmt: skip
     if ok.any():
         idx = np.flatnonzero(ok)[_pareto(x[ok], v[ok])]
         ax.plot(x[idx], v[idx], color="tab:orange", lw=1, label="Pareto front (Cycles)")
-    ax.legend()
+    for vals, set_scale, axis in ((x, ax.set_xscale, ax.xaxis), (v, ax.set_yscale, ax.yaxis)):
+        pos = vals[np.isfinite(vals) & (vals > 0)]
+        if len(pos) and pos.max() > 10 * pos.min():
+            set_scale("log")  # costs and errors spanning decades
+            axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+            axis.set_minor_formatter(ticker.NullFormatter())
+    ax.legend(fontsize=8)
     ax.set_xlabel("render time [s / frame]")
     ax.set_ylabel("PnP position RMS [mm]")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, which="both")
+    key.axis("off")
+    names = "\n".join(f"{i + 1}. {textwrap.shorten(s, 60)}" for i, s in enumerate(settings))
+    key.text(0.0, 1.0, names, va="top", fontsize=8, transform=key.transAxes)
+    fig.suptitle(title + (f"\n{conditions}" if conditions else ""), fontsize=10)
     fig.tight_layout()
     save_figure(fig, out_dir / "cost.png")
     return ["accuracy.png", "cost.png"]

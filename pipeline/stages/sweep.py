@@ -413,7 +413,10 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
         for job in tqdm(jobs, desc="sweep settings", unit="setting", disable=not progress)
     ]
     title = f"Sweep {Path(spec_path).name}"
-    plots = write_sweep_plots(out / "plots", rows, title)
+    b = spec.sweep
+    conditions = (f"`{b.quality}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
+                  f"{', '.join(map(str, b.seeds))}, code {code}")  # fmt: skip
+    plots = write_sweep_plots(out / "plots", rows, title, conditions)
     write_yaml_atomic(out / "sweep.yaml", {
         "sweep_file": load_yaml(spec_path), "provenance": provenance(),
         "jobs": [{"setting": j.setting.name, "seed": j.seed, "run": f"settings/{j.name}",
