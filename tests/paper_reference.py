@@ -2,8 +2,10 @@
 
 ``tests/data/paper_quick_reference.json`` was written by :func:`snapshot` from the code before
 the realistic-flight profile existed (commit 924e0e6, default config = the paper's conditions);
-the paper profile must reproduce it to the last digit. Synthetic vision only: on rendered frames
-the ekf's vision covariance changed on purpose (no tuned model term; configs/paper.yaml says so).
+the paper profile must reproduce it: the flights' files to the byte (the IMU's through its
+metrics: its last printed digit can differ between CPUs), the numbers to 1e-12 relative.
+Synthetic vision only: on rendered frames the ekf's vision covariance changed on purpose (no
+tuned model term; configs/paper.yaml says so).
 """
 
 from __future__ import annotations

@@ -212,13 +212,25 @@ def test_paper_profile_reproduces_the_quick_reproduction_to_the_digit(tmp_path):
     ref = json.loads(REFERENCE.read_text())
     new = snapshot(tmp_path / "paper")
     for name, ep in ref["episodes"].items():
-        assert new["episodes"][name]["files"] == ep["files"], name
+        # The flights to the byte. imu0 is left to the metrics below, which integrate it: its
+        # last printed digit can differ between CPUs (numpy's SIMD paths; seen on the random
+        # start, whose ground truth stays identical).
+        files = {f: h for f, h in new["episodes"][name]["files"].items() if f != "imu0"}
+        assert files == {f: h for f, h in ep["files"].items() if f != "imu0"}, name
         got = new["episodes"][name]["methods"]
-        diff = {k: (v, got.get(k)) for k, v in ep["methods"].items() if got.get(k) != v}
+        diff = {k: (v, got.get(k)) for k, v in ep["methods"].items() if not _same(got.get(k), v)}
         assert not diff, diff
     diff = {k: (v, new["tables"].get(k)) for k, v in ref["tables"].items()
-            if new["tables"].get(k) != v}  # fmt: skip
+            if not _same(new["tables"].get(k), v)}  # fmt: skip
     assert not diff, diff
+
+
+def _same(got: object, ref: object) -> bool:
+    """Equal, floats to 1e-12 relative: the estimators' sums differ in the last bit between
+    CPUs (numpy's and OpenBLAS's SIMD paths), far below any printed digit."""
+    if isinstance(got, float) and isinstance(ref, float):
+        return math.isclose(got, ref, rel_tol=1e-12, abs_tol=1e-15)
+    return got == ref
 
 
 def test_default_and_paper_profiles_differ_where_documented(cfg, paper_cfg):

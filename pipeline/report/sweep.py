@@ -170,6 +170,7 @@ def write_sweep_plots(
         pos = vals[np.isfinite(vals) & (vals > 0)]
         if len(pos) and pos.max() > 10 * pos.min():
             set_scale("log")  # costs and errors spanning decades
+            axis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
             axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
             axis.set_minor_formatter(ticker.NullFormatter())
     ax.legend(fontsize=8)
