@@ -265,15 +265,22 @@ def build_board(board: BoardConfig) -> bpy.types.Object:
     return obj
 
 
+def _square_plane(
+    name: str, side_m: float, z_m: float, material: bpy.types.Material
+) -> bpy.types.Object:
+    """An unlinked horizontal square of side ``side_m`` at height ``z_m``, centred on the origin."""
+    h = side_m / 2.0
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([(-h, -h, z_m), (h, -h, z_m), (h, h, z_m), (-h, h, z_m)], [], [(0, 1, 2, 3)])
+    mesh.materials.append(material)
+    mesh.update()
+    return bpy.data.objects.new(name, mesh)
+
+
 def build_ground(world: WorldConfig) -> bpy.types.Object:
     """A square ground plane of side ``ground_size_m`` whose top is ``ground_offset_m`` below 0."""
-    h = world.ground_size_m / 2.0
-    z = -world.ground_offset_m
-    mesh = bpy.data.meshes.new(GROUND_NAME)
-    mesh.from_pydata([(-h, -h, z), (h, -h, z), (h, h, z), (-h, h, z)], [], [(0, 1, 2, 3)])
-    mesh.materials.append(ground_material(world))
-    mesh.update()
-    obj = bpy.data.objects.new(GROUND_NAME, mesh)
+    obj = _square_plane(GROUND_NAME, world.ground_size_m, -world.ground_offset_m,
+                        ground_material(world))  # fmt: skip
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
@@ -334,11 +341,8 @@ def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float,
     scene = bpy.data.scenes.new("sky_probe")
     mat, bsdf = _bsdf_material("probe_white", 0.0, "ShaderNodeBsdfDiffuse")
     bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    mesh = bpy.data.meshes.new("probe_plane")
-    h = 1.0e4
-    mesh.from_pydata([(-h, -h, 0.0), (h, -h, 0.0), (h, h, 0.0), (-h, h, 0.0)], [], [(0, 1, 2, 3)])
-    mesh.materials.append(mat)
-    plane = bpy.data.objects.new("probe_plane", mesh)
+    plane = _square_plane("probe_plane", 2.0e4, 0.0, mat)
+    mesh = plane.data
     cam_data = bpy.data.cameras.new("probe_cam")
     cam_data.type, cam_data.ortho_scale = "ORTHO", 1.0
     cam = bpy.data.objects.new("probe_cam", cam_data)

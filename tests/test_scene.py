@@ -10,6 +10,7 @@ import pytest
 
 from pipeline.camera import board_corners_W
 from pipeline.config import load_config
+from pipeline.vision.synthetic import look_at_T_W_C
 
 pytestmark = pytest.mark.bpy
 
@@ -126,9 +127,7 @@ def _render_linear(scene, tmp_path, seed: int, samples: int) -> np.ndarray:
     apply_preset(scene, preset, threads=2, fps=100.0)
     cam = scene.objects[CAMERA_NAME]
     apply_camera(cam, cfg.camera)
-    T_W_C = np.eye(4)
-    T_W_C[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
-    T_W_C[:3, 3] = [0.0, 0.0, 3.0]
+    T_W_C = look_at_T_W_C([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 0.0)  # looking straight down
     cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
     scene.cycles.seed = seed
     s = scene.render.image_settings

@@ -129,6 +129,7 @@ def write_sweep_plots(
     ``conditions`` (preset, flight, seeds, code revision) is printed under both titles.
     """
     settings = list(dict.fromkeys(r.setting for r in rows))
+    subtitle = f"\n{conditions}" if conditions else ""
     pnp = _mean_by_setting(rows, "pnp_position_rms_mm")
     ekf = _mean_by_setting(rows, "ekf_position_mm")
     det = _mean_by_setting(rows, "detection_rate")
@@ -147,7 +148,7 @@ def write_sweep_plots(
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, settings)
     axes[0].invert_yaxis()
-    fig.suptitle(title + " (dashed: the first setting)" + (f"\n{conditions}" if conditions else ""))
+    fig.suptitle(title + " (dashed: the first setting)" + subtitle)
     fig.tight_layout()
     save_figure(fig, out_dir / "accuracy.png")
     x = np.array([cost[s] for s in settings])
@@ -180,7 +181,7 @@ def write_sweep_plots(
     key.axis("off")
     names = "\n".join(f"{i + 1}. {textwrap.shorten(s, 60)}" for i, s in enumerate(settings))
     key.text(0.0, 1.0, names, va="top", fontsize=8, transform=key.transAxes)
-    fig.suptitle(title + (f"\n{conditions}" if conditions else ""), fontsize=10)
+    fig.suptitle(title + subtitle, fontsize=10)
     fig.tight_layout()
     save_figure(fig, out_dir / "cost.png")
     return ["accuracy.png", "cost.png"]
