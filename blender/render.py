@@ -267,6 +267,34 @@ def render_frame(
     return seconds
 
 
+def prepare_scene(
+    scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path
+) -> bpy.types.Object:
+    """Check an opened world against ``plan`` and set its camera and Cycles up; the camera.
+
+    Raises
+    ------
+    InputError
+        The world was built for another board or world config, or has no camera.
+    """
+    check_scene_record(plan, read_build_record(scene))
+    cam = scene.objects.get(CAMERA_NAME)
+    if cam is None or cam.type != "CAMERA":
+        raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")
+    scene.camera = cam
+    apply_camera(cam, plan.cfg.camera)
+    fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
+    apply_preset(scene, plan.preset, plan.threads, fps, plan.shutter_s, plan.rolling_duration)
+    bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
+    return cam
+
+
+def write_render_records(plan: RenderPlan) -> None:
+    """``cam0/render.yaml`` (preset, seed, scene record) and ``cam0/sensor.yaml``, atomically."""
+    atomic.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
+    atomic.write_yaml_atomic(plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics))
+
+
 # ---------------------------------------------------------------------------------------------
 # The stage
 
@@ -335,23 +363,11 @@ def render_run(
     """
     plan = plan_render(Path(run_dir), quality, threads=threads)
     scene = open_world(Path(scene_path))
-    scene_record = read_build_record(scene)
-    check_scene_record(plan, scene_record)
-    cam = scene.objects.get(CAMERA_NAME)
-    if cam is None or cam.type != "CAMERA":
-        raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")
-    scene.camera = cam
-    apply_camera(cam, plan.cfg.camera)
-    fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
-    apply_preset(scene, plan.preset, plan.threads, fps, plan.shutter_s, plan.rolling_duration)
-    bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
+    cam = prepare_scene(scene, plan, scene_path)
 
     with _run_lock(plan):
         _remove_stale_temporaries(plan)
-        atomic.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
-        atomic.write_yaml_atomic(
-            plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics)
-        )
+        write_render_records(plan)
         rows = dict(plan.done)
         atomic.write_text_atomic(plan.paths.render_log, format_render_log(rows))
         todo = plan.todo

@@ -166,6 +166,9 @@ trajectories:
   survey:                     # a lemniscate that sweeps the camera over the board
     {kind: survey, duration_s: 40.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
      angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.2, survey_period_s: 20.0}
+  aggressive:                 # the lemniscate fast (≈ 2 m/s, 2 m/s^2) and long: datasets (VIO)
+    {kind: survey, duration_s: 60.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
+     angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.8, survey_period_s: 6.0}
 
 vision:                       # bounded-time detection and PnP (README "Vision")
   budget_ms: 10.0             # no detection stage starts once a frame has used this much

@@ -64,3 +64,21 @@ def cycles_seed(seed: int) -> int:
 def registry() -> dict[str, list[str]]:
     """The stream names, as recorded in ``config.yaml``."""
     return {"spawned": list(SPAWNED), "keyed": list(KEYED)}
+
+
+#: Streams of a dataset (``pipeline dataset``), keyed by the dataset's seed and a flight index:
+#: each flight's run seed, and its draws of the dataset's ``vary`` entries. Not run streams.
+DATASET_KEYS: dict[str, int] = {"flight_seed": 0xDA7A, "variety": 0x7A21}
+
+
+def dataset_flight_seed(dataset_seed: int, index: int) -> int:
+    """The run seed of flight ``index`` of a dataset (31 bits; independent of the flight count)."""
+    ss = np.random.SeedSequence([int(dataset_seed), DATASET_KEYS["flight_seed"], int(index)])
+    return int(ss.generate_state(1)[0] % (2**31 - 1))
+
+
+def dataset_variety_rng(dataset_seed: int, index: int) -> np.random.Generator:
+    """The generator of flight ``index``'s variety draws (independent of the flight count)."""
+    return np.random.default_rng(
+        np.random.SeedSequence([int(dataset_seed), DATASET_KEYS["variety"], int(index)])
+    )

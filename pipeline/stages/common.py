@@ -72,7 +72,7 @@ def launch_renderer(
     )
 
 
-def _bpy_env() -> dict[str, str]:
+def bpy_env() -> dict[str, str]:
     """The environment of a bpy subprocess: this checkout first on its path."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
@@ -85,7 +85,7 @@ def _run_blender_module(module: str, args: list[str]) -> tuple[int, str]:
     ``module`` must take ``--error-file`` (``pipeline.cli.run_user_errors`` writes a user
     error there instead of printing it).
     """
-    env = _bpy_env()
+    env = bpy_env()
     with tempfile.TemporaryDirectory(prefix="quadvision-blender-error-") as tmp:
         error_file = Path(tmp) / "error.txt"
         cmd = [sys.executable, "-m", module, *args, "--error-file", str(error_file)]
@@ -111,7 +111,7 @@ def build_scene(out: Path, overlay: Mapping[str, Any]) -> None:
         cfg_file.write_text(yaml.safe_dump(dict(overlay), sort_keys=False))
         out.parent.mkdir(parents=True, exist_ok=True)
         cmd = [sys.executable, "-m", "blender.scene", "--config", str(cfg_file), "--out", str(out)]
-        proc = subprocess.run(cmd, env=_bpy_env(), capture_output=True, text=True)
+        proc = subprocess.run(cmd, env=bpy_env(), capture_output=True, text=True)
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         raise RenderFailed(f"{out}: building the world failed: {last}")

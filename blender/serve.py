@@ -1,0 +1,120 @@
+"""A long-lived render server: ``python -m blender.serve`` renders shards of frames on request.
+
+The dataset stage's render workers (:mod:`pipeline.stages.dataset`) each keep one of these
+processes, so a worker opens its world once and Cycles keeps its scene between frames (persistent
+data) instead of paying a Blender start per shard. It talks only through files and one line of
+JSON per request and reply:
+
+- request on stdin: ``{"run": DIR, "quality": NAME, "scene": FILE.blend, "timestamps": [ns, ...],
+  "threads": N}``; the run directory holds what :func:`pipeline.files.renderplan.plan_render`
+  reads (``config.yaml``, the ground truth, ``cam0/data.csv``);
+- reply on the file descriptor given by ``--reply-fd`` (stdout is Blender's log, sent to
+  stderr): ``{"ok": true, "rows": [[ns, seconds, samples, seed, threads, rss_mib], ...],
+  "rss_mib": R}`` or ``{"ok": false, "error": "one line"}``.
+
+Every requested frame whose PNG is not on disk is rendered with :func:`blender.render
+.render_frame` (each file written atomically, the PNG last), with the seed an uninterrupted
+``blender.render`` would give it, so a shard rendered here is byte-identical to the same frames
+rendered by ``python -m blender.render``. The server exits at the end of its input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import bpy
+
+from blender._cli import OneLineParser
+from blender.render import prepare_scene, render_frame, rss_mib, write_render_records
+from blender.scene import open_world
+from pipeline.errors import InputError, UserError
+from pipeline.files.renderplan import RenderPlan, plan_render
+
+
+class Server:
+    """The state kept between requests: the open world and the plans of the runs seen."""
+
+    def __init__(self, work: Path) -> None:
+        self.work = work
+        self.scene_path: Path | None = None
+        self.scene: bpy.types.Scene | None = None
+        self.prepared: tuple[str, str] | None = None  # (run, quality) the scene is set up for
+        self.plans: dict[tuple[str, str], RenderPlan] = {}
+        self.cam: bpy.types.Object | None = None
+
+    def plan(self, run: str, quality: str, threads: int) -> RenderPlan:
+        key = (run, quality)
+        if key not in self.plans:
+            self.plans = {key: plan_render(Path(run), quality, threads=threads)}  # one run kept
+        return self.plans[key]
+
+    def render(self, request: dict[str, Any]) -> list[list[float]]:
+        """Render the requested frames not on disk yet; their render.csv-style rows."""
+        run, quality = str(request["run"]), str(request["quality"])
+        scene_path = Path(str(request["scene"]))
+        plan = self.plan(run, quality, int(request.get("threads", 0)))
+        if self.scene is None or scene_path != self.scene_path:
+            self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
+        if self.prepared != (run, quality):
+            self.cam = prepare_scene(self.scene, plan, scene_path)
+            write_render_records(plan)
+            self.prepared = (run, quality)
+        assert self.cam is not None
+        wanted = {int(t) for t in request["timestamps"]}
+        unknown = wanted - {f.timestamp_ns for f in plan.frames}
+        if unknown:
+            raise InputError(f"{run}: timestamp {min(unknown)} is not a frame of the run")
+        rows: list[list[float]] = []
+        for frame in plan.frames:
+            if frame.timestamp_ns in wanted and not frame.png.is_file():
+                seconds = render_frame(self.scene, self.cam, frame, self.work)
+                rows.append([frame.timestamp_ns, round(seconds, 4), plan.preset.samples,
+                             frame.cycles_seed, plan.threads, round(rss_mib(), 1)])  # fmt: skip
+        return rows
+
+
+def serve(requests: IO[str], replies: IO[str]) -> int:
+    """Answer every request line of ``requests`` on ``replies`` until the input ends."""
+    work = Path(tempfile.mkdtemp(prefix="quadvision-serve-"))
+    server = Server(work)
+    try:
+        for line in requests:
+            if not line.strip():
+                continue
+            try:
+                request = json.loads(line)
+                if not isinstance(request, dict):
+                    raise InputError("a request must be a JSON object")
+                reply: dict[str, Any] = {"ok": True, "rows": server.render(request)}
+            except UserError as e:
+                reply = {"ok": False, "error": str(e)}
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+                reply = {"ok": False, "error": f"malformed request: {e}"}
+            reply["rss_mib"] = round(rss_mib(), 1)
+            replies.write(json.dumps(reply) + "\n")
+            replies.flush()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m blender.serve --reply-fd FD``."""
+    p = OneLineParser(prog="python -m blender.serve", description=__doc__.splitlines()[0])
+    p.add_argument("--reply-fd", type=int, default=1, help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    replies = os.fdopen(os.dup(args.reply_fd), "w")
+    os.dup2(2, 1)  # Blender's own prints go to stderr, never into the replies
+    return serve(sys.stdin, replies)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,20 @@
+# A dataset for VIO/SLAM/pose-network work: make dataset CONFIG=configs/dataset.yaml N=8
+# (docs/datasets.md). Flight k flies trajectories[k % 4]; its seed and its draws of `vary`
+# follow from dataset.seed and k alone.
+dataset:
+  quality: fast
+  seed: 0
+  trajectories: [hover, random, survey, aggressive]
+  shard_frames: 10            # frames per unit of work sent to a render worker
+  recycle_frames: 200         # a worker restarts its Blender after this many frames
+  threads_per_worker: 1       # Cycles threads = CPUs each worker reserves
+  gps_origin_lat_lon_alt: [-23.6437, -46.5277, 760.0]   # the board on the Earth (UFABC)
+  rosbag: true
+base: {}
+vary:
+  - {key: world.sun_elevation_deg, uniform: [25.0, 80.0]}
+  - {key: world.sun_azimuth_deg, uniform: [0.0, 360.0]}
+  - {key: world.sky_strength, uniform: [0.015, 0.045]}
+  - {key: world.ground_texture, choice: [asphalt, concrete, grass]}
+  - {key: world.ground_texture_scale, uniform: [0.5, 2.0]}
+  - {key: disturbances.wind.mean_W_m_s, uniform: [[-3.0, -3.0, 0.0], [3.0, 3.0, 0.0]]}

@@ -1,0 +1,592 @@
+"""The ``dataset`` stage: N seeded flights rendered on Ray, exported for the tools people use.
+
+``python -m pipeline dataset --config FILE --out DIR --flights N [--quality NAME] [--workers K]
+[--duration S] [--address HOST:PORT] [--serial] [--no-progress]``
+
+A dataset file (``configs/dataset.yaml`` is the example) has three blocks:
+
+- ``dataset``: ``quality`` (the render preset), ``seed`` (every flight's run seed and variety
+  draws derive from it and the flight's index, so flight k is the same in a dataset of 3 or of
+  300), ``trajectories`` (cycled over the flights: flight k flies ``trajectories[k % n]``),
+  optional ``duration_s``, ``shard_frames`` (frames per unit of work), ``recycle_frames``
+  (a worker restarts its Blender after that many frames), ``threads_per_worker`` (Cycles threads
+  = the CPUs each worker reserves), ``gps_origin_lat_lon_alt`` (the world origin on the Earth,
+  for the ROS bag's NavSatFix) and ``rosbag`` (write the ROS 2 bags);
+- ``base``: an overlay of ``configs/default.yaml`` shared by every flight;
+- ``vary``: per-flight variety, each ``{key: dotted.config.key, uniform: [lo, hi]}`` (a number,
+  or lists of numbers drawn component-wise) or ``{key: ..., choice: [a, b, ...]}``.
+
+Each flight's config is default.yaml < base < its drawn values < its seed (the one precedence
+rule) and is validated before anything is rendered. Layout of ``DIR`` (docs/datasets.md):
+``dataset.yaml`` (the file, the resolved flights), ``flights/flight-NNNN/`` (a run directory as
+``pipeline simulate`` + ``render`` write it, with ``kalibr/``, ``tum/``, ``annotations/`` and
+``rosbag/`` beside ``mav0/``), ``logs/render.csv`` (per frame: time, worker, memory),
+``manifest.yaml`` (provenance, every seed, every file with its size and SHA-256; written last).
+
+Rendering runs on Ray (:class:`pipeline.stages.render_worker.RenderWorker` actors; a local Ray
+instance unless ``--address`` or ``RAY_ADDRESS`` names a cluster) or, with ``--serial``, in this
+process. Files are written atomically by the driver (a frame's EXRs before its PNG; a frame is
+done when its PNG exists), so an interrupted job resumes where it stopped, and a shard whose
+worker died is rendered again elsewhere with the same bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import hashlib
+import json
+import logging
+import os
+import shutil
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from pipeline import seeds
+from pipeline.config import Config, config_from_layers, config_to_dict
+from pipeline.configio import build, load_yaml, to_plain
+from pipeline.errors import ConfigError, InputError, OutputError, UserError
+from pipeline.files.atomic import (
+    atomic_dir,
+    temporary_dir_beside,
+    write_bytes_atomic,
+    write_text_atomic,
+    write_yaml_atomic,
+)
+from pipeline.files.exports import write_exports
+from pipeline.files.provenance import provenance
+from pipeline.files.renderplan import plan_render
+from pipeline.files.rosbag import write_rosbag
+from pipeline.files.rundir import RunPaths, read_cam_index
+from pipeline.stages.common import RenderFailed, build_scene
+from pipeline.stages.develop import develop_run
+from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
+from pipeline.stages.render_worker import RenderWorker
+from pipeline.stages.simulate import simulate, with_duration
+
+log = logging.getLogger(__name__)
+
+RENDER_LOG_HEADER = ("flight", "#timestamp [ns]", "render_time [s]", "samples []",
+                     "cycles_seed []", "threads []", "server_rss [MiB]", "worker")  # fmt: skip
+MAX_SHARD_ATTEMPTS = 4
+
+
+@dataclass(frozen=True)
+class DatasetBlock:
+    """The ``dataset`` block of a dataset file."""
+
+    quality: str = "fast"
+    seed: int = 0
+    trajectories: tuple[str, ...] = ("hover", "random", "survey", "aggressive")
+    duration_s: float | None = field(default=None, metadata={"gt": 0.0})
+    shard_frames: int = field(default=10, metadata={"min": 1})
+    recycle_frames: int = field(default=200, metadata={"min": 1})
+    threads_per_worker: int = field(default=1, metadata={"min": 1})
+    gps_origin_lat_lon_alt: tuple[float, float, float] = (-23.6437, -46.5277, 760.0)  # UFABC
+    rosbag: bool = True
+
+    def validate(self) -> None:
+        if not self.trajectories:
+            raise ValueError("trajectories: give at least one")
+        lat, lon, _ = self.gps_origin_lat_lon_alt
+        if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
+            raise ValueError(f"gps_origin_lat_lon_alt: bad latitude/longitude {lat}, {lon}")
+
+
+@dataclass(frozen=True)
+class Vary:
+    """One per-flight variation: a dotted config key drawn uniformly or from choices."""
+
+    key: str
+    uniform: tuple[Any, ...] | None = None
+    choice: tuple[Any, ...] | None = None
+
+    def validate(self) -> None:
+        if (self.uniform is None) == (self.choice is None):
+            raise ValueError(f"{self.key}: give exactly one of uniform or choice")
+        if self.choice is not None and not self.choice:
+            raise ValueError(f"{self.key}: choice is empty")
+        if self.uniform is not None:
+            if len(self.uniform) != 2:
+                raise ValueError(f"{self.key}: uniform takes [low, high]")
+            try:
+                lo, hi = (np.asarray(v, dtype=np.float64) for v in self.uniform)
+            except (TypeError, ValueError):
+                raise ValueError(f"{self.key}: uniform bounds must be numbers") from None
+            if lo.shape != hi.shape or lo.ndim > 1 or not np.all(np.isfinite([lo, hi])):
+                raise ValueError(f"{self.key}: uniform bounds must be finite, of one shape")
+            if np.any(hi < lo):
+                raise ValueError(f"{self.key}: uniform high is below low")
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        """One value (plain YAML data)."""
+        if self.choice is not None:
+            return to_plain(self.choice[int(rng.integers(len(self.choice)))])
+        assert self.uniform is not None
+        lo, hi = (np.asarray(v, dtype=np.float64) for v in self.uniform)
+        x = rng.uniform(lo, hi)
+        return x.tolist() if lo.ndim else float(x)
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """A whole dataset file."""
+
+    dataset: DatasetBlock = field(default_factory=DatasetBlock)
+    base: dict[str, Any] = field(default_factory=dict)
+    vary: tuple[Vary, ...] = ()
+
+    def validate(self) -> None:
+        keys = [v.key for v in self.vary]
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"vary: a key appears twice in {keys}")
+
+
+@dataclass(frozen=True)
+class FlightJob:
+    """One flight of a dataset, resolved."""
+
+    index: int
+    seed: int
+    trajectory: str
+    variety: dict[str, Any]
+    cfg: Config
+
+    @property
+    def name(self) -> str:
+        return f"flight-{self.index:04d}"
+
+    def record(self) -> dict[str, Any]:
+        cfg_hash = hashlib.sha256(json.dumps(config_to_dict(self.cfg), sort_keys=True).encode())
+        return {"name": self.name, "seed": self.seed, "trajectory": self.trajectory,
+                "variety": self.variety, "config_sha256": cfg_hash.hexdigest()}  # fmt: skip
+
+
+def _nested(key: str, value: Any) -> dict[str, Any]:
+    out: Any = value
+    for part in reversed(key.split(".")):
+        out = {part: out}
+    return dict(out)
+
+
+def resolve_flights(
+    spec: DatasetSpec, where: str, n_flights: int, quality: str, duration_s: float | None
+) -> list[FlightJob]:
+    """Every flight's seed, trajectory, variety and config (ConfigError names the key)."""
+    b = spec.dataset
+    jobs = []
+    for k in range(n_flights):
+        rng = seeds.dataset_variety_rng(b.seed, k)
+        variety = {v.key: v.draw(rng) for v in spec.vary}
+        seed = seeds.dataset_flight_seed(b.seed, k)
+        layers = [(spec.base, f"{where}: base")]
+        layers += [(_nested(key, val), f"{where}: vary {key}") for key, val in variety.items()]
+        layers.append(({"seed": seed}, f"{where}: flight seed"))
+        cfg = config_from_layers(layers)
+        traj = b.trajectories[k % len(b.trajectories)]
+        cfg.trajectory(traj)  # ConfigError naming the choices
+        cfg.preset(quality)
+        duration = duration_s if duration_s is not None else b.duration_s
+        if duration is not None:
+            cfg = with_duration(cfg, traj, duration)
+        jobs.append(FlightJob(k, seed, traj, variety, cfg))
+    return jobs
+
+
+def load_spec(path: Path) -> DatasetSpec:
+    return build(DatasetSpec, load_yaml(path), str(path))
+
+
+def world_key(cfg: Config) -> str:
+    data = {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# Executing shards: in this process, or on Ray
+
+
+class SerialPool:
+    """Shards rendered one after another by one worker in this process."""
+
+    def __init__(self, threads: int, recycle_frames: int) -> None:
+        self.worker = RenderWorker(threads, recycle_frames)
+        self.n_workers = 1
+
+    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
+            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
+        for shard in shards:
+            for attempt in range(MAX_SHARD_ATTEMPTS):
+                try:
+                    done(self.worker.render(shard, *inputs(shard)))
+                    break
+                except RuntimeError as e:  # the server died: once more
+                    log.warning("%s shard %d: %s (attempt %d)", shard.flight, shard.index, e,
+                                attempt + 1)  # fmt: skip
+            else:
+                raise RenderFailed(f"{shard.flight}: shard {shard.index} failed "
+                                   f"{MAX_SHARD_ATTEMPTS} times; rerunning resumes")  # fmt: skip
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+class RayPool:
+    """Shards spread over ``n_workers`` Ray actors; a shard whose worker died is resubmitted."""
+
+    def __init__(self, n_workers: int | None, threads: int, recycle_frames: int,
+                 address: str | None) -> None:  # fmt: skip
+        try:
+            import ray
+        except ImportError:  # pragma: no cover - ray is a dependency
+            raise ConfigError("ray is not installed (pip install 'ray[default]')") from None
+        self.ray = ray
+        local = address is None and not os.environ.get("RAY_ADDRESS")
+        kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
+                                      configure_logging=False)  # fmt: skip
+        if local:
+            cpus = os.cpu_count() or 1
+            want = (n_workers or max(1, cpus // threads)) * threads
+            kwargs["num_cpus"] = max(cpus, want)
+        try:
+            ray.init(address=address, **kwargs)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise InputError(f"cannot connect to Ray at {address or os.environ.get('RAY_ADDRESS') or 'a local instance'}: {first}") from None  # noqa: E501
+        total = int(ray.cluster_resources().get("CPU", 0))
+        self.n_workers = n_workers or max(1, total // threads)
+        if self.n_workers * threads > total:
+            ray.shutdown()
+            raise InputError(
+                f"the Ray cluster has {total} CPUs: {self.n_workers} workers × {threads} threads "
+                "do not fit (ask fewer --workers or fewer threads_per_worker)"
+            )
+        self.remote = ray.remote(RenderWorker).options(
+            num_cpus=threads, max_restarts=MAX_SHARD_ATTEMPTS, max_task_retries=0
+        )
+        self.actors = [self.remote.remote(threads, recycle_frames) for _ in range(self.n_workers)]
+        mine = provenance()
+        for info in ray.get([a.info.remote() for a in self.actors]):
+            if info["provenance"] != mine:
+                raise InputError(f"Ray worker {info['worker']} runs other code or packages "
+                                 f"({info['provenance']['code_revision']}, the driver "
+                                 f"{mine['code_revision']}): install the same commit on every node")  # fmt: skip  # noqa: E501
+        self.refs: dict[tuple[str, str], Any] = {}
+
+    def _ref(self, key: tuple[str, str], make: Callable[[], Any]) -> Any:
+        if key not in self.refs:
+            self.refs[key] = self.ray.put(make())
+        return self.refs[key]
+
+    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
+            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
+        from ray.exceptions import RayActorError, RayTaskError
+
+        pending = deque((s, 0) for s in shards)
+        idle = deque(self.actors)
+        inflight: dict[Any, tuple[Any, Shard, int]] = {}
+        while pending or inflight:
+            while pending and idle:
+                shard, attempts = pending.popleft()
+                actor = idle.popleft()
+                run, world = inputs(shard)
+                run_ref = self._ref(("run", run.name + run.digest), lambda r=run: r)
+                world_ref = self._ref(("world", world.key), lambda w=world: w)
+                inflight[actor.render.remote(shard, run_ref, world_ref)] = (actor, shard, attempts)
+            ready, _ = self.ray.wait(list(inflight), num_returns=1)
+            actor, shard, attempts = inflight.pop(ready[0])
+            try:
+                result = self.ray.get(ready[0])
+            except RayTaskError as e:
+                cause = getattr(e, "cause", None)
+                if isinstance(cause, UserError):
+                    raise type(cause)(str(cause)) from None
+                self._retry(pending, shard, attempts, f"{type(cause).__name__}: {cause}")
+                idle.append(actor)
+                continue
+            except RayActorError as e:
+                self._retry(pending, shard, attempts, f"worker died ({type(e).__name__})")
+                idle.append(actor)  # Ray restarts it (max_restarts); a dead one fails fast
+                continue
+            idle.append(actor)
+            done(result)
+
+    @staticmethod
+    def _retry(pending: deque[tuple[Shard, int]], shard: Shard, attempts: int, why: str) -> None:
+        log.warning("%s shard %d: %s; retrying", shard.flight, shard.index, why)
+        if attempts + 1 >= MAX_SHARD_ATTEMPTS:
+            raise RenderFailed(f"{shard.flight}: shard {shard.index} failed {attempts + 1} "
+                               f"times (last: {why}); rerunning resumes")  # fmt: skip
+        pending.append((shard, attempts + 1))
+
+    def close(self) -> None:
+        for a in self.actors:
+            with contextlib.suppress(Exception):
+                self.ray.get(a.close.remote(), timeout=60)
+        self.ray.shutdown()
+
+
+# ---------------------------------------------------------------------------------------------
+# The stage
+
+
+@dataclass(frozen=True)
+class DatasetResult:
+    out: Path
+    manifest: Path
+    n_flights: int
+    n_frames: int
+    n_rendered: int  # by this call
+    frames_per_hour: float  # of this call's rendering (NaN if nothing was rendered)
+    n_workers: int
+
+
+@contextlib.contextmanager
+def _dataset_lock(out: Path) -> Iterator[None]:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / ".dataset.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write: {e.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{out}: another dataset job is writing here") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _check_dataset_record(out: Path, record: dict[str, Any]) -> None:
+    """Refuse a directory holding another dataset (flights common to both must agree)."""
+    path = out / "dataset.yaml"
+    if not path.is_file():
+        return
+    try:
+        old = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        raise InputError(f"{path}: malformed dataset record") from None
+    old_flights = {f.get("name"): f for f in old.get("flights") or [] if isinstance(f, dict)}
+    for f in record["flights"]:
+        if f["name"] in old_flights and old_flights[f["name"]] != f:
+            raise InputError(
+                f"{out} holds another dataset ({f['name']} differs: {path}); "
+                "use another --out, or delete it to start over"
+            )
+    if (old.get("quality"), old.get("dataset_file")) != (
+        record["quality"], record["dataset_file"]
+    ):
+        raise InputError(f"{out} holds another dataset (its file or preset differ: {path})")
+
+
+def _frames_todo(paths: RunPaths) -> list[int]:
+    t, _ = read_cam_index(paths.cam)
+    return [int(x) for x in t if not paths.frame(int(x)).is_file()]
+
+
+def _read_render_log(path: Path) -> list[str]:
+    if not path.is_file():
+        return []
+    return [ln for ln in path.read_text().splitlines()[1:] if ln.count(",") == 7]
+
+
+def run_dataset(
+    spec_path: Path, out: Path, n_flights: int, *, quality: str | None = None,
+    workers: int | None = None, duration_s: float | None = None, address: str | None = None,
+    serial: bool = False, progress: bool = True,
+) -> DatasetResult:  # fmt: skip
+    """Simulate, render and export ``n_flights`` flights of the dataset file ``spec_path``.
+
+    Raises
+    ------
+    UserError
+        A bad dataset file or option (before anything is written), another dataset in ``out``,
+        a Ray cluster that cannot be reached or is too small, a failed render.
+    """
+    spec = load_spec(spec_path)
+    if n_flights < 1:
+        raise ConfigError(f"--flights must be >= 1, got {n_flights}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    b = spec.dataset
+    q = quality or b.quality
+    flights = resolve_flights(spec, str(spec_path), n_flights, q, duration_s)
+    record = {"dataset_file": load_yaml(spec_path), "quality": q,
+              "flights": [f.record() for f in flights]}  # fmt: skip
+    out = Path(out)
+    with _dataset_lock(out):
+        _check_dataset_record(out, record)
+        write_yaml_atomic(out / "dataset.yaml", record)
+        flights_dir = out / "flights"
+        for f in tqdm(flights, desc="simulate", unit="flight", disable=not progress):
+            if not RunPaths(flights_dir / f.name).config.is_file():
+                simulate(f.cfg, f.trajectory, flights_dir / f.name, force=True, progress=False)
+        worlds = _build_worlds(flights, out / ".cache" / "worlds", progress)
+        shards = []
+        for f in flights:
+            todo = _frames_todo(RunPaths(flights_dir / f.name))
+            for i in range(0, len(todo), b.shard_frames):
+                shards.append(Shard(len(shards), f.name, q, tuple(todo[i : i + b.shard_frames])))
+        n_total = sum(len(read_cam_index(RunPaths(flights_dir / f.name).cam)[0]) for f in flights)
+        n_todo = sum(len(s.timestamps) for s in shards)
+        by_name = {f.name: f for f in flights}
+        inputs_cache: dict[str, RunInputs] = {}
+
+        def inputs(shard: Shard) -> tuple[RunInputs, WorldFile]:
+            if shard.flight not in inputs_cache:
+                inputs_cache[shard.flight] = RunInputs.read(shard.flight, flights_dir / shard.flight)
+            return inputs_cache[shard.flight], worlds[world_key(by_name[shard.flight].cfg)]
+
+        log_path = out / "logs" / "render.csv"
+        log_rows = _read_render_log(log_path)
+        bar = tqdm(total=n_total, initial=n_total - n_todo, desc=f"render {q}", unit="frame",
+                   disable=not progress, smoothing=0.05)  # fmt: skip
+        t0, n_rendered = time.monotonic(), [0]
+
+        def done(res: ShardResult) -> None:
+            root = flights_dir / res.shard.flight
+            for rel, data in res.files:  # records, then each frame's EXRs before its PNG
+                target = root / rel
+                if rel.endswith(".png") or not target.is_file() or target.read_bytes() != data:
+                    write_bytes_atomic(target, data)
+            for r in res.rows:
+                log_rows.append(",".join([res.shard.flight, *(str(v) for v in r), res.worker]))
+            write_text_atomic(log_path, "\n".join([",".join(RENDER_LOG_HEADER), *log_rows]) + "\n")
+            n = len(res.shard.timestamps)
+            n_rendered[0] += n
+            bar.update(n)
+            hours = (time.monotonic() - t0) / 3600.0
+            bar.set_postfix_str(f"{n_rendered[0] / hours:.0f} frames/h, RSS {res.server_rss_mib:.0f} MiB")
+
+        n_workers = 0
+        if shards:
+            pool: SerialPool | RayPool = (
+                SerialPool(b.threads_per_worker, b.recycle_frames) if serial
+                else RayPool(workers, b.threads_per_worker, b.recycle_frames, address)
+            )  # fmt: skip
+            n_workers = pool.n_workers
+            try:
+                pool.run(shards, inputs, done)
+            finally:
+                pool.close()
+        bar.close()
+        seconds = time.monotonic() - t0
+        for f in tqdm(flights, desc="export", unit="flight", disable=not progress):
+            _finish_flight(f, flights_dir / f.name, q, b, out / ".cache" / "done")
+        manifest = write_manifest(out, record, flights)
+    fph = n_todo / (seconds / 3600.0) if n_todo else float("nan")
+    return DatasetResult(out, manifest, len(flights), n_total, n_todo, fph, n_workers)
+
+
+def _build_worlds(flights: list[FlightJob], cache: Path, progress: bool) -> dict[str, WorldFile]:
+    """Every distinct world of the flights, built once (``.cache/worlds/<key>.blend``)."""
+    worlds: dict[str, WorldFile] = {}
+    distinct = {world_key(f.cfg): f.cfg for f in flights}
+    for key, cfg in tqdm(distinct.items(), desc="worlds", unit="world", disable=not progress):
+        path = cache / f"{key}.blend"
+        if not path.is_file():
+            build_scene(path, {"board": to_plain(cfg.board), "world": to_plain(cfg.world)})
+        worlds[key] = WorldFile(key, path.read_bytes())
+    return worlds
+
+
+def _finish_flight(f: FlightJob, root: Path, quality: str, b: DatasetBlock, state: Path) -> None:
+    """Develop (with the sensor model on) and write every export of a rendered flight, once."""
+    marker = state / f"{f.name}.yaml"
+    stamp = {"flight": f.record(), "quality": quality, "rosbag": b.rosbag,
+             "gps_origin": list(b.gps_origin_lat_lon_alt)}  # fmt: skip
+    if marker.is_file() and yaml.safe_load(marker.read_text()) == stamp:
+        return
+    paths = RunPaths(root)
+    if _frames_todo(paths):
+        raise RenderFailed(f"{root}: the render ended with frames missing; rerun to resume")
+    if f.cfg.imaging.enabled:
+        develop_run(root, progress=False)
+    plan = plan_render(root, quality)
+    write_exports(plan, root)
+    if b.rosbag:
+        bag = root / "rosbag"
+        tmp = temporary_dir_beside(bag)
+        try:
+            write_rosbag(plan, tmp / "rosbag", tuple(b.gps_origin_lat_lon_alt))  # type: ignore[arg-type]
+            if bag.exists():
+                shutil.rmtree(bag)
+            (tmp / "rosbag").rename(bag)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    write_yaml_atomic(marker, stamp)
+
+
+def dataset_files(out: Path) -> list[Path]:
+    """The dataset's content files (what the manifest hashes), sorted: ``dataset.yaml`` and
+    everything under ``flights/`` except temporaries."""
+    files = [out / "dataset.yaml"]
+    for root, dirs, names in os.walk(out / "flights"):
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".tmp-"))
+        files += [Path(root) / n for n in sorted(names) if not n.startswith((".tmp-", "."))]
+    return sorted(files)
+
+
+def write_manifest(out: Path, record: dict[str, Any], flights: list[FlightJob]) -> Path:
+    """``manifest.yaml``: provenance, seeds, and every content file's size and SHA-256."""
+    files = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
+              "sha256": sha256_file(p)} for p in dataset_files(out)]  # fmt: skip
+    logs = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
+             "sha256": sha256_file(p)} for p in sorted((out / "logs").glob("*.csv"))]  # fmt: skip
+    doc = {
+        "dataset_seed": record["dataset_file"].get("dataset", {}).get("seed", 0),
+        "quality": record["quality"],
+        "flights": [{**f.record(), "frames": len(read_cam_index(
+            RunPaths(out / "flights" / f.name).cam)[0])} for f in flights],  # fmt: skip
+        "provenance": provenance(),
+        "files": files,
+        "logs": logs,  # timings and memory: differ from run to run, not part of the content
+    }
+    path = out / "manifest.yaml"
+    write_yaml_atomic(path, doc)
+    return path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", required=True, type=Path, help="dataset file (configs/dataset.yaml)")
+    p.add_argument("--out", required=True, type=Path, help="dataset directory (resumed if present)")
+    p.add_argument("--flights", required=True, type=int, help="number of flights")
+    p.add_argument("--quality", help="render preset (default: the dataset file's)")
+    p.add_argument("--workers", type=int, help="render workers (default: the cluster's CPUs / "
+                   "threads_per_worker)")  # fmt: skip
+    p.add_argument("--duration", type=float, help="every flight's duration [s]")
+    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else local)")
+    p.add_argument("--serial", action="store_true", help="render in this process, without Ray")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    if not args.config.is_file():
+        raise ConfigError(f"{args.config}: dataset file not found")
+    if args.serial and (args.address or args.workers):
+        raise ConfigError("--serial renders in this process: it takes no --address or --workers")
+    res = run_dataset(args.config, args.out, args.flights, quality=args.quality,
+                      workers=args.workers, duration_s=args.duration, address=args.address,
+                      serial=args.serial, progress=not args.no_progress)  # fmt: skip
+    rate = f", {res.frames_per_hour:.0f} frames/h on {res.n_workers} workers" if res.n_rendered else ""
+    print(f"{res.out}: {res.n_flights} flights, {res.n_frames} frames ({res.n_rendered} rendered"
+          f"{rate}); {res.manifest}")  # fmt: skip
+    return 0
