@@ -18,10 +18,10 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate sweep paper train export-policy bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate sweep dataset paper train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | paper | train | export-policy | bench"
+	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | dataset | paper | train | export-policy | bench"
 	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
@@ -99,6 +99,17 @@ paper: setup
 # resumed; results.csv, report.md and plots/ in runs/sweeps/<file stem>.
 sweep: setup
 	$(PY) -m pipeline sweep --config $(or $(CONFIG),configs/sweep-camera.yaml)
+
+# N seeded flights for other vision work (docs/datasets.md): rendered on Ray (a local instance,
+# or the cluster of RAY_ADDRESS), exported as EuRoC, Kalibr, TUM and ROS 2 bags; resumes.
+# WORKERS= render workers (default: CPUs / threads_per_worker); OUT= the dataset directory.
+N ?= 4
+WORKERS ?=
+OUT ?= runs/datasets/$(basename $(notdir $(or $(CONFIG),configs/dataset.yaml)))
+dataset: setup
+	$(PY) -m pipeline dataset --config $(or $(CONFIG),configs/dataset.yaml) --out $(OUT) \
+	  --flights $(N) $(if $(filter command line,$(origin QUALITY)),--quality $(QUALITY),) \
+	  $(if $(WORKERS),--workers $(WORKERS),)
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

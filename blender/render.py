@@ -267,9 +267,7 @@ def render_frame(
     return seconds
 
 
-def prepare_scene(
-    scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path
-) -> bpy.types.Object:
+def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) -> bpy.types.Object:
     """Check an opened world against ``plan`` and set its camera and Cycles up; the camera.
 
     Raises

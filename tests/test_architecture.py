@@ -60,7 +60,11 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
 #: peer imports allowed inside rank 2: (importer layer, imported module prefix)
 PEER_EXCEPTIONS = {("estimators", "pipeline.vision.poses")}
 #: third-party packages confined to layers
-CONFINED = {"torch": {"rl"}, "gymnasium": {"rl"}, "stable_baselines3": {"rl"}}
+CONFINED = {
+    "torch": {"rl"}, "gymnasium": {"rl"}, "stable_baselines3": {"rl"},
+    "ray": {"stages"},  # the dataset stage's workers
+    "rosbags": {"files"},  # the ROS 2 bag export
+}  # fmt: skip
 FORBIDDEN_EVERYWHERE = {"bpy", "mathutils", "bmesh"}  # Blender: only blender/
 #: modules that are pure computation: no file system, no subprocess, no plotting
 PURE_LAYERS = {"maths", "simulation", "vision", "estimators", "closed_loop"}

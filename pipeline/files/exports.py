@@ -102,8 +102,8 @@ def corner_annotations(plan: RenderPlan) -> tuple[np.ndarray, FloatArray]:
         uv = project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
         z_C = (transform_inv(f.T_W_C) @ np.c_[corners_W, np.ones(n)].T)[2]
         front = z_C > 0.0
-        inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= -0.5) & (
-            uv[:, 1] < H - 0.5
+        inside = (
+            (uv[:, 0] >= -0.5) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < H - 0.5)
         )
         t_out.append(np.full(n, f.timestamp_ns, np.int64))
         rows.append(np.c_[np.arange(n), uv, front, front & inside])

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -57,7 +58,9 @@ WGS84_A_M, WGS84_E2 = 6378137.0, 6.69437999014e-3
 MILLIGAUSS_T = 1e-7
 
 
-def world_to_geodetic(p_W: FloatArray, origin_lat_lon_alt: tuple[float, float, float]) -> FloatArray:
+def world_to_geodetic(
+    p_W: FloatArray, origin_lat_lon_alt: tuple[float, float, float]
+) -> FloatArray:
     """(N, 3) latitude [deg], longitude [deg], altitude [m] of world points ``p_W`` (N, 3) [m]
     (x north, y west, z up) about the origin (latitude [deg], longitude [deg], altitude [m])."""
     lat0, lon0, alt0 = origin_lat_lon_alt
@@ -71,12 +74,12 @@ def world_to_geodetic(p_W: FloatArray, origin_lat_lon_alt: tuple[float, float, f
     return np.c_[lat, lon, alt0 + p[:, 2]]
 
 
-def _header(t_ns: int, frame_id: str) -> object:
+def _header(t_ns: int, frame_id: str) -> Any:
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     return T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](sec, nsec), frame_id)
 
 
-def _vec(v: FloatArray) -> object:
+def _vec(v: FloatArray) -> Any:
     return T["geometry_msgs/msg/Vector3"](float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -84,7 +87,9 @@ def _diag(var: float) -> np.ndarray:
     return np.diag([var] * 3).ravel().astype(np.float64)
 
 
-def _messages(plan: RenderPlan, origin: tuple[float, float, float]) -> Iterator[tuple[int, str, object]]:
+def _messages(
+    plan: RenderPlan, origin: tuple[float, float, float]
+) -> Iterator[tuple[int, str, Any]]:
     """Every message of the bag as (timestamp [ns], topic, message), per topic in time order."""
     cfg: Config = plan.cfg
     paths, K = plan.paths, plan.intrinsics
@@ -99,8 +104,12 @@ def _messages(plan: RenderPlan, origin: tuple[float, float, float]) -> Iterator[
             raise InputError(f"{f.png}: missing or unreadable frame")
         rgb = np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
         h, w = rgb.shape[:2]
-        yield f.timestamp_ns, CAM_TOPIC, T["sensor_msgs/msg/Image"](
-            _header(f.timestamp_ns, "cam0"), h, w, "rgb8", 0, 3 * w, rgb.reshape(-1)
+        yield (
+            f.timestamp_ns,
+            CAM_TOPIC,
+            T["sensor_msgs/msg/Image"](
+                _header(f.timestamp_ns, "cam0"), h, w, "rgb8", 0, 3 * w, rgb.reshape(-1)
+            ),
         )
         yield f.timestamp_ns, INFO_TOPIC, T["sensor_msgs/msg/CameraInfo"](
             _header(f.timestamp_ns, "cam0"), K.height_px, K.width_px, "plumb_bob", dist,

@@ -15,7 +15,10 @@ STAGES: dict[str, tuple[str, str]] = {
     "detect": ("pipeline.stages.detect", "board detection + PnP per frame: vision/poses.csv"),
     "evaluate": ("pipeline.stages.evaluate", "run the estimators on a run and score them"),
     "sweep": ("pipeline.stages.sweep", "one flight under a list of render/camera settings"),
-    "dataset": ("pipeline.stages.dataset", "N seeded flights rendered on Ray, with Kalibr/TUM/ROS 2 exports"),
+    "dataset": (
+        "pipeline.stages.dataset",
+        "N seeded flights rendered on Ray, with Kalibr/TUM/ROS 2 exports",
+    ),
     "paper": ("pipeline.stages.paper", "reproduce the paper's Tables III-V over several episodes"),
     "train": ("pipeline.stages.train", "train the PPO motor-force policy (stable-baselines3)"),
     "export-policy": ("pipeline.stages.export_policy", "copy a trained policy into the package"),

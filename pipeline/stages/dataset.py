@@ -56,7 +56,6 @@ from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import build, load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError, OutputError, UserError
 from pipeline.files.atomic import (
-    atomic_dir,
     temporary_dir_beside,
     write_bytes_atomic,
     write_text_atomic,
@@ -69,8 +68,7 @@ from pipeline.files.rosbag import write_rosbag
 from pipeline.files.rundir import RunPaths, read_cam_index
 from pipeline.stages.common import RenderFailed, build_scene
 from pipeline.stages.develop import develop_run
-from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
-from pipeline.stages.render_worker import RenderWorker
+from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
 
 log = logging.getLogger(__name__)
@@ -269,7 +267,8 @@ class RayPool:
             ray.init(address=address, **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise InputError(f"cannot connect to Ray at {address or os.environ.get('RAY_ADDRESS') or 'a local instance'}: {first}") from None  # noqa: E501
+            where = address or os.environ.get("RAY_ADDRESS") or "a local instance"
+            raise InputError(f"cannot connect to Ray at {where}: {first}") from None
         total = int(ray.cluster_resources().get("CPU", 0))
         self.n_workers = n_workers or max(1, total // threads)
         if self.n_workers * threads > total:
@@ -281,7 +280,9 @@ class RayPool:
         self.remote = ray.remote(RenderWorker).options(
             num_cpus=threads, max_restarts=MAX_SHARD_ATTEMPTS, max_task_retries=0
         )
-        self.actors = [self.remote.remote(threads, recycle_frames) for _ in range(self.n_workers)]
+        self.actors: list[Any] = [
+            self.remote.remote(threads, recycle_frames) for _ in range(self.n_workers)
+        ]
         mine = provenance()
         for info in ray.get([a.info.remote() for a in self.actors]):
             if info["provenance"] != mine:
@@ -290,9 +291,10 @@ class RayPool:
                                  f"{mine['code_revision']}): install the same commit on every node")  # fmt: skip  # noqa: E501
         self.refs: dict[tuple[str, str], Any] = {}
 
-    def _ref(self, key: tuple[str, str], make: Callable[[], Any]) -> Any:
+    def _ref(self, key: tuple[str, str], obj: Any) -> Any:
+        """One object-store copy of ``obj`` (a flight's inputs, a world) for every worker."""
         if key not in self.refs:
-            self.refs[key] = self.ray.put(make())
+            self.refs[key] = self.ray.put(obj)
         return self.refs[key]
 
     def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
@@ -307,8 +309,8 @@ class RayPool:
                 shard, attempts = pending.popleft()
                 actor = idle.popleft()
                 run, world = inputs(shard)
-                run_ref = self._ref(("run", run.name + run.digest), lambda r=run: r)
-                world_ref = self._ref(("world", world.key), lambda w=world: w)
+                run_ref = self._ref(("run", run.name + run.digest), run)
+                world_ref = self._ref(("world", world.key), world)
                 inflight[actor.render.remote(shard, run_ref, world_ref)] = (actor, shard, attempts)
             ready, _ = self.ray.wait(list(inflight), num_returns=1)
             actor, shard, attempts = inflight.pop(ready[0])
@@ -391,9 +393,7 @@ def _check_dataset_record(out: Path, record: dict[str, Any]) -> None:
                 f"{out} holds another dataset ({f['name']} differs: {path}); "
                 "use another --out, or delete it to start over"
             )
-    if (old.get("quality"), old.get("dataset_file")) != (
-        record["quality"], record["dataset_file"]
-    ):
+    if (old.get("quality"), old.get("dataset_file")) != (record["quality"], record["dataset_file"]):
         raise InputError(f"{out} holds another dataset (its file or preset differ: {path})")
 
 
@@ -440,7 +440,7 @@ def run_dataset(
             if not RunPaths(flights_dir / f.name).config.is_file():
                 simulate(f.cfg, f.trajectory, flights_dir / f.name, force=True, progress=False)
         worlds = _build_worlds(flights, out / ".cache" / "worlds", progress)
-        shards = []
+        shards: list[Shard] = []
         for f in flights:
             todo = _frames_todo(RunPaths(flights_dir / f.name))
             for i in range(0, len(todo), b.shard_frames):
@@ -452,7 +452,9 @@ def run_dataset(
 
         def inputs(shard: Shard) -> tuple[RunInputs, WorldFile]:
             if shard.flight not in inputs_cache:
-                inputs_cache[shard.flight] = RunInputs.read(shard.flight, flights_dir / shard.flight)
+                inputs_cache[shard.flight] = RunInputs.read(
+                    shard.flight, flights_dir / shard.flight
+                )
             return inputs_cache[shard.flight], worlds[world_key(by_name[shard.flight].cfg)]
 
         log_path = out / "logs" / "render.csv"
@@ -474,7 +476,9 @@ def run_dataset(
             n_rendered[0] += n
             bar.update(n)
             hours = (time.monotonic() - t0) / 3600.0
-            bar.set_postfix_str(f"{n_rendered[0] / hours:.0f} frames/h, RSS {res.server_rss_mib:.0f} MiB")
+            bar.set_postfix_str(
+                f"{n_rendered[0] / hours:.0f} frames/h, RSS {res.server_rss_mib:.0f} MiB"
+            )
 
         n_workers = 0
         if shards:
@@ -554,8 +558,10 @@ def write_manifest(out: Path, record: dict[str, Any], flights: list[FlightJob]) 
     doc = {
         "dataset_seed": record["dataset_file"].get("dataset", {}).get("seed", 0),
         "quality": record["quality"],
-        "flights": [{**f.record(), "frames": len(read_cam_index(
-            RunPaths(out / "flights" / f.name).cam)[0])} for f in flights],  # fmt: skip
+        "flights": [
+            {**f.record(), "frames": len(read_cam_index(RunPaths(out / "flights" / f.name).cam)[0])}
+            for f in flights
+        ],  # fmt: skip
         "provenance": provenance(),
         "files": files,
         "logs": logs,  # timings and memory: differ from run to run, not part of the content
@@ -586,7 +592,9 @@ def run_cli(args: argparse.Namespace) -> int:
     res = run_dataset(args.config, args.out, args.flights, quality=args.quality,
                       workers=args.workers, duration_s=args.duration, address=args.address,
                       serial=args.serial, progress=not args.no_progress)  # fmt: skip
-    rate = f", {res.frames_per_hour:.0f} frames/h on {res.n_workers} workers" if res.n_rendered else ""
+    rate = (
+        f", {res.frames_per_hour:.0f} frames/h on {res.n_workers} workers" if res.n_rendered else ""
+    )
     print(f"{res.out}: {res.n_flights} flights, {res.n_frames} frames ({res.n_rendered} rendered"
           f"{rate}); {res.manifest}")  # fmt: skip
     return 0

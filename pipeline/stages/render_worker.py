@@ -207,8 +207,9 @@ class RenderWorker:
         """
         root = self._stage_run(run)
         scene = self._stage_world(world)
-        reply = self._ask({"run": str(root), "quality": shard.quality, "scene": str(scene),
-                           "timestamps": list(shard.timestamps), "threads": self.threads})  # fmt: skip
+        request = {"run": str(root), "quality": shard.quality, "scene": str(scene),
+                   "timestamps": list(shard.timestamps), "threads": self.threads}  # fmt: skip
+        reply = self._ask(request)
         if not reply.get("ok"):
             raise RenderFailed(f"{shard.flight}: {reply.get('error', 'render failed')}")
         paths = RunPaths(root)

@@ -1,0 +1,348 @@
+"""The dataset stage: seeded flights, exports other tools read, on a real Ray cluster, killed.
+
+One tiny dataset (2 flights × 16 frames of 96 × 54 px, 1 sample) is rendered serially, on a
+real two-node Ray cluster started with ``ray start`` on 127.0.0.1, and on the same cluster with
+a worker process killed mid-shard; the three must hold the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from pipeline.files.rundir import RunPaths, read_cam_index, read_csv
+from pipeline.stages import dataset as D
+
+pytestmark = [pytest.mark.bpy, pytest.mark.slow]
+
+TINY = {
+    "dataset": {"quality": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
+                "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 12},
+    "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}}},
+    "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
+             {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},
+             {"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
+}  # fmt: skip
+N_FLIGHTS, N_FRAMES = 2, 16
+BIN = Path(sys.executable).parent
+
+
+def write_spec(where: Path, data: dict = TINY) -> Path:
+    where.mkdir(parents=True, exist_ok=True)
+    path = where / "dataset.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def cli(*args: str, env: dict | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline", "dataset", *args, "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=timeout)  # fmt: skip
+
+
+def manifest_files(out: Path) -> dict[str, str]:
+    doc = yaml.safe_load((out / "manifest.yaml").read_text())
+    return {f["path"]: f["sha256"] for f in doc["files"]}
+
+
+def check_manifest(out: Path) -> dict[str, str]:
+    """Every content file listed once with its true hash; every flight has all its frames."""
+    files = manifest_files(out)
+    on_disk = {p.relative_to(out).as_posix() for p in D.dataset_files(out)}
+    assert set(files) == on_disk
+    for rel, sha in files.items():
+        assert D.sha256_file(out / rel) == sha, rel
+    for k in range(N_FLIGHTS):
+        paths = RunPaths(out / "flights" / f"flight-{k:04d}")
+        t, names = read_cam_index(paths.cam)
+        assert len(t) == N_FRAMES
+        pngs = sorted(p.name for p in paths.cam_frames.glob("*"))
+        assert pngs == sorted(names)  # nothing missing, nothing extra, no temporaries
+        assert len(list(paths.depth_frames.glob("*"))) == N_FRAMES
+    assert not list(out.rglob(".tmp-*"))
+    return files
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    where = tmp_path_factory.mktemp("serial")
+    out = where / "out"
+    proc = cli("--config", str(write_spec(where)), "--out", str(out),
+               "--flights", str(N_FLIGHTS), "--serial")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_flights_are_seeded_by_index_and_vary(tmp_path: Path) -> None:
+    spec = D.load_spec(write_spec(tmp_path))
+    three = D.resolve_flights(spec, "tiny", 3, "test", None)
+    one = D.resolve_flights(spec, "tiny", 1, "test", None)
+    assert one[0].record() == three[0].record()  # flight 0 does not depend on the count
+    assert [f.trajectory for f in three] == ["hover", "aggressive", "hover"]
+    assert len({f.seed for f in three}) == 3
+    elev = [f.cfg.world.sun_elevation_deg for f in three]
+    assert len(set(elev)) == 3 and all(30.0 <= e <= 70.0 for e in elev)
+    wind = np.array([f.cfg.disturbances.wind.mean_W_m_s for f in three])
+    assert np.all(np.abs(wind[:, :2]) <= 2.0) and np.all(wind[:, 2] == 0.0)
+    assert len({tuple(w) for w in wind}) == 3
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"vary": [{"key": "world.sun_elevation_deg"}]}, "exactly one of uniform or choice"),
+        ({"vary": [{"key": "world.sun_elevation_deg", "uniform": [80, 10]}]}, "below low"),
+        ({"vary": [{"key": "world.sun_colour", "uniform": [0, 1]}]}, "sun_colour"),
+        ({"vary": [{"key": "world.sun_elevation_deg", "uniform": [0, 120]}]}, "sun_elevation_deg"),
+        ({"dataset": {**TINY["dataset"], "trajectories": ["loop"]}}, "loop"),
+        ({"dataset": {**TINY["dataset"], "shard_frames": 0}}, "shard_frames"),
+    ],
+)
+def test_a_bad_dataset_file_is_one_line_and_writes_nothing(tmp_path, change, message) -> None:
+    out = tmp_path / "out"
+    proc = cli("--config", str(write_spec(tmp_path, {**TINY, **change})), "--out", str(out),
+               "--flights", "3", "--serial")  # fmt: skip
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and message in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
+def test_another_dataset_in_the_directory_is_refused(serial: Path, tmp_path: Path) -> None:
+    other = {**TINY, "dataset": {**TINY["dataset"], "seed": 8}}
+    before = manifest_files(serial)
+    proc = cli("--config", str(write_spec(tmp_path, other)), "--out", str(serial),
+               "--flights", "2", "--serial")  # fmt: skip
+    assert proc.returncode == 2 and "holds another dataset" in proc.stderr
+    assert manifest_files(serial) == before
+
+
+def test_serial_dataset_manifest_and_resume(serial: Path, tmp_path: Path) -> None:
+    files = check_manifest(serial)
+    doc = yaml.safe_load((serial / "manifest.yaml").read_text())
+    assert [f["frames"] for f in doc["flights"]] == [N_FRAMES] * N_FLIGHTS
+    assert doc["provenance"]["packages"]["bpy"] == "5.0.1"
+    # a partial copy (frames deleted, no manifest) renders exactly the missing frames again
+    copy = tmp_path / "copy"
+    shutil.copytree(serial, copy)
+    (copy / "manifest.yaml").unlink()
+    shutil.rmtree(copy / ".cache" / "done")
+    gone = sorted((copy / "flights" / "flight-0001" / "mav0" / "cam0" / "data").glob("*.png"))[3:8]
+    for p in gone:
+        p.unlink()
+    proc = cli("--config", str(write_spec(tmp_path / "spec")), "--out", str(copy),
+               "--flights", "2", "--serial")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert f"({len(gone)} rendered" in proc.stdout
+    assert manifest_files(copy) == files
+
+
+def test_exports_kalibr_annotations(serial: Path) -> None:
+    root = serial / "flights" / "flight-0001"
+    cam = yaml.safe_load((root / "mav0" / "cam0" / "sensor.yaml").read_text())
+    chain = yaml.safe_load((root / "kalibr" / "camchain.yaml").read_text())["cam0"]
+    assert chain["camera_model"] == "pinhole" and chain["distortion_model"] == "radtan"
+    assert chain["intrinsics"] == cam["intrinsics"] and chain["resolution"] == [96, 54]
+    T_BS = np.array(cam["T_BS"]["data"]).reshape(4, 4)
+    np.testing.assert_allclose(np.array(chain["T_cam_imu"]) @ T_BS, np.eye(4), atol=1e-12)
+    imu = yaml.safe_load((root / "kalibr" / "imu.yaml").read_text())
+    euroc = yaml.safe_load((root / "mav0" / "imu0" / "sensor.yaml").read_text())
+    for key in ("accelerometer_noise_density", "accelerometer_random_walk",
+                "gyroscope_noise_density", "gyroscope_random_walk"):  # fmt: skip
+        assert imu[key] == euroc[key]
+    assert imu["update_rate"] == euroc["rate_hz"] == 100.0
+    target = yaml.safe_load((root / "kalibr" / "target.yaml").read_text())
+    assert (target["targetCols"], target["targetRows"], target["rowSpacingMeters"]) == (7, 5, 0.1)
+    # the annotated corners: the pinhole projection of the board through the annotated pose
+    fx, fy, cx, cy = cam["intrinsics"]
+    poses = np.loadtxt(root / "annotations" / "camera_poses.csv", delimiter=",")
+    corners = np.loadtxt(root / "annotations" / "corners.csv", delimiter=",")
+    assert len(corners) == len(poses) * 35
+    from pipeline.camera import board_corners_W
+    from pipeline.config import load_config
+    from pipeline.geometry import quat_to_rotmat
+
+    X_W = board_corners_W(load_config().board)
+    n_visible = 0
+    for row in poses:
+        R, p = quat_to_rotmat(row[4:8]), row[1:4]
+        X_C = (X_W - p) @ R  # R^T (X - p)
+        uv = np.c_[fx * X_C[:, 0] / X_C[:, 2] + cx, fy * X_C[:, 1] / X_C[:, 2] + cy]
+        mine = corners[corners[:, 0] == row[0]]
+        np.testing.assert_allclose(mine[:, 2:4], uv, atol=1e-9)
+        inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < 95.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < 53.5)
+        assert np.array_equal(mine[:, 5] == 1, inside & (X_C[:, 2] > 0))
+        n_visible += int(inside.sum())
+    assert 0 < n_visible < len(corners)  # the aggressive flight takes the board out of view
+
+
+def test_rosbag_reads_back(serial: Path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from pipeline.files.rosbag import world_to_geodetic
+
+    root = serial / "flights" / "flight-0000"
+    paths = RunPaths(root)
+    want = {
+        "/cam0/image_raw": read_cam_index(paths.cam)[0],
+        "/cam0/camera_info": read_cam_index(paths.cam)[0],
+        "/imu0": read_csv(paths.imu, 6)[0],
+        "/mag0": read_csv(paths.mag, 3)[0],
+        "/gps0/fix": read_csv(paths.gps, 6)[0],
+        "/groundtruth/pose": read_csv(paths.groundtruth, 16)[0],
+    }
+    got: dict[str, list[int]] = {k: [] for k in want}
+    gps = read_csv(paths.gps, 6)[1]
+    with AnyReader([root / "rosbag"]) as reader:
+        for conn, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            assert stamp == t
+            got[conn.topic].append(t)
+            if conn.topic == "/cam0/image_raw" and len(got[conn.topic]) == 1:
+                png = cv2.imread(str(paths.frame(t)), cv2.IMREAD_COLOR)[..., ::-1]
+                img = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, 3)
+                assert msg.encoding == "rgb8" and np.array_equal(img, png)
+            if conn.topic == "/gps0/fix" and len(got[conn.topic]) == 1:
+                lla = world_to_geodetic(gps[:1, :3], tuple(TINY_ORIGIN))[0]
+                assert (msg.latitude, msg.longitude, msg.altitude) == pytest.approx(tuple(lla))
+    for topic, t in want.items():
+        assert got[topic] == [int(x) for x in t], topic
+
+
+TINY_ORIGIN = D.DatasetBlock().gps_origin_lat_lon_alt
+
+
+def test_geodetic_conversion_is_metric() -> None:
+    from pipeline.files.rosbag import world_to_geodetic
+
+    lat0, lon0, _ = TINY_ORIGIN
+    lla = world_to_geodetic(np.array([[1000.0, 0, 5], [0, 1000.0, 0]]), TINY_ORIGIN)
+    # 1 km north ≈ 0.00904° of latitude at 23.6° S; 1 km west ≈ 0.00983° of longitude
+    assert lla[0, 0] - lat0 == pytest.approx(1000 / 110_700.0, rel=2e-3)
+    assert lon0 - lla[1, 1] == pytest.approx(1000 / 102_000.0, rel=3e-3)
+    assert lla[0, 2] == TINY_ORIGIN[2] + 5
+
+
+def test_evo_reads_the_flight(serial: Path, tmp_path: Path) -> None:
+    root = serial / "flights" / "flight-0001"
+    gt_csv = root / "mav0" / "state_groundtruth_estimate0" / "data.csv"
+    traj = subprocess.run([str(BIN / "evo_traj"), "euroc", str(gt_csv)], capture_output=True,
+                          text=True, cwd=tmp_path)  # fmt: skip
+    n_gt = len(read_csv(gt_csv, 16)[0])
+    assert traj.returncode == 0 and f"{n_gt} poses" in traj.stdout, traj.stdout + traj.stderr
+    evaluate = [sys.executable, "-m", "pipeline", "evaluate", "--run", str(root)]
+    ev = subprocess.run([*evaluate, "--vision", "none", "--no-plots"], capture_output=True,
+                        text=True)  # fmt: skip
+    assert ev.returncode == 0, ev.stderr
+    est = root / "estimates" / "gps_ekf.tum"
+    zip_path = tmp_path / "ape.zip"
+    ape = subprocess.run([str(BIN / "evo_ape"), "tum", str(root / "tum" / "groundtruth.tum"),
+                          str(est), "--save_results", str(zip_path)],
+                         capture_output=True, text=True, cwd=tmp_path)  # fmt: skip
+    assert ape.returncode == 0, ape.stdout + ape.stderr
+    with zipfile.ZipFile(zip_path) as z:
+        rmse = json.loads(z.read("stats.json"))["rmse"]
+    gt = np.loadtxt(root / "tum" / "groundtruth.tum")
+    e = np.loadtxt(est)
+    common, ig, ie = np.intersect1d(gt[:, 0], e[:, 0], return_indices=True)
+    assert len(common) > 10
+    mine = float(np.sqrt(np.mean(np.sum((gt[ig, 1:4] - e[ie, 1:4]) ** 2, axis=1))))
+    assert rmse == pytest.approx(mine, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# A real Ray cluster on 127.0.0.1: a head and one more worker node
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory: pytest.TempPathFactory):
+    env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    ray = str(BIN / "ray")
+    common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats"]
+    head = [ray, "start", "--head", f"--port={port}", "--include-dashboard=false", *common]
+    node = [ray, "start", f"--address={address}", *common]
+    try:
+        for cmd in (head, node):
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+        yield address, env
+    finally:
+        subprocess.run([ray, "stop", "--force"], capture_output=True, env=env, timeout=120)
+
+
+def test_ray_cluster_renders_the_serial_bytes(serial, ray_cluster, tmp_path) -> None:
+    address, env = ray_cluster
+    out = tmp_path / "out"
+    proc = cli("--config", str(write_spec(tmp_path)), "--out", str(out), "--flights",
+               str(N_FLIGHTS), "--address", address, "--workers", "2", env=env)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "on 2 workers" in proc.stdout
+    assert check_manifest(out) == manifest_files(serial)
+    workers = {
+        ln.rsplit(",", 1)[1] for ln in (out / "logs" / "render.csv").read_text().splitlines()[1:]
+    }
+    assert len(workers) == 2  # both nodes rendered
+
+
+def _server_pids() -> list[tuple[int, int]]:
+    """(pid, parent pid) of every running ``blender.serve`` process."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        if b"blender.serve" in cmd:
+            out.append((int(d.name), ppid))
+    return out
+
+
+def test_a_killed_worker_leaves_nothing_missing_or_duplicated(serial, ray_cluster, tmp_path):
+    address, env = ray_cluster
+    out = tmp_path / "out"
+    job = subprocess.Popen(
+        [sys.executable, "-m", "pipeline", "dataset", "--config", str(write_spec(tmp_path)),
+         "--out", str(out), "--flights", str(N_FLIGHTS), "--address", address, "--workers", "2",
+         "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    killed = None
+    deadline = time.monotonic() + 300
+    while killed is None and time.monotonic() < deadline and job.poll() is None:
+        frames = list((out / "flights").glob("*/mav0/cam0/data/*.png")) if out.exists() else []
+        servers = _server_pids()
+        if len(frames) >= 2 and servers:
+            killed = servers[0][1]  # the Ray actor process that owns this render server
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    stdout, stderr = job.communicate(timeout=600)
+    assert killed is not None, "the job ended before a worker could be killed"
+    assert job.returncode == 0, stderr
+    assert check_manifest(out) == manifest_files(serial)
+    rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]
+    assert len({ln.rsplit(",", 1)[1] for ln in rows}) >= 3  # the killed worker was replaced
+    frames = {tuple(ln.split(",")[:2]) for ln in rows}  # (flight, timestamp)
+    assert len(frames) == len(rows) == N_FLIGHTS * N_FRAMES  # the killed shard's frames: once
