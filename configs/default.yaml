@@ -166,7 +166,8 @@ trajectories:
   survey:                     # a lemniscate that sweeps the camera over the board
     {kind: survey, duration_s: 40.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
      angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.2, survey_period_s: 20.0}
-  aggressive:                 # the lemniscate fast (≈ 2 m/s, 2 m/s^2) and long: datasets (VIO)
+  aggressive:                 # the lemniscate fast and long (datasets): flown at 1.0 m/s mean,
+                              # 1.6 peak, 1.9 m/s^2, 9° tilt, lagging its 1.9 m/s reference
     {kind: survey, duration_s: 60.0, position_range_m: 0.0, velocity_range_m_s: 0.0,
      angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.8, survey_period_s: 6.0}
 

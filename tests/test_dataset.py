@@ -149,6 +149,17 @@ def test_serial_dataset_manifest_and_resume(serial: Path, tmp_path: Path) -> Non
     assert manifest_files(copy) == files
 
 
+def test_frames_developed_by_the_workers_equal_the_develop_stage(serial, tmp_path) -> None:
+    from pipeline.stages.develop import develop_run
+
+    copy = tmp_path / "flight"
+    shutil.copytree(serial / "flights" / "flight-0001", copy)
+    develop_run(copy, progress=False)
+    for p in sorted((copy / "mav0" / "cam0").rglob("*.png")) + [copy / "mav0/cam0/develop.yaml"]:
+        mine = serial / "flights" / "flight-0001" / p.relative_to(copy)
+        assert p.read_bytes() == mine.read_bytes(), p.name
+
+
 def test_exports_kalibr_annotations(serial: Path) -> None:
     root = serial / "flights" / "flight-0001"
     cam = yaml.safe_load((root / "mav0" / "cam0" / "sensor.yaml").read_text())
@@ -263,6 +274,40 @@ def test_evo_reads_the_flight(serial: Path, tmp_path: Path) -> None:
     assert rmse == pytest.approx(mine, rel=1e-9)
 
 
+def test_the_render_server_gives_blender_render_bytes(tmp_path: Path) -> None:
+    """Frames rendered in shards by a RenderWorker's server equal ``python -m blender.render``'s,
+    and a bad request is a one-line error, not a dead worker."""
+    from pipeline.config import REPO_ROOT, load_config
+    from pipeline.stages.common import RenderFailed
+    from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, WorldFile
+    from tests.renderutil import pose_run, render_cli
+
+    cfg = load_config(overrides={"imaging": {"enabled": False}, **TINY["base"]})
+    poses = [(np.array([0.05 * k, 0.0, 1.5]), np.array([1.0, 0.0, 0.0, 0.0])) for k in range(5)]
+    whole = pose_run(tmp_path / "whole", cfg, poses)
+    proc = render_cli("--run", str(whole), "--quality", "test")
+    assert proc.returncode == 0, proc.stderr
+    world = WorldFile("default", (REPO_ROOT / "scenes" / "world.blend").read_bytes())
+    t = [int(x) for x in read_cam_index(RunPaths(whole).cam)[0]]
+    inputs = RunInputs.read("poses", pose_run(tmp_path / "shards", cfg, poses))
+    worker = RenderWorker(threads=1, recycle_frames=3)
+    try:
+        got = {}
+        for i, chunk in enumerate((t[0:2], t[2:5])):  # the server restarts after 3 frames
+            res = worker.render(Shard(i, "poses", "test", tuple(chunk)), inputs, world)
+            assert [int(r[0]) for r in res.rows] == chunk
+            got.update(dict(res.files))
+        with pytest.raises(RenderFailed, match="is not a frame of the run"):
+            worker.render(Shard(2, "poses", "test", (123,)), inputs, world)
+    finally:
+        worker.close()
+    paths = RunPaths(whole)
+    for ts in t:
+        for p in (paths.frame(ts), paths.depth(ts)):
+            assert got[p.relative_to(whole).as_posix()] == p.read_bytes(), p.name
+    assert got["mav0/cam0/render.yaml"] == paths.render_log.with_name("render.yaml").read_bytes()
+
+
 # ---------------------------------------------------------------------------------------------
 # A real Ray cluster on 127.0.0.1: a head and one more worker node
 
@@ -342,7 +387,10 @@ def test_a_killed_worker_leaves_nothing_missing_or_duplicated(serial, ray_cluste
     assert killed is not None, "the job ended before a worker could be killed"
     assert job.returncode == 0, stderr
     assert check_manifest(out) == manifest_files(serial)
+    assert not Path(f"/proc/{killed}").exists()
     rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]
-    assert len({ln.rsplit(",", 1)[1] for ln in rows}) >= 3  # the killed worker was replaced
+    # the shard in flight was sent again ("retrying"), or, had the kill fallen between two
+    # shards, the worker Ray restarted rendered some (a third host:pid in the log)
+    assert "retrying" in stderr or len({ln.rsplit(",", 1)[1] for ln in rows}) >= 3, stderr
     frames = {tuple(ln.split(",")[:2]) for ln in rows}  # (flight, timestamp)
     assert len(frames) == len(rows) == N_FLIGHTS * N_FRAMES  # the killed shard's frames: once

@@ -67,7 +67,7 @@ from pipeline.files.renderplan import plan_render
 from pipeline.files.rosbag import write_rosbag
 from pipeline.files.rundir import RunPaths, read_cam_index
 from pipeline.stages.common import RenderFailed, build_scene
-from pipeline.stages.develop import develop_run
+from pipeline.stages.develop import develop_record
 from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
 
@@ -522,9 +522,10 @@ def _finish_flight(f: FlightJob, root: Path, quality: str, b: DatasetBlock, stat
     paths = RunPaths(root)
     if _frames_todo(paths):
         raise RenderFailed(f"{root}: the render ended with frames missing; rerun to resume")
-    if f.cfg.imaging.enabled:
-        develop_run(root, progress=False)
     plan = plan_render(root, quality)
+    if f.cfg.imaging.enabled:  # the workers developed the frames: the record of it
+        hashes = {fr.timestamp_ns: sha256_file(fr.png) for fr in plan.frames}
+        write_yaml_atomic(paths.develop_record, develop_record(f.cfg, f.seed, hashes))
     write_exports(plan, root)
     if b.rosbag:
         bag = root / "rosbag"

@@ -19,6 +19,7 @@ import argparse
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -26,6 +27,7 @@ from tqdm import tqdm
 
 from pipeline import seeds
 from pipeline.camera import intrinsics
+from pipeline.config import Config
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
@@ -67,25 +69,40 @@ def develop_run(
             "with imaging.enabled first"
         )
     seed = int(resolved.run.get("seed", cfg.seed))
-    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
     hashes = {}
     for t in tqdm(cam_t, desc="develop", unit="frame", disable=not progress):
-        rgb = read_linear_exr(paths.linear(int(t)))
-        if np.any(dist):
-            K = intrinsics(cfg.camera, rgb.shape[1], rgb.shape[0]).K
-            rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
-        img = develop(im, rgb, seeds.frame_rng(seed, "imaging", int(t)))
-        if im.jpeg_quality:
-            img = jpeg_roundtrip(img, im.jpeg_quality)
-        ok, buf = cv2.imencode(".png", img[..., ::-1])
-        if not ok:
-            raise InputError(f"{paths.frame(int(t))}: PNG encoding failed")
-        data = buf.tobytes()
+        data = develop_frame(cfg, seed, int(t), paths.linear(int(t)))
         write_bytes_atomic(paths.frame(int(t)), data)
-        hashes[str(int(t))] = hashlib.sha256(data).hexdigest()
-    write_yaml_atomic(paths.develop_record, {"imaging": to_plain(im), "seed": seed,
-                                             "frames_sha256": hashes})  # fmt: skip
+        hashes[int(t)] = hashlib.sha256(data).hexdigest()
+    write_yaml_atomic(paths.develop_record, develop_record(cfg, seed, hashes))
     return DevelopResult(paths.root, len(cam_t))
+
+
+def develop_frame(cfg: Config, seed: int, timestamp_ns: int, linear: Path) -> bytes:
+    """The PNG bytes of one frame developed from its linear EXR ``linear`` (run seed ``seed``).
+
+    The lens distortion first (if any), then the sensor model on the frame's own ``imaging``
+    stream, then the JPEG round trip (if ``imaging.jpeg_quality``).
+    """
+    im = cfg.imaging
+    rgb = read_linear_exr(linear)
+    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    if np.any(dist):
+        K = intrinsics(cfg.camera, rgb.shape[1], rgb.shape[0]).K
+        rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
+    img = develop(im, rgb, seeds.frame_rng(seed, "imaging", timestamp_ns))
+    if im.jpeg_quality:
+        img = jpeg_roundtrip(img, im.jpeg_quality)
+    ok, buf = cv2.imencode(".png", img[..., ::-1])
+    if not ok:
+        raise InputError(f"{linear}: PNG encoding failed")
+    return bytes(buf.tobytes())
+
+
+def develop_record(cfg: Config, seed: int, frames_sha256: dict[int, str]) -> dict[str, Any]:
+    """The content of ``cam0/develop.yaml``: the imaging settings, the seed, every PNG's hash."""
+    hashes = {str(t): frames_sha256[t] for t in sorted(frames_sha256)}
+    return {"imaging": to_plain(cfg.imaging), "seed": seed, "frames_sha256": hashes}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -4,8 +4,9 @@ A :class:`RenderWorker` is a plain class; the dataset stage runs it as a Ray act
 worker, each with its own bpy scene and a CPU reservation of its Cycles threads) or in its own
 process (``--serial``). It needs no shared file system: the driver sends the flight's render
 inputs (``config.yaml``, ground truth, ``cam0/data.csv``) and the world ``.blend`` as bytes, the
-worker renders the shard's frames in a scratch copy of the run and sends the files back as
-bytes; the driver writes them atomically into the dataset. Every frame's Cycles seed depends
+worker renders the shard's frames in a scratch copy of the run, develops them (the image sensor
+model, with ``imaging.enabled``) and sends the files back as bytes; the driver writes them
+atomically into the dataset. Every frame's Cycles seed depends
 only on the run seed and its timestamp, so where and in which shard a frame is rendered does
 not change a byte of it.
 
@@ -31,8 +32,10 @@ from pathlib import Path
 from typing import IO, Any
 
 from pipeline.files.provenance import provenance
+from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths
 from pipeline.stages.common import RenderFailed, bpy_env
+from pipeline.stages.develop import develop_frame
 
 #: the run files a render needs, relative to the run directory
 RUN_INPUTS = ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/cam0/data.csv")
@@ -213,10 +216,15 @@ class RenderWorker:
         if not reply.get("ok"):
             raise RenderFailed(f"{shard.flight}: {reply.get('error', 'render failed')}")
         paths = RunPaths(root)
+        resolved = resolve_config(run_dir=root)
+        develop = resolved.cfg.imaging.enabled  # the sensor model, here rather than on the driver
         files: list[tuple[str, bytes]] = []
         for rel in RUN_RECORDS:
             files.append((rel, (root / rel).read_bytes()))
         for t in shard.timestamps:
+            if develop:
+                seed = int(resolved.run.get("seed", resolved.cfg.seed))
+                paths.frame(t).write_bytes(develop_frame(resolved.cfg, seed, t, paths.linear(t)))
             for p in (paths.depth(t), paths.linear(t), paths.frame(t)):  # the PNG last
                 if p.is_file():
                     files.append((p.relative_to(root).as_posix(), p.read_bytes()))
