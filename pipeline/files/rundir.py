@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import yaml
 
+from pipeline.configio import parse_yaml
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.files.atomic import write_text_atomic
@@ -267,7 +268,7 @@ def read_run_config(paths: RunPaths) -> dict[str, Any]:
     if not paths.config.is_file():
         raise InputError(f"{paths.root}: not a run directory (no config.yaml)")
     try:
-        data = yaml.safe_load(read_text(paths.config))
+        data = parse_yaml(read_text(paths.config))
     except yaml.YAMLError:
         raise InputError(f"{paths.config}: malformed run config (invalid YAML)") from None
     if not isinstance(data, dict) or "config" not in data:
