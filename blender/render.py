@@ -38,7 +38,7 @@ from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_rec
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
-from pipeline.files.exr import write_linear_exr
+from pipeline.files.exr import write_exr, write_linear_exr
 from pipeline.files.renderplan import (
     FramePlan,
     RenderPlan,
@@ -184,8 +184,13 @@ def _save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     else:
         s.media_type = "IMAGE"
         s.file_format, s.color_mode, s.color_depth, s.compression = "PNG", "RGB", "8", 15
-    with native_output_silenced():
-        bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    try:
+        with native_output_silenced():
+            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    except RuntimeError as e:  # a full disk, an unwritable folder
+        free = shutil.disk_usage(path.parent).free if path.parent.is_dir() else 0
+        reason = "No space left on device" if free < 1 << 20 else str(e).strip().split("\n")[0]
+        raise OutputError(f"{path}: cannot write: {reason}") from None
 
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -228,9 +233,7 @@ def read_combined_pass(path: Path) -> FloatArray:
 
 def write_depth_exr(path: Path, depth_m: np.ndarray) -> None:
     """Single-channel (``Z``) float32 EXR, ZIP-compressed."""
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth_m, dtype=np.float32)}) as f:
-        f.write(str(path))
+    write_exr(path, {"Z": depth_m})
 
 
 def rss_mib() -> float:

@@ -3,13 +3,15 @@
 A crash or kill at any moment leaves either the old output or the complete new one, never a
 partial one under the final name. Temporaries sit beside their target (same file system, so the
 final ``os.replace``/``rename`` is atomic) and start with ``.tmp-``; a directory being replaced
-is first moved aside under ``.old-``.
+is first moved aside under ``.old-``. Directory temporaries carry their process id, so a later
+run deletes what a killed one left (:func:`remove_stale_temporaries`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -44,6 +46,8 @@ def atomic_path(path: Path) -> Iterator[Path]:
         os.replace(tmp, path)
     except OSError as e:
         raise OutputError(f"{path}: cannot write: {e.strerror}") from None
+    except OutputError as e:  # a writer's own error: name the output, not the temporary
+        raise OutputError(str(e).replace(str(tmp), str(path))) from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -66,12 +70,40 @@ def write_yaml_atomic(path: Path, data: Any) -> None:
     write_text_atomic(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(final: Path) -> list[Path]:
+    """Delete the ``.tmp-<name>-<pid>-*`` and ``.old-<name>-<pid>-*`` directories beside
+    ``final`` whose process is gone (a killed run's leftovers); the ones deleted."""
+    final = Path(final)
+    gone = []
+    if not final.parent.is_dir():
+        return gone
+    for kind in (".tmp-", ".old-"):
+        for p in final.parent.glob(f"{kind}{final.name}-*-*"):
+            m = re.fullmatch(r"(\d+)-[^-]+", p.name[len(kind) + len(final.name) + 1 :])
+            if p.is_dir() and m and not _pid_alive(int(m.group(1))):
+                shutil.rmtree(p, ignore_errors=True)
+                gone.append(p)
+    return gone
+
+
 def temporary_dir_beside(final: Path) -> Path:
-    """A fresh ``.tmp-<name>-*`` directory beside ``final`` (OutputError if impossible)."""
+    """A fresh ``.tmp-<name>-<pid>-*`` directory beside ``final`` (OutputError if impossible);
+    the leftovers of killed processes beside it are deleted first."""
     final = Path(final)
     try:
         final.parent.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}-", dir=final.parent))
+        remove_stale_temporaries(final)
+        return Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}-{os.getpid()}-", dir=final.parent))
     except OSError as e:
         raise OutputError(f"{final.parent}: cannot create {final.name}: {e.strerror}") from None
 
@@ -86,7 +118,8 @@ def swap_directory(tmp: Path, final: Path) -> None:
     final = Path(final)
     try:
         if final.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".old-{final.name}-", dir=final.parent))
+            prefix = f".old-{final.name}-{os.getpid()}-"
+            old = Path(tempfile.mkdtemp(prefix=prefix, dir=final.parent))
             final.rename(old / final.name)
             Path(tmp).rename(final)
             shutil.rmtree(old)
@@ -101,7 +134,10 @@ def atomic_dir(final: Path) -> Iterator[Path]:
     """Yield a temporary directory; swap it onto ``final`` only if the block succeeds."""
     tmp = temporary_dir_beside(final)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OutputError as e:  # name the output the user asked for, not the temporary
+            raise OutputError(str(e).replace(str(tmp), str(final))) from None
         swap_directory(tmp, final)
     finally:
         if tmp.exists():

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, OutputError
 from pipeline.geometry import FloatArray
 
 
@@ -23,8 +23,20 @@ def read_linear_exr(path: Path) -> FloatArray:
     return rgb
 
 
+def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
+    """A float32 scanline EXR, ZIP-compressed, written as given (not atomically: use
+    :func:`pipeline.files.atomic.atomic_path`); OutputError naming the file if it fails."""
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
+    try:
+        with OpenEXR.File(header, data) as f:
+            f.write(str(path))
+    except (OSError, RuntimeError) as e:  # OpenEXR reports a full disk as a RuntimeError
+        text = str(e).strip()
+        reason = "No space left on device" if "No space left" in text else text.split("\n")[0]
+        raise OutputError(f"{path}: cannot write: {reason}") from None
+
+
 def write_linear_exr(path: Path, rgb: FloatArray) -> None:
     """RGB float32 EXR, ZIP-compressed (channels R, G, B), written as given (not atomically)."""
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, dtype=np.float32)}) as f:
-        f.write(str(path))
+    write_exr(path, {"RGB": rgb})

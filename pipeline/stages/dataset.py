@@ -434,6 +434,9 @@ def run_dataset(
     out = Path(out)
     with _dataset_lock(out):
         _check_dataset_record(out, record)
+        for stale in [*out.glob("flights/*/**/.tmp-*"), *out.glob("logs/.tmp-*")]:
+            if stale.is_file():  # a killed job's temporaries (we hold the dataset's lock)
+                stale.unlink()
         write_yaml_atomic(out / "dataset.yaml", record)
         flights_dir = out / "flights"
         for f in tqdm(flights, desc="simulate", unit="flight", disable=not progress):
@@ -554,8 +557,7 @@ def write_manifest(out: Path, record: dict[str, Any], flights: list[FlightJob]) 
     """``manifest.yaml``: provenance, seeds, and every content file's size and SHA-256."""
     files = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
               "sha256": sha256_file(p)} for p in dataset_files(out)]  # fmt: skip
-    logs = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
-             "sha256": sha256_file(p)} for p in sorted((out / "logs").glob("*.csv"))]  # fmt: skip
+    logs = [p.relative_to(out).as_posix() for p in sorted((out / "logs").glob("*.csv"))]
     doc = {
         "dataset_seed": record["dataset_file"].get("dataset", {}).get("seed", 0),
         "quality": record["quality"],
@@ -565,7 +567,7 @@ def write_manifest(out: Path, record: dict[str, Any], flights: list[FlightJob]) 
         ],  # fmt: skip
         "provenance": provenance(),
         "files": files,
-        "logs": logs,  # timings and memory: differ from run to run, not part of the content
+        "logs": logs,  # timings and memory: they differ from run to run, so are not hashed
     }
     path = out / "manifest.yaml"
     write_yaml_atomic(path, doc)

@@ -132,8 +132,12 @@ def evaluate(
     plots: bool = True,
     calibration: Path | None = None,
     calib_cache: Path = DEFAULT_CACHE,
+    name: str | None = None,
 ) -> EvaluationResult:
     """Evaluate one run directory; write estimates, ``metrics.json``, ``report.md``, ``plots/``.
+
+    ``name``: the run's name in the report (default the directory's; a stage evaluating in a
+    temporary directory gives the final one, so the report does not depend on it).
 
     Raises
     ------
@@ -170,7 +174,7 @@ def evaluate(
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, size)
     seed = run_info.get("seed")
     ev = Evaluation(
-        paths.root.name, traj, None if seed is None else int(seed), vis, methods,
+        name or paths.root.name, traj, None if seed is None else int(seed), vis, methods,
         timing_table(methods, vis.poses), tuple(notes),
         None if vis.poses is None else vision_accuracy(vis.poses, gt), cfg.conditions(),
     )  # fmt: skip
@@ -183,7 +187,7 @@ def evaluate(
         write_vision_poses(synthetic_poses_path(paths), vis.poses)
     plot_files: list[str] = []
     if plots:
-        title = f"{paths.root.name} ({traj}, vision: {vis.source})"
+        title = f"{name or paths.root.name} ({traj}, vision: {vis.source})"
         plot_files = write_plots(paths, cfg, gt, methods, vis, title)
     result = EvaluationResult(paths.root, ev, paths.root / "metrics.json", paths.root / "report.md")
     doc = metrics_document(ev)

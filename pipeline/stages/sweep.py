@@ -329,7 +329,7 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
         write_yaml_atomic(tmp_paths.config, stored)
         if job.cfg.imaging.enabled:
             develop_run(tmp, progress=False)
-        res = evaluate(tmp, vision="frames", progress=False, plots=False,
+        res = evaluate(tmp, vision="frames", progress=False, plots=False, name=job.name,
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
         corners = frame_corner_errors(tmp, job.cfg, spec.sweep.quality)
         row = make_row(job, res.metrics_path, calib, corners, _render_stats(render))

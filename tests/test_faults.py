@@ -1,0 +1,258 @@
+"""Faults mid-run: real processes killed (SIGKILL) at seeded random moments, and a full disk.
+
+For each stage (simulate, render, evaluate, calibrate, sweep, dataset) one uninterrupted run is
+the reference; then the same command is killed — the whole process group, Blender children
+included — at moments drawn uniformly over the reference's duration, every file under its final
+name is checked to be whole (PNGs decode to their end, EXRs open, CSVs have whole rows, YAML
+and JSON parse), the command is rerun to completion, and the outputs must equal the reference
+byte for byte (the files that hold wall-clock timings are compared without them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from pipeline.stages.dataset import sha256_file
+
+pytestmark = [pytest.mark.slow, pytest.mark.bpy]
+
+RNG = np.random.default_rng(14)
+#: files holding wall-clock times: compared without them (or not at all)
+TIMING_FILES = {"render.csv", "poses_timing.csv", "report.md", "render.yaml"}
+PY = [sys.executable, "-m", "pipeline"]
+
+
+def run_killed(cmd: list[str], cwd: Path, delay_s: float) -> bool:
+    """Run ``cmd``; SIGKILL its process group after ``delay_s``. True if it was killed."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)  # fmt: skip
+    try:
+        proc.wait(timeout=delay_s)
+        return False
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return True
+
+
+def run_ok(cmd: list[str], cwd: Path) -> float:
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return time.monotonic() - t0
+
+
+def final_files(root: Path) -> list[Path]:
+    """Files under their final names (not inside or named as temporaries)."""
+    out = []
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).parts
+        if p.is_file() and not any(x.startswith((".tmp-", ".old-", ".")) for x in rel):
+            out.append(p)
+    return out
+
+
+def check_whole(root: Path) -> None:
+    """No truncated file under its final name."""
+    import OpenEXR
+
+    for p in final_files(root):
+        data = p.read_bytes()
+        if p.suffix == ".png":
+            assert data.endswith(b"IEND\xaeB`\x82"), p
+            assert cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) is not None
+        elif p.suffix == ".exr":
+            with OpenEXR.File(str(p)) as f:
+                assert f.parts, p
+        elif p.suffix == ".csv":
+            text = data.decode()
+            assert text.endswith("\n"), p
+            widths = {ln.count(",") for ln in text.splitlines() if ln}
+            assert len(widths) == 1, p
+        elif p.suffix == ".yaml":
+            yaml.safe_load(data)
+        elif p.suffix == ".json":
+            json.loads(data)
+
+
+def _without_timings(doc: object) -> object:
+    """A metrics document without its wall-clock figures (keys with an ``ms`` word)."""
+    if isinstance(doc, dict):
+        return {k: _without_timings(v) for k, v in doc.items() if "ms" not in k.split("_")}
+    return doc
+
+
+def digest(root: Path, skip: Callable[[Path], bool] = lambda p: False) -> dict[str, str]:
+    """Relative path -> SHA-256 of every final file (metrics.json without its timings)."""
+    out = {}
+    for p in final_files(root):
+        if p.name in TIMING_FILES or skip(p):
+            continue
+        if p.name == "metrics.json":
+            doc = _without_timings(json.loads(p.read_text()))
+            out[p.relative_to(root).as_posix()] = json.dumps(doc, sort_keys=True)
+        else:
+            out[p.relative_to(root).as_posix()] = sha256_file(p)
+    return out
+
+
+def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out: str,
+                    n_kills: int, prepare: Callable[[Path], None] = lambda d: None,
+                    skip: Callable[[Path], bool] = lambda p: False) -> int:  # fmt: skip
+    """Reference run, then ``n_kills`` killed-and-rerun trials; returns the kills that hit."""
+    ref = tmp / f"{name}-ref"
+    ref.mkdir()
+    prepare(ref)
+    seconds = run_ok(make(ref), ref)
+    want = digest(ref / out, skip)
+    assert want
+    hits = 0
+    for k, frac in enumerate(RNG.uniform(0.1, 0.9, n_kills)):
+        d = tmp / f"{name}-{k}"
+        d.mkdir()
+        prepare(d)
+        hits += run_killed(make(d), d, frac * seconds)
+        if (d / out).exists():
+            check_whole(d / out)
+        run_ok(make(d), d)
+        got = digest(d / out, skip)
+        assert got == want, (name, k, frac, sorted(set(got) ^ set(want)) or
+                             [f for f in got if got[f] != want.get(f)])  # fmt: skip
+        assert not list((d / out).rglob(".tmp-*")) and not list(d.glob(".tmp-*")), (name, k)
+        shutil.rmtree(d)
+    return hits
+
+
+TINY_RENDER = {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}}}
+
+
+def _write(d: Path, name: str, data: dict) -> str:
+    (d / name).write_text(yaml.safe_dump(data, sort_keys=False))
+    return name
+
+
+def _simulated(d: Path, duration: float = 2.0) -> None:
+    _write(d, "tiny.yaml", TINY_RENDER)
+    run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", str(duration),
+            "--config", "tiny.yaml"], d)  # fmt: skip
+
+
+def test_killed_simulate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "simulate", "--traj", "random", "--run", "run", "--duration", "6", "--force"]
+
+    assert kill_and_resume(tmp_path, "simulate", cmd, "run", 8) >= 6
+
+
+def test_killed_render_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "render", "--run", "run", "--quality", "test", "--no-progress"]
+
+    assert kill_and_resume(tmp_path, "render", cmd, "run", 6, _simulated) >= 4
+
+
+def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "evaluate", "--run", "run", "--vision", "synthetic"]
+
+    def prepare(d: Path) -> None:
+        _simulated(d, 8.0)
+
+    assert kill_and_resume(tmp_path, "evaluate", cmd, "run", 6, prepare) >= 4
+
+
+def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    def prepare(d: Path) -> None:
+        _write(d, "calib.yaml", {"vision": {"calibration": {"n_images": 12}},
+                                 "sim": {"altitude_m": 1.6}})  # fmt: skip
+
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "calibrate", "--quality", "test", "--config", "calib.yaml", "--out",
+                "out/calibration.yaml", "--cache", "out/cache"]  # fmt: skip
+
+    assert kill_and_resume(tmp_path, "calibrate", cmd, "out", 4, prepare) >= 3
+
+
+def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    from tests.test_sweep import TINY
+
+    def prepare(d: Path) -> None:
+        _write(d, "sweep.yaml", {**TINY, "settings": TINY["settings"][:2]})
+
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "sweep", "--config", "sweep.yaml", "--out", "out", "--no-progress"]
+
+    def skip(p: Path) -> bool:  # the per-setting records and tables hold render seconds
+        return p.name in ("results.csv", "sweep-setting.yaml", "sweep.yaml") or p.suffix == ".png"
+
+    assert kill_and_resume(tmp_path, "sweep", cmd, "out", 3, prepare, skip) >= 2
+
+
+def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None:
+    from tests.test_dataset import TINY
+
+    def prepare(d: Path) -> None:
+        spec = {**TINY, "dataset": {**TINY["dataset"], "duration_s": 0.5, "shard_frames": 2}}
+        _write(d, "dataset.yaml", spec)
+
+    def cmd(d: Path) -> list[str]:
+        return [*PY, "dataset", "--config", "dataset.yaml", "--out", "out", "--flights", "2",
+                "--serial", "--no-progress"]  # fmt: skip
+
+    assert kill_and_resume(tmp_path, "dataset", cmd, "out", 4, prepare) >= 3
+
+
+# ---------------------------------------------------------------------------------------------
+# A full disk
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path):
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root (CI runs as root)")
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=600k", "tmpfs", str(mnt)],
+                          capture_output=True, text=True)  # fmt: skip
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_partial_file(small_disk: Path, tmp_path) -> None:
+    # simulate: a 20 s flight's CSVs (≈ 2 MB) do not fit in 600 kB
+    proc = subprocess.run([*PY, "simulate", "--traj", "hover", "--run", str(small_disk / "run"),
+                           "--duration", "20"], capture_output=True, text=True)  # fmt: skip
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert errors == [
+        f"error: {small_disk / 'run'}/mav0/state_groundtruth_estimate0/data.csv: "
+        "cannot write: No space left on device"
+    ], errors  # the final name
+    assert list(small_disk.iterdir()) == []  # nothing, not even a temporary
+    # render: the frames fill the disk mid-run; every frame under its name is whole
+    _simulated(tmp_path, 4.0)
+    shutil.copytree(tmp_path / "run", small_disk / "run")
+    proc = subprocess.run([*PY, "render", "--run", str(small_disk / "run"), "--quality", "test",
+                           "--no-progress"], capture_output=True, text=True)  # fmt: skip
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(errors) == 1 and "No space left on device" in errors[0], proc.stderr
+    check_whole(small_disk / "run")
+    assert not list((small_disk / "run").rglob(".tmp-*"))
