@@ -84,7 +84,7 @@ def remove_stale_temporaries(final: Path) -> list[Path]:
     """Delete the ``.tmp-<name>-<pid>-*`` and ``.old-<name>-<pid>-*`` directories beside
     ``final`` whose process is gone (a killed run's leftovers); the ones deleted."""
     final = Path(final)
-    gone = []
+    gone: list[Path] = []
     if not final.parent.is_dir():
         return gone
     for kind in (".tmp-", ".old-"):
