@@ -35,6 +35,7 @@ from pipeline import seeds
 from pipeline.config import Config
 from pipeline.controllers import make_controller
 from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_B, step
+from pipeline.errors import UserError
 from pipeline.estimators.ekf import (
     N_ERR,
     Ekf,
@@ -56,6 +57,35 @@ from pipeline.motors import motor_step
 from pipeline.sensors import Measurements, SensorModel, SensorStreams, draw_noise
 from pipeline.trajectories import make_flight
 from pipeline.wind import wind_series
+
+
+class FlightDiverged(UserError):
+    """The simulated flight left what the model describes (the stage writes nothing)."""
+
+
+#: beyond these the model (no ground contact, rigid body in free air) no longer describes it
+MAX_SPEED_M_S = 100.0
+MAX_DISTANCE_M = 1000.0
+MAX_RATE_RAD_S = 100.0
+
+
+def divergence(state: State) -> str | None:
+    """Why ``state`` is outside the model, or None: a non-finite value, below the ground plane
+    (z < 0: the model has no ground contact), upside down (a tumble: body z below the
+    horizon), a speed, distance or rate past :data:`MAX_SPEED_M_S`, :data:`MAX_DISTANCE_M`,
+    :data:`MAX_RATE_RAD_S`."""
+    x = state.to_vector()
+    if not np.all(np.isfinite(x)):
+        return "a non-finite state (NaN or inf)"
+    if state.p_W[2] < 0.0:
+        return f"below the ground (z = {state.p_W[2]:.2f} m): it fell"
+    if quat_to_rotmat(state.q_WB)[2, 2] < 0.0:
+        return "upside down: it tumbled"
+    if np.linalg.norm(state.v_W) > MAX_SPEED_M_S or np.linalg.norm(state.p_W) > MAX_DISTANCE_M:
+        return "speed or distance out of bounds"
+    if np.linalg.norm(state.omega_B) > MAX_RATE_RAD_S:
+        return f"spinning at {np.linalg.norm(state.omega_B):.0f} rad/s"
+    return None
 
 
 @dataclass(frozen=True)
@@ -163,6 +193,10 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
         bias0 = (noise.gyro.bias[0], noise.accel.bias[0], noise.mag.bias[0])
         x_hat, P = onboard_start(cfg, state, bias0, seeds.rng(cfg.seed, "onboard_estimator"))
         P0 = P.copy()
+    why = divergence(state)
+    if why is not None:
+        raise FlightDiverged(f"the {traj_name} flight starts outside the model: {why} "
+                             f"(seed {cfg.seed}): narrow the start ranges or fly higher")  # fmt: skip
     for k in tqdm(range(n), desc=f"simulate {traj_name}", unit="step", disable=not progress):
         R_WB = quat_to_rotmat(state.q_WB)
         gyro, mag, fix = sensors.sample_motion(k, state.omega_B, R_WB, state.p_W, state.v_W)
@@ -186,6 +220,12 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
         sensors.sample_accel(k, F_B, rotor_speeds(vehicle, u))
         if k + 1 < n:
             state = step(vehicle, state, u, dt, cfg.sim.dynamics_substeps, w)
+            why = divergence(state)
+            if why is not None:
+                raise FlightDiverged(
+                    f"the {traj_name} flight diverged at t = {(k + 1) * dt:.2f} s: {why} "
+                    f"(controller {cfg.controller.kind}, seed {cfg.seed}); nothing was written"
+                )
     t_ns = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
     ob = OnboardEstimate(est_x, est_sd, P0) if onboard else None
     return Flight(

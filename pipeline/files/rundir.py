@@ -209,8 +209,15 @@ def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file not found")
+    lines = [(i, ln) for i, ln in enumerate(read_text(path).splitlines(), start=1)
+             if ln.strip() and not ln.startswith("#")]  # fmt: skip
+    for i, ln in lines:
+        if ln.count(",") != n_values:
+            raise InputError(
+                f"{path}: line {i} has {ln.count(',') + 1} columns, expected {n_values + 1}"
+            )
     try:
-        raw = np.loadtxt(path, delimiter=",", comments="#", dtype=str, ndmin=2)
+        raw = np.array([ln.split(",") for _, ln in lines], dtype=str).reshape(-1, n_values + 1)
     except ValueError as e:
         raise InputError(f"{path}: malformed CSV ({e})") from None
     if raw.size == 0:
@@ -222,6 +229,9 @@ def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
         v = raw[:, 1:].astype(np.float64)
     except ValueError:
         raise InputError(f"{path}: non-numeric value") from None
+    bad = ~np.all(np.isfinite(v), axis=1)
+    if np.any(bad):
+        raise InputError(f"{path}: non-finite value (NaN or inf) at timestamp {t[np.argmax(bad)]}")
     check_timestamps(t, path)
     return t, v
 

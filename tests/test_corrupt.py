@@ -1,0 +1,211 @@
+"""Corrupt inputs, numerical faults and end-to-end determinism.
+
+- Corrupt run files (NaN, a missing column, unsorted timestamps, truncated or garbage frames,
+  frames of the wrong size, a truncated linear EXR) give a one-line error naming the file, or,
+  where the pipeline can go on (a bad frame), a recorded skip and the same result for the rest.
+- A flight that leaves the model (falls, tumbles, spins, NaN) stops with a clear message and
+  writes nothing.
+- Two full runs with the same seed (simulate → render → evaluate) give identical directories.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main as cli_main
+from pipeline.dynamics import State
+from pipeline.files.rundir import RunPaths
+from pipeline.files.visionfiles import poses_path
+from pipeline.flight import divergence
+from pipeline.geometry import euler321_to_quat
+from tests.test_faults import PY, digest, run_ok
+
+pytestmark = pytest.mark.slow
+
+SMALL = {"sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180: the board is found
+         "render": {"presets": {"test": {"samples": 2}}}}  # fmt: skip
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:
+    code = cli_main(argv)
+    return code, [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny rendered, developed and detected run (6 frames)."""
+    import yaml
+
+    d = tmp_path_factory.mktemp("corrupt")
+    (d / "small.yaml").write_text(yaml.safe_dump(SMALL))
+    run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", "0.5",
+            "--config", "small.yaml"], d)  # fmt: skip
+    run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], d)
+    run_ok([*PY, "detect", "--run", "run", "--no-progress"], d)
+    return d / "run"
+
+
+def _copy(run: Path, tmp: Path) -> Path:
+    shutil.copytree(run, tmp / "run")
+    return tmp / "run"
+
+
+@pytest.mark.parametrize(
+    ("rel", "edit", "message"),
+    [
+        ("mav0/imu0/data.csv", lambda t: t.replace(t.splitlines()[5].split(",")[3], "nan", 1),
+         "non-finite value"),
+        ("mav0/imu0/data.csv", lambda t: "\n".join(
+            [t.splitlines()[0], *reversed(t.splitlines()[1:])]) + "\n", "not sorted"),
+        ("mav0/state_groundtruth_estimate0/data.csv", lambda t: "\n".join(
+            ",".join(ln.split(",")[:-1]) for ln in t.splitlines()) + "\n", "columns"),
+        ("mav0/gps0/data.csv", lambda t: t.replace(t.splitlines()[2].split(",")[1], "inf", 1),
+         "non-finite value"),
+        ("mav0/mag0/data.csv", lambda t: t[: len(t) // 2], "columns, expected 4"),
+        ("mav0/mag0/data.csv", lambda t: "\n".join(t.splitlines()[:20]) + "\n",
+         "timestamps differ"),
+        ("mav0/cam0/data.csv", lambda t: t.replace("\n0,", "\nzero,", 1), "bad timestamp"),
+    ],
+    ids=["imu nan", "imu unsorted", "gt missing column", "gps inf", "mag torn line",
+         "mag cut short", "frame index"],
+)  # fmt: skip
+def test_a_corrupt_run_file_is_one_line_naming_it(rendered, tmp_path, capsys, rel, edit, message):
+    run = _copy(rendered, tmp_path)
+    path = run / rel
+    path.write_text(edit(path.read_text()))
+    stage = ["detect", "--run", str(run)] if "cam0" in rel else [
+        "evaluate", "--run", str(run), "--vision", "none", "--no-plots"]  # fmt: skip
+    code, errors = _cli(stage, capsys)
+    assert code == 2 and len(errors) == 1, errors
+    assert str(path) in errors[0] and message in errors[0], errors
+    assert not (run / "metrics.json").exists()
+
+
+def test_bad_frames_are_recorded_skips_and_the_rest_is_unchanged(rendered, tmp_path, capsys):
+    import cv2
+
+    run = _copy(rendered, tmp_path)
+    frames = sorted((run / "mav0" / "cam0" / "data").glob("*.png"), key=lambda p: int(p.stem))
+    frames[1].write_bytes(frames[1].read_bytes()[:300])  # truncated
+    frames[2].write_bytes(bytes(range(256)) * 16)  # garbage
+    img = cv2.imread(str(frames[3]))
+    cv2.imwrite(str(frames[3]), cv2.resize(img, (160, 90)))  # the wrong size
+    frames[4].unlink()  # missing
+    code, errors = _cli(["detect", "--run", str(run), "--no-progress"], capsys)
+    assert code == 0, errors
+    good = _rows(poses_path(RunPaths(rendered)))
+    got = _rows(poses_path(RunPaths(run)))
+    reasons = [got[int(f.stem)][2] for f in frames[1:5]]
+    assert reasons == ["corrupt_frame", "corrupt_frame", "corrupt_frame", "missing_frame"]
+    assert good[int(frames[5].stem)][2] == "ok"
+    for f in (frames[0], frames[5]):  # the rest: the intact run's rows (frame 5 is found
+        a, b = got[int(f.stem)], good[int(f.stem)]  # without the lost frame's prior: the
+        assert a[:4] == b[:4]  # same pose to 1 µm: 3 orders below its noise)
+        np.testing.assert_allclose(np.array(a[4:], float), np.array(b[4:], float), atol=1e-6)
+
+
+def _rows(path: Path) -> dict[int, list[str]]:
+    lines = [ln.split(",") for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    return {int(r[0]): r for r in lines}
+
+
+def test_a_truncated_linear_exr_is_one_line_naming_it(rendered, tmp_path, capsys) -> None:
+    run = _copy(rendered, tmp_path)
+    exr = sorted((run / "mav0" / "cam0" / "linear").glob("*.exr"))[2]
+    exr.write_bytes(exr.read_bytes()[:100])
+    before = {p: p.read_bytes() for p in (run / "mav0" / "cam0" / "data").glob("*.png")}
+    code, errors = _cli(["develop", "--run", str(run), "--no-progress"], capsys)
+    assert code == 2 and len(errors) == 1 and str(exr) in errors[0], errors
+    assert {p: p.read_bytes() for p in before} == before  # no frame developed half-way
+
+
+# ---------------------------------------------------------------------------------------------
+# Numerical faults
+
+
+def _state(p=(0.0, 0.0, 3.0), v=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0)):
+    return State(np.array(p, float), np.array(v, float), euler321_to_quat(*rpy),
+                 np.array(w, float))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("state", "why"),
+    [
+        (_state(), None),
+        (_state(rpy=(1.2, 0.3, 2.0)), None),  # steep, not upside down
+        (_state(p=(0.0, np.nan, 3.0)), "non-finite"),
+        (_state(w=(np.inf, 0.0, 0.0)), "non-finite"),
+        (_state(p=(0.0, 0.0, -0.1)), "below the ground"),
+        (_state(rpy=(2.0, 0.0, 0.0)), "upside down"),
+        (_state(v=(150.0, 0.0, 0.0)), "out of bounds"),
+        (_state(p=(2000.0, 0.0, 3.0)), "out of bounds"),
+        (_state(w=(0.0, 0.0, 300.0)), "spinning"),
+    ],
+)  # fmt: skip
+def test_divergence_names_why(state: State, why: str | None) -> None:
+    got = divergence(state)
+    assert (got is None) if why is None else (got is not None and why in got), got
+
+
+@pytest.mark.parametrize(
+    ("overlay", "why"),
+    [
+        # thrust-to-weight 1.03: the motors saturate and it falls
+        ("{vehicle: {motor_force_max_N: 2.6}, controller: {kind: classical}}", "fell"),
+        ("{controller: {kind: classical, lqr: {r_force: 1.0e-9, q_angle: 1.0e+9}}}", "tumbled"),
+    ],
+    ids=["motors saturated: it falls", "an unstable controller tumbles"],
+)
+def test_a_diverging_flight_stops_with_a_message_and_writes_nothing(tmp_path, overlay, why):
+    (tmp_path / "bad.yaml").write_text(overlay + "\n")
+    proc = subprocess.run([*PY, "simulate", "--traj", "random", "--run", "run", "--duration",
+                           "10", "--config", "bad.yaml"], cwd=tmp_path, capture_output=True,
+                          text=True)  # fmt: skip
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert len(errors) == 1 and why in errors[0] and "diverged at t =" in errors[0], errors
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Determinism end to end
+
+
+@pytest.mark.bpy
+def test_a_start_below_the_ground_is_refused(tmp_path: Path) -> None:
+    proc = subprocess.run([*PY, "simulate", "--traj", "random", "--run", "run", "--seed", "5",
+                           "--duration", "1"], cwd=tmp_path, capture_output=True,
+                          text=True)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr  # at 3 m the ±2.5 m start stays above it
+    (tmp_path / "low.yaml").write_text("sim: {altitude_m: 1.6}\n")
+    proc = subprocess.run([*PY, "simulate", "--traj", "random", "--run", "low", "--seed", "5",
+                           "--duration", "1", "--config", "low.yaml"], cwd=tmp_path,
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode == 2 and "starts outside the model: below the ground" in proc.stderr
+    assert not (tmp_path / "low").exists()
+
+
+def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
+    import yaml
+
+    dirs = []
+    for name in ("a", "b"):
+        d = tmp_path / name
+        d.mkdir()
+        start = {"trajectories": {"random": {"position_range_m": 0.3}}}  # above the ground
+        (d / "small.yaml").write_text(yaml.safe_dump({**SMALL, **start}))
+        run_ok([*PY, "simulate", "--traj", "random", "--run", "run", "--duration", "0.6",
+                "--seed", "5", "--config", "small.yaml"], d)  # fmt: skip
+        run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], d)
+        run_ok([*PY, "calibrate", "--quality", "test", "--synthetic", "--config", "small.yaml",
+                "--cache", "calib", "--out", "calibration.yaml"], d)  # fmt: skip
+        run_ok([*PY, "evaluate", "--run", "run", "--vision", "frames", "--calibration",
+                "calibration.yaml"], d)  # fmt: skip
+        dirs.append(d / "run")
+    a, b = (digest(x) for x in dirs)
+    assert len(a) > 20 and a == b
