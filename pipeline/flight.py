@@ -195,8 +195,10 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
         P0 = P.copy()
     why = divergence(state)
     if why is not None:
-        raise FlightDiverged(f"the {traj_name} flight starts outside the model: {why} "
-                             f"(seed {cfg.seed}): narrow the start ranges or fly higher")  # fmt: skip
+        raise FlightDiverged(
+            f"the {traj_name} flight starts outside the model: {why} (seed {cfg.seed}): "
+            "narrow the start ranges or fly higher"
+        )
     for k in tqdm(range(n), desc=f"simulate {traj_name}", unit="step", disable=not progress):
         R_WB = quat_to_rotmat(state.q_WB)
         gyro, mag, fix = sensors.sample_motion(k, state.omega_B, R_WB, state.p_W, state.v_W)
