@@ -78,7 +78,7 @@ def test_mean_corner_error_is_subpixel(cfg: Config, K: np.ndarray, views: list) 
         ("noise", "no_board"),
         ("fractal", "no_board"),
         ("tiles", "no_board"),
-        ("blank", "low_contrast"),
+        ("blank", "no_board"),  # 25 grey levels of shading: stretched, then no X-corners
     ],
 )
 def test_frames_without_board_are_rejected_fast(cfg: Config, ground: str, reason: str) -> None:
@@ -163,3 +163,10 @@ def test_grid_assembly_ignores_duplicates_and_stray_corners() -> None:
     rows = got.reshape(5, 7, 2)
     symmetries = [rows, rows[::-1, ::-1], rows[::-1], rows[:, ::-1]]  # of the 7 x 5 grid
     assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
+
+
+def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:
+    img = np.full((1080, 1920), 120, np.uint8)
+    img[:, 960:] += 5  # 5 grey levels: under min_contrast / 5, nothing to stretch
+    det = detect_board(img, cfg.board.inner_corners, board_corners_W(cfg.board), cfg.vision)
+    assert not det.found and det.reason == "low_contrast"

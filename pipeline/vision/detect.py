@@ -21,12 +21,18 @@ quad-linking step grows with the number of dark blobs. It is not used here. Per 
    ``cv2.cornerSubPix`` at full resolution. ``cv2.findChessboardCorners``, whose quad linking
    is what explodes on clutter, is not used: on the benchmark frames, and on 70 rendered
    calibration views, every board it finds is also assembled here.
-4. **Time budget**: the only optional stage, the whole-frame retry after a prior's region
-   held no board-like cluster, starts only if less than half of ``budget_ms`` is spent;
-   otherwise the frame ends with ``budget``. The budget counts the calling thread's CPU
-   time, so a loaded machine does not change which frames are detected; ``detect_ms``
-   reports wall time. Every stage is linear in the (bounded) working image or in the (at
-   most 400) candidates, so the bound holds by construction, with the budget as a backstop.
+4. **Time budget**: the optional stages, the whole-frame retry after a prior's region held no
+   board-like cluster, and a last look at half the working resolution when the frame still
+   has no board (heavy blur smears X-corners past the ring; a saturated background adds
+   stray ones), start only if less than half (three quarters for the last look, a quarter of
+   the cost) of ``budget_ms`` is spent; otherwise the frame ends with ``budget``. A dim or
+   under-exposed region (contrast under ``3 min_contrast``, above ``min_contrast / 5``) is
+   stretched to full scale before the X-corner search; a corner whose refinement ran off the
+   grid (a hard shadow edge through it) is put back on the others' homography. The budget
+   counts the calling thread's CPU time, so a loaded machine does not change which frames
+   are detected; ``detect_ms`` reports wall time. Every stage is linear in the (bounded)
+   working image or in the (at most 400) candidates, so the bound holds by construction,
+   with the budget as a backstop.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
 ``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
@@ -53,6 +59,11 @@ _RING_DY = np.round(_RING_RADIUS_PX * np.sin(_RING)).astype(np.intp)
 _SADDLE_FLOOR = 64.0  # minimum Hessian saddle response (Sobel units²) of a candidate
 _MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
 _CHESS_MIN = 1.2  # minimum ChESS score per unit ring amplitude of a verified X-corner
+#: a region with less contrast than ``min_contrast`` / this is ``low_contrast``; between the
+#: two, its range is stretched to full scale before the X-corner search (dim, under-exposed)
+LOW_CONTRAST_STRETCH = 5.0
+#: the coarser retry of a frame without a board runs only if its working image stays this wide
+COARSE_MIN_WIDTH_PX = 160
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
 
 
@@ -272,6 +283,31 @@ def assemble_grid(
     return None
 
 
+def _restore_cut_corner(poly: FloatArray, spacing: float) -> FloatArray | None:
+    """``poly`` (n, 2) with its shortest edge replaced by the meeting point of its neighbours.
+
+    A grid whose outer corner X-corner was not found has a hull with that corner cut off by a
+    short edge (about √2 spacings); extending the two sides beside it restores the corner.
+    None if the shortest edge is too long to be such a cut, or the sides do not meet ahead.
+    """
+    n = len(poly)
+    length = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
+    k = int(np.argmin(length))
+    if length[k] > 2.5 * spacing:
+        return None
+    a, b, c, d = (poly[(k + i) % n] for i in (-1, 0, 1, 2))
+    u, w = b - a, d - c
+    det = u[0] * -w[1] - u[1] * -w[0]
+    if abs(det) < 1e-9 * (u @ u + w @ w):
+        return None
+    t = ((c - a)[0] * -w[1] - (c - a)[1] * -w[0]) / det
+    corner = a + t * u
+    if not (np.linalg.norm(corner - b) < 2.0 * spacing and t > 0):
+        return None
+    keep = [poly[(k + i) % n] for i in range(2, n)]  # d ... a, in order; then the corner
+    return np.array([*keep, corner])
+
+
 def _grid_from_hull(
     points: FloatArray, spacing: float, pattern: tuple[int, int], min_matched: int
 ) -> FloatArray | None:
@@ -286,9 +322,13 @@ def _grid_from_hull(
     """
     nx, ny = pattern
     hull = cv2.convexHull(points.astype(np.float32))
-    quad = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2).astype(np.float64)
-    if len(quad) != 4:
+    approx = cv2.approxPolyDP(hull, 0.3 * spacing, True).reshape(-1, 2)
+    poly: FloatArray | None = np.asarray(approx, dtype=np.float64)
+    while poly is not None and len(poly) > 4:  # an outer corner was missed: restore it
+        poly = _restore_cut_corner(poly.astype(np.float64), spacing)
+    if poly is None or len(poly) != 4:
         return None
+    quad = poly.astype(np.float64)
     counts = []
     for a, b in zip(quad, np.roll(quad, -1, axis=0)):
         ab = b - a
@@ -361,8 +401,13 @@ def _search(
     work = downscale(crop, size)
     sx, sy = (x1 - x0) / work.shape[1], (y1 - y0) / work.shape[0]
     stages["prepare"] = clock.wall_ms()
-    if _contrast(work) < cfg.min_contrast:
+    contrast = _contrast(work)
+    if contrast < cfg.min_contrast / LOW_CONTRAST_STRETCH:
         return "low_contrast", None, 0
+    if contrast < 3.0 * cfg.min_contrast:  # dim, under-exposed: stretch 2-98 % to 0-255
+        lo = float(np.searchsorted(np.cumsum(cv2.calcHist([work], [0], None, [256], [0, 256])
+                                             .ravel()) / work.size, 0.02))  # fmt: skip
+        work = cv2.convertScaleAbs(work, alpha=255.0 / contrast, beta=-lo * 255.0 / contrast)
     cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast))
     stages["xcorners"] = clock.wall_ms()
     n_corners = pattern[0] * pattern[1]
@@ -377,6 +422,7 @@ def _search(
     full = np.column_stack([(c[:, 0] + 0.5) * sx - 0.5 + x0, (c[:, 1] + 0.5) * sy - 0.5 + y0])
     half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
     corners = refine_corners(gray, full, half, cfg.subpix_blur_px)
+    corners = repair_outliers(corners, pattern, spacing * max(sx, sy))
     stages["subpix"] = clock.wall_ms()
     return "ok", canonical_chirality(corners, pattern), len(cluster)
 
@@ -403,6 +449,35 @@ def refine_corners(
     start = (corners_px - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
     refined = cv2.cornerSubPix(patch, start, (half, half), (-1, -1), _SUBPIX_CRITERIA)
     return np.asarray(refined, dtype=np.float64).reshape(-1, 2) + [x0, y0]
+
+
+def repair_outliers(
+    corners_px: FloatArray, pattern: tuple[int, int], spacing_px: float, max_outliers: int = 3
+) -> FloatArray:
+    """Corners (row-major grid order) whose refinement ran off, put back on the grid.
+
+    The refiner can be pulled off a corner by an edge that is not the board's (a hard shadow
+    line through the corner, a specular streak). The other corners' homography (grid indices →
+    image; exact for a plane seen through a pinhole) predicts each corner; a corner further
+    than ``max(1 px, 0.15 spacing)`` from its prediction by the others is replaced by that
+    prediction (at most ``max_outliers``; more, and the corners are returned as they are, for
+    the PnP reprojection gate to judge).
+    """
+    nx, ny = pattern
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    grid = np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+    tol = max(1.0, 0.15 * spacing_px)
+    inlier = np.ones(len(corners_px), bool)
+    for _ in range(max_outliers + 1):
+        pred = _apply_homography(fit_homography(grid[inlier], corners_px[inlier]), grid)
+        r = np.linalg.norm(pred - corners_px, axis=1)
+        worst = int(np.argmax(np.where(inlier, r, -1.0)))
+        if r[worst] <= tol:
+            out = corners_px.copy()
+            out[~inlier] = pred[~inlier]
+            return out
+        inlier[worst] = False
+    return corners_px
 
 
 class _Clock:
@@ -475,6 +550,15 @@ def detect_board(
         # A board-like cluster that did not assemble would be found again by a wider search.
         if reason in ("ok", "budget") or n_x >= cfg.min_xcorners_frac * pattern[0] * pattern[1]:
             break
+    coarse = 2.0 * full_scale
+    if reason == "no_board" and W / coarse >= COARSE_MIN_WIDTH_PX:
+        # Heavy blur smears X-corners past the ring; stray X-corners of a saturated background
+        # bend the grid's hull. Both are gone at half the working resolution: one more look.
+        if clock.cpu_ms() > 0.75 * cfg.budget_ms:  # it costs a quarter of the first look
+            reason = "budget"
+        else:
+            roi, scale = full_roi, coarse
+            reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
     return Detection(
         reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi, scale, n_x, stages
     )
