@@ -209,3 +209,16 @@ def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
         dirs.append(d / "run")
     a, b = (digest(x) for x in dirs)
     assert len(a) > 20 and a == b
+
+
+@pytest.mark.bpy
+def test_a_run_from_another_world_is_refused_before_rendering(tmp_path: Path) -> None:
+    (tmp_path / "sun.yaml").write_text("world: {sun_elevation_deg: 30.0}\n")
+    run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", "0.2",
+            "--config", "sun.yaml"], tmp_path)  # fmt: skip
+    proc = subprocess.run([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"],
+                          cwd=tmp_path, capture_output=True, text=True)  # fmt: skip
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 2 and len(errors) == 1, proc.stderr[-2000:]
+    assert "world.sun_elevation_deg = 55.0" in errors[0] and "30.0" in errors[0], errors
+    assert not list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))

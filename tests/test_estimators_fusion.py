@@ -271,3 +271,32 @@ def test_delayed_vision_gives_the_undelayed_estimate_once_the_buffer_catches_up(
     # while a pose is on its way the filter does not know it yet
     assert np.all(np.any(late.estimate.p_W[~same] != now.estimate.p_W[~same], axis=1))
     assert late.n_vision_used == now.n_vision_used > 20 and late.n_gps_used == now.n_gps_used
+
+
+def test_ekf_covariance_grows_through_a_vision_gap_and_nees_holds_when_it_returns(cfg):
+    """Vision lost from 2 s to 5 s (GPS and the MEMS go on): the position covariance grows
+    through the gap, falls back when vision returns, and the pose NEES averaged over runs
+    stays consistent after the return (the χ² 95 % interval of the Monte Carlo mean)."""
+    runs, n, dof = 10, 700, 6
+    model = ekf_model(cfg, True)
+    after, sd = np.empty((runs, 150)), np.empty((runs, n))
+    idx = [0, 1, 2, 6, 7, 8]
+    for r in range(runs):
+        log, vis = stationary_log(cfg, n, np.random.default_rng(300 + r))
+        gap = (vis.timestamps_ns >= 2_000_000_000) & (vis.timestamps_ns < 5_000_000_000)
+        found = vis.found & ~gap
+        vis = dataclasses.replace(vis, found=found, p_WB=np.where(found[:, None], vis.p_WB, np.nan),
+                                  q_WB=np.where(found[:, None], vis.q_WB, np.nan))  # fmt: skip
+        res = run_ekf(model, log, vis, np.array([0, 0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0]))
+        sd[r] = np.sqrt(res.P[:, 0, 0] + res.P[:, 1, 1] + res.P[:, 2, 2])
+        e_p = np.array([0, 0, 3.0]) - res.estimate.p_W
+        e_th = np.array([attitude_residual(q, [1.0, 0, 0, 0]) for q in res.estimate.q_WB])
+        after[r] = nees(np.hstack([e_p, e_th]), res.P[:, idx][:, :, idx])[550:700]
+    s = sd.mean(axis=0)
+    early, late = s[205:255].mean(), s[445:495].mean()  # (GPS updates make a 10 Hz sawtooth)
+    assert s[195] < early < late  # it grows while vision is missing
+    assert late > 3.0 * s[195]  # and by a lot (GPS alone: metres, vision: millimetres)
+    assert s[560] < 1.5 * s[195]  # vision back: down to where it was
+    lo, hi = chi2_interval(dof, runs, 0.95)
+    avg = after.mean(axis=0)
+    assert np.mean((avg >= lo) & (avg <= hi)) > 0.85, avg.mean()

@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.bpy]
 
 RNG = np.random.default_rng(14)
 #: files holding wall-clock times: compared without them (or not at all)
-TIMING_FILES = {"render.csv", "poses_timing.csv", "report.md", "render.yaml"}
+TIMING_FILES = {"render.csv", "poses_timing.csv", "report.md"}
 PY = [sys.executable, "-m", "pipeline"]
 
 
