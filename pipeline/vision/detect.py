@@ -24,8 +24,9 @@ quad-linking step grows with the number of dark blobs. It is not used here. Per 
 4. **Time budget**: the optional stages, the whole-frame retry after a prior's region held no
    board-like cluster, and a last look at half the working resolution when the frame still
    has no board (heavy blur smears X-corners past the ring; a saturated background adds
-   stray ones), start only if less than half (three quarters for the last look, a quarter of
-   the cost) of ``budget_ms`` is spent; otherwise the frame ends with ``budget``. A dim or
+   stray ones), start only if less than half of ``budget_ms`` is spent (for the last look,
+   which costs a quarter of the first: less than all of it); otherwise the frame ends with
+   ``budget``. A dim or
    under-exposed region (contrast under ``3 min_contrast``, above ``min_contrast / 5``) is
    stretched to full scale before the X-corner search; a corner whose refinement ran off the
    grid (a hard shadow edge through it) is put back on the others' homography. The budget
@@ -554,7 +555,7 @@ def detect_board(
     if reason == "no_board" and W / coarse >= COARSE_MIN_WIDTH_PX:
         # Heavy blur smears X-corners past the ring; stray X-corners of a saturated background
         # bend the grid's hull. Both are gone at half the working resolution: one more look.
-        if clock.cpu_ms() > 0.75 * cfg.budget_ms:  # it costs a quarter of the first look
+        if clock.cpu_ms() > cfg.budget_ms:  # it costs a quarter of the first look
             reason = "budget"
         else:
             roi, scale = full_roi, coarse
