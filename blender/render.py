@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import logging
 import os
 import resource
@@ -303,24 +302,17 @@ def write_render_records(plan: RenderPlan) -> None:
 @contextlib.contextmanager
 def _run_lock(plan: RenderPlan) -> Iterator[None]:
     """Exclusive lock on the run's render (InputError if another render holds it)."""
-    lock_path = plan.paths.cam_frames.parent / ".render.lock"
     try:
         plan.paths.cam_frames.mkdir(parents=True, exist_ok=True)
         if plan.preset.depth:
             plan.paths.depth_frames.mkdir(parents=True, exist_ok=True)
         if plan.cfg.imaging.enabled:
             plan.paths.linear_frames.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as e:
         raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise InputError(f"{plan.paths.root}: another render of this run is running") from None
+    busy = f"{plan.paths.root}: another render of this run is running"
+    with atomic.exclusive_lock(plan.paths.cam_frames.parent / ".render.lock", busy):
         yield
-    finally:
-        os.close(fd)
 
 
 def _remove_stale_temporaries(plan: RenderPlan) -> None:

@@ -10,6 +10,7 @@ run deletes what a killed one left (:func:`remove_stale_temporaries`).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import re
 import shutil
@@ -20,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from pipeline.errors import OutputError
+from pipeline.errors import InputError, OutputError
 
 
 @contextlib.contextmanager
@@ -142,3 +143,28 @@ def atomic_dir(final: Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)
+
+
+@contextlib.contextmanager
+def exclusive_lock(lock_path: Path, busy: str) -> Iterator[None]:
+    """Hold an exclusive, non-blocking ``flock`` on ``lock_path`` (created if needed).
+
+    Raises
+    ------
+    OutputError
+        The lock file cannot be created.
+    InputError
+        Another process holds the lock (``busy`` is the message).
+    """
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as e:
+        raise OutputError(f"{Path(lock_path).parent}: cannot write: {e.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(busy) from None
+        yield
+    finally:
+        os.close(fd)

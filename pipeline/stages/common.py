@@ -7,6 +7,8 @@ place that starts it.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import os
 import subprocess
@@ -18,7 +20,8 @@ from typing import Any
 
 import yaml
 
-from pipeline.config import REPO_ROOT
+from pipeline.config import REPO_ROOT, Config
+from pipeline.configio import to_plain
 from pipeline.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -115,3 +118,22 @@ def build_scene(out: Path, overlay: Mapping[str, Any]) -> None:
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         raise RenderFailed(f"{out}: building the world failed: {last}")
+
+
+def content_key(data: Any) -> str:
+    """A short key of plain data: the first 16 hex digits of the SHA-256 of its sorted JSON."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def world_overlay(cfg: Config) -> dict[str, Any]:
+    """What a world ``.blend`` is built from: the config's ``board`` and ``world``."""
+    return {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
+
+
+def world_scene(cfg: Config, folder: Path) -> Path:
+    """The world ``.blend`` of ``cfg`` in ``folder`` (``<content key>.blend``), built once."""
+    data = world_overlay(cfg)
+    path = Path(folder) / f"{content_key(data)}.blend"
+    if not path.is_file():
+        build_scene(path, data)
+    return path

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import hashlib
 import json
 import logging
@@ -56,6 +55,7 @@ from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import build, load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError, OutputError, UserError
 from pipeline.files.atomic import (
+    exclusive_lock,
     temporary_dir_beside,
     write_bytes_atomic,
     write_text_atomic,
@@ -66,7 +66,7 @@ from pipeline.files.provenance import provenance
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rosbag import write_rosbag
 from pipeline.files.rundir import RunPaths, read_cam_index
-from pipeline.stages.common import RenderFailed, build_scene
+from pipeline.stages.common import RenderFailed, content_key, world_overlay, world_scene
 from pipeline.stages.develop import develop_record
 from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
@@ -205,8 +205,8 @@ def load_spec(path: Path) -> DatasetSpec:
 
 
 def world_key(cfg: Config) -> str:
-    data = {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+    """The key of a flight's world (``.cache/worlds/<key>.blend``)."""
+    return content_key(world_overlay(cfg))
 
 
 def sha256_file(path: Path) -> str:
@@ -364,17 +364,10 @@ class DatasetResult:
 def _dataset_lock(out: Path) -> Iterator[None]:
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd = os.open(out / ".dataset.lock", os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as e:
         raise OutputError(f"{out}: cannot write: {e.strerror}") from None
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise InputError(f"{out}: another dataset job is writing here") from None
+    with exclusive_lock(out / ".dataset.lock", f"{out}: another dataset job is writing here"):
         yield
-    finally:
-        os.close(fd)
 
 
 def _check_dataset_record(out: Path, record: dict[str, Any]) -> None:
@@ -508,10 +501,7 @@ def _build_worlds(flights: list[FlightJob], cache: Path, progress: bool) -> dict
     worlds: dict[str, WorldFile] = {}
     distinct = {world_key(f.cfg): f.cfg for f in flights}
     for key, cfg in tqdm(distinct.items(), desc="worlds", unit="world", disable=not progress):
-        path = cache / f"{key}.blend"
-        if not path.is_file():
-            build_scene(path, {"board": to_plain(cfg.board), "world": to_plain(cfg.world)})
-        worlds[key] = WorldFile(key, path.read_bytes())
+        worlds[key] = WorldFile(key, world_scene(cfg, cache).read_bytes())
     return worlds
 
 

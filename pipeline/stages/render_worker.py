@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from pipeline.files.provenance import provenance
-from pipeline.files.runconfig import resolve_config
+from pipeline.files.runconfig import ResolvedConfig, resolve_config
 from pipeline.files.rundir import RunPaths
 from pipeline.stages.common import RenderFailed, bpy_env
 from pipeline.stages.develop import develop_frame
@@ -121,6 +121,7 @@ class RenderWorker:
         self.frames_since_start = 0
         self.restarts = 0
         self.staged: dict[str, str] = {}  # flight -> digest of its staged inputs
+        self.resolved: dict[str, ResolvedConfig] = {}  # flight -> its config (staged once)
 
     # -- identity ------------------------------------------------------------------------------
     def info(self) -> dict[str, Any]:
@@ -195,6 +196,7 @@ class RenderWorker:
                 (root / rel).parent.mkdir(parents=True, exist_ok=True)
                 (root / rel).write_bytes(data)
             self.staged[run.name] = run.digest
+            self.resolved[run.name] = resolve_config(run_dir=root)
         return root
 
     # -- the work ------------------------------------------------------------------------------
@@ -216,14 +218,14 @@ class RenderWorker:
         if not reply.get("ok"):
             raise RenderFailed(f"{shard.flight}: {reply.get('error', 'render failed')}")
         paths = RunPaths(root)
-        resolved = resolve_config(run_dir=root)
+        resolved = self.resolved[run.name]
         develop = resolved.cfg.imaging.enabled  # the sensor model, here rather than on the driver
+        seed = int(resolved.run.get("seed", resolved.cfg.seed))
         files: list[tuple[str, bytes]] = []
         for rel in RUN_RECORDS:
             files.append((rel, (root / rel).read_bytes()))
         for t in shard.timestamps:
             if develop:
-                seed = int(resolved.run.get("seed", resolved.cfg.seed))
                 paths.frame(t).write_bytes(develop_frame(resolved.cfg, seed, t, paths.linear(t)))
             for p in (paths.depth(t), paths.linear(t), paths.frame(t)):  # the PNG last
                 if p.is_file():

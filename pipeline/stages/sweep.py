@@ -31,7 +31,6 @@ its render key and config hash).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import logging
 import os
@@ -59,7 +58,7 @@ from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
 from pipeline.stages.calibrate import calibrate
-from pipeline.stages.common import build_scene, launch_renderer
+from pipeline.stages.common import content_key, launch_renderer, world_scene
 from pipeline.stages.develop import develop_run
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.ideal_render import render_ideal
@@ -147,10 +146,6 @@ def slug(name: str) -> str:
     return re.sub(r"[^a-z0-9.]+", "-", name.lower()).strip("-.")
 
 
-def _hash(data: Any) -> str:
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
-
-
 def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
     """What the frames of ``trajectory`` at ``quality`` depend on (the render key's content).
 
@@ -195,8 +190,8 @@ def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
             inputs = render_inputs(cfg, spec.sweep.trajectory, spec.sweep.quality)
             if s.renderer == "ideal":
                 inputs = {**inputs, "renderer": "ideal", "samples": spec.sweep.ideal_samples}
-            key = _hash(inputs)
-            jobs.append(Job(s, seed, cfg, key, _hash(config_to_dict(cfg))))
+            key = content_key(inputs)
+            jobs.append(Job(s, seed, cfg, key, content_key(config_to_dict(cfg))))
     return jobs
 
 
@@ -247,11 +242,7 @@ def _scene_for(cfg: Config, out: Path) -> Path | None:
         default.world
     ):
         return None
-    data = {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
-    path = out / "scenes" / f"{_hash(data)}.blend"
-    if not path.is_file():
-        build_scene(path, data)
-    return path
+    return world_scene(cfg, out / "scenes")
 
 
 def ensure_simulated(job: Job, spec: SweepSpec, out: Path) -> RunPaths:
