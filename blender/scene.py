@@ -25,8 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import bpy
+import numpy as np
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
+from pipeline.camera import sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.configio import to_plain
 from pipeline.errors import InputError, OutputError
@@ -34,6 +36,7 @@ from pipeline.errors import InputError, OutputError
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
 BOARD_NAME = "board"
+SHEET_IMAGE_NAME = "board_sheet"
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
 CAMERA_NAME = "cam0"
@@ -223,17 +226,60 @@ def _edges(n: int, square_m: float, margin_m: float) -> list[float]:
     )
 
 
-def build_board(board: BoardConfig) -> bpy.types.Object:
-    """The printed chessboard: top face at z = 0, one quad per square, white margin, thin sides.
+def sheet_image_material(board: BoardConfig) -> bpy.types.Material:
+    """The printed face as one image: :func:`pipeline.camera.sheet_texture` packed in the file.
 
-    Square (i, j), counted from the -x_W, -y_W corner, is black when ``i + j`` is even.
+    Float texels of linear albedo (non-colour data: no transfer curve), mapped from the object
+    coordinates in metres so that every square is ``board.texture_px_per_square`` texels and
+    texel centres sit where the texture's map puts them; clamped at the sheet's edge. The
+    render preset's ``texture_interpolation`` (Closest, Linear, Cubic, Smart) samples it:
+    Cycles has no mip-maps, so below a texel a pixel its samples average the texture.
     """
-    xs = _edges(board.squares_x, board.square_m, board.margin_m)
-    ys = _edges(board.squares_y, board.square_m, board.margin_m)
+    t = board.texture_px_per_square
+    tex, _ = sheet_texture(board, t)
+    hx, hy = sheet_half_extent_m(board, t)
+    h, w = tex.shape
+    image = bpy.data.images.new(SHEET_IMAGE_NAME, w, h, alpha=False, float_buffer=True,
+                                is_data=True)  # fmt: skip
+    rgba = np.repeat(tex[:, :, None], 4, axis=2)  # row 0 = -y_W = Blender's bottom row
+    rgba[:, :, 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    mat = paper_material("paper_sheet", board.white_albedo, board)
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    coord = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")  # u = (x + hx) / 2hx, v = (y + hy) / 2hy
+    mapping.inputs["Scale"].default_value = (0.5 / hx, 0.5 / hy, 1.0)
+    mapping.inputs["Location"].default_value = (0.5, 0.5, 0.0)
+    links.new(coord.outputs["Object"], mapping.inputs["Vector"])
+    node = nodes.new("ShaderNodeTexImage")
+    node.image = image
+    node.extension = "EXTEND"
+    node.interpolation = "Linear"  # the render preset sets it (blender.render.apply_preset)
+    links.new(mapping.outputs["Vector"], node.inputs["Vector"])
+    links.new(node.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    return mat
+
+
+def build_board(board: BoardConfig) -> bpy.types.Object:
+    """The printed chessboard: top face at z = 0, white margin, thin sides.
+
+    Square (i, j), counted from the -x_W, -y_W corner, is black when ``i + j`` is even: one
+    quad per square with a black or white paper, or (``board.texture_px_per_square`` > 0) one
+    quad for the whole face with the printed image (:func:`sheet_image_material`; the margin
+    is then rounded to whole texels).
+    """
+    textured = board.texture_px_per_square > 0
+    if textured:
+        hx, hy = sheet_half_extent_m(board, board.texture_px_per_square)
+        xs, ys = [-hx, hx], [-hy, hy]
+    else:
+        xs = _edges(board.squares_x, board.square_m, board.margin_m)
+        ys = _edges(board.squares_y, board.square_m, board.margin_m)
     off = 1 if board.margin_m > 0 else 0
     verts = [(x, y, 0.0) for y in ys for x in xs]
     faces: list[tuple[int, ...]] = []
-    material_index: list[int] = []  # 0 white, 1 black
+    material_index: list[int] = []  # 0 white, 1 black (the printed image: 2)
     nx = len(xs)
     for j in range(len(ys) - 1):
         for i in range(nx - 1):
@@ -241,7 +287,7 @@ def build_board(board: BoardConfig) -> bpy.types.Object:
             faces.append((a, a + 1, a + nx + 1, a + nx))
             si, sj = i - off, j - off
             inside = 0 <= si < board.squares_x and 0 <= sj < board.squares_y
-            material_index.append(1 if inside and (si + sj) % 2 == 0 else 0)
+            material_index.append(2 if textured else 1 if inside and (si + sj) % 2 == 0 else 0)
     # Sides and bottom of the sheet (white paper).
     x0, x1, y0, y1, z0 = xs[0], xs[-1], ys[0], ys[-1], -board.thickness_m
     base = len(verts)
@@ -257,6 +303,8 @@ def build_board(board: BoardConfig) -> bpy.types.Object:
     mesh.from_pydata(verts, [], faces)
     mesh.materials.append(paper_material("paper_white", board.white_albedo, board))
     mesh.materials.append(paper_material("paper_black", board.black_albedo, board))
+    if textured:
+        mesh.materials.append(sheet_image_material(board))
     for poly, index in zip(mesh.polygons, material_index):
         poly.material_index = index
     mesh.update()

@@ -113,6 +113,8 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   roughness: 0.85             # matte printed paper
   black_albedo: 0.03
   white_albedo: 0.8
+  texture_px_per_square: 0    # 0: squares as mesh faces; N: one printed image of N texels a
+                              # square, sampled by the preset's texture_interpolation
 
 world:
   ground_size_m: 60.0

@@ -8,6 +8,7 @@ a 36 x 24 mm sensor rendered at 16:9 is cropped vertically.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,3 +105,41 @@ def board_outline_W(board: BoardConfig) -> FloatArray:
     hx = board.squares_x * board.square_m / 2.0 + board.margin_m
     hy = board.squares_y * board.square_m / 2.0 + board.margin_m
     return np.array([[-hx, -hy, 0.0], [hx, -hy, 0.0], [hx, hy, 0.0], [-hx, hy, 0.0]])
+
+
+@functools.lru_cache(maxsize=8)
+def sheet_texture(board: BoardConfig, texels_per_square: int) -> tuple[np.ndarray, FloatArray]:
+    """The printed sheet as an albedo image, and the map from the board plane to its texels.
+
+    Returns the texture (H, W) float32 of linear albedo, row 0 along the -y_W edge and column
+    0 along the -x_W edge, every square exactly ``texels_per_square`` texels wide and the
+    margin rounded to whole texels; and the 3x3 map from world-plane ``(x_W, y_W, 1)`` [m] to
+    texel coordinates ``(u, v, 1)`` whose integers are texel centres (texel ``u`` covers
+    ``[u - 0.5, u + 0.5)``). Square (a, b), a along +x_W from the -x edge, b along +y_W, is
+    black when ``a + b`` is even, as the world's mesh board (:func:`board_corners_W` order).
+    """
+    t = texels_per_square
+    m = int(round(board.margin_m / board.square_m * t))
+    a = np.arange(board.squares_x * t) // t
+    b = np.arange(board.squares_y * t) // t
+    squares = np.where((a[None, :] + b[:, None]) % 2 == 0, board.black_albedo, board.white_albedo)
+    tex = np.pad(squares, m, constant_values=board.white_albedo).astype(np.float32)
+    texel_per_m = t / board.square_m
+    hx, hy = sheet_half_extent_m(board, t)
+    # Texel centre u covers x in [u, u+1) / texel_per_m - hx: u = (x + hx) * s - 0.5.
+    A = np.array(
+        [
+            [texel_per_m, 0.0, hx * texel_per_m - 0.5],
+            [0.0, texel_per_m, hy * texel_per_m - 0.5],
+            [0, 0, 1],
+        ]
+    )
+    return tex, A
+
+
+def sheet_half_extent_m(board: BoardConfig, texels_per_square: int) -> tuple[float, float]:
+    """Half sides (x_W, y_W) [m] of the sheet of :func:`sheet_texture` (margin in whole texels)."""
+    m = round(board.margin_m / board.square_m * texels_per_square)
+    pad_m = m * board.square_m / texels_per_square
+    return (board.squares_x * board.square_m / 2.0 + pad_m,
+            board.squares_y * board.square_m / 2.0 + pad_m)  # fmt: skip

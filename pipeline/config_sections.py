@@ -301,6 +301,10 @@ class BoardConfig:
     roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
     white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
+    # 0: the squares are the mesh's faces (exact edges); N > 0: the printed face is one image
+    # of N texels a square, sampled with the render preset's texture_interpolation (as a game
+    # engine draws the board; docs/rendering.md "The board as an image")
+    texture_px_per_square: int = field(default=0, metadata={"min": 0, "max": 4096})
 
     @property
     def inner_corners(self) -> tuple[int, int]:

@@ -113,8 +113,9 @@ def test_build_is_reproducible() -> None:
     assert second[BUILD_KEY] == rec1
 
 
-def _render_linear(scene, tmp_path, seed: int, samples: int) -> np.ndarray:
-    """Green channel of a 192 × 108 render of the hover view (3 m above the board centre)."""
+def _render_linear(scene, tmp_path, seed: int, samples: int, **preset_keys) -> np.ndarray:
+    """Green channel of a 192 × 108 render of the hover view (3 m above the board centre),
+    the `test` preset with ``samples`` and ``preset_keys``."""
     import bpy
 
     from blender.render import apply_camera, apply_preset, blender_camera_pose, read_combined_pass
@@ -122,7 +123,7 @@ def _render_linear(scene, tmp_path, seed: int, samples: int) -> np.ndarray:
 
     cfg = load_config()
     preset = dataclasses.replace(
-        cfg.render.presets["test"], width_px=192, height_px=108, samples=samples
+        cfg.render.presets["test"], width_px=192, height_px=108, samples=samples, **preset_keys
     )
     apply_preset(scene, preset, threads=2, fps=100.0)
     cam = scene.objects[CAMERA_NAME]
@@ -165,3 +166,40 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
         np.subtract(*[_render_linear(uniform, tmp_path, seed, 4) for seed in (2, 3)])[white]
     )
     assert noise_uniform < noise_physical / 3.0, (noise_uniform, noise_physical)
+
+
+def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
+    """The printed face as an image (16 texels a square, sampled Closest) renders the mesh
+    board's chessboard: same orientation, scale and place (pixels equal to the noise of 16
+    samples); sampled Linear from 2 texels a square its edges blur by a texel (the paper's
+    "foggy" board), and the image is packed in the saved world, as exact float albedo."""
+    import bpy
+
+    from blender.scene import SHEET_IMAGE_NAME, build_world, open_world, save_world
+
+    cfg = load_config()
+    world = build_world(cfg)
+    renders = [_render_linear(world, tmp_path, s, 16) for s in (0, 1, 2, 3)]
+    mesh, noise = np.mean(renders[:2], axis=0), np.std(renders[2] - renders[3])
+
+    def textured(n: int, interpolation: str) -> np.ndarray:
+        board = dataclasses.replace(cfg.board, texture_px_per_square=n)
+        build_world(dataclasses.replace(cfg, board=board))
+        save_world(tmp_path / f"board-{n}.blend")
+        scene = open_world(tmp_path / f"board-{n}.blend")
+        image = bpy.data.images[SHEET_IMAGE_NAME]
+        assert image.packed_file is not None and image.is_float
+        texels = np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)[..., 0]
+        assert set(np.unique(texels.round(6))) == {board.black_albedo, board.white_albedo}
+        return np.mean(
+            [_render_linear(scene, tmp_path, s, 16, texture_interpolation=interpolation)
+             for s in (0, 1)], axis=0)  # fmt: skip
+
+    diff = textured(16, "Closest") - mesh
+    assert abs(diff.mean()) < 0.2 * noise and np.std(diff) < 1.5 * noise / np.sqrt(2), (
+        diff.mean(), np.std(diff), noise)  # fmt: skip
+    foggy = textured(2, "Linear")
+    gy, gx = np.gradient(mesh)
+    fy, fx = np.gradient(foggy)
+    edges = np.hypot(gx, gy) > 0.25 * np.hypot(gx, gy).max()
+    assert np.hypot(fx, fy)[edges].mean() < 0.75 * np.hypot(gx, gy)[edges].mean()

@@ -9,7 +9,6 @@ frames exist (calibration recovers a known K; detection timing and rates; PnP ac
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -17,7 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.camera import board_corners_W, project
+from pipeline.camera import board_corners_W, project, sheet_texture
 from pipeline.config import BoardConfig
 from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray, transform, transform_inv
@@ -35,32 +34,6 @@ class SyntheticFrame:
     image: np.ndarray  # (H, W) uint8 grey
     T_W_C: FloatArray  # (4, 4) camera pose
     corners_px: FloatArray  # (N, 2) projected inner corners, board_corners_W order
-
-
-@functools.lru_cache(maxsize=4)
-def _sheet_texture(board: BoardConfig) -> tuple[np.ndarray, FloatArray]:
-    """Sheet texture (float32 albedo) and the 3x3 map from world-plane (x, y, 1) [m] to texels.
-
-    Square (a, b) (a along +x_W from the -x edge, b along +y_W) is black when ``a + b`` is even.
-    """
-    t = TEXELS_PER_SQUARE
-    m = int(round(board.margin_m / board.square_m * t))
-    a = np.arange(board.squares_x * t) // t
-    b = np.arange(board.squares_y * t) // t
-    squares = np.where((a[None, :] + b[:, None]) % 2 == 0, board.black_albedo, board.white_albedo)
-    tex = np.pad(squares, m, constant_values=board.white_albedo).astype(np.float32)
-    texel_per_m = t / board.square_m
-    hx = board.squares_x * board.square_m / 2.0 + m / texel_per_m
-    hy = board.squares_y * board.square_m / 2.0 + m / texel_per_m
-    # Texel centre u covers x in [u, u+1) / texel_per_m - hx: u = (x + hx) * s - 0.5.
-    A = np.array(
-        [
-            [texel_per_m, 0.0, hx * texel_per_m - 0.5],
-            [0.0, texel_per_m, hy * texel_per_m - 0.5],
-            [0, 0, 1],
-        ]
-    )
-    return tex, A
 
 
 def plane_homography(K: FloatArray, T_W_C: FloatArray) -> FloatArray:
@@ -135,7 +108,7 @@ def draw_frame(
     """
     img = background(ground, width_px, height_px, rng)
     if T_W_C is not None:
-        tex, A = _sheet_texture(board)
+        tex, A = sheet_texture(board, TEXELS_PER_SQUARE)
         s = supersample
         # Supersampled pixel centres: x_ss = s * x + (s - 1) / 2.
         S = np.array([[s, 0.0, (s - 1) / 2.0], [0.0, s, (s - 1) / 2.0], [0.0, 0.0, 1.0]])
