@@ -1,0 +1,35 @@
+# Where Cycles' part of the fast-preset scale bias comes from (docs/known-issues.md): the still
+# hover of configs/sweep-scale-bias.yaml, Blackman-Harris 1.5 px (whose ideal image reads
+# +0.001 %: no pixel-locking left), 8 to 256 samples without adaptive stopping. A scale error
+# that falls with the samples is render noise; one that stays is the camera's geometry.
+# make sweep CONFIG=configs/sweep-scale-source.yaml (≈ 25 min on 2 cores).
+sweep:
+  trajectory: hover
+  duration_s: 0.5              # 6 frames of one still view
+  seeds: [0]
+  quality: fast
+  calibration: synthetic
+  ideal_samples: 256
+base:
+  sim: {altitude_m: 2.95}
+  disturbances:
+    wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}
+    motors: {time_constant_s: 0.0, thrust_noise_frac: 0.0}
+  sensors: {accel: {turn_on_bias_std: 0.0}, gyro: {turn_on_bias_std: 0.0}}
+  estimators: {ekf: {initialisation: truth}}
+  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0, adaptive_threshold: 0.0,
+                            pixel_filter: blackman_harris, pixel_filter_width_px: 1.5}}}
+  imaging: {enabled: false}
+  vision: {latency_ms: 0.0}
+settings:
+  - name: Cycles 8 samples
+    set: {}
+  - name: Cycles 32 samples
+    set: {render: {presets: {fast: {samples: 32}}}}
+  - name: Cycles 128 samples
+    set: {render: {presets: {fast: {samples: 128}}}}
+  - name: Cycles 256 samples, uniform sky
+    set: {render: {presets: {fast: {samples: 256}}}, world: {sky_model: uniform}}
+  - name: ideal reference
+    renderer: ideal
+    set: {}
