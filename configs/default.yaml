@@ -140,7 +140,7 @@ render:
        texture_interpolation: Linear, max_bounces: 2, motion_blur: false, shutter_s: 0.0,
        exposure_ev: 0.0, view_transform: Standard, depth: true}
     fast:                     # a quick look (docs/rendering.md "Choosing the presets")
-      {width_px: 640, height_px: 360, samples: 8, sampling_pattern: sobol,
+      {width_px: 640, height_px: 360, samples: 16, sampling_pattern: sobol,
        adaptive_threshold: 0.05, denoiser: none, pixel_filter: box,
        pixel_filter_width_px: 1.0, texture_interpolation: Linear, max_bounces: 3,
        motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,

@@ -9,7 +9,9 @@ sweep:
   calibration: synthetic
 base:
   # no blur: the render alone; the filter `fast` had before 2026-12-17 (this sweep's rows)
-  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0, pixel_filter: blackman_harris,
+  # and the 8 samples it had until 2026-12-18
+  render: {presets: {fast: {samples: 8, motion_blur: false, shutter_s: 0.0,
+                            pixel_filter: blackman_harris,
                             pixel_filter_width_px: 1.5}}}
   imaging: {enabled: false}   # Blender's encoding: what the path tracer leaves
   vision: {latency_ms: 0.0}

@@ -9,7 +9,8 @@ sweep:
   seeds: [0]
   quality: fast
   calibration: synthetic
-base: {}
+base:                         # `fast` as it was until 2026-12-18 (8 samples)
+  render: {presets: {fast: {samples: 8}}}
 settings:
   - name: "default world (sun 55°, sky 0.03, asphalt, print 0.03/0.8)"
     set: {}
