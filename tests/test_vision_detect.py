@@ -170,3 +170,23 @@ def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:
     img[:, 960:] += 5  # 5 grey levels: under min_contrast / 5, nothing to stretch
     det = detect_board(img, cfg.board.inner_corners, board_corners_W(cfg.board), cfg.vision)
     assert not det.found and det.reason == "low_contrast"
+
+
+def test_a_board_running_off_the_frame_never_breaks_detection(cfg: Config, K: np.ndarray) -> None:
+    """The board slid across the frame's left edge, 1.5 px a frame, from whole to a third out:
+    every frame ends in a detection whose corners all lie on the frame and on the truth, or in
+    a refusal (``out_of_view`` once the grid would be completed past the edge); never an
+    exception (a grid completed from 80 % of its X-corners used to hand the refiner corners
+    outside the image: cv2.error in a `make paper` random start)."""
+    corners_W = board_corners_W(cfg.board)
+    for roll_rad in (0.0, 0.35):  # a column leaves first; rotated, a corner of the grid does
+        reasons = []
+        for k, x_m in enumerate(np.arange(0.52, 0.72, 0.004)):  # left column: u = +21 … −50 px
+            T = syn.look_at_T_W_C([x_m, 0.0, 2.2], [x_m, 0.0, 0.0], roll_rad)
+            f = syn.synthetic_frame(K, T, cfg.board, W, H, np.random.default_rng(k), ground="tiles")
+            det = detect_board(f.image, cfg.board.inner_corners, corners_W, cfg.vision)
+            reasons.append(det.reason)
+            if det.found:
+                assert np.all((det.corners_px >= 0) & (det.corners_px < [W - 1, H - 1]))
+                assert _order_error(det.corners_px, f.corners_px) < 0.5, (roll_rad, x_m)
+        assert reasons[0] == "ok" and reasons[-1] != "ok", reasons

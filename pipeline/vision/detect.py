@@ -355,6 +355,11 @@ def _grid_from_hull(
             return None
         Hg = fit_homography(grid[ok], points[nearest[ok]])
     pred = _apply_homography(Hg, grid)
+    # A plane's grid through a pinhole is exactly a homography: the matches must sit on the
+    # refitted one. They do not when a whole outer row or column was missed (the board cut by
+    # the frame's edge) and the grid was stretched over the rest, one index off somewhere.
+    if np.max(np.linalg.norm(pred[ok] - points[nearest[ok]], axis=1)) > 0.2 * spacing:
+        return None
     out = np.asarray(pred, dtype=np.float64)
     out[ok] = points[nearest[ok]]
     return out
@@ -421,11 +426,24 @@ def _search(
         return "no_board", None, len(cluster)
     # Working pixel centres map to full-resolution ones by x_full + 0.5 = s (x_work + 0.5).
     full = np.column_stack([(c[:, 0] + 0.5) * sx - 0.5 + x0, (c[:, 1] + 0.5) * sy - 0.5 + y0])
+    if not inside_frame(full, gray.shape):  # a grid completed past the frame's edge
+        return "out_of_view", None, len(cluster)
     half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
     corners = refine_corners(gray, full, half, cfg.subpix_blur_px)
     corners = repair_outliers(corners, pattern, spacing * max(sx, sy))
     stages["subpix"] = clock.wall_ms()
     return "ok", canonical_chirality(corners, pattern), len(cluster)
+
+
+def inside_frame(corners_px: FloatArray, shape: tuple[int, ...]) -> bool:
+    """Whether every corner (N, 2) lies on the frame of ``shape`` (H, W, ...), pixel edges included.
+
+    A grid assembled from most of its X-corners predicts the missing ones by its homography;
+    with the board cut by the frame's edge those lie outside, where no refiner can look.
+    """
+    h, w = shape[:2]
+    u, v = corners_px[:, 0], corners_px[:, 1]
+    return bool(np.all((u >= 0.0) & (u < w - 1.0) & (v >= 0.0) & (v < h - 1.0)))
 
 
 def refine_corners(

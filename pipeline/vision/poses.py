@@ -3,7 +3,8 @@
 
 - ``found``: a pose was accepted.
 - ``reason``: ``ok`` or why not: ``no_board`` (searched, no board), ``out_of_view`` (a recent
-  detection predicts the board outside the frame; not searched), ``low_contrast`` (a flat
+  detection predicts the board outside the frame, not searched; or the board found runs past
+  the frame's edge), ``low_contrast`` (a flat
   image), ``budget`` (time budget spent), ``reproj`` (pose rejected: reprojection RMS above
   ``vision.reproj_max_px``), ``missing_frame`` (no image file), ``corrupt_frame`` (unreadable
   image or wrong resolution).
