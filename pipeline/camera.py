@@ -119,7 +119,7 @@ def sheet_texture(board: BoardConfig, texels_per_square: int) -> tuple[np.ndarra
     black when ``a + b`` is even, as the world's mesh board (:func:`board_corners_W` order).
     """
     t = texels_per_square
-    m = int(round(board.margin_m / board.square_m * t))
+    m = _margin_texels(board, t)
     a = np.arange(board.squares_x * t) // t
     b = np.arange(board.squares_y * t) // t
     squares = np.where((a[None, :] + b[:, None]) % 2 == 0, board.black_albedo, board.white_albedo)
@@ -139,7 +139,11 @@ def sheet_texture(board: BoardConfig, texels_per_square: int) -> tuple[np.ndarra
 
 def sheet_half_extent_m(board: BoardConfig, texels_per_square: int) -> tuple[float, float]:
     """Half sides (x_W, y_W) [m] of the sheet of :func:`sheet_texture` (margin in whole texels)."""
-    m = round(board.margin_m / board.square_m * texels_per_square)
-    pad_m = m * board.square_m / texels_per_square
+    pad_m = _margin_texels(board, texels_per_square) * board.square_m / texels_per_square
     return (board.squares_x * board.square_m / 2.0 + pad_m,
             board.squares_y * board.square_m / 2.0 + pad_m)  # fmt: skip
+
+
+def _margin_texels(board: BoardConfig, texels_per_square: int) -> int:
+    """The white margin of :func:`sheet_texture` in whole texels."""
+    return int(round(board.margin_m / board.square_m * texels_per_square))
