@@ -31,8 +31,8 @@ MEMORY_PRESET = {
     "width_px": 64, "height_px": 36, "samples": 1, "sampling_pattern": "sobol",
     "adaptive_threshold": 0.0, "denoiser": "none",
     "pixel_filter": "box", "pixel_filter_width_px": 1.0, "texture_interpolation": "Linear",
-    "max_bounces": 1, "motion_blur": False, "shutter_s": 0.0, "exposure_ev": 0.0,
-    "view_transform": "Standard", "depth": True,
+    "board_texels_per_square": 0, "max_bounces": 1, "motion_blur": False, "shutter_s": 0.0,
+    "exposure_ev": 0.0, "view_transform": "Standard", "depth": True,
 }  # fmt: skip
 
 

@@ -33,7 +33,7 @@ from mathutils import Matrix, Quaternion, Vector
 from tqdm import tqdm
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
-from blender.scene import CAMERA_NAME, DEFAULT_SCENE, open_world, read_build_record
+from blender.scene import CAMERA_NAME, DEFAULT_SCENE, draw_board, open_world, read_build_record
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
@@ -270,7 +270,8 @@ def render_frame(
 
 
 def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) -> bpy.types.Object:
-    """Check an opened world against ``plan`` and set its camera and Cycles up; the camera.
+    """Check an opened world against ``plan``, draw its board as the preset says, set its
+    camera and Cycles up; the camera.
 
     Raises
     ------
@@ -278,6 +279,7 @@ def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) ->
         The world was built for another board or world config, or has no camera.
     """
     check_scene_record(plan, read_build_record(scene))
+    draw_board(scene, plan.cfg.board, plan.preset.board_texels_per_square)
     cam = scene.objects.get(CAMERA_NAME)
     if cam is None or cam.type != "CAMERA":
         raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")

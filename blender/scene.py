@@ -37,6 +37,7 @@ DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
 BOARD_NAME = "board"
 SHEET_IMAGE_NAME = "board_sheet"
+TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
 CAMERA_NAME = "cam0"
@@ -226,16 +227,20 @@ def _edges(n: int, square_m: float, margin_m: float) -> list[float]:
     )
 
 
-def sheet_image_material(board: BoardConfig) -> bpy.types.Material:
-    """The printed face as one image: :func:`pipeline.camera.sheet_texture` packed in the file.
+def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.types.Material:
+    """The printed face as one image: :func:`pipeline.camera.sheet_texture`, packed.
 
     Float texels of linear albedo (non-colour data: no transfer curve), mapped from the object
-    coordinates in metres so that every square is ``board.texture_px_per_square`` texels and
-    texel centres sit where the texture's map puts them; clamped at the sheet's edge. The
-    render preset's ``texture_interpolation`` (Closest, Linear, Cubic, Smart) samples it:
-    Cycles has no mip-maps, so below a texel a pixel its samples average the texture.
+    coordinates in metres so that every square is ``texels_per_square`` texels and texel
+    centres sit where the texture's map puts them; clamped at the sheet's edge. The render
+    preset's ``texture_interpolation`` (Closest, Linear, Cubic, Smart) samples it: Cycles has
+    no mip-maps, so below a texel a pixel its samples average the texture. An earlier sheet
+    image of the file is replaced.
     """
-    t = board.texture_px_per_square
+    t = texels_per_square
+    for data, name in ((bpy.data.images, SHEET_IMAGE_NAME), (bpy.data.materials, "paper_sheet")):
+        if name in data:
+            data.remove(data[name])
     tex, _ = sheet_texture(board, t)
     hx, hy = sheet_half_extent_m(board, t)
     h, w = tex.shape
@@ -261,17 +266,17 @@ def sheet_image_material(board: BoardConfig) -> bpy.types.Material:
     return mat
 
 
-def build_board(board: BoardConfig) -> bpy.types.Object:
-    """The printed chessboard: top face at z = 0, white margin, thin sides.
+def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh:
+    """The printed chessboard's mesh: top face at z = 0, white margin, thin sides.
 
     Square (i, j), counted from the -x_W, -y_W corner, is black when ``i + j`` is even: one
-    quad per square with a black or white paper, or (``board.texture_px_per_square`` > 0) one
-    quad for the whole face with the printed image (:func:`sheet_image_material`; the margin
-    is then rounded to whole texels).
+    quad per square with a black or white paper, or (``texels_per_square`` > 0) one quad for
+    the whole face with the printed image (:func:`sheet_image_material`; the margin is then
+    rounded to whole texels).
     """
-    textured = board.texture_px_per_square > 0
+    textured = texels_per_square > 0
     if textured:
-        hx, hy = sheet_half_extent_m(board, board.texture_px_per_square)
+        hx, hy = sheet_half_extent_m(board, texels_per_square)
         xs, ys = [-hx, hx], [-hy, hy]
     else:
         xs = _edges(board.squares_x, board.square_m, board.margin_m)
@@ -301,16 +306,40 @@ def build_board(board: BoardConfig) -> bpy.types.Object:
 
     mesh = bpy.data.meshes.new(BOARD_NAME)
     mesh.from_pydata(verts, [], faces)
-    mesh.materials.append(paper_material("paper_white", board.white_albedo, board))
-    mesh.materials.append(paper_material("paper_black", board.black_albedo, board))
+    for name, albedo in (("paper_white", board.white_albedo), ("paper_black", board.black_albedo)):
+        mat = bpy.data.materials.get(name)  # one material for every drawing of the board
+        mesh.materials.append(mat if mat is not None else paper_material(name, albedo, board))
     if textured:
-        mesh.materials.append(sheet_image_material(board))
+        mesh.materials.append(sheet_image_material(board, texels_per_square))
     for poly, index in zip(mesh.polygons, material_index):
         poly.material_index = index
     mesh.update()
-    obj = bpy.data.objects.new(BOARD_NAME, mesh)
+    mesh[TEXELS_KEY] = texels_per_square
+    return mesh
+
+
+def build_board(board: BoardConfig) -> bpy.types.Object:
+    """The board object (the mesh board of :func:`board_mesh`), linked to the scene."""
+    obj = bpy.data.objects.new(BOARD_NAME, board_mesh(board))
     bpy.context.scene.collection.objects.link(obj)
     return obj
+
+
+def draw_board(scene: bpy.types.Scene, board: BoardConfig, texels_per_square: int) -> None:
+    """Draw the board of an opened world as mesh squares (0) or as an image of
+    ``texels_per_square`` texels a square: a render preset's ``board_texels_per_square``.
+
+    The world file always holds the mesh board; the image is made here, in memory (a 64-texel
+    sheet is 5 MB of float texels).
+    """
+    obj = scene.objects.get(BOARD_NAME)
+    if obj is None or obj.type != "MESH":
+        raise InputError(f"the world has no board object {BOARD_NAME!r}")
+    if obj.data.get(TEXELS_KEY, 0) == texels_per_square:
+        return
+    old = obj.data
+    obj.data = board_mesh(board, texels_per_square)
+    bpy.data.meshes.remove(old)
 
 
 def _square_plane(

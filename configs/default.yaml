@@ -113,8 +113,6 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   roughness: 0.85             # matte printed paper
   black_albedo: 0.03
   white_albedo: 0.8
-  texture_px_per_square: 0    # 0: squares as mesh faces; N: one printed image of N texels a
-                              # square, sampled by the preset's texture_interpolation
 
 world:
   ground_size_m: 60.0
@@ -137,26 +135,29 @@ render:
     test:                     # tiny frames for the test suite
       {width_px: 320, height_px: 180, samples: 4, sampling_pattern: sobol,
        adaptive_threshold: 0.0, denoiser: none, pixel_filter: box, pixel_filter_width_px: 1.0,
-       texture_interpolation: Linear, max_bounces: 2, motion_blur: false, shutter_s: 0.0,
-       exposure_ev: 0.0, view_transform: Standard, depth: true}
+       texture_interpolation: Linear, board_texels_per_square: 0, max_bounces: 2,
+       motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0, view_transform: Standard,
+       depth: true}
     fast:                     # a quick look (docs/rendering.md "Choosing the presets")
       {width_px: 640, height_px: 360, samples: 16, sampling_pattern: sobol,
        adaptive_threshold: 0.05, denoiser: none, pixel_filter: box,
-       pixel_filter_width_px: 1.0, texture_interpolation: Linear, max_bounces: 3,
-       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
-       depth: true}
-    paper:                    # the paper's 1920 x 1080 (docs/rendering.md "Choosing the presets")
-      {width_px: 1920, height_px: 1080, samples: 8, sampling_pattern: sobol,
+       pixel_filter_width_px: 1.0, texture_interpolation: Linear, board_texels_per_square: 0,
+       max_bounces: 3, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
+    paper:                    # the paper's 1920 x 1080, drawn as a game engine draws it: one sample
+                              # through each pixel's centre, the board an image of 64 texels a square
+                              # under Cubic filtering (docs/rendering.md "Choosing the presets")
+      {width_px: 1920, height_px: 1080, samples: 1, sampling_pattern: sobol,
        adaptive_threshold: 0.0, denoiser: none, pixel_filter: box,
-       pixel_filter_width_px: 1.0, texture_interpolation: Smart, max_bounces: 4,
-       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
-       depth: true}
+       pixel_filter_width_px: 1.0, texture_interpolation: Cubic, board_texels_per_square: 64,
+       max_bounces: 4, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
     high:                     # reference quality
       {width_px: 1920, height_px: 1080, samples: 128, sampling_pattern: sobol,
        adaptive_threshold: 0.005, denoiser: openimagedenoise, pixel_filter: blackman_harris,
-       pixel_filter_width_px: 1.5, texture_interpolation: Smart, max_bounces: 8,
-       motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0, view_transform: Standard,
-       depth: true}
+       pixel_filter_width_px: 1.5, texture_interpolation: Smart, board_texels_per_square: 0,
+       max_bounces: 8, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
+       view_transform: Standard, depth: true}
 
 trajectories:
   hover:                      # paper Table III: 30 s at the set-point

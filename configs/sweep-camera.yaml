@@ -12,8 +12,10 @@ base:                         # the realistic flight of configs/default.yaml, mo
     survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
   # the ideal camera, every key pinned (whatever configs/default.yaml says): no exposure time,
   # global shutter, exact timing and mounting, no lens, no latency
+  # and `paper` as it was until 2026-12-18 (the mesh board, 8 samples)
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0, pixel_filter: blackman_harris,
-                            pixel_filter_width_px: 1.5}}}   # the 2026-12-15 filter
+                            pixel_filter_width_px: 1.5, samples: 8, texture_interpolation: Smart,
+                            board_texels_per_square: 0}}}   # the 2026-12-15 filter
   camera: {readout_ms: 0.0, time_offset_ms: 0.0, mount_error_euler321_deg: [0.0, 0.0, 0.0],
            mount_error_m: [0.0, 0.0, 0.0], distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]}
   vision: {latency_ms: 0.0, calibration: {distortion: fixed_zero}}

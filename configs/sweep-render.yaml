@@ -9,8 +9,10 @@ sweep:
   calibration: synthetic
 base:
   # no blur: the render alone; the filter `paper` had before 2026-12-17 (this sweep's rows)
+  # and `paper` as it was until 2026-12-18 (the mesh board, 8 samples)
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0, pixel_filter: blackman_harris,
-                            pixel_filter_width_px: 1.5}}}
+                            pixel_filter_width_px: 1.5, samples: 8, texture_interpolation: Smart,
+                            board_texels_per_square: 0}}}
   imaging: {enabled: false}   # Blender's encoding: what the path tracer leaves
   vision: {latency_ms: 0.0}
 settings:

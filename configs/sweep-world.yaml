@@ -35,19 +35,17 @@ settings:
   - name: low-contrast print (black 0.3, white 0.6)
     set: {board: {black_albedo: 0.3, white_albedo: 0.6}}
   - name: board image, 128 texels a square, Linear
-    set: {board: {texture_px_per_square: 128}}
+    set: {render: {presets: {fast: {board_texels_per_square: 128}}}}
   - name: board image, 8 texels a square, Linear
-    set: {board: {texture_px_per_square: 8}}
+    set: {render: {presets: {fast: {board_texels_per_square: 8}}}}
   - name: board image, 4 texels a square, Linear
-    set: {board: {texture_px_per_square: 4}}
+    set: {render: {presets: {fast: {board_texels_per_square: 4}}}}
   - name: board image, 4 texels a square, Cubic
-    set: {board: {texture_px_per_square: 4},
-          render: {presets: {fast: {texture_interpolation: Cubic}}}}
+    set: {render: {presets: {fast: {board_texels_per_square: 4, texture_interpolation: Cubic}}}}
   - name: board image, 4 texels a square, Closest
-    set: {board: {texture_px_per_square: 4},
-          render: {presets: {fast: {texture_interpolation: Closest}}}}
+    set: {render: {presets: {fast: {board_texels_per_square: 4, texture_interpolation: Closest}}}}
   - name: board image, 2 texels a square, Linear
-    set: {board: {texture_px_per_square: 2}}
+    set: {render: {presets: {fast: {board_texels_per_square: 2}}}}
   - name: ideal reference
     renderer: ideal
     set: {}

@@ -301,10 +301,6 @@ class BoardConfig:
     roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
     white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
-    # 0: the squares are the mesh's faces (exact edges); N > 0: the printed face is one image
-    # of N texels a square, sampled with the render preset's texture_interpolation (as a game
-    # engine draws the board; docs/rendering.md "The board as an image")
-    texture_px_per_square: int = field(default=0, metadata={"min": 0, "max": 4096})
 
     @property
     def inner_corners(self) -> tuple[int, int]:
@@ -346,6 +342,10 @@ class RenderPreset:
     pixel_filter: Literal["box", "gaussian", "blackman_harris"]
     pixel_filter_width_px: float = field(metadata={"gt": 0.0})
     texture_interpolation: Literal["Closest", "Linear", "Cubic", "Smart"]
+    # 0: the board's squares are mesh faces (exact edges, antialiased by the samples); N > 0:
+    # its printed face is one image of N texels a square sampled by texture_interpolation, as
+    # a game engine draws it (docs/rendering.md "The board as an image")
+    board_texels_per_square: int = field(metadata={"min": 0, "max": 4096})
     max_bounces: int = field(metadata={"min": 0})
     motion_blur: bool
     shutter_s: float = field(metadata=NONNEG)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -212,13 +213,23 @@ def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
 
 
 @pytest.mark.bpy
-def test_a_run_from_another_world_is_refused_before_rendering(tmp_path: Path) -> None:
+def test_a_run_from_another_world_gets_its_world_the_renderer_refuses_a_wrong_one(
+    tmp_path: Path,
+) -> None:
+    """The renderer given a world built for another config refuses before rendering (one
+    line naming the key); ``pipeline render`` builds the run's own world beside it and renders."""
+    from pipeline.stages.common import bpy_env
+
     (tmp_path / "sun.yaml").write_text("world: {sun_elevation_deg: 30.0}\n")
     run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", "0.2",
             "--config", "sun.yaml"], tmp_path)  # fmt: skip
-    proc = subprocess.run([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"],
-                          cwd=tmp_path, capture_output=True, text=True)  # fmt: skip
+    proc = subprocess.run([sys.executable, "-m", "blender.render", "--run", "run", "--quality",
+                           "test", "--no-progress"], cwd=tmp_path, capture_output=True,
+                          text=True, env=bpy_env())  # fmt: skip
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
     assert proc.returncode == 2 and len(errors) == 1, proc.stderr[-2000:]
     assert "world.sun_elevation_deg = 55.0" in errors[0] and "30.0" in errors[0], errors
     assert not list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))
+    run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], tmp_path)
+    assert len(list((tmp_path / "worlds").glob("*.blend"))) == 1
+    assert len(list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))) == 3

@@ -272,9 +272,11 @@ def test_refuses_to_resume_with_another_preset(two_frame_run: Path) -> None:
 def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: Path) -> None:
     # The realistic default flight moves (wind, motor lag), so its frames differ; the paper's
     # still-air hover is one view rendered again and again (only the render noise differs).
+    # A run whose world differs from scenes/world.blend (the paper's uniform sky) gets its own,
+    # built once beside it.
     import cv2
 
-    from blender.render import render_run
+    from pipeline.stages.common import content_key, launch_renderer, world_overlay
     from pipeline.stages.simulate import simulate
     from tests.conftest import PAPER_CONFIG
 
@@ -282,7 +284,11 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
     for name, cfg in (("default", load_config()), ("paper", load_config(PAPER_CONFIG))):
         run = tmp_path / name
         simulate(cfg, "hover", run, 3.0, progress=False)
-        render_run(run, QUALITY, threads=2, progress=False)
+        launch_renderer(run, QUALITY, threads=2, progress=False)  # paper: its uniform-sky world
+    assert [p.name for p in (tmp_path / "worlds").glob("*.blend")] == [
+        f"{content_key(world_overlay(load_config(PAPER_CONFIG)))}.blend"]  # fmt: skip
+    for name in ("default", "paper"):
+        run = tmp_path / name
         first, last = sorted((run / "mav0" / "cam0" / "data").glob("*.png"))[::30][:2]
         a, b = (cv2.imread(str(f), cv2.IMREAD_GRAYSCALE).astype(float) for f in (first, last))
         change[name] = float(np.mean(np.abs(a - b)))

@@ -63,3 +63,43 @@ def _check_board_orientation(png: Path, K: np.ndarray, T_W_C: np.ndarray, square
     centres = np.array([[x0, y0, 0.0], [x0 + square_m, y0, 0.0]])
     (ub, vb), (uw, vw) = np.round(project(K, T_W_C, centres)).astype(int)
     assert gray[vb, ub] < 80 < 160 < gray[vw, uw]
+
+
+def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) -> None:
+    """`paper`'s way of drawing (1 sample, the board an image under Cubic filtering) at
+    320 x 180 (24 texels a square, 17 px squares): Cycles' one sample of a pixel goes through
+    its centre whatever the seed (two Cycles seeds differ on the board's edges by no more than
+    on flat paper: the physical sky's noise, no coverage noise), and the corners land on the
+    projected truth to < 0.02 px mean per axis and < 0.08 px RMS on oblique views (the mesh
+    board at 16 samples: ≈ 0.06 px), where the mesh board at 1 sample is aliased to 0.16 px."""
+    from blender.render import render_run
+
+    def corners(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        cfg = load_config(overrides={"render": {"presets": {"test": keys}}})
+        run = pose_run(tmp_path / f"run-{len(keys)}-{seed}", cfg,
+                       [looking_at_board(cfg, e, d, t) for e, d, t in VIEWS], seed)  # fmt: skip
+        render_run(run, "test", progress=False)
+        plan = plan_render(run, "test")
+        errs, grays = [], []
+        for frame in plan.frames:
+            detected = detect_corners(frame.png, cfg.board.inner_corners)
+            assert detected is not None, f"no board found in {frame.png}"
+            truth = board_truth_px(cfg, plan.intrinsics.K, frame.T_W_C)
+            errs.append(match_orderings(detected, truth, cfg.board.inner_corners))
+            grays.append(cv2.imread(str(frame.png), cv2.IMREAD_GRAYSCALE).astype(float))
+        return np.concatenate(errs), grays
+
+    def rms(err: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+    image = {"samples": 1, "board_texels_per_square": 24, "texture_interpolation": "Cubic"}
+    err, frames = corners(image, 0)
+    assert np.all(np.abs(err.mean(axis=0)) < 0.02) and rms(err) < 0.08, (err.mean(axis=0), rms(err))
+    _, other_seed = corners(image, 1)
+    for a, b in zip(frames, other_seed):
+        gy, gx = np.gradient(a)
+        edges = np.hypot(gx, gy) > 20.0
+        flat = np.abs(a - b)[~edges].mean()
+        assert 0.5 < flat and np.abs(a - b)[edges].mean() < 1.5 * flat  # other noise, same kind
+    mesh_err, _ = corners({"samples": 1}, 0)
+    assert rms(mesh_err) > 2.0 * rms(err), (rms(mesh_err), rms(err))

@@ -169,30 +169,29 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
 
 
 def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
-    """The printed face as an image (16 texels a square, sampled Closest) renders the mesh
-    board's chessboard: same orientation, scale and place (pixels equal to the noise of 16
-    samples); sampled Linear from 2 texels a square its edges blur by a texel (the paper's
-    "foggy" board), and the image is packed in the saved world, as exact float albedo."""
+    """The printed face drawn as an image (a preset's board_texels_per_square: 16 texels a
+    square, sampled Closest) renders the mesh board's chessboard: same orientation, scale and
+    place (pixels equal to the noise of 16 samples); sampled Linear from 2 texels a square its
+    edges blur by a texel (the paper's "foggy" board); the image is exact float albedo, made in
+    memory (the world file keeps the mesh board), and drawing 0 texels brings the mesh back."""
     import bpy
 
-    from blender.scene import SHEET_IMAGE_NAME, build_world, open_world, save_world
+    from blender.scene import BOARD_NAME, SHEET_IMAGE_NAME, build_world, draw_board
 
     cfg = load_config()
     world = build_world(cfg)
     renders = [_render_linear(world, tmp_path, s, 16) for s in (0, 1, 2, 3)]
     mesh, noise = np.mean(renders[:2], axis=0), np.std(renders[2] - renders[3])
+    n_faces = len(world.objects[BOARD_NAME].data.polygons)
 
     def textured(n: int, interpolation: str) -> np.ndarray:
-        board = dataclasses.replace(cfg.board, texture_px_per_square=n)
-        build_world(dataclasses.replace(cfg, board=board))
-        save_world(tmp_path / f"board-{n}.blend")
-        scene = open_world(tmp_path / f"board-{n}.blend")
+        draw_board(world, cfg.board, n)
         image = bpy.data.images[SHEET_IMAGE_NAME]
-        assert image.packed_file is not None and image.is_float
+        assert image.is_float and image.size[0] == (cfg.board.squares_x + 2) * n
         texels = np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)[..., 0]
-        assert set(np.unique(texels.round(6))) == {board.black_albedo, board.white_albedo}
+        assert set(np.unique(texels.round(6))) == {cfg.board.black_albedo, cfg.board.white_albedo}
         return np.mean(
-            [_render_linear(scene, tmp_path, s, 16, texture_interpolation=interpolation)
+            [_render_linear(world, tmp_path, s, 16, texture_interpolation=interpolation)
              for s in (0, 1)], axis=0)  # fmt: skip
 
     diff = textured(16, "Closest") - mesh
@@ -203,3 +202,7 @@ def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
     fy, fx = np.gradient(foggy)
     edges = np.hypot(gx, gy) > 0.25 * np.hypot(gx, gy).max()
     assert np.hypot(fx, fy)[edges].mean() < 0.75 * np.hypot(gx, gy)[edges].mean()
+    draw_board(world, cfg.board, 0)
+    assert len(world.objects[BOARD_NAME].data.polygons) == n_faces
+    back = np.mean([_render_linear(world, tmp_path, s, 16) for s in (0, 1)], axis=0)
+    np.testing.assert_array_equal(back, mesh)

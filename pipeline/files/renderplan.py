@@ -325,11 +325,12 @@ def check_scene_record(plan: RenderPlan, scene_record: dict[str, Any]) -> None:
     for section in ("board", "world"):
         built, wanted = scene_record.get(section) or {}, to_plain(getattr(plan.cfg, section))
         if built != wanted:
-            key = next((k for k in wanted if built.get(k) != wanted[k]), "?")
+            keys = [*wanted, *(k for k in built if k not in wanted)]
+            key = next(k for k in keys if built.get(k) != wanted.get(k))
             raise InputError(
                 f"the world was built with {section}.{key} = {built.get(key)!r} but "
-                f"{plan.paths.config} has {wanted[key]!r}: re-simulate the run with the current "
-                "config, or build a matching world (`python -m blender.scene --config FILE "
-                "--out X.blend`) and render with --scene X.blend"
+                f"{plan.paths.config} has {wanted.get(key)!r}: render the run with `python -m "
+                "pipeline render` (it builds the run's world), or build a matching world "
+                "(`python -m blender.scene --config FILE --out X.blend`) and pass --scene X.blend"
             )
     plan.record["scene"] = {k: scene_record.get(k) for k in ("script_sha256",)}

@@ -20,9 +20,10 @@ from typing import Any
 
 import yaml
 
-from pipeline.config import REPO_ROOT, Config
+from pipeline.config import REPO_ROOT, Config, load_config
 from pipeline.configio import to_plain
 from pipeline.errors import UserError
+from pipeline.files.runconfig import resolve_config
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +51,8 @@ def launch_renderer(
     RenderFailed
         The renderer exited non-zero; the message says why and that rerunning resumes.
     """
+    if scene is None:
+        scene = run_world(Path(run_dir))
     cmd = ["--run", str(run_dir)]
     if quality is not None:
         cmd += ["--quality", quality]
@@ -128,6 +131,25 @@ def content_key(data: Any) -> str:
 def world_overlay(cfg: Config) -> dict[str, Any]:
     """What a world ``.blend`` is built from: the config's ``board`` and ``world``."""
     return {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
+
+
+def scene_for(cfg: Config, folder: Path) -> Path | None:
+    """The world ``.blend`` that renders ``cfg``: None (``scenes/world.blend``) unless its board
+    or world differ from the default config's, else :func:`world_scene` in ``folder``."""
+    if world_overlay(cfg) == world_overlay(load_config()):
+        return None
+    return world_scene(cfg, folder)
+
+
+def run_world(run_dir: Path) -> Path | None:
+    """The world of a run whose board or world is not the default's (built once, shared by
+    the runs beside it in ``<parent>/worlds/``); None for the default world, or for a run whose
+    config cannot be read (the renderer then says what is wrong with it)."""
+    try:
+        cfg = resolve_config(run_dir=run_dir).cfg
+    except UserError:
+        return None
+    return scene_for(cfg, run_dir.parent / "worlds")
 
 
 def world_scene(cfg: Config, folder: Path) -> Path:

@@ -24,7 +24,12 @@ from pipeline.stages.develop import develop_run
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", required=True, type=Path, help="run directory to render")
     p.add_argument("--quality", help="render preset (default: the run config's render.quality)")
-    p.add_argument("--scene", type=Path, help="world .blend (default scenes/world.blend)")
+    p.add_argument(
+        "--scene",
+        type=Path,
+        help="world .blend (default: scenes/world.blend, or "
+        "for a run of another board or world its own, built once in RUN/../worlds/)",
+    )
     p.add_argument("--threads", type=int, help="Cycles threads (default: all usable CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 

@@ -48,7 +48,7 @@ import yaml
 from tqdm import tqdm
 
 from pipeline.camera import board_corners_W
-from pipeline.config import Config, config_from_layers, config_to_dict, load_config
+from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import build, load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
@@ -58,7 +58,7 @@ from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
 from pipeline.stages.calibrate import calibrate
-from pipeline.stages.common import content_key, launch_renderer, world_scene
+from pipeline.stages.common import content_key, launch_renderer, scene_for
 from pipeline.stages.develop import develop_run
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.ideal_render import render_ideal
@@ -235,16 +235,6 @@ def _n_rendered(render_csv: Path) -> int:
         return 0
 
 
-def _scene_for(cfg: Config, out: Path) -> Path | None:
-    """The world .blend for ``cfg``: None (the default scene) unless board or world differ."""
-    default = load_config()
-    if to_plain(cfg.board) == to_plain(default.board) and to_plain(cfg.world) == to_plain(
-        default.world
-    ):
-        return None
-    return world_scene(cfg, out / "scenes")
-
-
 def ensure_simulated(job: Job, spec: SweepSpec, out: Path) -> RunPaths:
     """The run directory of ``job``'s render, simulated if missing."""
     paths = RunPaths(out / "renders" / job.render_name)
@@ -265,7 +255,7 @@ def ensure_render(
         if job.setting.renderer == "ideal":
             render_ideal(paths.root, spec.sweep.quality, spec.sweep.ideal_samples, progress=False)
         else:
-            scene = _scene_for(job.cfg, out)
+            scene = scene_for(job.cfg, out / "scenes")
             launch_renderer(paths.root, spec.sweep.quality, scene=scene, progress=False)
     if not frames_complete(paths):
         raise InputError(f"{paths.root}: the render ended with frames missing; rerun the sweep")
