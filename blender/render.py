@@ -103,6 +103,8 @@ def apply_preset(
     if c.use_denoising:
         c.denoiser = "OPENIMAGEDENOISE"
         c.denoising_use_gpu = False
+        c.denoising_prefilter = preset.denoiser_prefilter.upper()
+        c.denoising_quality = preset.denoiser_quality.upper()
     c.pixel_filter_type = PIXEL_FILTERS[preset.pixel_filter]
     c.filter_width = preset.pixel_filter_width_px
     c.max_bounces = preset.max_bounces

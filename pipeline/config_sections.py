@@ -352,6 +352,11 @@ class RenderPreset:
     exposure_ev: float
     view_transform: Literal["Standard", "AgX", "Filmic", "Raw"]
     depth: bool  # write the metric depth EXR
+    # OpenImageDenoise's modes (Blender's defaults: accurate, high): the prefilter denoises the
+    # albedo and normal guides first (none: they are clean, as at one sample); quality trades
+    # the network's size for time
+    denoiser_prefilter: Literal["accurate", "fast", "none"] = "accurate"
+    denoiser_quality: Literal["high", "balanced", "fast"] = "high"
 
 
 @dataclass(frozen=True)

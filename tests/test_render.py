@@ -99,6 +99,9 @@ def test_every_preset_key_reaches_cycles(quality: str) -> None:
         assert c.filter_width == pytest.approx(preset.pixel_filter_width_px)
         assert c.use_adaptive_sampling == (preset.adaptive_threshold > 0.0)
         assert c.use_denoising == (preset.denoiser != "none")
+        if c.use_denoising:
+            assert c.denoising_prefilter == preset.denoiser_prefilter.upper()
+            assert c.denoising_quality == preset.denoiser_quality.upper()
         assert c.max_bounces == c.diffuse_bounces == preset.max_bounces
         assert scene.view_settings.view_transform == preset.view_transform
 
