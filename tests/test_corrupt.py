@@ -233,3 +233,36 @@ def test_a_run_from_another_world_gets_its_world_the_renderer_refuses_a_wrong_on
     run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], tmp_path)
     assert len(list((tmp_path / "worlds").glob("*.blend"))) == 1
     assert len(list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))) == 3
+
+
+def test_a_world_or_render_record_of_an_older_version(tmp_path: Path) -> None:
+    """A world whose build record holds a board key the config no longer has is refused in one
+    line naming it (it was a KeyError); a render record written before a preset key was added
+    at its default still resumes, one of another preset does not."""
+    import yaml
+
+    from pipeline.config import load_config
+    from pipeline.configio import to_plain
+    from pipeline.errors import InputError
+    from pipeline.files.renderplan import check_scene_record, plan_render, write_pose_run
+
+    cfg = load_config()
+    run = tmp_path / "run"
+    write_pose_run(run, cfg, np.zeros((1, 3)) + [0.0, 0.0, 3.0], np.array([[0.0, 1.0, 0.0, 0.0]]),
+                   cycles_seed=1)  # fmt: skip
+    plan = plan_render(run, "test")
+    world = {"board": {**to_plain(cfg.board), "texture_px_per_square": 0},
+             "world": to_plain(cfg.world)}  # fmt: skip
+    with pytest.raises(InputError, match=r"board\.texture_px_per_square = 0 but .* has None"):
+        check_scene_record(plan, world)
+    record = dict(plan.record)
+    record["preset"] = {k: v for k, v in record["preset"].items()
+                        if k not in ("denoiser_prefilter", "denoiser_quality")}  # fmt: skip
+    (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(record))
+    plan.frames[0].png.parent.mkdir(parents=True, exist_ok=True)
+    plan.frames[0].png.write_bytes(b"")
+    plan_render(run, "test")  # resumes
+    record["preset"]["samples"] += 1
+    (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(record))
+    with pytest.raises(InputError, match="partly rendered"):
+        plan_render(run, "test")

@@ -17,7 +17,7 @@ Files written beside the frames:
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -283,6 +283,15 @@ def plan_render(
     )  # fmt: skip
 
 
+def _with_defaults(preset: Any) -> Any:
+    """A recorded preset with the defaults of keys added since it was recorded (a render
+    resumes across a code change that only added a key at its default)."""
+    if not isinstance(preset, dict):
+        return preset
+    defaults = {f.name: f.default for f in fields(RenderPreset) if f.default is not MISSING}
+    return {**defaults, **preset}
+
+
 def _completed_frames(
     paths: rundir.RunPaths, frames: tuple[FramePlan, ...], record: dict[str, Any]
 ) -> dict[int, str]:
@@ -294,7 +303,9 @@ def _completed_frames(
             old = yaml.safe_load(rundir.read_text(record_path)) or {}
         except yaml.YAMLError:
             raise InputError(f"{record_path}: malformed render record") from None
-        same = all(old.get(k) == record[k] for k in ("quality", "preset", "cycles_seed"))
+        same = all(old.get(k) == record[k] for k in ("quality", "cycles_seed")) and (
+            _with_defaults(old.get("preset")) == _with_defaults(record["preset"])
+        )
         has_frames = any(f.png.exists() for f in frames)
         if not same and has_frames:
             raise InputError(
