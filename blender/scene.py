@@ -37,6 +37,7 @@ DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
 BOARD_NAME = "board"
 SHEET_IMAGE_NAME = "board_sheet"
+SHEET_MATERIAL_NAME = "paper_sheet"
 TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
@@ -238,7 +239,10 @@ def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.type
     image of the file is replaced.
     """
     t = texels_per_square
-    for data, name in ((bpy.data.images, SHEET_IMAGE_NAME), (bpy.data.materials, "paper_sheet")):
+    for data, name in (
+        (bpy.data.images, SHEET_IMAGE_NAME),
+        (bpy.data.materials, SHEET_MATERIAL_NAME),
+    ):
         if name in data:
             data.remove(data[name])
     tex, _ = sheet_texture(board, t)
@@ -250,7 +254,7 @@ def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.type
     rgba[:, :, 3] = 1.0
     image.pixels.foreach_set(rgba.ravel())
     image.pack()
-    mat = paper_material("paper_sheet", board.white_albedo, board)
+    mat = paper_material(SHEET_MATERIAL_NAME, board.white_albedo, board)
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     coord = nodes.new("ShaderNodeTexCoord")
     mapping = nodes.new("ShaderNodeMapping")  # u = (x + hx) / 2hx, v = (y + hy) / 2hy

@@ -304,7 +304,7 @@ def _completed_frames(
         except yaml.YAMLError:
             raise InputError(f"{record_path}: malformed render record") from None
         same = all(old.get(k) == record[k] for k in ("quality", "cycles_seed")) and (
-            _with_defaults(old.get("preset")) == _with_defaults(record["preset"])
+            _with_defaults(old.get("preset")) == record["preset"]  # record: every key
         )
         has_frames = any(f.png.exists() for f in frames)
         if not same and has_frames:
