@@ -94,10 +94,11 @@ def _bsdf_material(
 
 
 def paper_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
-    """Matte printed paper of linear albedo ``albedo`` (a weak, rough specular layer)."""
+    """Matte printed paper of linear albedo ``albedo`` (a rough specular layer of
+    ``board.specular_level``)."""
     mat, bsdf = _bsdf_material(name, board.roughness)
     bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
-    bsdf.inputs["Specular IOR Level"].default_value = 0.25
+    bsdf.inputs["Specular IOR Level"].default_value = board.specular_level
     return mat
 
 

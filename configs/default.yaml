@@ -111,6 +111,7 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   margin_m: 0.1
   thickness_m: 0.001
   roughness: 0.85             # matte printed paper
+  specular_level: 0.25        # its weak gloss (0: Lambertian)
   black_albedo: 0.03
   white_albedo: 0.8
 

@@ -29,9 +29,11 @@ camera:
   distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]
 imaging: {enabled: false}
 vision: {latency_ms: 0.0}
-# the paper's game engine lit its scene with a sky light: the uniform sky of the same
-# irradiance, whose light on the board the one sample of `paper` gets without noise
+# the paper's game engine (Panda3D) drew the board as a texture lit evenly: the uniform sky of
+# the same irradiance and a Lambertian print, whose light the one sample of `paper` gets without
+# the noise of sampling a gloss (docs/rendering.md "One sample, as a game engine draws")
 world: {sky_model: uniform}
+board: {specular_level: 0.0}
 render:                       # no exposure time at fast and paper (high: the former 4 ms)
   presets:
     fast: {motion_blur: false, shutter_s: 0.0}

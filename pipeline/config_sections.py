@@ -299,6 +299,9 @@ class BoardConfig:
     margin_m: float = field(metadata=NONNEG)  # white paper border around the squares
     thickness_m: float = field(metadata=NONNEG)
     roughness: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the print's gloss: Principled BSDF "Specular IOR Level" (0.5: a dielectric's own 4 %
+    # Fresnel reflectance, 0: Lambertian, as an unlit game-engine texture)
+    specular_level: float = field(metadata={"min": 0.0, "max": 1.0})
     black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
     white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
 

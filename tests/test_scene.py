@@ -78,6 +78,8 @@ def test_board_colours_form_the_chessboard(world) -> None:
         bsdf = world.objects[BOARD_NAME].data.materials[name].node_tree.nodes["Principled BSDF"]
         assert tuple(bsdf.inputs["Base Color"].default_value)[:3] == pytest.approx((albedo,) * 3)
         assert bsdf.inputs["Roughness"].default_value == pytest.approx(board.roughness)
+        specular = bsdf.inputs["Specular IOR Level"].default_value
+        assert specular == pytest.approx(board.specular_level)
 
 
 def test_ground_lights_and_no_external_assets(world) -> None:

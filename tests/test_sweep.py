@@ -118,3 +118,12 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     monkeypatch.setattr(S, "launch_renderer", no_render)
     rows = list(csv.DictReader(S.run_sweep(write(tmp_path, grown), out, progress=False).open()))
     assert rows[-1]["setting"] == "ISO 800" and rows[-1]["render_key"] == rows[0]["render_key"]
+
+
+@pytest.mark.parametrize("path", sorted(Path("configs").glob("sweep*.yaml")), ids=lambda p: p.stem)
+def test_every_committed_sweep_file_resolves(path: Path) -> None:
+    """Each sweep file in configs/ names keys the config has, and settings of distinct names
+    and configs (a key renamed or removed breaks a file no run would otherwise try)."""
+    jobs = S.resolve_jobs(S.load_spec(path), path.name)
+    assert jobs and len({j.name for j in jobs}) == len(jobs)
+    assert len({(j.config_hash, j.setting.renderer, j.seed) for j in jobs}) == len(jobs)
