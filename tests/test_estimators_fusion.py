@@ -245,6 +245,37 @@ def test_pnp_covariance_matches_monte_carlo_pnp(cfg):
     assert sample[0, 4] / np.sqrt(sample[0, 0] * sample[4, 4]) == pytest.approx(corr, abs=0.03)
 
 
+def test_vision_pose_nees_checks_the_covariance_the_ekf_is_given(cfg, hover_run):
+    """Poses drawn from the PnP covariance the ekf takes score a NEES of 6 for 6 dof (the
+    error in the ekf's body-frame convention: yawed 1 rad, a world-frame attitude error would
+    misread the x / pitch coupling); the same poses under twice the pixel σ score 6 / 4."""
+    from pipeline.estimators.runner import vision_accuracy, vision_covariances
+
+    _, gt, _, frame_t = hover_run
+    gt = dataclasses.replace(
+        gt, q_WB=np.tile(quat_from_rotvec([0.05, -0.03, 1.0]), (len(gt.p_W), 1))
+    )
+    k = np.searchsorted(gt.timestamps_ns, frame_t)
+    F = len(frame_t)
+    truth = VisionPoses(frame_t, np.ones(F, bool), ("ok",) * F, np.full(F, np.nan),
+                        np.full(F, np.nan), np.full(F, 35), np.full(F, 0.05), gt.p_W[k],
+                        gt.q_WB[k])  # fmt: skip
+    size = (640, 360)
+    P = vision_covariances(cfg, truth, size)
+    rng = np.random.default_rng(3)
+    d = np.array([rng.multivariate_normal(np.zeros(6), P[j]) for j in range(F)])
+    q = np.array([quat_mul(qt, quat_from_rotvec(dth)) for qt, dth in zip(gt.q_WB[k], d[:, 3:])])
+    poses = dataclasses.replace(truth, p_WB=gt.p_W[k] + d[:, :3], q_WB=q)
+    cov = vision_covariances(cfg, poses, size)
+    nees_pose = vision_accuracy(poses, gt, cov)["nees_pose"]  # type: ignore[index]
+    assert nees_pose["dof"] == 6 and abs(nees_pose["mean"] - 6.0) < 4 * np.sqrt(12 / F)
+    wide = vision_covariances(cfg, dataclasses.replace(poses, reproj_rms_px=np.full(F, 0.1)), size)
+    assert vision_accuracy(poses, gt, wide)["nees_pose"]["mean"] == pytest.approx(  # type: ignore[index]
+        nees_pose["mean"] / 4, rel=1e-3
+    )
+    assert "nees_pose" not in vision_accuracy(poses, gt)  # type: ignore[operator]
+
+
 @pytest.mark.parametrize("lag", [3, 13])  # 30 ms, and longer than the 100 ms frame interval
 def test_delayed_vision_gives_the_undelayed_estimate_once_the_buffer_catches_up(
     cfg, hover_run, lag

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, TypeVar
 
 import numpy as np
@@ -274,11 +274,19 @@ def vision_stats(v: VisionPoseInput) -> dict[str, Any]:
     }
 
 
-def vision_accuracy(poses: VisionPoses, gt: GroundTruth) -> dict[str, Any] | None:
+def vision_accuracy(
+    poses: VisionPoses,
+    gt: GroundTruth,
+    covariances: FloatArray | None = None,
+    confidence: float = 0.95,
+) -> dict[str, Any] | None:
     """Error of the found vision poses against the truth at their timestamps.
 
     Position per-axis std and RMS norm [m], attitude angle RMS [rad] (body-frame rotation
-    vector per-axis std too): what the EKF's ``vision_*_std`` should be.
+    vector per-axis std too): what the EKF's ``vision_*_std`` should be. With the per-frame
+    covariances (F, 6, 6) the ekf is given (:func:`vision_covariances`), also ``nees_pose``:
+    the poses' own NEES (6 dof; error ``(δp, δθ)`` as the ekf's, ``q = q_true ⊗ Exp(δθ)``),
+    which checks that covariance before any filtering.
     """
     f = np.flatnonzero(poses.found)
     if len(f) == 0:
@@ -291,7 +299,7 @@ def vision_accuracy(poses: VisionPoses, gt: GroundTruth) -> dict[str, Any] | Non
         return None
     dp = poses.p_WB[f] - gt.p_W[k]
     dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), poses.q_WB[f]))
-    return {
+    out: dict[str, Any] = {
         "n": int(len(f)),
         "position_rms_m": float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
         "position_std_xyz_m": [float(v) for v in np.std(dp, axis=0)],
@@ -299,3 +307,7 @@ def vision_accuracy(poses: VisionPoses, gt: GroundTruth) -> dict[str, Any] | Non
         "attitude_rms_rad": float(np.sqrt(np.mean(np.sum(dth**2, axis=1)))),
         "attitude_std_xyz_rad": [float(v) for v in np.std(dth, axis=0)],
     }
+    if covariances is not None:
+        values = M.nees(np.hstack([dp, dth]), np.asarray(covariances)[f])
+        out["nees_pose"] = asdict(M.nees_summary(values, 6, confidence))
+    return out

@@ -44,8 +44,10 @@ def render_report(res: Evaluation, doc: dict[str, Any], plot_files: Sequence[str
             f"{1e3 * acc['position_rms_m']:.2f} mm (std x/y/z "
             f"{', '.join(f'{1e3 * v:.2f}' for v in sp)} mm), attitude RMS "
             f"{1e3 * acc['attitude_rms_rad']:.2f} mrad "
-            f"(std {', '.join(f'{1e3 * v:.2f}' for v in sa)} mrad)."
-        )
+            f"(std {', '.join(f'{1e3 * v:.2f}' for v in sa)} mrad)"
+            + (f"; NEES of the covariance the ekf is given {acc['nees_pose']['mean']:.2f} "
+               f"(6 dof)." if "nees_pose" in acc else ".")
+        )  # fmt: skip
     for note in res.notes:
         lines.append(f"- {note}")
     if res.conditions:

@@ -45,6 +45,7 @@ from pipeline.estimators.runner import (
     run_estimators,
     timing_table,
     vision_accuracy,
+    vision_covariances,
 )
 from pipeline.estimators.vision_input import synthesize_vision_poses
 from pipeline.files.atomic import write_text_atomic
@@ -173,10 +174,15 @@ def evaluate(
     size = frame_size(paths) if vis.source == "poses.csv" else None
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, size)
     seed = run_info.get("seed")
+    accuracy = None
+    if vis.poses is not None:
+        pnp = size is not None and cfg.estimators.ekf.vision_covariance == "pnp"
+        cov = vision_covariances(cfg, vis.poses, size) if pnp and size else None
+        conf = cfg.estimators.evaluation.nees_confidence
+        accuracy = vision_accuracy(vis.poses, gt, cov, conf)
     ev = Evaluation(
         name or paths.root.name, traj, None if seed is None else int(seed), vis, methods,
-        timing_table(methods, vis.poses), tuple(notes),
-        None if vis.poses is None else vision_accuracy(vis.poses, gt), cfg.conditions(),
+        timing_table(methods, vis.poses), tuple(notes), accuracy, cfg.conditions(),
     )  # fmt: skip
     # --- writing: estimates, synthetic poses, plots (one swap), metrics.json, report.md last
     est_dir = paths.root / "estimates"
