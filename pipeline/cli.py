@@ -2,7 +2,9 @@
 
 Each stage module (:data:`pipeline.stages.STAGES`) defines ``add_arguments(parser)`` and
 ``run_cli(args) -> int``. Exit codes: 0 success, 2 a user error (one line on stderr, nothing
-written), 1 an internal failure, 130 interrupted.
+written), 1 an internal failure, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM: raised as
+:class:`Terminated` in the main thread, so that a stage's cleanup runs as for Ctrl-C: its
+renderer subprocess is killed with it, temporaries are removed; rerunning resumes).
 """
 
 from __future__ import annotations
@@ -10,7 +12,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
@@ -26,12 +30,25 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} -h)\n")
 
 
+class Terminated(BaseException):
+    """The process got SIGTERM (a scheduler, ``kill PID``): unwinds like ``KeyboardInterrupt``."""
+
+
+def _raise_terminated(signum: int, frame: object) -> NoReturn:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse ``STAGE [options]`` and run that stage; only the chosen stage's module is imported."""
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
     try:
         return _main(sys.argv[1:] if argv is None else list(argv))
     except SystemExit as e:  # argparse: -h (0) or a usage error (2, already reported)
         return e.code if isinstance(e.code, int) else 2
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _main(argv: list[str]) -> int:
@@ -76,3 +93,6 @@ def run_user_errors(work: Callable[[], int], error_file: Path | None = None) -> 
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return 143

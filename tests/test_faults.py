@@ -164,6 +164,30 @@ def test_killed_render_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     assert kill_and_resume(tmp_path, "render", cmd, "run", 6, _simulated) >= 4
 
 
+def test_sigterm_to_the_stage_alone_stops_its_renderer_too(tmp_path: Path) -> None:
+    """``kill PID`` of a rendering stage (not its group, as a scheduler or ``pkill`` does) ends
+    its Blender child as well (exit 143, one line), and the rerun completes the run."""
+    _simulated(tmp_path, duration=6.0)
+    cmd = [*PY, "render", "--run", "run", "--quality", "test", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    frames = tmp_path / "run" / "mav0" / "cam0" / "data"
+    deadline = time.monotonic() + 300
+    while not any(frames.glob("*.png")):
+        assert proc.poll() is None and time.monotonic() < deadline, "no frame rendered"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err.strip().splitlines()[-1] == "terminated", err
+    time.sleep(1.0)
+    with pytest.raises(ProcessLookupError):  # nothing left in its session: the renderer is gone
+        os.killpg(proc.pid, 0)
+    n_before = len(list(frames.glob("*.png")))
+    assert 0 < n_before < 61
+    run_ok(cmd, tmp_path)
+    assert len(list(frames.glob("*.png"))) == 61
+
+
 def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def cmd(d: Path) -> list[str]:
         return [*PY, "evaluate", "--run", "run", "--vision", "synthetic"]
