@@ -215,7 +215,7 @@ estimators:
     vision_reference_rms_px: 0.3
     vision_reference_width_px: 1920   # the σ above hold at 1920 px; ∝ 1/width for others
     vision_covariance: pnp    # pnp: first-order PnP covariance per frame (frames only); fixed: σ
-    vision_min_pixel_std_px: 0.005   # σ_px floor: a guard, under every rendered frame's RMS
+    vision_min_pixel_std_px: 0.05    # σ_px floor: stands in for the calibration's error (docs/estimators.md)
     vision_model_position_std_m: 0.0      # extra error added to the pnp covariance (none: the
     vision_model_attitude_std_rad: 0.0    # covariance is the PnP Jacobian and the corner noise)
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
