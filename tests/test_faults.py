@@ -35,17 +35,19 @@ TIMING_FILES = {"render.csv", "poses_timing.csv", "report.md"}
 PY = [sys.executable, "-m", "pipeline"]
 
 
-def run_killed(cmd: list[str], cwd: Path, delay_s: float) -> bool:
-    """Run ``cmd``; SIGKILL its process group after ``delay_s``. True if it was killed."""
+def run_killed(cmd: list[str], cwd: Path, delay_s: float) -> float | None:
+    """Run ``cmd``; SIGKILL its process group after ``delay_s``. None if it was killed, else
+    the seconds it took to finish first."""
+    t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # fmt: skip
     try:
         proc.wait(timeout=delay_s)
-        return False
+        return time.monotonic() - t0
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-        return True
+        return None
 
 
 def run_ok(cmd: list[str], cwd: Path) -> float:
@@ -112,7 +114,12 @@ def digest(root: Path, skip: Callable[[Path], bool] = lambda p: False) -> dict[s
 def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out: str,
                     n_kills: int, prepare: Callable[[Path], None] = lambda d: None,
                     skip: Callable[[Path], bool] = lambda p: False) -> int:  # fmt: skip
-    """Reference run, then ``n_kills`` killed-and-rerun trials; returns the kills that hit."""
+    """Reference run, then killed-and-rerun trials until ``n_kills`` kills hit (at most
+    ``2 n_kills`` trials); returns the kills that hit.
+
+    The moments are fractions of the run's duration as last measured: a trial that finished
+    before its kill (the machine's load fell since the reference) sets the duration anew.
+    """
     ref = tmp / f"{name}-ref"
     ref.mkdir()
     prepare(ref)
@@ -120,11 +127,16 @@ def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out
     want = digest(ref / out, skip)
     assert want
     hits = 0
-    for k, frac in enumerate(RNG.uniform(0.1, 0.9, n_kills)):
+    for k in range(2 * n_kills):
+        if hits == n_kills:
+            break
+        frac = RNG.uniform(0.1, 0.9)
         d = tmp / f"{name}-{k}"
         d.mkdir()
         prepare(d)
-        hits += run_killed(make(d), d, frac * seconds)
+        finished_s = run_killed(make(d), d, frac * seconds)
+        hits += finished_s is None
+        seconds = seconds if finished_s is None else finished_s
         if (d / out).exists():
             check_whole(d / out)
         run_ok(make(d), d)
