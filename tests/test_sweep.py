@@ -120,7 +120,10 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     assert rows[-1]["setting"] == "ISO 800" and rows[-1]["render_key"] == rows[0]["render_key"]
 
 
-@pytest.mark.parametrize("path", sorted(Path("configs").glob("sweep*.yaml")), ids=lambda p: p.stem)
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("sweep*.yaml")), ids=lambda p: p.stem)
 def test_every_committed_sweep_file_resolves(path: Path) -> None:
     """Each sweep file in configs/ names keys the config has, and settings of distinct names
     and configs (a key renamed or removed breaks a file no run would otherwise try)."""

@@ -129,17 +129,30 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
     return out
 
 
+def ekf_vision_covariances(
+    cfg: Config, vision: VisionPoses | None, frame_size_px: tuple[int, int] | None
+) -> tuple[FloatArray | None, float]:
+    """The per-frame PnP covariances the ekf takes (``vision_covariance: pnp``, poses detected
+    in frames of ``frame_size_px``; else None) and the seconds they took (the ekf's time)."""
+    if vision is None or frame_size_px is None or cfg.estimators.ekf.vision_covariance != "pnp":
+        return None, 0.0
+    vis, size = vision, frame_size_px
+    return timed(lambda: vision_covariances(cfg, vis, size))
+
+
 def run_estimators(
     cfg: Config,
     sensor_log: SensorLog,
     gt: GroundTruth,
     vision: VisionPoses | None,
     frame_size_px: tuple[int, int] | None = None,
+    covariances: tuple[FloatArray | None, float] | None = None,
 ) -> dict[str, MethodResult]:
     """Run every applicable estimator, timed, and score it.
 
     ``frame_size_px``: (width, height) of the frames the vision poses were detected in (None for
-    synthetic poses); it sets the EKF's vision covariance (see ekf.py).
+    synthetic poses); it sets the EKF's vision covariance (see ekf.py). ``covariances``: that
+    covariance already computed (:func:`ekf_vision_covariances`), else it is computed here.
 
     Raises
     ------
@@ -162,11 +175,7 @@ def run_estimators(
         est, s = timed(lambda: run_hybrid(mems, sensor_log, vis, *x0))
         out["hybrid"] = score("hybrid", est, s, gt, cfg)
         filters.insert(0, ("ekf", True))
-    cov, cov_s = None, 0.0  # the covariances' time is the ekf's
-    pnp = cfg.estimators.ekf.vision_covariance == "pnp"
-    if vision is not None and frame_size_px is not None and pnp:
-        vis_ = vision
-        cov, cov_s = timed(lambda: vision_covariances(cfg, vis_, frame_size_px))
+    cov, cov_s = covariances or ekf_vision_covariances(cfg, vision, frame_size_px)
     width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
         model = ekf_model(cfg, use_vision, width)

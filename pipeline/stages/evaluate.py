@@ -42,10 +42,10 @@ from pipeline.estimators.common import Estimate, GroundTruth
 from pipeline.estimators.runner import (
     Evaluation,
     VisionPoseInput,
+    ekf_vision_covariances,
     run_estimators,
     timing_table,
     vision_accuracy,
-    vision_covariances,
 )
 from pipeline.estimators.vision_input import synthesize_vision_poses
 from pipeline.files.atomic import write_text_atomic
@@ -172,14 +172,11 @@ def evaluate(
             "the hybrid then take the first vision pose)"
         )
     size = frame_size(paths) if vis.source == "poses.csv" else None
-    methods = run_estimators(cfg, sensor_log, gt, vis.poses, size)
+    cov = ekf_vision_covariances(cfg, vis.poses, size)
+    methods = run_estimators(cfg, sensor_log, gt, vis.poses, size, cov)
     seed = run_info.get("seed")
-    accuracy = None
-    if vis.poses is not None:
-        pnp = size is not None and cfg.estimators.ekf.vision_covariance == "pnp"
-        cov = vision_covariances(cfg, vis.poses, size) if pnp and size else None
-        conf = cfg.estimators.evaluation.nees_confidence
-        accuracy = vision_accuracy(vis.poses, gt, cov, conf)
+    conf = cfg.estimators.evaluation.nees_confidence
+    accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt, cov[0], conf)
     ev = Evaluation(
         name or paths.root.name, traj, None if seed is None else int(seed), vis, methods,
         timing_table(methods, vis.poses), tuple(notes), accuracy, cfg.conditions(),
