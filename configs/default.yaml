@@ -139,10 +139,11 @@ render:
        texture_interpolation: Linear, board_texels_per_square: 0, max_bounces: 2,
        motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0, view_transform: Standard,
        depth: true}
-    fast:                     # a quick look (docs/rendering.md "Choosing the presets")
-      {width_px: 640, height_px: 360, samples: 16, sampling_pattern: sobol,
-       adaptive_threshold: 0.05, denoiser: none, pixel_filter: box,
-       pixel_filter_width_px: 1.0, texture_interpolation: Linear, board_texels_per_square: 0,
+    fast:                     # a quick look: one sample of the board as an image of 16 texels a
+                              # square, denoised (docs/rendering.md "Choosing the presets")
+      {width_px: 640, height_px: 360, samples: 1, sampling_pattern: sobol,
+       adaptive_threshold: 0.0, denoiser: openimagedenoise, pixel_filter: box,
+       pixel_filter_width_px: 1.0, texture_interpolation: Cubic, board_texels_per_square: 16,
        max_bounces: 3, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
        view_transform: Standard, depth: true}
     paper:                    # the paper's 1920 x 1080, drawn as a game engine draws it: one sample

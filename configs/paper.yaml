@@ -35,11 +35,11 @@ vision: {latency_ms: 0.0}
 world: {sky_model: uniform}
 board: {specular_level: 0.0}
 # `fast` draws as `paper` does at its 640 x 360: one sample, the board an image of 16 texels a
-# square (within 10 % of `high`'s settings there at 3 m and 5 m, at a twelfth of the default
-# `fast`'s time; docs/rendering.md "Choosing the presets")
+# square, and no denoiser (the one sample of this scene has no noise to remove; within 10 % of
+# `high`'s settings there at 3 m and 5 m; docs/rendering.md "Choosing the presets")
 render:                       # no exposure time at fast and paper (high: the former 4 ms)
   presets:
     fast: {motion_blur: false, shutter_s: 0.0, samples: 1, adaptive_threshold: 0.0,
-           board_texels_per_square: 16, texture_interpolation: Cubic}
+           board_texels_per_square: 16, texture_interpolation: Cubic, denoiser: none}
     paper: {motion_blur: false, shutter_s: 0.0}
     high: {motion_blur: true, shutter_s: 0.004}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -210,9 +211,14 @@ def test_learning_rate_schedule_is_log_linear_between_its_timesteps():
 
 
 @pytest.mark.slow
-def test_short_training_raises_mean_return(tmp_path):
-    """~100k timesteps (under a minute): the mean episode return goes up; resume continues."""
+def test_short_training_raises_mean_return(tmp_path, monkeypatch):
+    """~100k timesteps (under a minute): the mean episode return goes up; resume continues;
+    nothing is left in the system temp directory (SB3's default logger makes a folder there)."""
     from pipeline.controllers.ppo_train import read_history, train
+
+    temp = tmp_path / "system-temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
 
     small = load_config(
         overrides={
@@ -238,6 +244,7 @@ def test_short_training_raises_mean_return(tmp_path):
     more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)
     assert res2.timesteps > res.timesteps
+    assert list(temp.iterdir()) == []
 
 
 def test_export_policy_is_explicit_and_says_what_it_replaces(cfg, tmp_path, capsys):

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.vec_env import VecMonitor
@@ -402,6 +403,9 @@ def train(
         run_dir / "config.yaml", {"provenance": provenance(), "config": config_to_dict(cfg)}
     )
     cb = _TrainCallback(cfg, task, run_dir, history, wall_offset, total, progress)
+    # our own history.csv is the log: SB3's default logger would leave an empty SB3-<date>
+    # folder in the system temp directory on every learn()
+    model.set_logger(Logger(folder=None, output_formats=[]))
     if done < total:
         model.learn(total_timesteps=total - done, callback=cb, reset_num_timesteps=not resume)
     if not cb.met:  # budget spent without an early stop: validate the final policy too
