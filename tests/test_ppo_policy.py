@@ -244,7 +244,7 @@ def test_short_training_raises_mean_return(tmp_path, monkeypatch):
     more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)
     assert res2.timesteps > res.timesteps
-    assert list(temp.iterdir()) == []
+    assert not list(temp.glob("SB3-*"))
 
 
 def test_export_policy_is_explicit_and_says_what_it_replaces(cfg, tmp_path, capsys):

@@ -174,6 +174,26 @@ def test_same_seed_identical_other_seed_differs(two_frame_run: Path, tmp_path: P
 
 
 @pytest.mark.slow
+def test_denoised_fast_identical_on_one_or_two_threads(tmp_path: Path) -> None:
+    """``fast``'s drawing (one sample of the board image, OpenImageDenoise) at a quarter of its
+    size gives the same bytes on 1 and 2 threads: the denoiser keeps the seed's determinism."""
+    from blender.render import render_run
+
+    base = load_config()
+    fast = dataclasses.replace(base.preset("fast"), width_px=160, height_px=90)
+    assert fast.denoiser == "openimagedenoise" and fast.samples == 1
+    cfg = dataclasses.replace(
+        base, render=dataclasses.replace(base.render, presets={**base.render.presets, "fast": fast})
+    )
+    pngs = []
+    for threads in (1, 2):
+        run = pose_run(tmp_path / f"t{threads}", cfg, [looking_at_board(cfg, (10, -5, 0), 1.8)])
+        render_run(run, "fast", threads=threads, progress=False)
+        pngs.append((run / "mav0/cam0/data/0.png").read_bytes())
+    assert pngs[0] == pngs[1]
+
+
+@pytest.mark.slow
 def test_killed_render_resumes_to_identical_output(two_frame_run: Path, tmp_path: Path) -> None:
     """SIGKILL a real render mid-run; the rerun completes it and matches an uninterrupted one."""
     cfg = load_config()
