@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from pipeline.cli import main as cli_main
+from pipeline.config import CONFIG_DIR
 from pipeline.stages import sweep as S
 
 TINY = {
@@ -120,10 +121,7 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     assert rows[-1]["setting"] == "ISO 800" and rows[-1]["render_key"] == rows[0]["render_key"]
 
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-
-@pytest.mark.parametrize("path", sorted(CONFIGS.glob("sweep*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("sweep*.yaml")), ids=lambda p: p.stem)
 def test_every_committed_sweep_file_resolves(path: Path) -> None:
     """Each sweep file in configs/ names keys the config has, and settings of distinct names
     and configs (a key renamed or removed breaks a file no run would otherwise try)."""
