@@ -37,7 +37,8 @@ from pipeline.geometry import (
     transform,
 )
 from pipeline.vision import synthetic as syn
-from pipeline.vision.detect import Prior, canonical_chirality, detect_board
+from pipeline.vision.detect import Prior, detect_board
+from pipeline.vision.grid import canonical_chirality
 from pipeline.vision.pnp import METHODS, solve_board_pose
 
 W, H = 1920, 1080

@@ -10,7 +10,8 @@ import pytest
 from pipeline.camera import board_corners_W, intrinsics
 from pipeline.imaging import srgb_encode
 from pipeline.vision.corner_error import pattern_scale, project_corners
-from pipeline.vision.detect import detect_board, refine_corners
+from pipeline.vision.detect import detect_board
+from pipeline.vision.grid import refine_corners
 from pipeline.vision.ideal import SUPPORT, filter_weights, ideal_frame, lattice
 from pipeline.vision.synthetic import look_at_T_W_C
 

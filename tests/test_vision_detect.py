@@ -12,7 +12,8 @@ from pipeline.camera import board_corners_W, intrinsics, project
 from pipeline.config import Config
 from pipeline.geometry import transform
 from pipeline.vision import synthetic as syn
-from pipeline.vision.detect import Prior, assemble_grid, canonical_chirality, detect_board
+from pipeline.vision.detect import Prior, detect_board
+from pipeline.vision.grid import assemble_grid, canonical_chirality
 
 W, H = 640, 360
 
