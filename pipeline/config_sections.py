@@ -386,7 +386,8 @@ class ConventionalConfig:
 
 @dataclass(frozen=True)
 class EkfConfig:
-    """Our error-state EKF (``ekf``; ``gps_ekf`` without vision): pipeline/estimators/ekf.py.
+    """Our error-state EKF (``ekf``; ``gps_ekf`` without vision): pipeline/estimators/ekf.py
+    (these keys become its constants in pipeline/estimators/ekf_model.py).
 
     IMU, magnetometer and GPS noise come from the run's ``sensors`` section (the datasheet);
     these keys cover what a datasheet does not say.

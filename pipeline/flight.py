@@ -36,15 +36,9 @@ from pipeline.config import Config
 from pipeline.controllers import make_controller
 from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_B, step
 from pipeline.errors import UserError
-from pipeline.estimators.ekf import (
-    N_ERR,
-    Ekf,
-    NominalState,
-    StepMeasurements,
-    UpdateCounts,
-    ekf_model,
-    steady_state_covariance,
-)
+from pipeline.estimators.ekf import Ekf, StepMeasurements, UpdateCounts, steady_state_covariance
+from pipeline.estimators.ekf_model import ekf_model
+from pipeline.estimators.ekf_state import N_ERR, NominalState
 from pipeline.geometry import (
     FloatArray,
     quat_from_rotvec,

@@ -11,7 +11,9 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import SensorLog
 from pipeline.estimators.conventional import MemsState, mems_model, mems_step, run_conventional
-from pipeline.estimators.ekf import attitude_residual, ekf_model, run_ekf
+from pipeline.estimators.ekf import run_ekf
+from pipeline.estimators.ekf_model import ekf_model
+from pipeline.estimators.ekf_state import attitude_residual
 from pipeline.estimators.hybrid import frame_steps, run_hybrid
 from pipeline.estimators.vision_input import VisionPoses, synthesize_vision_poses
 from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth

@@ -22,7 +22,9 @@ from pipeline.config import (
 )
 from pipeline.configio import deep_merge, load_yaml
 from pipeline.dynamics import make_vehicle
-from pipeline.estimators.ekf import NominalState, ekf_model, run_ekf
+from pipeline.estimators.ekf import run_ekf
+from pipeline.estimators.ekf_model import ekf_model
+from pipeline.estimators.ekf_state import NominalState
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import ONBOARD_HEADER, TRUTH_HEADER, RunPaths, read_csv
 from pipeline.files.sensorlog import read_sensor_log

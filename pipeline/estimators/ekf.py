@@ -3,6 +3,13 @@
 ``ekf`` uses vision poses (and GPS and magnetometer when configured); ``gps_ekf`` is the same
 filter without vision — what an autopilot does without a landmark.
 
+This module holds the filter: its initialisation, its measurement models and one step
+(:class:`Ekf`), the run over a log with the vision latency (:func:`run_ekf`) and the onboard
+filter's steady-state start (:func:`steady_state_covariance`). The constants and the
+covariances they set (``Q_d``, P0's bias blocks, the fixed vision covariance) are in
+:mod:`pipeline.estimators.ekf_model`; the state, the propagation with its Jacobian and the gated
+Joseph update in :mod:`pipeline.estimators.ekf_state`.
+
 State
 -----
 Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG])`` and
@@ -68,115 +75,23 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import chi2
 
-from pipeline.config import Config, NoiseConfig
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.estimators.conventional import triad
+from pipeline.estimators.ekf_model import EkfModel, bias_std, fixed_vision_covariance, process_noise
+from pipeline.estimators.ekf_state import (
+    BM,
+    N_ERR,
+    P_,
+    TH,
+    V_,
+    NominalState,
+    attitude_residual,
+    propagate,
+    update,
+)
 from pipeline.estimators.hybrid import frame_steps
 from pipeline.estimators.vision_input import VisionPoses
-from pipeline.geometry import (
-    FloatArray,
-    quat_conj,
-    quat_from_rotvec,
-    quat_mul,
-    quat_normalize,
-    quat_to_rotmat,
-    quat_to_rotvec,
-    rotmat_to_quat,
-    skew,
-)
-
-N_ERR = 18
-P_, V_, TH, BG, BA, BM = (slice(3 * i, 3 * i + 3) for i in range(6))
-
-
-@dataclass(frozen=True)
-class EkfModel:
-    """Constants of the filter (noise stds per sample unless the name says density)."""
-
-    dt_s: float
-    gravity_m_s2: float
-    mag_field_W_mG: FloatArray  # (3,)
-    gyro_std: float  # [rad/s] per sample
-    accel_std: float  # [m/s²] per sample
-    mag_std: float  # [mG] per sample
-    gyro_bias_rw: float  # [rad/s/√s]
-    accel_bias_rw: float  # [m/s²/√s]
-    mag_bias_rw: float  # [mG/√s]
-    gyro_bias0_std: float  # [rad/s]
-    accel_bias0_std: float  # [m/s²]
-    mag_bias0_std: float  # [mG]
-    gps_position_std_m: float
-    gps_velocity_std_m_s: float
-    vision_position_std_m: float
-    vision_attitude_std_rad: float
-    vision_reference_rms_px: float
-    gate_probability: float  # 1.0 disables the gate
-    initialisation: str  # "truth" or "sensors"
-    triad_attitude_std_rad: float  # P0 attitude std of a TRIAD start [rad]
-    use_vision: bool
-    use_gps: bool
-    use_magnetometer: bool
-    truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
-    vision_latency_steps: int = 0  # a pose stamped k reaches the filter at step k + this
-
-
-def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) -> EkfModel:
-    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``).
-
-    ``frame_width_px``: width of the frames the vision poses came from (None: poses not from
-    frames, e.g. synthetic ones, whose σ are given in metres and radians).
-    """
-    s = cfg.sensors
-    e = cfg.estimators.ekf
-    dt = cfg.sim.dt_s
-    k = e.process_noise_scale
-    w = 1.0 if frame_width_px is None else e.vision_reference_width_px / frame_width_px
-
-    def rw(beta: float) -> float:  # random-walk density [unit/√s]
-        return beta if s.bias_model == "random_walk" else beta / np.sqrt(dt)
-
-    def b0(n: NoiseConfig) -> float:  # uniform ±frac σ (std frac σ / √3) plus the turn-on σ
-        uniform = n.initial_bias_max_frac * n.noise_std / np.sqrt(3.0)
-        return float(np.hypot(uniform, n.turn_on_bias_std)) + 1e-9
-
-    return EkfModel(
-        dt_s=dt,
-        gravity_m_s2=cfg.vehicle.gravity_m_s2,
-        mag_field_W_mG=np.asarray(s.mag_field_W_mG, float),
-        gyro_std=k * s.gyro.noise_std,
-        accel_std=k * s.accel.noise_std,
-        mag_std=s.mag.noise_std,
-        gyro_bias_rw=k * rw(s.gyro.bias_drift),
-        accel_bias_rw=k * rw(s.accel.bias_drift),
-        mag_bias_rw=rw(s.mag.bias_drift),
-        gyro_bias0_std=b0(s.gyro),
-        accel_bias0_std=b0(s.accel),
-        mag_bias0_std=b0(s.mag),
-        gps_position_std_m=s.gps.position_std_m,
-        gps_velocity_std_m_s=s.gps.velocity_std_m_s,
-        vision_position_std_m=w * e.vision_position_std_m,
-        vision_attitude_std_rad=w * e.vision_attitude_std_rad,
-        vision_reference_rms_px=e.vision_reference_rms_px,
-        gate_probability=e.gate_probability,
-        initialisation=e.initialisation,
-        triad_attitude_std_rad=e.triad_attitude_std_rad,
-        use_vision=use_vision,
-        use_gps=e.use_gps or not use_vision,
-        use_magnetometer=e.use_magnetometer,
-        vision_latency_steps=int(round(cfg.vision.latency_ms * 1e-3 / dt)),
-    )
-
-
-@dataclass(frozen=True)
-class NominalState:
-    """The filter's nominal state at one step."""
-
-    p_W: FloatArray  # (3,) [m]
-    v_W: FloatArray  # (3,) [m/s]
-    q_WB: FloatArray  # (4,) wxyz
-    b_g: FloatArray  # (3,) gyro bias [rad/s]
-    b_a: FloatArray  # (3,) accelerometer bias [m/s²]
-    b_m: FloatArray  # (3,) magnetometer bias [mG]
+from pipeline.geometry import FloatArray, quat_normalize, quat_to_rotmat, rotmat_to_quat, skew
 
 
 @dataclass(frozen=True)
@@ -193,131 +108,6 @@ class EkfResult:
     n_gps_used: int
     n_gps_rejected: int
     n_mag_rejected: int
-
-
-_DIAG = np.diag_indices(N_ERR)
-
-
-def process_noise(model: EkfModel) -> FloatArray:
-    """Diagonal of the discrete process noise ``Q_d`` per step (see the module docstring)."""
-    dt = model.dt_s
-    return np.concatenate(
-        [
-            np.zeros(3),
-            np.full(3, (model.accel_std * dt) ** 2),
-            np.full(3, (model.gyro_std * dt) ** 2),
-            np.full(3, model.gyro_bias_rw**2 * dt),
-            np.full(3, model.accel_bias_rw**2 * dt),
-            np.full(3, model.mag_bias_rw**2 * dt),
-        ]
-    )
-
-
-def propagate(
-    model: EkfModel,
-    x: NominalState,
-    P: FloatArray,
-    gyro_B: FloatArray,
-    accel_B: FloatArray,
-    q_diag: FloatArray,
-) -> tuple[NominalState, FloatArray]:
-    """One IMU step: nominal state and covariance from step k-1 to k.
-
-    Parameters
-    ----------
-    gyro_B, accel_B : (3,)
-        The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
-        force [m/s²] (the sample stamped k-1), biases not yet removed.
-    q_diag : (18,)
-        ``process_noise(model)``.
-    """
-    dt = model.dt_s
-    w = gyro_B - x.b_g
-    a = accel_B - x.b_a
-    q = quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(w * dt)))
-    R = quat_to_rotmat(x.q_WB)
-    # R at mid-step, R Exp(ω Δt/2) ≈ R (I + [ω Δt/2]×): the dropped term is O(|ω Δt|²/8) ≤ 1e-5.
-    a_W = R @ (a + 0.5 * dt * (skew(w) @ a))
-    a_W[2] -= model.gravity_m_s2
-    p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
-    v = x.v_W + a_W * dt
-    F = np.zeros((N_ERR, N_ERR))
-    F[P_, V_] = np.eye(3)
-    F[V_, TH] = -R @ skew(a)
-    F[V_, BA] = -R
-    F[TH, TH] = -skew(w)
-    F[TH, BG] = -np.eye(3)
-    Fdt = F * dt
-    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
-    P_new = Phi @ P @ Phi.T
-    P_new[_DIAG] += q_diag
-    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m), P_new
-
-
-def inv3(S: FloatArray) -> FloatArray:
-    """Inverse of a 3x3 matrix by the adjugate (cheaper than LAPACK at 100 Hz)."""
-    (a, b, c), (d, e, f), (g, h, i) = S.tolist()
-    adj = np.array(
-        [
-            [e * i - f * h, c * h - b * i, b * f - c * e],
-            [f * g - d * i, a * i - c * g, c * d - a * f],
-            [d * h - e * g, b * g - a * h, a * e - b * d],
-        ]
-    )
-    return adj / (a * adj[0, 0] + b * adj[1, 0] + c * adj[2, 0])
-
-
-def update(
-    x: NominalState,
-    P: FloatArray,
-    residual: FloatArray,
-    H: FloatArray,
-    R_meas: FloatArray,
-    gate_chi2: float,
-) -> tuple[NominalState, FloatArray, bool]:
-    """One EKF update with Mahalanobis gating, injection and reset.
-
-    Parameters
-    ----------
-    residual : (m,)
-        ``z - h(x)`` (the attitude part as a body-frame rotation vector).
-    H : (m, 18)
-        Jacobian of ``h`` with respect to the error state.
-    R_meas : (m, m)
-        Measurement covariance.
-    gate_chi2 : float
-        Reject when ``rᵀ S⁻¹ r`` exceeds this (``inf`` disables the gate).
-
-    Returns
-    -------
-    x, P, accepted
-    """
-    PHt = P @ H.T
-    S = H @ PHt + R_meas
-    S_inv = inv3(S) if S.shape == (3, 3) else np.linalg.inv(S)
-    if float(residual @ S_inv @ residual) > gate_chi2:
-        return x, P, False
-    K = PHt @ S_inv
-    dx = K @ residual
-    IKH = np.eye(N_ERR) - K @ H
-    P = IKH @ P @ IKH.T + K @ R_meas @ K.T
-    x = NominalState(
-        x.p_W + dx[P_],
-        x.v_W + dx[V_],
-        quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(dx[TH]))),
-        x.b_g + dx[BG],
-        x.b_a + dx[BA],
-        x.b_m + dx[BM],
-    )
-    G = np.eye(N_ERR)
-    G[TH, TH] -= 0.5 * skew(dx[TH])
-    P = G @ P @ G.T
-    return x, 0.5 * (P + P.T), True
-
-
-def attitude_residual(q_WB: FloatArray, q_meas_WB: FloatArray) -> FloatArray:
-    """Body-frame rotation vector ``Log(q⁻¹ ⊗ q_meas)`` [rad] (the attitude error convention)."""
-    return quat_to_rotvec(quat_mul(quat_conj(q_WB), q_meas_WB))
 
 
 def initial_state(
@@ -350,11 +140,6 @@ def initial_state(
     sd = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th), bias_std(model)])
     x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy())
     return x, np.diag(sd**2)
-
-
-def bias_std(model: EkfModel) -> FloatArray:
-    """(9,) initial std of the gyro, accelerometer and magnetometer biases (P0's bias blocks)."""
-    return np.repeat([model.gyro_bias0_std, model.accel_bias0_std, model.mag_bias0_std], 3)
 
 
 def _gate(model: EkfModel, dof: int) -> float:
@@ -487,16 +272,6 @@ def _step_delayed(
         xs, Ps = ekf.predict_and_aid(xs, Ps, zi, None)
         history[i] = (ki, xs, Ps, zi)  # later arrivals replay from the corrected states
     return xs, Ps
-
-
-def fixed_vision_covariance(model: EkfModel, reproj_rms_px: float) -> FloatArray:
-    """Per-axis vision covariance (6, 6) of ``vision_covariance: fixed`` (module docstring)."""
-    rms = float(reproj_rms_px)
-    scale = max(1.0, rms / model.vision_reference_rms_px) if np.isfinite(rms) else 1.0
-    return np.diag(
-        [(model.vision_position_std_m * scale) ** 2] * 3
-        + [(model.vision_attitude_std_rad * scale) ** 2] * 3
-    )
 
 
 def run_ekf(

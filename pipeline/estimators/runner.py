@@ -20,7 +20,8 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
 from pipeline.estimators.conventional import cold_start, mems_model, run_conventional
-from pipeline.estimators.ekf import EkfResult, ekf_model, run_ekf
+from pipeline.estimators.ekf import EkfResult, run_ekf
+from pipeline.estimators.ekf_model import ekf_model
 from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.vision_input import pnp_pose_covariance
 from pipeline.geometry import FloatArray, quat_conj, quat_mul, quat_to_rotvec
@@ -151,7 +152,7 @@ def run_estimators(
     """Run every applicable estimator, timed, and score it.
 
     ``frame_size_px``: (width, height) of the frames the vision poses were detected in (None for
-    synthetic poses); it sets the EKF's vision covariance (see ekf.py). ``covariances``: that
+    synthetic poses); it sets the EKF's vision covariance (:func:`ekf_model`). ``covariances``: that
     covariance already computed (:func:`ekf_vision_covariances`), else it is computed here.
 
     Raises

@@ -1,0 +1,156 @@
+"""The error-state model of our EKF (:mod:`pipeline.estimators.ekf`): state, propagation, update.
+
+:class:`NominalState` is the nominal state ``(p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s],
+b_a [m/s²], b_m [mG])``; the error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m)`` has
+``N_ERR`` = 18 components in the slices ``P_, V_, TH, BG, BA, BM``, the attitude error in the
+body frame, ``q_true = q ⊗ Exp(δθ)``. :func:`propagate` advances state and covariance by one
+IMU step (the error dynamics' Jacobian F, ``Φ = I + F Δt + ½ (F Δt)²``,
+``P = Φ P Φᵀ + Q_d``); :func:`update` applies one measurement given its residual, its Jacobian
+H and its covariance (χ² gate, Joseph form, injection and reset);
+:func:`attitude_residual` is the attitude error convention. The equations are in the
+docstring of :mod:`pipeline.estimators.ekf`, where :class:`~pipeline.estimators.ekf.Ekf`
+builds the measurement models (H and R of vision, GPS and magnetometer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.estimators.ekf_model import EkfModel
+from pipeline.geometry import (
+    FloatArray,
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    quat_to_rotmat,
+    quat_to_rotvec,
+    skew,
+)
+
+N_ERR = 18
+P_, V_, TH, BG, BA, BM = (slice(3 * i, 3 * i + 3) for i in range(6))
+
+
+@dataclass(frozen=True)
+class NominalState:
+    """The filter's nominal state at one step."""
+
+    p_W: FloatArray  # (3,) [m]
+    v_W: FloatArray  # (3,) [m/s]
+    q_WB: FloatArray  # (4,) wxyz
+    b_g: FloatArray  # (3,) gyro bias [rad/s]
+    b_a: FloatArray  # (3,) accelerometer bias [m/s²]
+    b_m: FloatArray  # (3,) magnetometer bias [mG]
+
+
+_DIAG = np.diag_indices(N_ERR)
+
+
+def propagate(
+    model: EkfModel,
+    x: NominalState,
+    P: FloatArray,
+    gyro_B: FloatArray,
+    accel_B: FloatArray,
+    q_diag: FloatArray,
+) -> tuple[NominalState, FloatArray]:
+    """One IMU step: nominal state and covariance from step k-1 to k.
+
+    Parameters
+    ----------
+    gyro_B, accel_B : (3,)
+        The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
+        force [m/s²] (the sample stamped k-1), biases not yet removed.
+    q_diag : (18,)
+        ``process_noise(model)``.
+    """
+    dt = model.dt_s
+    w = gyro_B - x.b_g
+    a = accel_B - x.b_a
+    q = quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(w * dt)))
+    R = quat_to_rotmat(x.q_WB)
+    # R at mid-step, R Exp(ω Δt/2) ≈ R (I + [ω Δt/2]×): the dropped term is O(|ω Δt|²/8) ≤ 1e-5.
+    a_W = R @ (a + 0.5 * dt * (skew(w) @ a))
+    a_W[2] -= model.gravity_m_s2
+    p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
+    v = x.v_W + a_W * dt
+    F = np.zeros((N_ERR, N_ERR))
+    F[P_, V_] = np.eye(3)
+    F[V_, TH] = -R @ skew(a)
+    F[V_, BA] = -R
+    F[TH, TH] = -skew(w)
+    F[TH, BG] = -np.eye(3)
+    Fdt = F * dt
+    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
+    P_new = Phi @ P @ Phi.T
+    P_new[_DIAG] += q_diag
+    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m), P_new
+
+
+def inv3(S: FloatArray) -> FloatArray:
+    """Inverse of a 3x3 matrix by the adjugate (cheaper than LAPACK at 100 Hz)."""
+    (a, b, c), (d, e, f), (g, h, i) = S.tolist()
+    adj = np.array(
+        [
+            [e * i - f * h, c * h - b * i, b * f - c * e],
+            [f * g - d * i, a * i - c * g, c * d - a * f],
+            [d * h - e * g, b * g - a * h, a * e - b * d],
+        ]
+    )
+    return adj / (a * adj[0, 0] + b * adj[1, 0] + c * adj[2, 0])
+
+
+def update(
+    x: NominalState,
+    P: FloatArray,
+    residual: FloatArray,
+    H: FloatArray,
+    R_meas: FloatArray,
+    gate_chi2: float,
+) -> tuple[NominalState, FloatArray, bool]:
+    """One EKF update with Mahalanobis gating, injection and reset.
+
+    Parameters
+    ----------
+    residual : (m,)
+        ``z - h(x)`` (the attitude part as a body-frame rotation vector).
+    H : (m, 18)
+        Jacobian of ``h`` with respect to the error state.
+    R_meas : (m, m)
+        Measurement covariance.
+    gate_chi2 : float
+        Reject when ``rᵀ S⁻¹ r`` exceeds this (``inf`` disables the gate).
+
+    Returns
+    -------
+    x, P, accepted
+    """
+    PHt = P @ H.T
+    S = H @ PHt + R_meas
+    S_inv = inv3(S) if S.shape == (3, 3) else np.linalg.inv(S)
+    if float(residual @ S_inv @ residual) > gate_chi2:
+        return x, P, False
+    K = PHt @ S_inv
+    dx = K @ residual
+    IKH = np.eye(N_ERR) - K @ H
+    P = IKH @ P @ IKH.T + K @ R_meas @ K.T
+    x = NominalState(
+        x.p_W + dx[P_],
+        x.v_W + dx[V_],
+        quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(dx[TH]))),
+        x.b_g + dx[BG],
+        x.b_a + dx[BA],
+        x.b_m + dx[BM],
+    )
+    G = np.eye(N_ERR)
+    G[TH, TH] -= 0.5 * skew(dx[TH])
+    P = G @ P @ G.T
+    return x, 0.5 * (P + P.T), True
+
+
+def attitude_residual(q_WB: FloatArray, q_meas_WB: FloatArray) -> FloatArray:
+    """Body-frame rotation vector ``Log(q⁻¹ ⊗ q_meas)`` [rad] (the attitude error convention)."""
+    return quat_to_rotvec(quat_mul(quat_conj(q_WB), q_meas_WB))
