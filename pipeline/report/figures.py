@@ -1,9 +1,12 @@
-"""The figures of one evaluated run (``RUN/plots/``), written as one directory swap."""
+"""The figures of one evaluated run (``RUN/plots/``), written as one directory swap.
+
+Every figure's title is :func:`run_title`: the run, its flight, seed and vision source, and the
+conditions it was flown and scored under.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -19,7 +22,7 @@ from pipeline.camera import (
 )
 from pipeline.config import Config
 from pipeline.estimators.common import GroundTruth
-from pipeline.estimators.runner import MethodResult, VisionPoseInput
+from pipeline.estimators.runner import Evaluation
 from pipeline.files import rundir
 from pipeline.files.atomic import atomic_dir
 from pipeline.files.rundir import RunPaths
@@ -28,41 +31,57 @@ from pipeline.geometry import FloatArray
 from pipeline.report import plots
 from pipeline.vision.poses import VisionPoses
 
+#: how each ``estimators.ekf.initialisation`` reads in a title
+STARTS = {"truth": "estimators start on the true state", "sensors": "cold start"}
 
-def write_plots(
-    paths: RunPaths, cfg: Config, gt: GroundTruth, methods: dict[str, MethodResult],
-    vision: VisionPoseInput, title: str,
-) -> list[str]:  # fmt: skip
-    """Render every figure into a temporary directory, then swap it onto ``RUN/plots``.
+
+def run_title(ev: Evaluation, duration_s: float) -> str:
+    """The title of every figure of ``ev``: the run and its conditions (two lines).
+
+    The run's name, trajectory, ``duration_s`` [s], seed and vision source; under it the wind,
+    what the controller flies on and how the estimators start (``Config.conditions()``; the
+    report lists the rest). It names no estimator: each figure labels its own curves.
+    """
+    seed = "seed ?" if ev.seed is None else f"seed {ev.seed}"
+    head = (
+        f"run {ev.run_name}: {ev.trajectory} flight, {duration_s:g} s, {seed}, "
+        f"vision: {ev.vision.source}"
+    )
+    c = ev.conditions
+    if not c:
+        return head
+    start = STARTS.get(str(c["start"]), f"start: {c['start']}")
+    return f"{head}\n{c['wind']}; controller on the {c['feedback']}; {start}"
+
+
+def write_plots(paths: RunPaths, cfg: Config, gt: GroundTruth, ev: Evaluation) -> list[str]:
+    """Render every figure of ``ev`` into a temporary directory, then swap it onto ``RUN/plots``.
 
     Returns the PNG file names written.
     """
     final = paths.root / "plots"
     with atomic_dir(final) as tmp:
-        make_plots(tmp, paths, cfg, gt, methods, vision, title)
+        make_plots(tmp, paths, cfg, gt, ev)
         names = sorted(p.name for p in tmp.glob("*.png"))
     return names
 
 
 def make_plots(
-    plot_dir: Path, paths: RunPaths, cfg: Config, gt: GroundTruth,
-    res_methods: dict[str, MethodResult],
-    vision: VisionPoseInput, title: str,
-) -> None:  # fmt: skip
-    """Write the figures into ``plot_dir`` (a fresh directory)."""
-    from pipeline.report import plots
-
+    plot_dir: Path, paths: RunPaths, cfg: Config, gt: GroundTruth, ev: Evaluation
+) -> None:
+    """Write the figures of ``ev`` into ``plot_dir`` (a fresh directory), titled by run_title."""
+    title = run_title(ev, float(gt.t_s[-1] - gt.t_s[0]) if len(gt.t_s) else 0.0)
     ests: dict[str, FloatArray] = {}
-    for name, r in res_methods.items():
-        m = r.metrics
-        idx = M.match_timestamps(gt.timestamps_ns, r.estimate.timestamps_ns, name)
-        if m.n_matched == len(gt.timestamps_ns):
-            ests[name] = r.estimate.p_W[idx.est_index]
+    for method, r in ev.methods.items():
+        idx = M.match_timestamps(gt.timestamps_ns, r.estimate.timestamps_ns, method)
+        if r.metrics.n_matched == len(gt.timestamps_ns):
+            ests[method] = r.estimate.p_W[idx.est_index]
     plots.plot_axis_errors(plot_dir / "position_error_xyz.png", gt.t_s, gt.p_W, ests, title)
     plots.plot_top_view(plot_dir / "top_view.png", gt.p_W, ests, board_outline_W(cfg.board), title)
-    if vision.poses is not None and rundir.frames_present(paths):
+    poses = ev.vision.poses
+    if poses is not None and rundir.frames_present(paths):
         sheet = contact_frames(
-            paths, cfg, gt, vision.poses, cfg.estimators.evaluation.contact_sheet_frames
+            paths, cfg, gt, poses, cfg.estimators.evaluation.contact_sheet_frames
         )
         if sheet:
             plots.contact_sheet(plot_dir / "contact_sheet.png", sheet, title)
@@ -70,7 +89,7 @@ def make_plots(
 
 def contact_frames(
     paths: RunPaths, cfg: Config, gt: GroundTruth, poses: VisionPoses, n: int
-) -> list[Any]:
+) -> list[plots.SheetFrame]:
     """Tiles of the contact sheet: ``n`` frames spread over the run, found ones first."""
     order = np.concatenate([np.flatnonzero(poses.found), np.flatnonzero(~poses.found)])
     pick = (
@@ -81,7 +100,7 @@ def contact_frames(
     corners_W = board_corners_W(cfg.board)
     T_BC = T_B_C(cfg.camera)
     detected = read_corners(corners_path(paths))
-    tiles = []
+    tiles: list[plots.SheetFrame] = []
     for j in pick:
         t = int(poses.timestamps_ns[j])
         img = cv2.imread(str(paths.frame(t)), cv2.IMREAD_COLOR)
@@ -91,10 +110,11 @@ def contact_frames(
         K = intrinsics(cfg.camera, w, h).K
         k = int(np.searchsorted(gt.timestamps_ns, t))
         uv_true = project(K, camera_pose(gt.p_W[k], gt.q_WB[k], T_BC), corners_W)
+        found = bool(poses.found[j])
         uv_vis = None
-        if poses.found[j]:
+        if found:
             uv_vis = project(K, camera_pose(poses.p_WB[j], poses.q_WB[j], T_BC), corners_W)
         label = f"{t * 1e-9:.1f} s: {poses.reason[j]}"
         rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-        tiles.append(plots.SheetFrame(rgb, label, uv_true, uv_vis, detected.get(t)))
+        tiles.append(plots.SheetFrame(rgb, label, uv_true, uv_vis, detected.get(t), found))
     return tiles

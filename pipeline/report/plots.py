@@ -1,9 +1,12 @@
 """Evaluation figures (matplotlib, Agg backend), each written atomically as a PNG.
 
-- :func:`plot_axis_errors`: X, Y, Z position error against time per method (paper Figs. 9-11).
+- :func:`axis_errors_figure` (:func:`plot_axis_errors` writes it): X, Y, Z absolute position
+  error against time (paper Figs. 9-11), every method in each axis' panel on a logarithmic
+  scale, so a method within millimetres stays readable beside one drifting by 100 m.
 - :func:`plot_top_view`: true and estimated paths seen from above, with the board's outline.
-- :func:`contact_sheet`: a grid of frames with the board corners projected from the true pose
-  and from the vision pose (and detected corners where the detector gives them).
+- :func:`contact_sheet_figure` (:func:`contact_sheet` writes it): a grid of frames with the
+  board corners projected from the true pose and from the vision pose (and detected corners
+  where the detector gives them); every frame fills its cell, a frame without a board is marked.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib import ticker  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from pipeline.files.atomic import atomic_path  # noqa: E402
@@ -29,6 +33,9 @@ COLORS = {
     "gps_ekf": "tab:orange",
 }
 
+#: length units of an error axis, largest first: (name, factor from metres, smallest peak [m])
+LENGTH_UNITS = (("m", 1.0, 1.0), ("cm", 1e2, 1e-2), ("mm", 1e3, 0.0))
+
 
 def save_figure(fig: Figure, path: Path) -> None:
     """Save ``fig`` as PNG at ``path`` atomically and close it."""
@@ -39,27 +46,96 @@ def save_figure(fig: Figure, path: Path) -> None:
         plt.close(fig)
 
 
-def plot_axis_errors(
-    path: Path, t_s: FloatArray, p_true_W: FloatArray, p_est_W: Mapping[str, FloatArray], title: str
-) -> None:
-    """Position error ``p_est - p_true`` [m] per axis against time [s] (paper Figs. 9-11).
+def length_unit(length_m: float) -> tuple[str, float]:
+    """The unit to write the length ``length_m`` [m] in: (name, factor from metres).
+
+    Metres from 1 m up, centimetres from 1 cm, millimetres below (and for a NaN: metres).
+    """
+    if not np.isfinite(length_m):
+        return "m", 1.0
+    return next((name, f) for name, f, floor in LENGTH_UNITS if abs(length_m) >= floor)
+
+
+def format_length(length_m: float, _pos: object = None) -> str:
+    """``length_m`` [m] in its :func:`length_unit` ("2 mm", "10 cm", "100 m"): a tick label."""
+    unit, f = length_unit(length_m)
+    return f"{f * length_m:.3g} {unit}"
+
+
+def error_floor(err_abs: FloatArray) -> float:
+    """The lower end [m] of a log axis of the absolute errors ``err_abs`` (any shape).
+
+    A decade under a tenth of the median non-zero error of the least-erring method: every
+    method's band is drawn, the dips of an error crossing zero run off the bottom.
+    """
+    pos = err_abs[np.isfinite(err_abs) & (err_abs > 0)]
+    if not len(pos):
+        return 1e-3
+    return float(10.0 ** np.floor(np.log10(0.1 * np.median(pos))))
+
+
+def axis_errors_figure(
+    t_s: FloatArray, p_true_W: FloatArray, p_est_W: Mapping[str, FloatArray], title: str
+) -> Figure:
+    """Absolute position error ``|p_est - p_true|`` per axis against time (paper Figs. 9-11).
+
+    A panel per axis (X, Y, Z), every method in each, on one logarithmic scale labelled in
+    mm/cm/m, so an estimate within millimetres reads beside one drifting by 100 m; the scale's
+    lower end is :func:`error_floor` of the least-erring method, and the legend gives each
+    method's 3-D position RMS.
 
     Parameters
     ----------
+    t_s : (N,)
+        Sample times [s].
+    p_true_W : (N, 3)
+        True positions [m].
     p_est_W : {method: (N, 3)}
-        Estimates on the same N samples as ``t_s`` and ``p_true_W``.
+        Estimates [m] on the same N samples as ``t_s`` and ``p_true_W``.
+    title : str
+        The figure's title (the run and its conditions).
+
+    Returns
+    -------
+    Figure
+        Not yet saved (:func:`plot_axis_errors` saves it).
     """
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    err = {
+        m: np.abs(np.asarray(p, dtype=float) - np.asarray(p_true_W, dtype=float))
+        for m, p in p_est_W.items()
+    }
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, sharey=True, layout="constrained")
     for ax, i, name in zip(axes, range(3), "XYZ"):
-        for method, p in p_est_W.items():
-            ax.plot(t_s, p[:, i] - p_true_W[:, i], lw=0.9, label=method, color=COLORS.get(method))
-        ax.set_ylabel(f"{name} error [m]")
+        for method, e in err.items():
+            rms = float(np.sqrt(np.nanmean(np.sum(e**2, axis=1))))
+            label = f"{method} (RMS {format_length(rms)})"
+            ax.plot(t_s, e[:, i], lw=0.8, label=label, color=COLORS.get(method))
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(ticker.LogLocator(numticks=12))
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(format_length))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+        ax.set_ylabel(f"|{name} error|")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper left", ncol=len(p_est_W), fontsize=8)
-    axes[0].set_title(title)
+        ax.grid(alpha=0.12, which="minor", axis="y")
+    if err:
+        floors = [error_floor(e) for e in err.values()]
+        peak = max(float(np.nanmax(e)) if np.isfinite(e).any() else 0.0 for e in err.values())
+        axes[0].set_ylim(min(floors), max(2.0 * peak, 10.0 * min(floors)))
+        fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=4,
+                   fontsize=8, frameon=False)  # fmt: skip
+    else:
+        axes[1].text(0.5, 0.5, "no estimate on every ground-truth sample", ha="center",
+                     va="center", transform=axes[1].transAxes)  # fmt: skip
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    save_figure(fig, path)
+    fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def plot_axis_errors(
+    path: Path, t_s: FloatArray, p_true_W: FloatArray, p_est_W: Mapping[str, FloatArray], title: str
+) -> None:
+    """Write :func:`axis_errors_figure` as a PNG at ``path``."""
+    save_figure(axis_errors_figure(t_s, p_true_W, p_est_W, title), path)
 
 
 def plot_top_view(
@@ -81,7 +157,7 @@ def plot_top_view(
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -95,17 +171,30 @@ class SheetFrame:
     corners_true_px: FloatArray | None  # (K, 2) projected from the true pose
     corners_vision_px: FloatArray | None  # (K, 2) projected from the vision pose
     corners_detected_px: FloatArray | None  # (K, 2) as detected
+    found: bool = True  # the detect stage accepted a pose on this frame
 
 
-def contact_sheet(path: Path, frames: Sequence[SheetFrame], title: str) -> None:
-    """Grid of frames with true (green +), vision-pose (red x) and detected (blue o) corners."""
+def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
+    """Grid of frames with true (green +), vision-pose (red x) and detected (cyan o) corners.
+
+    Every frame fills its cell: the axes show the image's extent whatever its corners project
+    to (true corners of a board out of view fall outside the image and are not drawn), so a
+    frame without a board is drawn at the size and place of any other, framed in red and marked
+    "no board".
+
+    Returns
+    -------
+    Figure
+        Not yet saved (:func:`contact_sheet` saves it).
+    """
     n = len(frames)
     cols = min(4, max(1, n))
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.6 * rows), squeeze=False)
-    for ax in axes.ravel():
+    for ax in axes.ravel()[n:]:
         ax.axis("off")
     for ax, f in zip(axes.ravel(), frames):
+        h, w = f.image.shape[:2]
         ax.imshow(f.image, cmap="gray" if f.image.ndim == 2 else None)
         for pts, style in (
             (f.corners_true_px, dict(marker="+", color="lime", s=18)),
@@ -114,7 +203,25 @@ def contact_sheet(path: Path, frames: Sequence[SheetFrame], title: str) -> None:
         ):
             if pts is not None and len(pts):
                 ax.scatter(pts[:, 0], pts[:, 1], linewidths=0.8, **style)  # type: ignore[arg-type]
-        ax.set_title(f.label, fontsize=8)
-    fig.suptitle(title + "  (green +: truth, red x: vision pose, cyan o: detected)", fontsize=9)
+        ax.set_xlim(-0.5, w - 0.5)  # the image's extent, not the corners' (imshow's own)
+        ax.set_ylim(h - 0.5, -0.5)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        for spine in ax.spines.values():
+            spine.set_color("0.5" if f.found else "red")
+            spine.set_linewidth(0.5 if f.found else 2.5)
+        if not f.found:
+            ax.text(
+                0.03, 0.95, "no board", transform=ax.transAxes, ha="left", va="top",
+                color="red", fontsize=10, fontweight="bold",
+                bbox=dict(fc="white", ec="red", alpha=0.8, pad=3),
+            )  # fmt: skip
+        ax.set_title(f.label, fontsize=8, color="black" if f.found else "red")
+    fig.suptitle(title + "\n(green +: truth, red x: vision pose, cyan o: detected)", fontsize=9)
     fig.tight_layout()
-    save_figure(fig, path)
+    return fig
+
+
+def contact_sheet(path: Path, frames: Sequence[SheetFrame], title: str) -> None:
+    """Write :func:`contact_sheet_figure` as a PNG at ``path``."""
+    save_figure(contact_sheet_figure(frames, title), path)

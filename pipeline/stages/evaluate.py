@@ -184,14 +184,13 @@ def evaluate(
     # --- writing: estimates, synthetic poses, plots (one swap), metrics.json, report.md last
     est_dir = paths.root / "estimates"
     write_tum(est_dir / "groundtruth.tum", Estimate(gt.timestamps_ns, gt.p_W, gt.q_WB, gt.v_W))
-    for name, r in methods.items():
-        write_tum(est_dir / f"{name}.tum", r.estimate)
+    for method, r in methods.items():
+        write_tum(est_dir / f"{method}.tum", r.estimate)
     if vis.source == "synthetic" and vis.poses is not None:
         write_vision_poses(synthetic_poses_path(paths), vis.poses)
     plot_files: list[str] = []
     if plots:
-        title = f"{name or paths.root.name} ({traj}, vision: {vis.source})"
-        plot_files = write_plots(paths, cfg, gt, methods, vis, title)
+        plot_files = write_plots(paths, cfg, gt, ev)
     result = EvaluationResult(paths.root, ev, paths.root / "metrics.json", paths.root / "report.md")
     doc = metrics_document(ev)
     write_text_atomic(result.metrics_path, to_json_text(doc))
