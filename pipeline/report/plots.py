@@ -104,12 +104,20 @@ def axis_errors_figure(
         m: np.abs(np.asarray(p, dtype=float) - np.asarray(p_true_W, dtype=float))
         for m, p in p_est_W.items()
     }
+    rms = {
+        m: float(np.sqrt(np.nanmean(np.sum(e**2, axis=1)))) if np.isfinite(e).any() else np.nan
+        for m, e in err.items()
+    }
+    # the most accurate on top: a millimetre band is not buried under a sawtooth of centimetres
+    by_error = sorted(err, key=lambda m: -rms[m] if np.isfinite(rms[m]) else -np.inf)
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, sharey=True, layout="constrained")
     for ax, i, name in zip(axes, range(3), "XYZ"):
         for method, e in err.items():
-            rms = float(np.sqrt(np.nanmean(np.sum(e**2, axis=1))))
-            label = f"{method} (RMS {format_length(rms)})"
-            ax.plot(t_s, e[:, i], lw=0.8, label=label, color=COLORS.get(method))
+            ax.plot(
+                t_s, e[:, i], lw=0.8, color=COLORS.get(method),
+                label=f"{method} (RMS {format_length(rms[method])})",
+                zorder=2 + by_error.index(method) / len(err),
+            )  # fmt: skip
         ax.set_yscale("log")
         ax.yaxis.set_major_locator(ticker.LogLocator(numticks=12))
         ax.yaxis.set_major_formatter(ticker.FuncFormatter(format_length))
@@ -179,8 +187,8 @@ def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
 
     Every frame fills its cell: the axes show the image's extent whatever its corners project
     to (true corners of a board out of view fall outside the image and are not drawn), so a
-    frame without a board is drawn at the size and place of any other, framed in red and marked
-    "no board".
+    frame without a board is drawn at the size and place of any other, framed in red under a red
+    "NO BOARD" title.
 
     Returns
     -------
@@ -190,7 +198,11 @@ def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
     n = len(frames)
     cols = min(4, max(1, n))
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.6 * rows), squeeze=False)
+    aspect = max((f.image.shape[0] / f.image.shape[1] for f in frames), default=0.5625)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4 * cols, (4 * aspect + 0.35) * rows + 0.5), squeeze=False,
+        layout="constrained",
+    )  # fmt: skip
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     for ax, f in zip(axes.ravel(), frames):
@@ -210,15 +222,11 @@ def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
         for spine in ax.spines.values():
             spine.set_color("0.5" if f.found else "red")
             spine.set_linewidth(0.5 if f.found else 2.5)
-        if not f.found:
-            ax.text(
-                0.03, 0.95, "no board", transform=ax.transAxes, ha="left", va="top",
-                color="red", fontsize=10, fontweight="bold",
-                bbox=dict(fc="white", ec="red", alpha=0.8, pad=3),
-            )  # fmt: skip
-        ax.set_title(f.label, fontsize=8, color="black" if f.found else "red")
+        if f.found:
+            ax.set_title(f.label, fontsize=8)
+        else:  # the mark sits in the title, over the frame: it hides none of the image
+            ax.set_title(f"NO BOARD  {f.label}", fontsize=8, color="red", fontweight="bold")
     fig.suptitle(title + "\n(green +: truth, red x: vision pose, cyan o: detected)", fontsize=9)
-    fig.tight_layout()
     return fig
 
 
