@@ -37,8 +37,25 @@ def report_files(d):
     return [p for p in ("metrics.json", "report.md") if (d / p).exists()]
 
 
-def test_evaluate_synthetic_vision_writes_everything(run):
-    res = evaluate(run, vision="synthetic", progress=False)
+def record_titles(monkeypatch) -> dict[str, str]:
+    """{PNG name: every title of its figure}, filled as the evaluate stage saves its figures."""
+    from pipeline.report import plots
+
+    titles: dict[str, str] = {}
+    save = plots.save_figure
+
+    def record(fig, path):
+        texts = [fig.get_suptitle()] + [ax.get_title() for ax in fig.axes]
+        titles[path.name] = "\n".join(t for t in texts if t)
+        save(fig, path)
+
+    monkeypatch.setattr(plots, "save_figure", record)
+    return titles
+
+
+def test_evaluate_synthetic_vision_writes_everything(run, monkeypatch):
+    titles = record_titles(monkeypatch)
+    res = evaluate(run, vision="synthetic", progress=False, name="flight-7")
     assert set(res.evaluation.methods) == {"conventional", "hybrid", "ekf", "gps_ekf"}
     doc = json.loads((run / "metrics.json").read_text())
     assert doc["vision"]["source"] == "synthetic" and doc["vision"]["detection_rate"] == 1.0
@@ -52,6 +69,12 @@ def test_evaluate_synthetic_vision_writes_everything(run):
     assert (run / "plots" / "top_view.png").is_file()
     assert (run / "vision" / "synthetic_poses.csv").is_file()
     assert not (run / "vision" / "poses.csv").exists()
+    # Every figure is titled by the run and its conditions, none by an estimator.
+    assert set(titles) == {"position_error_xyz.png", "top_view.png"}
+    for png, title in titles.items():
+        assert title.startswith("run flight-7: hover flight, 3 s, seed "), png
+        assert "vision: synthetic" in title and "wind" in title, png
+        assert not any(m in title for m in res.evaluation.methods), (png, title)
     # The TUM files round-trip to the estimate.
     t, p, _ = read_tum(run / "estimates" / "ekf.tum")
     assert np.array_equal(t, res.evaluation.methods["ekf"].estimate.timestamps_ns)

@@ -3,7 +3,8 @@
 - :func:`axis_errors_figure` (:func:`plot_axis_errors` writes it): X, Y, Z absolute position
   error against time (paper Figs. 9-11), every method in each axis' panel on a logarithmic
   scale, so a method within millimetres stays readable beside one drifting by 100 m.
-- :func:`plot_top_view`: true and estimated paths seen from above, with the board's outline.
+- :func:`top_view_figure` (:func:`plot_top_view` writes it): true and estimated paths seen from
+  above, with the board's outline, in the view of the truth and the board.
 - :func:`contact_sheet_figure` (:func:`contact_sheet` writes it): a grid of frames with the
   board corners projected from the true pose and from the vision pose (and detected corners
   where the detector gives them); every frame fills its cell, a frame without a board is marked.
@@ -146,6 +147,51 @@ def plot_axis_errors(
     save_figure(axis_errors_figure(t_s, p_true_W, p_est_W, title), path)
 
 
+def top_view_figure(
+    p_true_W: FloatArray,
+    p_est_W: Mapping[str, FloatArray],
+    board_outline_W: FloatArray,
+    title: str,
+) -> Figure:
+    """x-y paths [m] of the truth and each estimate, with the board sheet's outline.
+
+    The view is the truth's and the board's extent (a quarter of it, at least 0.5 m, around):
+    an estimate drifting out of it is cut at its edge, and its legend entry says how far it went,
+    so a drift of 100 m does not shrink the flight to a dot.
+
+    Returns
+    -------
+    Figure
+        Not yet saved (:func:`plot_top_view` saves it).
+    """
+    fig, ax = plt.subplots(figsize=(7, 7), layout="constrained")
+    outline = np.vstack([board_outline_W, board_outline_W[:1]])
+    ax.fill(outline[:, 0], outline[:, 1], color="0.85", label="board")
+    ax.plot(p_true_W[:, 0], p_true_W[:, 1], "k-", lw=1.5, label="truth")
+    seen = np.vstack([p_true_W[:, :2], board_outline_W[:, :2]])
+    seen = seen[np.isfinite(seen).all(axis=1)]
+    lo, hi = seen.min(axis=0), seen.max(axis=0)
+    pad = np.maximum(0.25 * (hi - lo), 0.5)
+    lo, hi = lo - pad, hi + pad
+    for method, p in p_est_W.items():
+        xy = np.asarray(p, dtype=float)[:, :2]
+        label = method
+        out = ((xy < lo) | (xy > hi)).any(axis=1)
+        if out.any():
+            far = float(np.nanmax(np.linalg.norm(xy - p_true_W[:, :2], axis=1)))
+            label = f"{method} (leaves the view: up to {format_length(far)} off)"
+        ax.plot(xy[:, 0], xy[:, 1], lw=0.9, label=label, color=COLORS.get(method))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_xlabel("x_W [m]")
+    ax.set_ylabel("y_W [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
 def plot_top_view(
     path: Path,
     p_true_W: FloatArray,
@@ -153,21 +199,8 @@ def plot_top_view(
     board_outline_W: FloatArray,
     title: str,
 ) -> None:
-    """x-y paths [m] of the truth and each estimate, with the board sheet's outline."""
-    fig, ax = plt.subplots(figsize=(7, 7))
-    outline = np.vstack([board_outline_W, board_outline_W[:1]])
-    ax.fill(outline[:, 0], outline[:, 1], color="0.85", label="board")
-    ax.plot(p_true_W[:, 0], p_true_W[:, 1], "k-", lw=1.5, label="truth")
-    for method, p in p_est_W.items():
-        ax.plot(p[:, 0], p[:, 1], lw=0.9, label=method, color=COLORS.get(method))
-    ax.set_xlabel("x_W [m]")
-    ax.set_ylabel("y_W [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    save_figure(fig, path)
+    """Write :func:`top_view_figure` as a PNG at ``path``."""
+    save_figure(top_view_figure(p_true_W, p_est_W, board_outline_W, title), path)
 
 
 @dataclass(frozen=True)
