@@ -155,9 +155,9 @@ def top_view_figure(
 ) -> Figure:
     """x-y paths [m] of the truth and each estimate, with the board sheet's outline.
 
-    The view is the truth's and the board's extent (a quarter of it, at least 0.5 m, around):
-    an estimate drifting out of it is cut at its edge, and its legend entry says how far it went,
-    so a drift of 100 m does not shrink the flight to a dot.
+    The view is a square over the truth's and the board's extent (a quarter of it, at least
+    0.5 m, around): an estimate drifting out of it is cut at its edge, and its legend entry says
+    how far from the truth it went, so a drift of 100 m does not shrink the flight to a dot.
 
     Returns
     -------
@@ -171,8 +171,8 @@ def top_view_figure(
     seen = np.vstack([p_true_W[:, :2], board_outline_W[:, :2]])
     seen = seen[np.isfinite(seen).all(axis=1)]
     lo, hi = seen.min(axis=0), seen.max(axis=0)
-    pad = np.maximum(0.25 * (hi - lo), 0.5)
-    lo, hi = lo - pad, hi + pad
+    half = 0.5 * float(np.max(hi - lo)) + max(0.25 * float(np.max(hi - lo)), 0.5)
+    lo, hi = 0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half  # a square view: equal axes
     for method, p in p_est_W.items():
         xy = np.asarray(p, dtype=float)[:, :2]
         label = method
@@ -185,7 +185,7 @@ def top_view_figure(
     ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x_W [m]")
     ax.set_ylabel("y_W [m]")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
