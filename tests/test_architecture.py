@@ -25,6 +25,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.config_sections",
             "pipeline.configio",
             "pipeline.seeds",
+            "pipeline.specs",
         ),
     ),  # fmt: skip
     (

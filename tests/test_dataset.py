@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 import yaml
 
+from pipeline.files.manifest import dataset_files, sha256_file
 from pipeline.files.rundir import RunPaths, read_cam_index, read_csv
+from pipeline.specs import DatasetBlock, load_dataset_spec
 from pipeline.stages import dataset as D
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
@@ -61,10 +63,10 @@ def manifest_files(out: Path) -> dict[str, str]:
 def check_manifest(out: Path) -> dict[str, str]:
     """Every content file listed once with its true hash; every flight has all its frames."""
     files = manifest_files(out)
-    on_disk = {p.relative_to(out).as_posix() for p in D.dataset_files(out)}
+    on_disk = {p.relative_to(out).as_posix() for p in dataset_files(out)}
     assert set(files) == on_disk
     for rel, sha in files.items():
-        assert D.sha256_file(out / rel) == sha, rel
+        assert sha256_file(out / rel) == sha, rel
     for k in range(N_FLIGHTS):
         paths = RunPaths(out / "flights" / f"flight-{k:04d}")
         t, names = read_cam_index(paths.cam)
@@ -87,7 +89,7 @@ def serial(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_flights_are_seeded_by_index_and_vary(tmp_path: Path) -> None:
-    spec = D.load_spec(write_spec(tmp_path))
+    spec = load_dataset_spec(write_spec(tmp_path))
     three = D.resolve_flights(spec, "tiny", 3, "test", None)
     one = D.resolve_flights(spec, "tiny", 1, "test", None)
     assert one[0].record() == three[0].record()  # flight 0 does not depend on the count
@@ -233,7 +235,7 @@ def test_rosbag_reads_back(serial: Path) -> None:
         assert got[topic] == [int(x) for x in t], topic
 
 
-TINY_ORIGIN = D.DatasetBlock().gps_origin_lat_lon_alt
+TINY_ORIGIN = DatasetBlock().gps_origin_lat_lon_alt
 
 
 def test_geodetic_conversion_is_metric() -> None:

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pipeline.stages.dataset import sha256_file
+from pipeline.files.manifest import sha256_file
 
 pytestmark = [pytest.mark.slow, pytest.mark.bpy]
 

@@ -10,6 +10,7 @@ import yaml
 
 from pipeline.cli import main as cli_main
 from pipeline.config import CONFIG_DIR
+from pipeline.specs import load_sweep_spec
 from pipeline.stages import sweep as S
 
 TINY = {
@@ -35,7 +36,7 @@ def write(tmp_path: Path, data: dict) -> Path:
 
 
 def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
-    spec = S.load_spec(write(tmp_path, TINY))
+    spec = load_sweep_spec(write(tmp_path, TINY))
     base, jpeg, blur, ideal = S.resolve_jobs(spec, "tiny")
     assert base.render_key == jpeg.render_key != blur.render_key
     assert ideal.render_key not in (base.render_key, blur.render_key)
@@ -44,8 +45,8 @@ def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
     lens = {"name": "lens", "set": {"camera": {"distortion_k1_k2_p1_p2_k3": [-0.1, 0, 0, 0, 0]}}}
     late = {"name": "late", "set": {"vision": {"latency_ms": 30.0}}}
     mount = {"name": "mount", "set": {"camera": {"mount_error_euler321_deg": [0.2, 0.0, 0.0]}}}
-    other = S.resolve_jobs(S.load_spec(write(tmp_path, {**TINY, "settings": [lens, late, mount]})),
-                           "tiny")  # fmt: skip
+    variants = {**TINY, "settings": [lens, late, mount]}
+    other = S.resolve_jobs(load_sweep_spec(write(tmp_path, variants)), "tiny")
     assert other[0].render_key == other[1].render_key == base.render_key != other[2].render_key
 
 
@@ -125,6 +126,6 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
 def test_every_committed_sweep_file_resolves(path: Path) -> None:
     """Each sweep file in configs/ names keys the config has, and settings of distinct names
     and configs (a key renamed or removed breaks a file no run would otherwise try)."""
-    jobs = S.resolve_jobs(S.load_spec(path), path.name)
+    jobs = S.resolve_jobs(load_sweep_spec(path), path.name)
     assert jobs and len({j.name for j in jobs}) == len(jobs)
     assert len({(j.config_hash, j.setting.renderer, j.seed) for j in jobs}) == len(jobs)

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, camera_pose, intrinsics
 from pipeline.config import Config, RenderPreset
@@ -298,11 +297,8 @@ def _completed_frames(
     """Rows of frames already complete under the same preset (InputError if another one)."""
     log = read_render_log(paths.render_log)
     record_path = paths.render_log.with_name("render.yaml")
-    if record_path.is_file():
-        try:
-            old = yaml.safe_load(rundir.read_text(record_path)) or {}
-        except yaml.YAMLError:
-            raise InputError(f"{record_path}: malformed render record") from None
+    old = rundir.read_record(record_path, strict=True, what="render record")
+    if old is not None:
         same = all(old.get(k) == record[k] for k in ("quality", "cycles_seed")) and (
             _with_defaults(old.get("preset")) == record["preset"]  # record: every key
         )

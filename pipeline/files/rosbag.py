@@ -26,6 +26,7 @@ Covariances are the sensor models' (σ², diagonal).
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from rosbags.typesys import Stores, get_typestore
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
+from pipeline.files.atomic import swap_directory, temporary_dir_beside
 from pipeline.files.exports import CAM_TOPIC, IMU_TOPIC
 from pipeline.files.renderplan import RenderPlan
 from pipeline.geometry import FloatArray
@@ -150,7 +152,7 @@ def write_rosbag(plan: RenderPlan, out: Path, origin: tuple[float, float, float]
     """Write the ROS 2 bag of the rendered run of ``plan`` into the new directory ``out``.
 
     Messages go in time order (ties in :data:`TOPICS` order). ``out`` must not exist (rosbags
-    refuses to overwrite); the caller writes into a temporary directory and renames it.
+    refuses to overwrite): :func:`write_rosbag_atomic` writes one in place of another.
     Returns the message count per topic.
     """
     order = {topic: i for i, topic in enumerate(TOPICS)}
@@ -162,4 +164,25 @@ def write_rosbag(plan: RenderPlan, out: Path, origin: tuple[float, float, float]
         for t_ns, topic, msg in messages:
             writer.write(conns[topic], t_ns, TYPESTORE.serialize_cdr(msg, TOPICS[topic]))
             counts[topic] += 1
+    return counts
+
+
+def write_rosbag_atomic(
+    plan: RenderPlan, final: Path, origin: tuple[float, float, float]
+) -> dict[str, int]:
+    """Write the ROS 2 bag of ``plan`` onto the directory ``final``, replacing any bag there.
+
+    The bag is written as ``<tmp>/<final's name>`` in a temporary directory beside ``final``
+    (rosbags names its database after the bag's directory, so the bytes are those of a bag
+    written at ``final``), then moved onto ``final`` by :func:`swap_directory`: a kill leaves
+    the old bag or the new one under ``final``, never a part of one. Returns the message count
+    per topic.
+    """
+    final = Path(final)
+    tmp = temporary_dir_beside(final)
+    try:
+        counts = write_rosbag(plan, tmp / final.name, origin)
+        swap_directory(tmp / final.name, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return counts

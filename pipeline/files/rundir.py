@@ -193,6 +193,51 @@ def read_text(path: Path) -> str:
         raise InputError(f"{path}: cannot read: {e.strerror}") from None
 
 
+def read_record(path: Path, *, strict: bool = False, what: str = "record") -> dict[str, Any] | None:
+    """The mapping in a small YAML record file (a stamp, a cached result) if there is one.
+
+    Parameters
+    ----------
+    path : Path
+        The record, e.g. ``sweep-setting.yaml``, ``mav0/cam0/render.yaml``.
+    strict : bool
+        What a corrupt record is: ``False`` (a cache the caller recomputes) gives ``None``;
+        ``True`` (a record the caller must trust, as the one of a partly rendered run) raises
+        InputError.
+    what : str
+        The record's name in the strict error, ``"<path>: malformed <what>"``.
+
+    Returns
+    -------
+    dict or None
+        ``None`` when ``path`` is missing (no file there); the mapping when it holds one
+        (``{}`` when empty); ``None`` when it is corrupt and not ``strict``. Corrupt: unreadable,
+        not UTF-8 text, not YAML, or YAML whose top level is not a mapping.
+
+    Raises
+    ------
+    InputError
+        With ``strict``, a corrupt record: one line naming it (as :func:`read_text` for an
+        unreadable or binary file, else ``malformed <what>``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        return None
+    mapping: dict[str, Any] | None = None  # corrupt until parsed into a mapping
+    try:
+        data = yaml.safe_load(read_text(path))
+        mapping = {} if data is None else data if isinstance(data, dict) else None
+    except InputError:  # unreadable or binary: read_text's line
+        if strict:
+            raise
+        return None
+    except yaml.YAMLError:
+        pass
+    if mapping is None and strict:
+        raise InputError(f"{path}: malformed {what}")
+    return mapping
+
+
 def read_csv(path: Path, n_values: int) -> tuple[np.ndarray, FloatArray]:
     """Read a EuRoC CSV with ``n_values`` float columns after the timestamp.
 

@@ -32,7 +32,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
 
 from pipeline import seeds
 from pipeline.camera import T_B_C_mounted, intrinsics
@@ -121,11 +120,8 @@ def calibrate(
     run_dir = Path(cache_dir) / key
     out = run_dir / "calibration.yaml"
     if out.is_file() and not force:
-        try:
-            cached = yaml.safe_load(out.read_text())
-        except (OSError, yaml.YAMLError):
-            cached = None
-        if isinstance(cached, dict) and "fit" in cached:
+        cached = rundir.read_record(out)
+        if cached is not None and "fit" in cached:
             log.info("reusing %s", out)
             return out, cached
         log.warning("%s: unreadable cached calibration, recomputing", out)

@@ -3,7 +3,8 @@
 ``python -m pipeline dataset --config FILE --out DIR --flights N [--quality NAME] [--workers K]
 [--duration S] [--address HOST:PORT] [--serial] [--no-progress]``
 
-A dataset file (``configs/dataset.yaml`` is the example) has three blocks:
+A dataset file (``configs/dataset.yaml`` is the example; its schema is
+:class:`pipeline.specs.DatasetSpec`) has three blocks:
 
 - ``dataset``: ``quality`` (the render preset), ``seed`` (every flight's run seed and variety
   draws derive from it and the flight's index, so flight k is the same in a dataset of 3 or of
@@ -21,13 +22,15 @@ rule) and is validated before anything is rendered. Layout of ``DIR`` (docs/data
 ``dataset.yaml`` (the file, the resolved flights), ``flights/flight-NNNN/`` (a run directory as
 ``pipeline simulate`` + ``render`` write it, with ``kalibr/``, ``tum/``, ``annotations/`` and
 ``rosbag/`` beside ``mav0/``), ``logs/render.csv`` (per frame: time, worker, memory),
-``manifest.yaml`` (provenance, every seed, every file with its size and SHA-256; written last).
+``manifest.yaml`` (provenance, every seed, every file with its size and SHA-256; written last:
+:mod:`pipeline.files.manifest`).
 
-Rendering runs on Ray (:class:`pipeline.stages.render_worker.RenderWorker` actors; a local Ray
-instance unless ``--address`` or ``RAY_ADDRESS`` names a cluster) or, with ``--serial``, in this
-process. Files are written atomically by the driver (a frame's EXRs before its PNG; a frame is
-done when its PNG exists), so an interrupted job resumes where it stopped, and a shard whose
-worker died is rendered again elsewhere with the same bytes.
+Rendering runs on Ray (:class:`pipeline.stages.render_worker.RenderWorker` actors of a
+:class:`pipeline.stages.render_pool.RayPool`; a local Ray instance unless ``--address`` or
+``RAY_ADDRESS`` names a cluster) or, with ``--serial``, in this process (a ``SerialPool``).
+Files are written atomically by the driver (a frame's EXRs before its PNG; a frame is done when
+its PNG exists), so an interrupted job resumes where it stopped, and a shard whose worker died
+is rendered again elsewhere with the same bytes.
 """
 
 from __future__ import annotations
@@ -37,116 +40,40 @@ import contextlib
 import hashlib
 import json
 import logging
-import os
-import shutil
 import time
-from collections import deque
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
 from tqdm import tqdm
 
 from pipeline import seeds
 from pipeline.config import Config, config_from_layers, config_to_dict
-from pipeline.configio import build, load_yaml, to_plain
-from pipeline.errors import ConfigError, InputError, OutputError, UserError
+from pipeline.configio import load_yaml
+from pipeline.errors import ConfigError, InputError, OutputError
 from pipeline.files.atomic import (
     exclusive_lock,
-    temporary_dir_beside,
     write_bytes_atomic,
     write_text_atomic,
     write_yaml_atomic,
 )
 from pipeline.files.exports import write_exports
-from pipeline.files.provenance import provenance
+from pipeline.files.manifest import sha256_file, write_manifest
 from pipeline.files.renderplan import plan_render
-from pipeline.files.rosbag import write_rosbag
-from pipeline.files.rundir import RunPaths, read_cam_index
+from pipeline.files.rosbag import write_rosbag_atomic
+from pipeline.files.rundir import RunPaths, read_cam_index, read_record
+from pipeline.specs import DatasetBlock, DatasetSpec, load_dataset_spec
 from pipeline.stages.common import RenderFailed, content_key, world_overlay, world_scene
 from pipeline.stages.develop import develop_record
-from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
+from pipeline.stages.render_pool import RayPool, SerialPool
+from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
 
 log = logging.getLogger(__name__)
 
 RENDER_LOG_HEADER = ("flight", "#timestamp [ns]", "render_time [s]", "samples []",
                      "cycles_seed []", "threads []", "server_rss [MiB]", "worker")  # fmt: skip
-MAX_SHARD_ATTEMPTS = 4
-
-
-@dataclass(frozen=True)
-class DatasetBlock:
-    """The ``dataset`` block of a dataset file."""
-
-    quality: str = "fast"
-    seed: int = 0
-    trajectories: tuple[str, ...] = ("hover", "random", "survey", "aggressive")
-    duration_s: float | None = field(default=None, metadata={"gt": 0.0})
-    shard_frames: int = field(default=10, metadata={"min": 1})
-    recycle_frames: int = field(default=200, metadata={"min": 1})
-    threads_per_worker: int = field(default=1, metadata={"min": 1})
-    gps_origin_lat_lon_alt: tuple[float, float, float] = (-23.6437, -46.5277, 760.0)  # UFABC
-    rosbag: bool = True
-
-    def validate(self) -> None:
-        if not self.trajectories:
-            raise ValueError("trajectories: give at least one")
-        lat, lon, _ = self.gps_origin_lat_lon_alt
-        if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
-            raise ValueError(f"gps_origin_lat_lon_alt: bad latitude/longitude {lat}, {lon}")
-
-
-@dataclass(frozen=True)
-class Vary:
-    """One per-flight variation: a dotted config key drawn uniformly or from choices."""
-
-    key: str
-    uniform: tuple[Any, ...] | None = None
-    choice: tuple[Any, ...] | None = None
-
-    def validate(self) -> None:
-        if (self.uniform is None) == (self.choice is None):
-            raise ValueError(f"{self.key}: give exactly one of uniform or choice")
-        if self.choice is not None and not self.choice:
-            raise ValueError(f"{self.key}: choice is empty")
-        if self.uniform is not None:
-            if len(self.uniform) != 2:
-                raise ValueError(f"{self.key}: uniform takes [low, high]")
-            try:
-                lo, hi = (np.asarray(v, dtype=np.float64) for v in self.uniform)
-            except (TypeError, ValueError):
-                raise ValueError(f"{self.key}: uniform bounds must be numbers") from None
-            if lo.shape != hi.shape or lo.ndim > 1 or not np.all(np.isfinite([lo, hi])):
-                raise ValueError(f"{self.key}: uniform bounds must be finite, of one shape")
-            if np.any(hi < lo):
-                raise ValueError(f"{self.key}: uniform high is below low")
-
-    def draw(self, rng: np.random.Generator) -> Any:
-        """One value (plain YAML data)."""
-        if self.choice is not None:
-            return to_plain(self.choice[int(rng.integers(len(self.choice)))])
-        assert self.uniform is not None
-        lo, hi = (np.asarray(v, dtype=np.float64) for v in self.uniform)
-        x = rng.uniform(lo, hi)
-        return x.tolist() if lo.ndim else float(x)
-
-
-@dataclass(frozen=True)
-class DatasetSpec:
-    """A whole dataset file."""
-
-    dataset: DatasetBlock = field(default_factory=DatasetBlock)
-    base: dict[str, Any] = field(default_factory=dict)
-    vary: tuple[Vary, ...] = ()
-
-    def validate(self) -> None:
-        keys = [v.key for v in self.vary]
-        if len(set(keys)) != len(keys):
-            raise ValueError(f"vary: a key appears twice in {keys}")
 
 
 @dataclass(frozen=True)
@@ -200,153 +127,9 @@ def resolve_flights(
     return jobs
 
 
-def load_spec(path: Path) -> DatasetSpec:
-    return build(DatasetSpec, load_yaml(path), str(path))
-
-
 def world_key(cfg: Config) -> str:
     """The key of a flight's world (``.cache/worlds/<key>.blend``)."""
     return content_key(world_overlay(cfg))
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-# ---------------------------------------------------------------------------------------------
-# Executing shards: in this process, or on Ray
-
-
-class SerialPool:
-    """Shards rendered one after another by one worker in this process."""
-
-    def __init__(self, threads: int, recycle_frames: int) -> None:
-        self.worker = RenderWorker(threads, recycle_frames)
-        self.n_workers = 1
-
-    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
-            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
-        for shard in shards:
-            for attempt in range(MAX_SHARD_ATTEMPTS):
-                try:
-                    done(self.worker.render(shard, *inputs(shard)))
-                    break
-                except RuntimeError as e:  # the server died: once more
-                    log.warning("%s shard %d: %s (attempt %d)", shard.flight, shard.index, e,
-                                attempt + 1)  # fmt: skip
-            else:
-                raise RenderFailed(f"{shard.flight}: shard {shard.index} failed "
-                                   f"{MAX_SHARD_ATTEMPTS} times; rerunning resumes")  # fmt: skip
-
-    def close(self) -> None:
-        self.worker.close()
-
-
-class RayPool:
-    """Shards spread over ``n_workers`` Ray actors; a shard whose worker died is resubmitted."""
-
-    def __init__(self, n_workers: int | None, threads: int, recycle_frames: int,
-                 address: str | None) -> None:  # fmt: skip
-        try:
-            import ray
-        except ImportError:  # pragma: no cover - ray is a dependency
-            raise ConfigError("ray is not installed (pip install 'ray[default]')") from None
-        self.ray = ray
-        local = address is None and not os.environ.get("RAY_ADDRESS")
-        kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
-                                      configure_logging=False)  # fmt: skip
-        if local:
-            cpus = os.cpu_count() or 1
-            want = (n_workers or max(1, cpus // threads)) * threads
-            kwargs["num_cpus"] = max(cpus, want)
-        try:
-            ray.init(address=address, **kwargs)
-        except (ConnectionError, RuntimeError, ValueError) as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            where = address or os.environ.get("RAY_ADDRESS") or "a local instance"
-            raise InputError(f"cannot connect to Ray at {where}: {first}") from None
-        total = int(ray.cluster_resources().get("CPU", 0))
-        self.n_workers = n_workers or max(1, total // threads)
-        if self.n_workers * threads > total:
-            ray.shutdown()
-            raise InputError(
-                f"the Ray cluster has {total} CPUs: {self.n_workers} workers × {threads} threads "
-                "do not fit (ask fewer --workers or fewer threads_per_worker)"
-            )
-        self.remote = ray.remote(RenderWorker).options(
-            num_cpus=threads, max_restarts=MAX_SHARD_ATTEMPTS, max_task_retries=0
-        )
-        self.actors: list[Any] = [
-            self.remote.remote(threads, recycle_frames) for _ in range(self.n_workers)
-        ]
-        mine = provenance()
-        for info in ray.get([a.info.remote() for a in self.actors]):
-            if info["provenance"] != mine:
-                raise InputError(f"Ray worker {info['worker']} runs other code or packages "
-                                 f"({info['provenance']['code_revision']}, the driver "
-                                 f"{mine['code_revision']}): install the same commit on every node")  # fmt: skip  # noqa: E501
-        self.refs: dict[tuple[str, str], Any] = {}
-
-    def _ref(self, key: tuple[str, str], obj: Any) -> Any:
-        """One object-store copy of ``obj`` (a flight's inputs, a world) for every worker."""
-        if key not in self.refs:
-            self.refs[key] = self.ray.put(obj)
-        return self.refs[key]
-
-    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
-            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
-        from ray.exceptions import RayActorError, RayTaskError
-
-        pending = deque((s, 0) for s in shards)
-        idle = deque(self.actors)
-        inflight: dict[Any, tuple[Any, Shard, int]] = {}
-        while pending or inflight:
-            while pending and idle:
-                shard, attempts = pending.popleft()
-                actor = idle.popleft()
-                run, world = inputs(shard)
-                run_ref = self._ref(("run", run.name + run.digest), run)
-                world_ref = self._ref(("world", world.key), world)
-                inflight[actor.render.remote(shard, run_ref, world_ref)] = (actor, shard, attempts)
-            ready, _ = self.ray.wait(list(inflight), num_returns=1)
-            actor, shard, attempts = inflight.pop(ready[0])
-            try:
-                result = self.ray.get(ready[0])
-            except RayTaskError as e:
-                cause = getattr(e, "cause", None)
-                if isinstance(cause, UserError):
-                    raise type(cause)(str(cause)) from None
-                self._retry(pending, shard, attempts, f"{type(cause).__name__}: {cause}")
-                idle.append(actor)
-                continue
-            except RayActorError as e:
-                self._retry(pending, shard, attempts, f"worker died ({type(e).__name__})")
-                idle.append(actor)  # Ray restarts it (max_restarts); a dead one fails fast
-                continue
-            idle.append(actor)
-            done(result)
-
-    @staticmethod
-    def _retry(pending: deque[tuple[Shard, int]], shard: Shard, attempts: int, why: str) -> None:
-        log.warning("%s shard %d: %s; retrying", shard.flight, shard.index, why)
-        if attempts + 1 >= MAX_SHARD_ATTEMPTS:
-            raise RenderFailed(f"{shard.flight}: shard {shard.index} failed {attempts + 1} "
-                               f"times (last: {why}); rerunning resumes")  # fmt: skip
-        pending.append((shard, attempts + 1))
-
-    def close(self) -> None:
-        for a in self.actors:
-            with contextlib.suppress(Exception):
-                self.ray.get(a.close.remote(), timeout=60)
-        self.ray.shutdown()
-
-
-# ---------------------------------------------------------------------------------------------
-# The stage
 
 
 @dataclass(frozen=True)
@@ -373,12 +156,9 @@ def _dataset_lock(out: Path) -> Iterator[None]:
 def _check_dataset_record(out: Path, record: dict[str, Any]) -> None:
     """Refuse a directory holding another dataset (flights common to both must agree)."""
     path = out / "dataset.yaml"
-    if not path.is_file():
+    old = read_record(path, strict=True, what="dataset record")
+    if old is None:
         return
-    try:
-        old = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError, UnicodeDecodeError):
-        raise InputError(f"{path}: malformed dataset record") from None
     old_flights = {f.get("name"): f for f in old.get("flights") or [] if isinstance(f, dict)}
     for f in record["flights"]:
         if f["name"] in old_flights and old_flights[f["name"]] != f:
@@ -414,7 +194,7 @@ def run_dataset(
         A bad dataset file or option (before anything is written), another dataset in ``out``,
         a Ray cluster that cannot be reached or is too small, a failed render.
     """
-    spec = load_spec(spec_path)
+    spec = load_dataset_spec(spec_path)
     if n_flights < 1:
         raise ConfigError(f"--flights must be >= 1, got {n_flights}")
     if workers is not None and workers < 1:
@@ -491,7 +271,7 @@ def run_dataset(
         seconds = time.monotonic() - t0
         for f in tqdm(flights, desc="export", unit="flight", disable=not progress):
             _finish_flight(f, flights_dir / f.name, q, b, out / ".cache" / "done")
-        manifest = write_manifest(out, record, flights)
+        manifest = write_manifest(out, record)
     fph = n_todo / (seconds / 3600.0) if n_todo else float("nan")
     return DatasetResult(out, manifest, len(flights), n_total, n_todo, fph, n_workers)
 
@@ -510,7 +290,7 @@ def _finish_flight(f: FlightJob, root: Path, quality: str, b: DatasetBlock, stat
     marker = state / f"{f.name}.yaml"
     stamp = {"flight": f.record(), "quality": quality, "rosbag": b.rosbag,
              "gps_origin": list(b.gps_origin_lat_lon_alt)}  # fmt: skip
-    if marker.is_file() and yaml.safe_load(marker.read_text()) == stamp:
+    if read_record(marker, strict=True, what="export stamp") == stamp:
         return
     paths = RunPaths(root)
     if _frames_todo(paths):
@@ -521,47 +301,8 @@ def _finish_flight(f: FlightJob, root: Path, quality: str, b: DatasetBlock, stat
         write_yaml_atomic(paths.develop_record, develop_record(f.cfg, f.seed, hashes))
     write_exports(plan, root)
     if b.rosbag:
-        bag = root / "rosbag"
-        tmp = temporary_dir_beside(bag)
-        try:
-            write_rosbag(plan, tmp / "rosbag", tuple(b.gps_origin_lat_lon_alt))  # type: ignore[arg-type]
-            if bag.exists():
-                shutil.rmtree(bag)
-            (tmp / "rosbag").rename(bag)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+        write_rosbag_atomic(plan, root / "rosbag", b.gps_origin_lat_lon_alt)
     write_yaml_atomic(marker, stamp)
-
-
-def dataset_files(out: Path) -> list[Path]:
-    """The dataset's content files (what the manifest hashes), sorted: ``dataset.yaml`` and
-    everything under ``flights/`` except temporaries."""
-    files = [out / "dataset.yaml"]
-    for root, dirs, names in os.walk(out / "flights"):
-        dirs[:] = sorted(d for d in dirs if not d.startswith(".tmp-"))
-        files += [Path(root) / n for n in sorted(names) if not n.startswith((".tmp-", "."))]
-    return sorted(files)
-
-
-def write_manifest(out: Path, record: dict[str, Any], flights: list[FlightJob]) -> Path:
-    """``manifest.yaml``: provenance, seeds, and every content file's size and SHA-256."""
-    files = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
-              "sha256": sha256_file(p)} for p in dataset_files(out)]  # fmt: skip
-    logs = [p.relative_to(out).as_posix() for p in sorted((out / "logs").glob("*.csv"))]
-    doc = {
-        "dataset_seed": record["dataset_file"].get("dataset", {}).get("seed", 0),
-        "quality": record["quality"],
-        "flights": [
-            {**f.record(), "frames": len(read_cam_index(RunPaths(out / "flights" / f.name).cam)[0])}
-            for f in flights
-        ],  # fmt: skip
-        "provenance": provenance(),
-        "files": files,
-        "logs": logs,  # timings and memory: they differ from run to run, so are not hashed
-    }
-    path = out / "manifest.yaml"
-    write_yaml_atomic(path, doc)
-    return path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

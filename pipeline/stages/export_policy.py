@@ -15,14 +15,13 @@ import argparse
 import hashlib
 from pathlib import Path
 
-import yaml
-
 from pipeline.config import REPO_ROOT
 from pipeline.controllers.ppo import check_policy_vehicle, load_policy, policy_path
 from pipeline.dynamics import make_vehicle
 from pipeline.errors import InputError
 from pipeline.files.atomic import write_bytes_atomic
 from pipeline.files.runconfig import resolve_config
+from pipeline.files.rundir import read_record
 
 
 def _sha(path: Path) -> str:
@@ -31,11 +30,8 @@ def _sha(path: Path) -> str:
 
 def _validation(record: Path) -> str:
     """The validation summary of a policy record (``policy.yaml``), or ``unknown``."""
-    try:
-        data = yaml.safe_load(record.read_text()) if record.is_file() else None
-    except (OSError, yaml.YAMLError):
-        data = None
-    summary = data.get("validation") if isinstance(data, dict) else None
+    data = read_record(record)
+    summary = data.get("validation") if data is not None else None
     return str(summary) if summary else "unknown"
 
 

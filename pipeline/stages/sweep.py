@@ -2,7 +2,8 @@
 
 ``python -m pipeline sweep --config SWEEP.yaml [--out DIR] [--no-progress]``
 
-A sweep file has three blocks (``configs/sweep-camera.yaml`` is an example):
+A sweep file has three blocks (``configs/sweep-camera.yaml`` is an example; its schema is
+:class:`pipeline.specs.SweepSpec`):
 
 - ``sweep``: the flight (``trajectory``, optional ``duration_s``), the ``seeds``, the render
   preset ``quality`` and the ``calibration`` (``synthetic``: exact board views drawn at the
@@ -34,14 +35,13 @@ import argparse
 import json
 import logging
 import os
-import re
 import shutil
 import threading
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import yaml
@@ -49,14 +49,15 @@ from tqdm import tqdm
 
 from pipeline.camera import board_corners_W
 from pipeline.config import Config, config_from_layers, config_to_dict
-from pipeline.configio import build, load_yaml, to_plain
+from pipeline.configio import load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
 from pipeline.files.provenance import code_revision, provenance
 from pipeline.files.renderplan import plan_render, read_render_log
-from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index
+from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index, read_record
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
+from pipeline.specs import SweepSetting, SweepSpec, load_sweep_spec, slug
 from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import content_key, launch_renderer, scene_for
 from pipeline.stages.develop import develop_run
@@ -71,55 +72,6 @@ log = logging.getLogger(__name__)
 AFTER_RENDER_SECTIONS = ("vision", "estimators", "ppo")
 #: keys of ``camera`` / ``imaging`` applied after the render (by develop), besides imaging.enabled
 AFTER_RENDER_CAMERA_KEYS = ("distortion_k1_k2_p1_p2_k3",)
-
-
-@dataclass(frozen=True)
-class SweepBlock:
-    """The ``sweep`` block of a sweep file."""
-
-    trajectory: str
-    quality: str
-    seeds: tuple[int, ...] = (0,)
-    duration_s: float | None = field(default=None, metadata={"gt": 0.0})
-    calibration: Literal["synthetic", "rendered"] = "synthetic"
-    ideal_samples: int = field(default=64, metadata={"min": 1})  # lattice points per pixel
-
-    def validate(self) -> None:
-        if not self.seeds:
-            raise ValueError("seeds: give at least one seed")
-        if len(set(self.seeds)) != len(self.seeds):
-            raise ValueError(f"seeds: repeated seed in {list(self.seeds)}")
-
-
-@dataclass(frozen=True)
-class SweepSetting:
-    """One setting of a sweep: a name and its overlay of the base config."""
-
-    name: str
-    set: dict[str, Any] = field(default_factory=dict)
-    renderer: Literal["cycles", "ideal"] = "cycles"  # ideal: pipeline.vision.ideal, no Cycles
-
-    def validate(self) -> None:
-        if not slug(self.name):
-            raise ValueError(f"name {self.name!r} has no letter or digit")
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """A whole sweep file."""
-
-    sweep: SweepBlock
-    settings: tuple[SweepSetting, ...]
-    base: dict[str, Any] = field(default_factory=dict)
-
-    def validate(self) -> None:
-        if not self.settings:
-            raise ValueError("settings: give at least one setting")
-        seen: dict[str, str] = {}
-        for s in self.settings:
-            if slug(s.name) in seen:
-                raise ValueError(f"settings: {s.name!r} and {seen[slug(s.name)]!r} share a name")
-            seen[slug(s.name)] = s.name
 
 
 @dataclass(frozen=True)
@@ -141,11 +93,6 @@ class Job:
         return f"{self.render_key}-seed{self.seed}"
 
 
-def slug(name: str) -> str:
-    """A file-name form of a setting's name: lower case, runs of other characters as ``-``."""
-    return re.sub(r"[^a-z0-9.]+", "-", name.lower()).strip("-.")
-
-
 def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
     """What the frames of ``trajectory`` at ``quality`` depend on (the render key's content).
 
@@ -163,11 +110,6 @@ def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
     d["render"] = {"preset": d["render"]["presets"][quality]}
     d["trajectories"] = {trajectory: d["trajectories"][trajectory]}
     return d
-
-
-def load_spec(path: Path) -> SweepSpec:
-    """The sweep file at ``path``, validated (a ConfigError names the file and the key)."""
-    return build(SweepSpec, load_yaml(path), str(path))
 
 
 def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
@@ -294,13 +236,9 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
              "calibration": calib.get("key"), "code": code}  # fmt: skip
     run_dir = out / "settings" / job.name
     record = run_dir / "sweep-setting.yaml"
-    if record.is_file():
-        try:
-            old = yaml.safe_load(record.read_text())
-        except (OSError, yaml.YAMLError):
-            old = None
-        if isinstance(old, dict) and old.get("stamp") == stamp and "row" in old:
-            return SweepRow(**old["row"])
+    old = read_record(record)
+    if old is not None and old.get("stamp") == stamp and "row" in old:
+        return SweepRow(**old["row"])
     with atomic_dir(run_dir) as tmp:
         _link_tree(render.root, tmp)
         tmp_paths = RunPaths(tmp)
@@ -368,7 +306,7 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
 
     Returns the results CSV. Raises UserError on a bad sweep file or a failed stage.
     """
-    spec = load_spec(spec_path)
+    spec = load_sweep_spec(spec_path)
     jobs = resolve_jobs(spec, str(spec_path))
     out = Path(out) if out is not None else Path("runs/sweeps") / Path(spec_path).stem
     renders: dict[str, Job] = {}

@@ -1,0 +1,151 @@
+r"""The dataset stage's worker pools: shards of frames rendered by :class:`RenderWorker`\ s.
+
+:class:`SerialPool` renders them one after another in this process (``--serial``);
+:class:`RayPool` spreads them over Ray actors, one per worker, each reserving its Cycles threads
+(a local Ray instance unless an address or ``RAY_ADDRESS`` names a cluster). Both hand every
+finished shard to the driver's ``done`` callback, which writes its files; a shard whose worker
+died is rendered again, at most :data:`MAX_SHARD_ATTEMPTS` times, with the same bytes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from pipeline.errors import ConfigError, InputError, UserError
+from pipeline.files.provenance import provenance
+from pipeline.stages.common import RenderFailed
+from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
+
+log = logging.getLogger(__name__)
+
+#: renders of one shard before the job stops (a rerun resumes)
+MAX_SHARD_ATTEMPTS = 4
+
+
+class SerialPool:
+    """Shards rendered one after another by one worker in this process."""
+
+    def __init__(self, threads: int, recycle_frames: int) -> None:
+        self.worker = RenderWorker(threads, recycle_frames)
+        self.n_workers = 1
+
+    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
+            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
+        for shard in shards:
+            for attempt in range(MAX_SHARD_ATTEMPTS):
+                try:
+                    done(self.worker.render(shard, *inputs(shard)))
+                    break
+                except RuntimeError as e:  # the server died: once more
+                    log.warning("%s shard %d: %s (attempt %d)", shard.flight, shard.index, e,
+                                attempt + 1)  # fmt: skip
+            else:
+                raise RenderFailed(f"{shard.flight}: shard {shard.index} failed "
+                                   f"{MAX_SHARD_ATTEMPTS} times; rerunning resumes")  # fmt: skip
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+class RayPool:
+    """Shards spread over ``n_workers`` Ray actors; a shard whose worker died is resubmitted."""
+
+    def __init__(self, n_workers: int | None, threads: int, recycle_frames: int,
+                 address: str | None) -> None:  # fmt: skip
+        try:
+            import ray
+        except ImportError:  # pragma: no cover - ray is a dependency
+            raise ConfigError("ray is not installed (pip install 'ray[default]')") from None
+        self.ray = ray
+        local = address is None and not os.environ.get("RAY_ADDRESS")
+        kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
+                                      configure_logging=False)  # fmt: skip
+        if local:
+            cpus = os.cpu_count() or 1
+            want = (n_workers or max(1, cpus // threads)) * threads
+            kwargs["num_cpus"] = max(cpus, want)
+        try:
+            ray.init(address=address, **kwargs)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            where = address or os.environ.get("RAY_ADDRESS") or "a local instance"
+            raise InputError(f"cannot connect to Ray at {where}: {first}") from None
+        total = int(ray.cluster_resources().get("CPU", 0))
+        self.n_workers = n_workers or max(1, total // threads)
+        if self.n_workers * threads > total:
+            ray.shutdown()
+            raise InputError(
+                f"the Ray cluster has {total} CPUs: {self.n_workers} workers × {threads} threads "
+                "do not fit (ask fewer --workers or fewer threads_per_worker)"
+            )
+        self.remote = ray.remote(RenderWorker).options(
+            num_cpus=threads, max_restarts=MAX_SHARD_ATTEMPTS, max_task_retries=0
+        )
+        self.actors: list[Any] = [
+            self.remote.remote(threads, recycle_frames) for _ in range(self.n_workers)
+        ]
+        mine = provenance()
+        for info in ray.get([a.info.remote() for a in self.actors]):
+            if info["provenance"] != mine:
+                raise InputError(f"Ray worker {info['worker']} runs other code or packages "
+                                 f"({info['provenance']['code_revision']}, the driver "
+                                 f"{mine['code_revision']}): install the same commit on every node")  # fmt: skip  # noqa: E501
+        self.refs: dict[tuple[str, str], Any] = {}
+
+    def _ref(self, key: tuple[str, str], obj: Any) -> Any:
+        """One object-store copy of ``obj`` (a flight's inputs, a world) for every worker."""
+        if key not in self.refs:
+            self.refs[key] = self.ray.put(obj)
+        return self.refs[key]
+
+    def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
+            done: Callable[[ShardResult], None]) -> None:  # fmt: skip
+        from ray.exceptions import RayActorError, RayTaskError
+
+        pending = deque((s, 0) for s in shards)
+        idle = deque(self.actors)
+        inflight: dict[Any, tuple[Any, Shard, int]] = {}
+        while pending or inflight:
+            while pending and idle:
+                shard, attempts = pending.popleft()
+                actor = idle.popleft()
+                run, world = inputs(shard)
+                run_ref = self._ref(("run", run.name + run.digest), run)
+                world_ref = self._ref(("world", world.key), world)
+                inflight[actor.render.remote(shard, run_ref, world_ref)] = (actor, shard, attempts)
+            ready, _ = self.ray.wait(list(inflight), num_returns=1)
+            actor, shard, attempts = inflight.pop(ready[0])
+            try:
+                result = self.ray.get(ready[0])
+            except RayTaskError as e:
+                cause = getattr(e, "cause", None)
+                if isinstance(cause, UserError):
+                    raise type(cause)(str(cause)) from None
+                self._retry(pending, shard, attempts, f"{type(cause).__name__}: {cause}")
+                idle.append(actor)
+                continue
+            except RayActorError as e:
+                self._retry(pending, shard, attempts, f"worker died ({type(e).__name__})")
+                idle.append(actor)  # Ray restarts it (max_restarts); a dead one fails fast
+                continue
+            idle.append(actor)
+            done(result)
+
+    @staticmethod
+    def _retry(pending: deque[tuple[Shard, int]], shard: Shard, attempts: int, why: str) -> None:
+        log.warning("%s shard %d: %s; retrying", shard.flight, shard.index, why)
+        if attempts + 1 >= MAX_SHARD_ATTEMPTS:
+            raise RenderFailed(f"{shard.flight}: shard {shard.index} failed {attempts + 1} "
+                               f"times (last: {why}); rerunning resumes")  # fmt: skip
+        pending.append((shard, attempts + 1))
+
+    def close(self) -> None:
+        for a in self.actors:
+            with contextlib.suppress(Exception):
+                self.ray.get(a.close.remote(), timeout=60)
+        self.ray.shutdown()
