@@ -266,3 +266,35 @@ def test_a_world_or_render_record_of_an_older_version(tmp_path: Path) -> None:
     (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(record))
     with pytest.raises(InputError, match="partly rendered"):
         plan_render(run, "test")
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [
+        (None, None),  # no file: None, strict or not
+        (b"stamp: {code: abc}\nrow: [1, 2]\n", {"stamp": {"code": "abc"}, "row": [1, 2]}),
+        (b"", {}),  # empty: an empty mapping
+        (b"stamp: [unclosed\n", "malformed"),  # not YAML
+        (b"- a list\n- not a mapping\n", "malformed"),
+        (b"\xff\xfe\x00binary", "not a text file"),
+    ],
+)
+def test_a_record_file_reads_as_its_mapping_or_none(tmp_path, content, expected) -> None:
+    """``read_record``: missing → None; a mapping → it; corrupt → None, or with ``strict`` one
+    InputError line naming the file."""
+    from pipeline.errors import InputError
+    from pipeline.files.rundir import read_record
+
+    path = tmp_path / "stamp.yaml"
+    if content is not None:
+        path.write_bytes(content)
+    if not isinstance(expected, str):
+        assert read_record(path) == expected
+        assert read_record(path, strict=True) == expected
+        return
+    assert read_record(path) is None
+    with pytest.raises(InputError, match=expected) as e:
+        read_record(path, strict=True, what="setting stamp")
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+    if expected == "malformed":
+        assert str(e.value) == f"{path}: malformed setting stamp"
