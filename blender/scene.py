@@ -2,9 +2,10 @@
 
 ``python -m blender.scene [--config FILE] [--out PATH]`` (``make scene``) rebuilds the file from
 scratch, so the committed ``.blend`` is a pure function of this script and the config's
-``board``, ``world`` and ``camera`` sections. The build record (those sections and the SHA-256
-of this script) is stored in the scene as the custom property :data:`BUILD_KEY`; the renderer
-and the tests compare it with the config they use.
+``board`` and ``world`` sections: :func:`pipeline.files.world.world_inputs`, the one definition
+of a world's inputs. That build record is stored in the scene as the custom property
+:data:`BUILD_KEY`; the renderer and the tests compare it with the config they use. The camera
+object it holds is a placeholder the renderer re-poses and re-configures for every run.
 
 Geometry (world frame W of the README): the printed sheet's top surface lies exactly at z = 0,
 the inner-corner grid is centred on the origin and x_W runs along the long side (``squares_x``).
@@ -14,7 +15,6 @@ texture filtering is involved). The ground plane sits ``world.ground_offset_m`` 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -30,8 +30,8 @@ import numpy as np
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from pipeline.camera import sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
-from pipeline.configio import to_plain
 from pipeline.errors import InputError, OutputError
+from pipeline.files.world import world_inputs
 
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
@@ -49,19 +49,9 @@ SKY_RADIANCE_KEY = "uniform_radiance_rgb"  # on the world datablock: what the pr
 # Build record
 
 
-def script_sha256() -> str:
-    """SHA-256 of this file: a rebuilt scene must come from the same script."""
-    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
-
-
 def build_record(cfg: Config) -> dict[str, Any]:
-    """What the world is built from: the board, world and camera sections and the script hash."""
-    return {
-        "board": to_plain(cfg.board),
-        "world": to_plain(cfg.world),
-        "camera": to_plain(cfg.camera),
-        "script_sha256": script_sha256(),
-    }
+    """What the world is built from (:func:`pipeline.files.world.world_inputs`)."""
+    return world_inputs(cfg)
 
 
 def read_build_record(scene: bpy.types.Scene) -> dict[str, Any]:

@@ -245,15 +245,17 @@ def test_a_world_or_render_record_of_an_older_version(tmp_path: Path) -> None:
     from pipeline.configio import to_plain
     from pipeline.errors import InputError
     from pipeline.files.renderplan import check_scene_record, plan_render, write_pose_run
+    from pipeline.files.world import world_inputs
 
     cfg = load_config()
     run = tmp_path / "run"
     write_pose_run(run, cfg, np.zeros((1, 3)) + [0.0, 0.0, 3.0], np.array([[0.0, 1.0, 0.0, 0.0]]),
                    cycles_seed=1)  # fmt: skip
     plan = plan_render(run, "test")
-    world = {"board": {**to_plain(cfg.board), "texture_px_per_square": 0},
-             "world": to_plain(cfg.world)}  # fmt: skip
-    with pytest.raises(InputError, match=r"board\.texture_px_per_square = 0 but .* has None"):
+    world = {**world_inputs(cfg), "board": {**to_plain(cfg.board), "texture_px_per_square": 0}}
+    with pytest.raises(
+        InputError, match=r"board\.texture_px_per_square = 0 where the run has None"
+    ):
         check_scene_record(plan, world)
     record = dict(plan.record)
     record["preset"] = {k: v for k, v in record["preset"].items()

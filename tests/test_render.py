@@ -299,7 +299,8 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
     # built once beside it.
     import cv2
 
-    from pipeline.stages.common import content_key, launch_renderer, world_overlay
+    from pipeline.files.world import world_key
+    from pipeline.stages.common import launch_renderer
     from pipeline.stages.simulate import simulate
     from tests.conftest import PAPER_CONFIG
 
@@ -309,7 +310,7 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
         simulate(cfg, "hover", run, 3.0, progress=False)
         launch_renderer(run, QUALITY, threads=2, progress=False)  # paper: its uniform-sky world
     assert [p.name for p in (tmp_path / "worlds").glob("*.blend")] == [
-        f"{content_key(world_overlay(load_config(PAPER_CONFIG)))}.blend"]  # fmt: skip
+        f"{world_key(load_config(PAPER_CONFIG))}.blend"]  # fmt: skip
     for name in ("default", "paper"):
         run = tmp_path / name
         first, last = sorted((run / "mav0" / "cam0" / "data").glob("*.png"))[::30][:2]

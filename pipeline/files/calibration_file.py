@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pipeline.config import REPO_ROOT, Config
+from pipeline.config import Config
 from pipeline.configio import to_plain
 from pipeline.errors import InputError
+from pipeline.files.world import world_inputs
 from pipeline.geometry import FloatArray
 
 DEFAULT_CACHE = Path("runs/calib")
@@ -61,14 +62,13 @@ NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms", 
 
 
 def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
-    """Hash of what the calibration images depend on (camera, preset, board, world, views and
-    the script that builds the world from them, ``blender/scene.py``, read as bytes)."""
-    scene_script = REPO_ROOT / "blender" / "scene.py"
+    """Hash of what the calibration images depend on: the world's inputs
+    (:func:`pipeline.files.world.world_inputs`: board, world and the builder's hash), the
+    camera, the preset and the views."""
     what = {
-        "scene_script_sha256": hashlib.sha256(scene_script.read_bytes()).hexdigest(),
+        **world_inputs(cfg),
         "camera": {k: v for k, v in to_plain(cfg.camera).items() if k not in NOT_INTRINSIC},
         "preset": to_plain(cfg.preset(quality)),
-        "board": to_plain(cfg.board), "world": to_plain(cfg.world),
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
     }  # fmt: skip
     return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]

@@ -30,6 +30,7 @@ from pipeline.configio import to_plain
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
+from pipeline.files.world import SCRIPT_KEY, world_mismatch
 from pipeline.geometry import FloatArray, interpolate_pose
 
 RENDER_LOG_HEADER = (
@@ -328,20 +329,16 @@ def _completed_frames(
 
 
 def check_scene_record(plan: RenderPlan, scene_record: dict[str, Any]) -> None:
-    """InputError unless the world was built for the run's board and world config.
-
-    ``scene_record`` is the build record stored in the ``.blend`` (``blender.scene``); it is
-    added to the plan's ``render.yaml`` record.
+    """InputError unless the world was built for the run: its build record (stored in the
+    ``.blend`` by ``blender.scene``) equals the run's :func:`pipeline.files.world.world_inputs`
+    (the board and world sections and the builder's hash). The builder's hash is added to the
+    plan's ``render.yaml`` record.
     """
-    for section in ("board", "world"):
-        built, wanted = scene_record.get(section) or {}, to_plain(getattr(plan.cfg, section))
-        if built != wanted:
-            keys = [*wanted, *(k for k in built if k not in wanted)]
-            key = next(k for k in keys if built.get(k) != wanted.get(k))
-            raise InputError(
-                f"the world was built with {section}.{key} = {built.get(key)!r} but "
-                f"{plan.paths.config} has {wanted.get(key)!r}: render the run with `python -m "
-                "pipeline render` (it builds the run's world), or build a matching world "
-                "(`python -m blender.scene --config FILE --out X.blend`) and pass --scene X.blend"
-            )
-    plan.record["scene"] = {k: scene_record.get(k) for k in ("script_sha256",)}
+    why = world_mismatch(scene_record, plan.cfg)
+    if why is not None:
+        raise InputError(
+            f"the world was built with {why} ({plan.paths.config}): render the run with "
+            "`python -m pipeline render` (it builds the run's world), or build a matching world "
+            "(`python -m blender.scene --config FILE --out X.blend`) and pass --scene X.blend"
+        )
+    plan.record["scene"] = {SCRIPT_KEY: scene_record.get(SCRIPT_KEY)}

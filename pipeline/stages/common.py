@@ -7,8 +7,6 @@ place that starts it.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import os
 import subprocess
@@ -21,9 +19,9 @@ from typing import Any
 import yaml
 
 from pipeline.config import REPO_ROOT, Config, load_config
-from pipeline.configio import to_plain
 from pipeline.errors import UserError
 from pipeline.files.runconfig import resolve_config
+from pipeline.files.world import world_key, world_overlay
 
 log = logging.getLogger(__name__)
 
@@ -123,16 +121,6 @@ def build_scene(out: Path, overlay: Mapping[str, Any]) -> None:
         raise RenderFailed(f"{out}: building the world failed: {last}")
 
 
-def content_key(data: Any) -> str:
-    """A short key of plain data: the first 16 hex digits of the SHA-256 of its sorted JSON."""
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def world_overlay(cfg: Config) -> dict[str, Any]:
-    """What a world ``.blend`` is built from: the config's ``board`` and ``world``."""
-    return {"board": to_plain(cfg.board), "world": to_plain(cfg.world)}
-
-
 def scene_for(cfg: Config, folder: Path) -> Path | None:
     """The world ``.blend`` that renders ``cfg``: None (``scenes/world.blend``) unless its board
     or world differ from the default config's, else :func:`world_scene` in ``folder``."""
@@ -153,9 +141,9 @@ def run_world(run_dir: Path) -> Path | None:
 
 
 def world_scene(cfg: Config, folder: Path) -> Path:
-    """The world ``.blend`` of ``cfg`` in ``folder`` (``<content key>.blend``), built once."""
-    data = world_overlay(cfg)
-    path = Path(folder) / f"{content_key(data)}.blend"
+    """The world ``.blend`` of ``cfg`` in ``folder`` (``<world key>.blend``, the key of its
+    inputs: :func:`pipeline.files.world.world_key`), built once."""
+    path = Path(folder) / f"{world_key(cfg)}.blend"
     if not path.is_file():
-        build_scene(path, data)
+        build_scene(path, world_overlay(cfg))
     return path

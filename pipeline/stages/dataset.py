@@ -66,7 +66,8 @@ from pipeline.files.provenance import provenance
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rosbag import write_rosbag
 from pipeline.files.rundir import RunPaths, read_cam_index
-from pipeline.stages.common import RenderFailed, content_key, world_overlay, world_scene
+from pipeline.files.world import world_key
+from pipeline.stages.common import RenderFailed, world_scene
 from pipeline.stages.develop import develop_record
 from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
@@ -202,11 +203,6 @@ def resolve_flights(
 
 def load_spec(path: Path) -> DatasetSpec:
     return build(DatasetSpec, load_yaml(path), str(path))
-
-
-def world_key(cfg: Config) -> str:
-    """The key of a flight's world (``.cache/worlds/<key>.blend``)."""
-    return content_key(world_overlay(cfg))
 
 
 def sha256_file(path: Path) -> str:

@@ -56,9 +56,10 @@ from pipeline.files.provenance import code_revision, provenance
 from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index
 from pipeline.files.visionfiles import corners_path, read_corners
+from pipeline.files.world import content_key
 from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
 from pipeline.stages.calibrate import calibrate
-from pipeline.stages.common import content_key, launch_renderer, scene_for
+from pipeline.stages.common import launch_renderer, scene_for
 from pipeline.stages.develop import develop_run
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.ideal_render import render_ideal
