@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import load_config
-from pipeline.controllers import error_state
+from pipeline.controllers import error_state, make_controller
 from pipeline.controllers.classical import LqrController
-from pipeline.controllers.ppo import load_policy_controller
 from pipeline.dynamics import make_vehicle
 from pipeline.files.atomic import write_text_atomic
+from pipeline.files.policy import flight_policy
 from pipeline.trajectories import random_initial_state, setpoint_W
 
 N_CALLS = 3000
@@ -47,7 +47,7 @@ def main(out_dir: Path) -> str:
     sp = setpoint_W(cfg.sim.altitude_m)
     rng = np.random.default_rng(0)
     states = [random_initial_state(cfg.trajectory("random"), sp, rng) for _ in range(64)]
-    ppo = load_policy_controller(cfg.controller, vehicle)
+    ppo = make_controller(cfg.controller, vehicle, cfg.sim.dt_s, flight_policy(cfg.controller))
     lqr = LqrController.design(vehicle, cfg.controller.lqr, cfg.sim.dt_s)
     pol = ppo.policy
 

@@ -1,4 +1,4 @@
-"""The command-line pattern shared by ``blender.*`` entry points (as in ``pipeline.cli``).
+"""The command-line pattern shared by ``blender.*`` entry points (``pipeline.entry``).
 
 Exit codes: 0 success, 2 a user error (one line on stderr, nothing written), 1 an internal
 failure, 130 interrupted.
@@ -11,7 +11,7 @@ import os
 import sys
 from collections.abc import Iterator
 
-from pipeline.cli import OneLineParser, run_user_errors
+from pipeline.entry import OneLineParser, run_user_errors
 
 __all__ = ["OneLineParser", "native_output_silenced", "run_user_errors"]
 

@@ -34,6 +34,7 @@ from tqdm import tqdm
 from pipeline import seeds
 from pipeline.config import Config
 from pipeline.controllers import make_controller
+from pipeline.controllers.ppo import NumpyPolicy
 from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_B, step
 from pipeline.errors import UserError
 from pipeline.estimators.ekf import (
@@ -148,8 +149,13 @@ def onboard_start(
     return x0, P0
 
 
-def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
+def fly(
+    cfg: Config, traj_name: str, *, policy: NumpyPolicy | None = None, progress: bool = True
+) -> Flight:
     """Fly trajectory ``traj_name`` of ``cfg`` for its ``duration_s`` and sample the sensors.
+
+    ``policy`` is the PPO policy a ``controller.kind: ppo`` flight needs (the caller reads it:
+    :func:`pipeline.files.policy.flight_policy`); a classical flight needs none.
 
     Every random draw comes from the run seed's streams (:mod:`pipeline.seeds`).
 
@@ -157,13 +163,15 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = True) -> Flight:
     ------
     ConfigError
         Unknown trajectory name.
+    PolicyError
+        A ``ppo`` flight without ``policy``, or one trained for another vehicle.
     """
     traj = cfg.trajectory(traj_name)
     dt = cfg.sim.dt_s
     n = int(round(traj.duration_s / dt)) + 1
     rng = {k: np.random.default_rng(s) for k, s in seeds.spawn_streams(cfg.seed).items()}
     vehicle = make_vehicle(cfg.vehicle)
-    controller = make_controller(cfg.controller, vehicle, dt)
+    controller = make_controller(cfg.controller, vehicle, dt, policy)
     flight = make_flight(traj, cfg.sim.altitude_m, n, dt, rng["initial_state"])
     dist = cfg.disturbances
     streams = SensorStreams(

@@ -7,6 +7,9 @@ import dataclasses
 import pytest
 
 from pipeline.config import CONFIG_DIR, Config, load_config
+from pipeline.files.policy import flight_policy
+from pipeline.flight import Flight
+from pipeline.flight import fly as fly_with
 
 PAPER_CONFIG = CONFIG_DIR / "paper.yaml"
 
@@ -37,3 +40,9 @@ def noise_free(cfg: Config) -> Config:
         gps=dataclasses.replace(s.gps, position_std_m=0.0, velocity_std_m_s=0.0),
     )
     return dataclasses.replace(cfg, sensors=sensors)
+
+
+def fly(cfg: Config, traj_name: str, *, progress: bool = False) -> Flight:
+    """``pipeline.flight.fly`` with the configured controller's policy, read as the simulate
+    stage reads it."""
+    return fly_with(cfg, traj_name, policy=flight_policy(cfg.controller), progress=progress)

@@ -14,7 +14,6 @@ from pipeline.estimators.vision_input import synthesize_vision_poses
 from pipeline.files.calibration_file import calibration_key
 from pipeline.files.renderplan import camera_sensor_yaml, plan_render
 from pipeline.files.rundir import read_groundtruth
-from pipeline.flight import fly
 from pipeline.geometry import (
     interpolate_pose,
     quat_conj,
@@ -24,6 +23,7 @@ from pipeline.geometry import (
 )
 from pipeline.imaging import develop, digitise, jpeg_roundtrip, srgb_encode
 from pipeline.stages.simulate import simulate
+from tests.conftest import fly
 
 
 def mounted(cfg, deg=(0.2, 0.0, 0.0), m=(0.0, 0.0, 0.0)):

@@ -9,10 +9,9 @@ from pipeline.estimators.common import SensorLog
 from pipeline.estimators.conventional import mems_model, run_conventional, triad, triad_quat
 from pipeline.files.rundir import RunPaths, read_groundtruth
 from pipeline.files.sensorlog import read_sensor_log
-from pipeline.flight import fly
 from pipeline.geometry import euler321_to_quat, quat_angle_rad, quat_normalize, quat_to_rotmat
 from pipeline.stages.simulate import simulate
-from tests.conftest import noise_free
+from tests.conftest import fly, noise_free
 
 
 def test_triad_recovers_attitude_noise_free(cfg):

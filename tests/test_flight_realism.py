@@ -26,7 +26,6 @@ from pipeline.estimators.ekf import NominalState, ekf_model, run_ekf
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import ONBOARD_HEADER, TRUTH_HEADER, RunPaths, read_csv
 from pipeline.files.sensorlog import read_sensor_log
-from pipeline.flight import fly
 from pipeline.motors import motor_step
 from pipeline.stages.evaluate import evaluate
 from pipeline.stages.paper import reproduce
@@ -38,7 +37,7 @@ from pipeline.wind import (
     w20_from_wind,
     wind_series,
 )
-from tests.conftest import PAPER_CONFIG, noise_free
+from tests.conftest import PAPER_CONFIG, fly, noise_free
 from tests.paper_reference import QUICK, snapshot
 
 REFERENCE = Path(__file__).parent / "data" / "paper_quick_reference.json"

@@ -15,17 +15,12 @@ import yaml
 from pipeline.cli import main as cli_main
 from pipeline.config import REPO_ROOT, load_config
 from pipeline.controllers import make_controller
-from pipeline.controllers.ppo import (
-    FORMAT_VERSION,
-    NumpyPolicy,
-    load_policy,
-    load_policy_controller,
-    policy_path,
-)
+from pipeline.controllers.ppo import FORMAT_VERSION, NumpyPolicy
 from pipeline.controllers.validation import validate_controller, validation_initial_states
 from pipeline.dynamics import make_vehicle
 from pipeline.errors import PolicyError
 from pipeline.files.atomic import write_bytes_atomic
+from pipeline.files.policy import flight_policy, policy_npz_bytes, policy_path, read_policy
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +85,8 @@ def test_saved_policy_round_trips(model_and_task, tmp_path):
 
     model, task = model_and_task
     policy = export_policy(model, task)
-    write_bytes_atomic(tmp_path / "p.npz", policy.to_npz_bytes())
-    back = load_policy(tmp_path / "p.npz")
+    write_bytes_atomic(tmp_path / "p.npz", policy_npz_bytes(policy))
+    back = read_policy(tmp_path / "p.npz")
     obs = np.random.default_rng(1).uniform(-1, 1, (20, 12))
     np.testing.assert_allclose(back.action(obs), policy.action(obs), atol=1e-6)
     assert back.n_parameters == policy.n_parameters
@@ -102,8 +97,10 @@ def test_flying_needs_no_torch():
         "import sys; from pipeline.config import load_config; "
         "from pipeline.controllers import make_controller; "
         "from pipeline.dynamics import make_vehicle; "
+        "from pipeline.files.policy import flight_policy; "
         "cfg = load_config(overrides={'controller': {'kind': 'ppo'}}); "
-        "c = make_controller(cfg.controller, make_vehicle(cfg.vehicle), cfg.sim.dt_s); "
+        "c = make_controller(cfg.controller, make_vehicle(cfg.vehicle), cfg.sim.dt_s, "
+        "flight_policy(cfg.controller)); "
         "assert 'torch' not in sys.modules and 'gymnasium' not in sys.modules, 'torch imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO_ROOT)
@@ -114,7 +111,7 @@ def test_committed_policy_meets_criterion_on_20_episodes(cfg):
     """The committed policy, flown with pipeline.dynamics.step: >= 95% of 20 seeded episodes
     end with error norm <= 0.01 after 10 s (the paper's criterion, first 20 validation episodes)."""
     vehicle = make_vehicle(cfg.vehicle)
-    ctrl = load_policy_controller(cfg.controller, vehicle)
+    ctrl = make_controller(cfg.controller, vehicle, cfg.sim.dt_s, flight_policy(cfg.controller))
     res = validate_controller(cfg, ctrl, validation_initial_states(cfg, 20))
     assert res.success_fraction >= cfg.ppo.success_fraction, res.summary()
 
@@ -123,7 +120,7 @@ def test_committed_policy_holds_hover_exactly(cfg):
     from pipeline.dynamics import State, step
 
     vehicle = make_vehicle(cfg.vehicle)
-    ctrl = load_policy_controller(cfg.controller, vehicle)
+    ctrl = make_controller(cfg.controller, vehicle, cfg.sim.dt_s, flight_policy(cfg.controller))
     sp = np.array([0.0, 0.0, cfg.sim.altitude_m])
     s = State(sp.copy(), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
     np.testing.assert_array_equal(ctrl(s, sp), vehicle.hover_force_N)
@@ -166,17 +163,18 @@ def test_incompatible_policy_file_raises(cfg, tmp_path, name, mutate, message):
     path = _write(tmp_path / f"{name}.npz", **arrays)
     bad = load_config(overrides={"controller": {"kind": "ppo", "ppo_policy": str(path)}})
     with pytest.raises(PolicyError, match=message) as info:
-        make_controller(bad.controller, make_vehicle(bad.vehicle), bad.sim.dt_s)
+        policy = flight_policy(bad.controller)
+        make_controller(bad.controller, make_vehicle(bad.vehicle), bad.sim.dt_s, policy)
     assert str(path) in str(info.value) and "\n" not in str(info.value)
 
 
 def test_missing_and_corrupt_policy_files(tmp_path):
     with pytest.raises(PolicyError, match="not found"):
-        load_policy(tmp_path / "absent.npz")
+        read_policy(tmp_path / "absent.npz")
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip archive")
     with pytest.raises(PolicyError, match="junk.npz"):
-        load_policy(junk)
+        read_policy(junk)
 
 
 def test_cli_exit_code_2_on_bad_policy(tmp_path, capsys):
@@ -193,7 +191,7 @@ def test_cli_exit_code_2_on_bad_policy(tmp_path, capsys):
 
 
 def test_numpy_policy_is_small_and_fast(cfg):
-    policy = load_policy(policy_path(cfg.controller))
+    policy = read_policy(policy_path(cfg.controller))
     assert isinstance(policy, NumpyPolicy)
     assert 5_000 < policy.n_parameters < 30_000
 

@@ -8,13 +8,17 @@ with zero velocity, level attitude, zero yaw and zero rates.
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from pipeline.config import ControllerConfig
 from pipeline.dynamics import State, Vehicle
+from pipeline.errors import PolicyError
 from pipeline.geometry import FloatArray
+
+if TYPE_CHECKING:
+    from pipeline.controllers.ppo import NumpyPolicy
 
 
 class Controller(Protocol):
@@ -40,12 +44,23 @@ def error_state(state: State, p_ref_W: FloatArray) -> FloatArray:
     return out
 
 
-def make_controller(cfg: ControllerConfig, vehicle: Vehicle, dt_s: float) -> Controller:
-    """Build the configured controller (``classical`` LQR or the trained ``ppo`` policy)."""
+def make_controller(
+    cfg: ControllerConfig, vehicle: Vehicle, dt_s: float, policy: NumpyPolicy | None = None
+) -> Controller:
+    """Build the configured controller: ``classical`` LQR, or ``ppo`` flying ``policy`` (read
+    by the caller: :func:`pipeline.files.policy.flight_policy`).
+
+    Raises
+    ------
+    PolicyError
+        ``kind: ppo`` without a policy, or one trained for another vehicle.
+    """
     if cfg.kind == "classical":
         from pipeline.controllers.classical import LqrController
 
         return LqrController.design(vehicle, cfg.lqr, dt_s)
-    from pipeline.controllers.ppo import load_policy_controller
+    from pipeline.controllers.ppo import policy_controller
 
-    return load_policy_controller(cfg, vehicle)
+    if policy is None:
+        raise PolicyError(f"controller.kind ppo needs its policy ({cfg.ppo_policy})")
+    return policy_controller(policy, vehicle, cfg.ppo_policy)

@@ -1,7 +1,8 @@
 """The trained PPO policy as a controller: a pure-NumPy forward pass of exported weights.
 
 Flying the policy needs no torch: ``pipeline/controllers/ppo_train.py`` exports the actor of the
-stable-baselines3 model (the deterministic mean action) into a small ``.npz`` file, read here.
+stable-baselines3 model (the deterministic mean action) into a small ``.npz`` file, read and
+written by :mod:`pipeline.files.policy`; this module holds its arrays' format and checks.
 
 Policy file (``FORMAT_VERSION`` 1), arrays:
 
@@ -22,14 +23,13 @@ neither torch nor gymnasium).
 
 from __future__ import annotations
 
-import io
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, ControllerConfig
 from pipeline.controllers import error_state
 from pipeline.dynamics import State, Vehicle
 from pipeline.errors import PolicyError
@@ -85,47 +85,34 @@ class NumpyPolicy:
         u = self.hover_force_N + a * (self.motor_force_max_N - self.hover_force_N)
         return np.clip(u, self.motor_force_min_N, self.motor_force_max_N)
 
-    def to_npz_bytes(self) -> bytes:
-        """The policy file's content (format above); write it with an atomic writer."""
-        arrays: dict[str, FloatArray] = {}
+    def to_arrays(self) -> dict[str, FloatArray]:
+        """The policy file's arrays (format above), weights as float32."""
+        arrays: dict[str, FloatArray] = {
+            "format_version": np.array(FORMAT_VERSION), "obs_scale": self.obs_scale,
+            "obs_clip": np.array(self.obs_clip), "W_out": self.W_out.astype(np.float32),
+            "hover_force_N": np.array(self.hover_force_N),
+            "motor_force_min_N": np.array(self.motor_force_min_N),
+            "motor_force_max_N": np.array(self.motor_force_max_N),
+        }  # fmt: skip
         for k, (W, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{k}"], arrays[f"b{k}"] = W.astype(np.float32), b.astype(np.float32)
-        buf = io.BytesIO()
-        np.savez(
-            buf,
-            format_version=np.array(FORMAT_VERSION),
-            obs_scale=self.obs_scale,
-            obs_clip=np.array(self.obs_clip),
-            W_out=self.W_out.astype(np.float32),
-            hover_force_N=np.array(self.hover_force_N),
-            motor_force_min_N=np.array(self.motor_force_min_N),
-            motor_force_max_N=np.array(self.motor_force_max_N),
-            **arrays,
-        )
-        return buf.getvalue()
+        return arrays
 
 
-def load_policy(path: Path) -> NumpyPolicy:
-    """Read and check a policy file.
+def policy_from_arrays(data: Mapping[str, FloatArray], where: str) -> NumpyPolicy:
+    """The policy of a policy file's arrays ``data``, checked (``where``: the file, for errors).
 
     Raises
     ------
     PolicyError
-        Missing or unreadable file, wrong format version, missing keys or inconsistent shapes;
-        the one-line message names the file.
+        Wrong format version, missing keys or inconsistent shapes; the message names ``where``.
     """
-    path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: np.asarray(z[k]) for k in z.files}
-    except FileNotFoundError:
-        raise PolicyError(f"{path}: policy file not found (train one with `make train`)") from None
-    except Exception as e:  # noqa: BLE001 - a corrupt archive raises many kinds
-        raise PolicyError(f"{path}: not a readable policy file ({type(e).__name__})") from None
     try:
         version = int(data["format_version"])
         if version != FORMAT_VERSION:
-            raise PolicyError(f"{path}: policy format version {version}, expected {FORMAT_VERSION}")
+            raise PolicyError(
+                f"{where}: policy format version {version}, expected {FORMAT_VERSION}"
+            )
         n_hidden = sum(1 for k in data if k.startswith("W") and k[1:].isdigit())
         weights = tuple(data[f"W{k}"].astype(np.float64) for k in range(n_hidden))
         biases = tuple(data[f"b{k}"].astype(np.float64) for k in range(n_hidden))
@@ -140,14 +127,14 @@ def load_policy(path: Path) -> NumpyPolicy:
             motor_force_max_N=float(data["motor_force_max_N"]),
         )
     except KeyError as e:
-        raise PolicyError(f"{path}: policy file lacks array {e.args[0]!r}") from None
+        raise PolicyError(f"{where}: policy file lacks array {e.args[0]!r}") from None
     except (TypeError, ValueError) as e:
-        raise PolicyError(f"{path}: malformed policy array ({e})") from None
-    _check_shapes(path, policy)
+        raise PolicyError(f"{where}: malformed policy array ({e})") from None
+    _check_shapes(where, policy)
     return policy
 
 
-def _check_shapes(path: Path, p: NumpyPolicy) -> None:
+def _check_shapes(path: str, p: NumpyPolicy) -> None:
     if not p.weights:
         raise PolicyError(f"{path}: policy has no hidden layer")
     n_in = N_OBS
@@ -175,27 +162,14 @@ class PolicyController:
         return p.forces(p.action(p.observation(error_state(state, p_ref_W))))
 
 
-def policy_path(cfg: ControllerConfig) -> Path:
-    """Absolute path of the configured policy file (relative paths: from the repository root)."""
-    path = Path(cfg.ppo_policy)
-    return path if path.is_absolute() else REPO_ROOT / path
-
-
-def load_policy_controller(cfg: ControllerConfig, vehicle: Vehicle) -> PolicyController:
-    """Controller of the policy file ``cfg.ppo_policy``, checked against ``vehicle``.
-
-    Raises
-    ------
-    PolicyError
-        Missing/incompatible file, or a policy trained for other motor limits or hover force.
-    """
-    path = policy_path(cfg)
-    policy = load_policy(path)
-    check_policy_vehicle(path, policy, vehicle)
+def policy_controller(policy: NumpyPolicy, vehicle: Vehicle, where: str) -> PolicyController:
+    """The controller flying ``policy`` on ``vehicle`` (PolicyError unless it was trained for
+    ``vehicle``'s hover and motor forces; ``where``: the policy file, for the message)."""
+    check_policy_vehicle(where, policy, vehicle)
     return PolicyController(policy)
 
 
-def check_policy_vehicle(path: Path, policy: NumpyPolicy, vehicle: Vehicle) -> None:
+def check_policy_vehicle(path: str | Path, policy: NumpyPolicy, vehicle: Vehicle) -> None:
     """PolicyError unless ``policy`` was trained for ``vehicle``'s hover and motor forces."""
     c = vehicle.config
     trained = (policy.hover_force_N, policy.motor_force_min_N, policy.motor_force_max_N)

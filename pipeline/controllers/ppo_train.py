@@ -53,6 +53,7 @@ from pipeline.controllers.validation import (
 from pipeline.envs.quadrotor import OBS_CLIP, QuadrotorVecEnv, TaskSpec
 from pipeline.errors import OutputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
+from pipeline.files.policy import policy_npz_bytes
 from pipeline.files.provenance import provenance
 from pipeline.geometry import FloatArray
 
@@ -264,7 +265,7 @@ class _TrainCallback(BaseCallback):
         score = val.success_fraction - 1e-3 * float(np.median(val.final_norms))
         if self.best is None or score > self.best[0]:
             self.best = (score, policy)
-            write_bytes_atomic(self.run_dir / "policy.npz", policy.to_npz_bytes())
+            write_bytes_atomic(self.run_dir / "policy.npz", policy_npz_bytes(policy))
         self.model.save(self.run_dir / "checkpoint.zip")
         write_history(self.run_dir / "history.csv", self.history)
         plot_history(self.run_dir / "learning_curve.png", self.history, self.cfg)
@@ -418,7 +419,7 @@ def train(
 
 def export(result: TrainResult, cfg: Config, path: Path) -> None:
     """Write the trained policy to ``path`` and its training record to ``path`` with ``.yaml``."""
-    write_bytes_atomic(path, result.policy.to_npz_bytes())
+    write_bytes_atomic(path, policy_npz_bytes(result.policy))
     record = {
         "policy": path.name,
         "criterion_met": result.criterion_met,

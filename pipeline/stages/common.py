@@ -86,7 +86,7 @@ def bpy_env() -> dict[str, str]:
 def _run_blender_module(module: str, args: list[str]) -> tuple[int, str]:
     """Run ``python -m module args`` (a bpy process): (exit code, its one-line error or "").
 
-    ``module`` must take ``--error-file`` (``pipeline.cli.run_user_errors`` writes a user
+    ``module`` must take ``--error-file`` (``pipeline.entry.run_user_errors`` writes a user
     error there instead of printing it).
     """
     env = bpy_env()

@@ -18,10 +18,11 @@ from pathlib import Path
 import yaml
 
 from pipeline.config import REPO_ROOT
-from pipeline.controllers.ppo import check_policy_vehicle, load_policy, policy_path
+from pipeline.controllers.ppo import check_policy_vehicle
 from pipeline.dynamics import make_vehicle
 from pipeline.errors import InputError
 from pipeline.files.atomic import write_bytes_atomic
+from pipeline.files.policy import policy_path, read_policy
 from pipeline.files.runconfig import resolve_config
 
 
@@ -57,7 +58,7 @@ def export_policy(source: Path, target: Path, vehicle_config_file: Path | None =
     """
     source, target = Path(source), Path(target)
     cfg = resolve_config(config_file=vehicle_config_file).cfg
-    policy = load_policy(source)
+    policy = read_policy(source)
     check_policy_vehicle(source, policy, make_vehicle(cfg.vehicle))
     if target.exists() and source.resolve() == target.resolve():
         raise InputError(f"{source}: is already the target policy file")

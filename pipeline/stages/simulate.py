@@ -21,6 +21,7 @@ from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.errors import OutputError
 from pipeline.files import rundir
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
+from pipeline.files.policy import flight_policy
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.flight import Flight, fly
 
@@ -68,7 +69,7 @@ def simulate(
     if run_dir.exists() and not force:
         raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
     with atomic_dir(run_dir) as tmp:  # claimed before any work, so a bad path fails at once
-        flight = fly(cfg, traj_name, progress=progress)
+        flight = fly(cfg, traj_name, policy=flight_policy(cfg.controller), progress=progress)
         write_flight(rundir.RunPaths(tmp), cfg, flight)
     log.info("wrote %s: %d steps, %d frame timestamps", run_dir, flight.n_steps,
              len(flight.camera_t_ns))  # fmt: skip

@@ -17,9 +17,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pipeline.controllers.ppo import policy_path
 from pipeline.errors import UserError
 from pipeline.files.atomic import write_yaml_atomic
+from pipeline.files.policy import policy_path
 from pipeline.files.runconfig import resolve_config
 
 
@@ -51,9 +51,9 @@ def run_cli(args: argparse.Namespace) -> int:
 
     run_dir = args.run or Path("runs/train") / f"ppo-seed{cfg.ppo.seed}"
     if args.validate_only:
-        from pipeline.controllers.ppo import load_policy
+        from pipeline.files.policy import read_policy
 
-        report = compare_with_lqr(cfg, load_policy(args.policy or policy_path(cfg.controller)),
+        report = compare_with_lqr(cfg, read_policy(args.policy or policy_path(cfg.controller)),
                                   cfg.ppo.eval_episodes)  # fmt: skip
     else:
         if args.policy is not None:
