@@ -63,8 +63,9 @@ from pipeline.files.manifest import sha256_file, write_manifest
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rosbag import write_rosbag_atomic
 from pipeline.files.rundir import RunPaths, read_cam_index, read_record
+from pipeline.files.world import world_key
 from pipeline.specs import DatasetBlock, DatasetSpec, load_dataset_spec
-from pipeline.stages.common import RenderFailed, content_key, world_overlay, world_scene
+from pipeline.stages.common import RenderFailed, world_scene
 from pipeline.stages.develop import develop_record
 from pipeline.stages.render_pool import RayPool, SerialPool
 from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
@@ -125,11 +126,6 @@ def resolve_flights(
             cfg = with_duration(cfg, traj, duration)
         jobs.append(FlightJob(k, seed, traj, variety, cfg))
     return jobs
-
-
-def world_key(cfg: Config) -> str:
-    """The key of a flight's world (``.cache/worlds/<key>.blend``)."""
-    return content_key(world_overlay(cfg))
 
 
 @dataclass(frozen=True)
