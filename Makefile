@@ -59,7 +59,8 @@ render: $(RENDER_RUN)/config.yaml | setup
 
 # Camera calibration (docs/vision.md): render the 70 calibration views with preset QUALITY
 # (cached in runs/calib/<key>/, reused by every run with the same camera and preset) and fit K.
-# QUALITY=paper is the paper's 1920 x 1080: about 70 x 30 s of Cycles on 2 cores.
+# QUALITY=paper is the paper's 1920 x 1080 in one sample: about 70 x 2 s of Cycles on 2 cores
+# (the per-frame cost of docs/results/2026-12-18-paper-preset.md).
 calibrate: setup
 	$(PY) -m pipeline calibrate --quality $(QUALITY) $(CONFIG_ARG)
 
@@ -86,8 +87,8 @@ evaluate: setup
 	$(PY) -m pipeline evaluate --run $(RUN) --vision $(VISION)
 
 # Reproduce the paper's Tables III-V: hover and random-start episodes at the paper's 1920 x 1080
-# under the paper's conditions (configs/paper.yaml, or CONFIG=...; hours of rendering; resumes
-# where it stopped). Quick version:
+# under the paper's conditions (configs/paper.yaml, or CONFIG=...; 1.7-2 h of rendering
+# on 2 cores, 23 min with QUALITY=fast: docs/estimators.md; resumes where it stopped). Quick version:
 #   make paper QUALITY=fast VISION=synthetic
 paper: QUALITY = paper
 paper: VISION ?= frames
