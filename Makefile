@@ -32,14 +32,16 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
+# The whole suite over every core (pytest-xdist; tests that share a host-wide resource carry an
+# xdist_group and run on one worker, in order: the fault tests, the dataset and Ray tests).
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadgroup
 
 check: setup
 	$(PY) -m ruff check pipeline blender tests bench
 	$(PY) -m ruff format --check pipeline blender tests bench
 	$(PY) -m mypy pipeline
-	$(PY) -m pytest -q -m "not slow and not bpy"
+	$(PY) -m pytest -q -n auto --dist loadgroup -m "not bpy and not ray and not train"
 
 $(SIM_RUN)/config.yaml: | setup
 	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force

@@ -133,10 +133,11 @@ render:
   # shutter_s: the exposure time. 2 ms at fast, paper and high: daylight by the sunny-16 rule
   # (1/ISO s at f/16 in sun: ISO 100 at f/8 is 2.5 ms); test: none, a test asks for it
   presets:
-    test:                     # tiny frames for the test suite
-      {width_px: 320, height_px: 180, samples: 4, sampling_pattern: sobol,
+    test:                     # tiny frames for the test suite, drawn as the paper profile's fast:
+                              # one sample, the board an image of 16 texels a square (Cubic)
+      {width_px: 320, height_px: 180, samples: 1, sampling_pattern: sobol,
        adaptive_threshold: 0.0, denoiser: none, pixel_filter: box, pixel_filter_width_px: 1.0,
-       texture_interpolation: Linear, board_texels_per_square: 0, max_bounces: 2,
+       texture_interpolation: Cubic, board_texels_per_square: 16, max_bounces: 2,
        motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0, view_transform: Standard,
        depth: true}
     fast:                     # a quick look: one sample of the board as an image of 16 texels a

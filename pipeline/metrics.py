@@ -26,7 +26,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from pipeline.errors import InputError
 from pipeline.geometry import (
@@ -54,6 +54,16 @@ class Match:
     def n_matched(self) -> int:
         return len(self.ref_index)
 
+
+
+def chi2_ppf(p: float, dof: float) -> float:
+    """Quantile ``p`` of the χ² distribution with ``dof`` degrees of freedom.
+
+    The value of ``scipy.stats.chi2.ppf`` to the bit (its own formula, ``2 P⁻¹(dof/2, p)``
+    with ``P`` the regularised lower incomplete gamma function): importing ``scipy.stats``
+    costs a stage's process about 1 s, ``scipy.special`` a tenth of it.
+    """
+    return float(2.0 * gammaincinv(dof / 2.0, p))
 
 def match_timestamps(ref_ns: np.ndarray, est_ns: np.ndarray, what: str = "estimate") -> Match:
     """Match two integer-nanosecond clocks exactly.
@@ -191,7 +201,7 @@ def chi2_interval(dof: int, n_averaged: int, confidence: float) -> tuple[float, 
     """
     a = 1.0 - confidence
     m = dof * n_averaged
-    return float(chi2.ppf(a / 2, m) / n_averaged), float(chi2.ppf(1 - a / 2, m) / n_averaged)
+    return chi2_ppf(a / 2, m) / n_averaged, chi2_ppf(1 - a / 2, m) / n_averaged
 
 
 @dataclass(frozen=True)

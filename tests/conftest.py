@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -46,3 +47,32 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = False) -> Flight:
     """``pipeline.flight.fly`` with the configured controller's policy, read as the simulate
     stage reads it."""
     return fly_with(cfg, traj_name, policy=flight_policy(cfg.controller), progress=progress)
+
+
+@pytest.fixture(scope="session")
+def hover_run(tmp_path_factory: pytest.TempPathFactory):
+    """``hover_run(duration_s, profile="default") -> Path``: a hover run simulated once for the
+    whole test run (across xdist workers: the first to ask simulates it under a lock, the others
+    wait for it), in the default or the paper profile. Read-only: copy it to write into it."""
+    import fcntl
+    import os
+    import shutil
+
+    from pipeline.stages.simulate import simulate
+
+    base = tmp_path_factory.getbasetemp()  # under xdist: this worker's, in the run's folder
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-runs"
+    shared.mkdir(exist_ok=True)
+
+    def get(duration_s: float, profile: str = "default") -> Path:
+        run = shared / f"hover-{profile}-{duration_s:g}s"
+        with open(shared / f"{run.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not run.is_dir():
+                cfg = load_config(PAPER_CONFIG if profile == "paper" else None)
+                simulate(cfg, "hover", run.with_name(run.name + ".tmp"), duration_s, progress=False,
+                         force=True)  # fmt: skip
+                shutil.move(run.with_name(run.name + ".tmp"), run)
+        return run
+
+    return get

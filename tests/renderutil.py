@@ -15,6 +15,11 @@ from pipeline.files.renderplan import write_pose_run
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat
 
 ROOT = Path(__file__).resolve().parent.parent
+#: the board drawn as its mesh of squares (exact edges), not as an image
+MESH_BOARD = {"board_texels_per_square": 0, "texture_interpolation": "Linear"}
+#: the ``test`` preset's drawing before it took the board image (4 samples of the mesh board),
+#: for tests that measure edges: a blur's width, a rolling shutter's lean, a lens's p1 and p2
+MESH_4_SAMPLES = {"samples": 4, **MESH_BOARD}
 
 
 def looking_at_board(

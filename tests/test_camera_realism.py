@@ -24,6 +24,7 @@ from pipeline.geometry import (
 from pipeline.imaging import develop, digitise, jpeg_roundtrip, srgb_encode
 from pipeline.stages.simulate import simulate
 from tests.conftest import fly
+from tests.renderutil import MESH_4_SAMPLES
 
 
 def mounted(cfg, deg=(0.2, 0.0, 0.0), m=(0.0, 0.0, 0.0)):
@@ -237,7 +238,7 @@ def test_a_distorted_render_calibrates_back_to_its_coefficients(tmp_path):
     from pipeline.stages.calibrate import calibrate
 
     cfg = load_config(overrides={
-        "render": {"presets": {"test": {"width_px": 640, "height_px": 360, "samples": 4}}},
+        "render": {"presets": {"test": {"width_px": 640, "height_px": 360, **MESH_4_SAMPLES}}},
         "camera": {"distortion_k1_k2_p1_p2_k3": list(TRUE_LENS)},
         "vision": {"calibration": {"n_images": 40}},
     })  # fmt: skip

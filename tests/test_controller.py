@@ -3,31 +3,30 @@
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from pipeline.controllers import error_state, make_controller
 from pipeline.dynamics import make_vehicle, step
 from pipeline.trajectories import random_initial_state, setpoint_W
 
 
-def fly(cfg, controller, vehicle, state, p_ref, seconds=10.0):
-    dt = cfg.sim.dt_s
-    for _ in range(int(round(seconds / dt))):
-        state = step(vehicle, state, controller(state, p_ref), dt, 1)
-    return state
-
-
-@pytest.mark.slow
 def test_lqr_meets_paper_criterion_on_100_random_episodes(cfg):
+    """100 random starts flown together (``step_batch``, the model of ``step``: tests/
+    test_ppo_env.py), the LQR's batched forces checked against its own call first."""
+    from pipeline.controllers.validation import final_norms_batch
+    from pipeline.dynamics import State
+    from pipeline.envs.batched import error_state_batch
+
     vehicle = make_vehicle(cfg.vehicle)
     ctl = make_controller(replace(cfg.controller, kind="classical"), vehicle, cfg.sim.dt_s)
     p_ref = setpoint_W(cfg.sim.altitude_m)
     rng = np.random.default_rng(2024)
     traj = cfg.trajectory("random")
-    ok = 0
-    for _ in range(100):
-        s = fly(cfg, ctl, vehicle, random_initial_state(traj, p_ref, rng), p_ref)
-        ok += np.linalg.norm(error_state(s, p_ref)) <= 0.01
+    x0 = np.stack([random_initial_state(traj, p_ref, rng).to_vector() for _ in range(100)])
+    one_by_one = np.stack([ctl(State.from_vector(x), p_ref) for x in x0])
+    np.testing.assert_allclose(ctl.forces_batch(error_state_batch(x0, p_ref)), one_by_one,
+                               rtol=0, atol=1e-12)  # fmt: skip
+    assert cfg.ppo.episode_s == 10.0  # the paper's criterion, judged after 10 s
+    ok = final_norms_batch(cfg, ctl.forces_batch, x0).successes
     assert ok >= 98, ok
 
 

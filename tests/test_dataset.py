@@ -29,7 +29,7 @@ from pipeline.files.rundir import RunPaths, read_cam_index, read_csv
 from pipeline.specs import DatasetBlock, load_dataset_spec
 from pipeline.stages import dataset as D
 
-pytestmark = [pytest.mark.bpy, pytest.mark.slow]
+pytestmark = [pytest.mark.bpy, pytest.mark.slow, pytest.mark.xdist_group("dataset")]
 
 TINY = {
     "dataset": {"quality": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
@@ -338,6 +338,7 @@ def ray_cluster(tmp_path_factory: pytest.TempPathFactory):
         subprocess.run([ray, "stop", "--force"], capture_output=True, env=env, timeout=120)
 
 
+@pytest.mark.ray
 def test_ray_cluster_renders_the_serial_bytes(serial, ray_cluster, tmp_path) -> None:
     address, env = ray_cluster
     out = tmp_path / "out"
@@ -368,6 +369,7 @@ def _server_pids() -> list[tuple[int, int]]:
     return out
 
 
+@pytest.mark.ray
 def test_a_killed_worker_leaves_nothing_missing_or_duplicated(serial, ray_cluster, tmp_path):
     address, env = ray_cluster
     out = tmp_path / "out"

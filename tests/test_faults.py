@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -29,7 +30,9 @@ from pipeline.files.manifest import sha256_file
 
 pytestmark = [pytest.mark.slow, pytest.mark.bpy]
 
-RNG = np.random.default_rng(14)
+#: the kill moments' seed; each test draws from its own stream (keyed by its name), so the
+#: tests are independent of their order and of the worker they run on
+SEED = 14
 #: files holding wall-clock times: compared without them (or not at all)
 TIMING_FILES = {"render.csv", "poses_timing.csv", "report.md"}
 PY = [sys.executable, "-m", "pipeline"]
@@ -120,6 +123,7 @@ def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out
     The moments are fractions of the run's duration as last measured: a trial that finished
     before its kill (the machine's load fell since the reference) sets the duration anew.
     """
+    rng = np.random.default_rng([SEED, zlib.crc32(name.encode())])
     ref = tmp / f"{name}-ref"
     ref.mkdir()
     prepare(ref)
@@ -130,7 +134,7 @@ def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out
     for k in range(2 * n_kills):
         if hits == n_kills:
             break
-        frac = RNG.uniform(0.1, 0.9)
+        frac = rng.uniform(0.1, 0.9)
         d = tmp / f"{name}-{k}"
         d.mkdir()
         prepare(d)
@@ -156,10 +160,31 @@ def _write(d: Path, name: str, data: dict) -> str:
     return name
 
 
+#: simulated runs by duration, each simulated once (as a process) and copied into every trial
+_SIMULATED: dict[float, Path] = {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _simulation_cache(tmp_path_factory: pytest.TempPathFactory):
+    """Where :func:`_simulated` keeps the runs it simulated, for this module."""
+    _SIMULATED.clear()
+    _SIMULATED[-1.0] = tmp_path_factory.mktemp("simulated")
+    yield
+    _SIMULATED.clear()
+
+
 def _simulated(d: Path, duration: float = 2.0) -> None:
+    """``d/run``: a ``duration`` s hover at the tiny preset (``d/tiny.yaml``), simulated by
+    ``python -m pipeline simulate`` once per duration and copied (the same bytes)."""
     _write(d, "tiny.yaml", TINY_RENDER)
-    run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", str(duration),
-            "--config", "tiny.yaml"], d)  # fmt: skip
+    if duration not in _SIMULATED:
+        src = _SIMULATED[-1.0] / f"hover-{duration}"
+        src.mkdir()
+        _write(src, "tiny.yaml", TINY_RENDER)
+        run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", str(duration),
+                "--config", "tiny.yaml"], src)  # fmt: skip
+        _SIMULATED[duration] = src / "run"
+    shutil.copytree(_SIMULATED[duration], d / "run")
 
 
 def test_killed_simulate_resumes_to_the_same_bytes(tmp_path: Path) -> None:

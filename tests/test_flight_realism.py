@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -90,9 +91,9 @@ def test_mean_wind_intensity_follows_the_standards_log_profile():
 
 
 def test_a_run_stored_before_the_realistic_flight_resolves_to_the_paper_profile(
-    paper_cfg, tmp_path
+    paper_cfg, tmp_path, hover_run
 ):
-    simulate(paper_cfg, "hover", tmp_path / "old", 0.5, progress=False)
+    shutil.copytree(hover_run(0.5, "paper"), tmp_path / "old")
     paths = RunPaths(tmp_path / "old")
     doc = yaml.safe_load(paths.config.read_text())
     c = doc["config"]  # remove what the run predates
@@ -111,8 +112,7 @@ def test_a_run_stored_before_the_realistic_flight_resolves_to_the_paper_profile(
     assert cfg.estimators.conventional.accel_sample == "current"
     assert cfg.controller.feedback == "truth"
     # a run of today keeps its own stored values
-    simulate(load_config(), "hover", tmp_path / "new", 0.5, progress=False)
-    assert resolve_config(run_dir=tmp_path / "new").cfg.disturbances == load_config().disturbances
+    assert resolve_config(run_dir=hover_run(0.5)).cfg.disturbances == load_config().disturbances
 
 
 def test_wind_series_rotates_turbulence_into_the_mean_wind():

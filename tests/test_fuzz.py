@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,6 @@ from pipeline.config import config_from_layers, config_to_dict, load_config
 from pipeline.configio import load_yaml
 from pipeline.errors import ConfigError
 from pipeline.stages import STAGES
-from pipeline.stages.simulate import simulate
 
 pytestmark = pytest.mark.slow
 
@@ -210,9 +210,9 @@ CASES = _config_cases() + _cli_cases()
 
 
 @pytest.fixture(scope="module")
-def corpus(tmp_path_factory: pytest.TempPathFactory, cfg) -> Path:
+def corpus(tmp_path_factory: pytest.TempPathFactory, hover_run) -> Path:
     d = tmp_path_factory.mktemp("fuzz")
-    simulate(cfg, "hover", d / "run", 0.3, progress=False)
+    shutil.copytree(hover_run(0.3), d / "run")
     for i, text in enumerate(CONFIGS.values()):
         (d / f"c{i:04d}.yaml").write_text(text)  # (inputs: snapshotted by their folder)
         try:

@@ -113,8 +113,10 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
     assert not missed, f"{len(missed)} of {n_cv2} boards cv2 finds are missed: {missed}"
     assert len(timed_out) <= n_cv2 // 50, timed_out  # the budget, not the method: ≤ 2 %
     assert n_cv2 >= 100  # the comparison covers the hard variants, not only the easy ones
-    # CPU time over the budget: ≤ 1 % (a backstop), timed again once (a busy machine's spikes)
+    # CPU time over the budget: ≤ 1 % (a backstop), each timed again, the least of 5 (a busy
+    # machine's spikes, and a core shared with another test process under pytest-xdist)
     slow_names = {name for name, _ in slow}
-    retimed = {name: _detect(img, cfg)[1] for name, img, _ in frames if name in slow_names}
+    retimed = {name: min(_detect(img, cfg)[1] for _ in range(5))
+               for name, img, _ in frames if name in slow_names}  # fmt: skip
     slow = [(name, round(ms, 1)) for name, ms in retimed.items() if ms > cfg.vision.budget_ms]
     assert len(slow) <= len(frames) // 100, slow

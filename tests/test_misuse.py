@@ -1,7 +1,10 @@
-"""A corpus of command-line and config misuse, run as a user would (``python -m ...``).
+"""A corpus of command-line and config misuse, as a user would type it (``python -m ...``).
 
 Every case must end in exactly one line ``error: ...`` on stderr, exit code 2, no traceback, and
-leave the working directory and the inputs exactly as they were (nothing written).
+leave the working directory and the inputs exactly as they were (nothing written). The
+``python -m pipeline`` cases run in this process through :func:`pipeline.cli.main` (what
+``python -m pipeline`` runs, a few ms each, stages that launch Blender launching it as ever);
+one case per entry point (:data:`AS_A_PROCESS`) runs as its own process, as typed.
 """
 
 from __future__ import annotations
@@ -14,9 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.stages.simulate import simulate
-
-pytestmark = pytest.mark.slow
+from pipeline.cli import main as cli_main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -59,10 +60,10 @@ def _snapshot(*roots: Path) -> dict[str, tuple[int, int]]:
 
 
 @pytest.fixture(scope="module")
-def corpus_dir(tmp_path_factory, cfg) -> Path:
+def corpus_dir(tmp_path_factory, hover_run) -> Path:
     """A folder with a simulated run, a copy with a corrupt IMU file, and bad input files."""
     d = tmp_path_factory.mktemp("misuse")
-    simulate(cfg, "hover", d / "run", 0.5, progress=False)
+    shutil.copytree(hover_run(0.5), d / "run")
     shutil.copytree(d / "run", d / "bad_imu")
     imu = d / "bad_imu" / "mav0" / "imu0" / "data.csv"
     imu.write_text("\n".join(imu.read_text().splitlines()[:5]) + "\n1,2,3\n")
@@ -142,6 +143,10 @@ def _cases() -> list[tuple[str, list[str]]]:
         (
             "blender.render: unknown preset",
             ["-m", "blender.render", "--run", "run", "--quality", "ultra"],
+        ),  # fmt: skip
+        (
+            "blender.scene: bad config",
+            ["-m", "blender.scene", "--config", "negative_mass.yaml", "--out", "x.blend"],
         ),  # fmt: skip
         ("calibrate: unknown preset", ["-m", "pipeline", "calibrate", "--quality", "ultra"]),
         ("calibrate: not a run", ["-m", "pipeline", "calibrate", "--run", "a_file"]),
@@ -249,16 +254,49 @@ def test_the_corpus_is_large_enough():
     assert {"simulate", "render", "calibrate", "detect", "evaluate", "train"} <= stages
 
 
-@pytest.mark.parametrize(("name", "argv"), CASES, ids=[c[0] for c in CASES])
-def test_misuse_is_one_line_exit_2_and_writes_nothing(name, argv, corpus_dir):
+#: the cases run as their own process, one per entry point: a ``python -m pipeline`` case and
+#: the ``python -m blender.*`` cases
+AS_A_PROCESS = {"simulate: config yaml_syntax"} | {
+    name for name, argv in CASES if argv[1] != "pipeline"
+}
+
+
+def test_one_case_per_entry_point_runs_as_a_process():
+    entries = {argv[1] for _, argv in CASES}
+    assert {argv[1] for name, argv in CASES if name in AS_A_PROCESS} == entries
+    assert len(AS_A_PROCESS) == len(entries)
+
+
+def _run(name: str, argv: list[str], where: Path, monkeypatch, capsys) -> tuple[int, str]:
+    """Exit code and stderr of ``python ARGV`` in ``where``: a process for
+    :data:`AS_A_PROCESS`, else :func:`pipeline.cli.main` in this process."""
+    if name in AS_A_PROCESS:
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        proc = subprocess.run(
+            [sys.executable, *argv], cwd=where, capture_output=True, text=True, env=env,
+            timeout=120,
+        )  # fmt: skip
+        return proc.returncode, proc.stderr
+    monkeypatch.chdir(where)
+    code = cli_main(argv[2:])
+    return code, capsys.readouterr().err
+
+
+def _starts_blender(name: str) -> bool:
+    """The cases that start a Blender process (a renderer or a ``blender.*`` entry)."""
+    return name.startswith(("render:", "blender."))
+
+
+@pytest.mark.parametrize(
+    ("name", "argv"),
+    [pytest.param(n, a, marks=[pytest.mark.bpy] if _starts_blender(n) else []) for n, a in CASES],
+    ids=[c[0] for c in CASES],
+)
+def test_misuse_is_one_line_exit_2_and_writes_nothing(name, argv, corpus_dir, monkeypatch, capsys):
     before = _snapshot(corpus_dir)
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run(
-        [sys.executable, *argv], cwd=corpus_dir, capture_output=True, text=True, env=env,
-        timeout=120,
-    )  # fmt: skip
-    err = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert proc.returncode == 2, (name, proc.returncode, proc.stderr[-2000:])
-    assert "Traceback" not in proc.stderr, proc.stderr
+    code, stderr = _run(name, argv, corpus_dir, monkeypatch, capsys)
+    err = [line for line in stderr.splitlines() if line.strip()]
+    assert code == 2, (name, code, stderr[-2000:])
+    assert "Traceback" not in stderr, stderr
     assert len(err) == 1 and err[0].startswith("error: "), err
     assert _snapshot(corpus_dir) == before, f"{name}: wrote something"

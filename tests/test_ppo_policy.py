@@ -209,6 +209,7 @@ def test_learning_rate_schedule_is_log_linear_between_its_timesteps():
 
 
 @pytest.mark.slow
+@pytest.mark.train
 def test_short_training_raises_mean_return(tmp_path, monkeypatch):
     """~100k timesteps (under a minute): the mean episode return goes up; resume continues;
     nothing is left in the system temp directory (SB3's default logger makes a folder there)."""

@@ -20,7 +20,7 @@ from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config, load_config
 from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.geometry import T_W_C_from_T_W_Cblender, euler321_to_quat, quat_to_rotmat, transform
-from tests.renderutil import ROOT, looking_at_board, pose_run, render_cli
+from tests.renderutil import MESH_4_SAMPLES, ROOT, looking_at_board, pose_run, render_cli
 
 pytestmark = pytest.mark.bpy
 
@@ -378,7 +378,8 @@ def _moving_run(tmp: Path, name: str, preset: dict, camera: dict, speed_m_s: flo
     from pipeline.files.renderplan import write_pose_run
 
     base = config_to_dict(load_config())
-    over = {"render": {"presets": {name: {**base["render"]["presets"]["test"], **preset}}},
+    over = {"render": {"presets": {name: {**base["render"]["presets"]["test"], **MESH_4_SAMPLES,
+                                          **preset}}},
             "camera": camera}  # fmt: skip
     cfg = config_from_layers([(base, "default"), (over, "test")])
     p0, q = looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)

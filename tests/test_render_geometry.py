@@ -12,6 +12,7 @@ from pipeline.camera import project
 from pipeline.config import load_config
 from pipeline.files.renderplan import plan_render
 from tests.renderutil import (
+    MESH_BOARD,
     board_truth_px,
     detect_corners,
     looking_at_board,
@@ -101,5 +102,5 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
         edges = np.hypot(gx, gy) > 20.0
         flat = np.abs(a - b)[~edges].mean()
         assert 0.5 < flat and np.abs(a - b)[edges].mean() < 1.5 * flat  # other noise, same kind
-    mesh_err, _ = corners({"samples": 1}, 0)
+    mesh_err, _ = corners({"samples": 1, **MESH_BOARD}, 0)
     assert rms(mesh_err) > 2.0 * rms(err), (rms(mesh_err), rms(err))

@@ -1,12 +1,12 @@
 """The simulate stage: run-directory layout, determinism, and bad input."""
 
-import subprocess
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pipeline.cli import main as cli_main
 from pipeline.config import load_config
 from pipeline.files.rundir import RunPaths, read_cam_index, read_csv, read_groundtruth
 from pipeline.stages.simulate import simulate
@@ -56,9 +56,23 @@ def test_hover_starts_and_stays_at_setpoint(paper_cfg, tmp_path):
     assert err.max() < 0.01
 
 
-def cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], cwd=cwd,
-                          capture_output=True, text=True)  # fmt: skip
+@dataclass(frozen=True)
+class Exit:
+    returncode: int
+    stderr: str
+
+
+@pytest.fixture
+def cli(capsys, monkeypatch):
+    """``python -m pipeline ARGS`` from the repository root, run in this process
+    (:func:`pipeline.cli.main`; tests/test_misuse.py runs the command as a process)."""
+    monkeypatch.chdir(ROOT)
+
+    def run(*args: str) -> Exit:
+        code = cli_main(list(args))
+        return Exit(code, capsys.readouterr().err)
+
+    return run
 
 
 @pytest.mark.parametrize(
@@ -72,7 +86,7 @@ def cli(*args, cwd=ROOT):
         ("- 1\n- 2\n", "top level must be a mapping"),
     ],
 )
-def test_bad_config_is_one_line_exit_2_nothing_written(tmp_path, yaml_text, message):
+def test_bad_config_is_one_line_exit_2_nothing_written(tmp_path, yaml_text, message, cli):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml_text)
     r = cli("simulate", "--traj", "hover", "--run", str(tmp_path / "run"), "--config", str(bad))
@@ -82,7 +96,7 @@ def test_bad_config_is_one_line_exit_2_nothing_written(tmp_path, yaml_text, mess
     assert not (tmp_path / "run").exists()
 
 
-def test_unknown_trajectory_and_missing_config(tmp_path):
+def test_unknown_trajectory_and_missing_config(tmp_path, cli):
     r = cli("simulate", "--traj", "loop", "--run", str(tmp_path / "run"))
     assert r.returncode == 2 and "unknown trajectory 'loop'" in r.stderr
     assert "hover" in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -91,7 +105,7 @@ def test_unknown_trajectory_and_missing_config(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_unwritable_output_and_existing_run(tmp_path):
+def test_unwritable_output_and_existing_run(tmp_path, cli):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     r = cli("simulate", "--traj", "hover", "--run", str(blocker / "run"), "--duration", "0.1")

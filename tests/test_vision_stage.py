@@ -22,15 +22,14 @@ from pipeline.files.visionfiles import POSES_HEADER, PoseRow, poses_path, read_p
 from pipeline.geometry import quat_angle_rad
 from pipeline.stages.calibrate import calibrate, calibration_key, write_calibration_run
 from pipeline.stages.detect import detect_run
-from pipeline.stages.simulate import simulate
 from pipeline.vision import synthetic as syn
 
 W, H = 640, 360
 
 
-def _draw_run(cfg: Config, run: Path) -> RunPaths:
-    """Simulate a 1 s hover and draw its frames synthetically at W x H."""
-    simulate(cfg, "hover", run, duration_s=1.0, progress=False)
+def _draw_run(cfg: Config, run: Path, hover: Path) -> RunPaths:
+    """A 1 s hover of ``cfg`` (``hover``, copied), its frames drawn synthetically at W x H."""
+    shutil.copytree(hover, run)
     paths = RunPaths(run)
     gt = read_groundtruth(paths)
     cam_t, _ = read_cam_index(paths.cam)
@@ -45,8 +44,8 @@ def _draw_run(cfg: Config, run: Path) -> RunPaths:
 
 
 @pytest.fixture
-def run(paper_cfg: Config, tmp_path: Path) -> RunPaths:
-    return _draw_run(paper_cfg, tmp_path / "run")
+def run(paper_cfg: Config, tmp_path: Path, hover_run) -> RunPaths:
+    return _draw_run(paper_cfg, tmp_path / "run", hover_run(1.0, "paper"))
 
 
 def test_detect_then_evaluate_equals_evaluate_frames(run: RunPaths, tmp_path: Path, capsys) -> None:
@@ -104,21 +103,21 @@ def test_missing_and_corrupt_frames_are_recorded(run: RunPaths) -> None:
     assert poses.found[0] and poses.found[4:].all()
 
 
-def test_run_without_frames_is_skipped_clearly(cfg: Config, tmp_path: Path, capsys) -> None:
-    simulate(cfg, "hover", tmp_path / "bare", duration_s=0.5, progress=False)
+def test_run_without_frames_is_skipped_clearly(hover_run, tmp_path: Path, capsys) -> None:
+    shutil.copytree(hover_run(0.5), tmp_path / "bare")
     assert cli.main(["detect", "--run", str(tmp_path / "bare"), "--no-progress"]) == 0
     assert "no rendered frames: vision skipped" in capsys.readouterr().out
     poses = read_poses(RunPaths(tmp_path / "bare"))
     assert set(poses.reason) == {"missing_frame"} and poses.n_found == 0
 
 
-def test_run_without_cam_index_is_a_one_line_error(tmp_path: Path, capsys, cfg) -> None:
+def test_run_without_cam_index_is_a_one_line_error(tmp_path: Path, capsys, hover_run) -> None:
     (tmp_path / "empty").mkdir()
     assert cli.main(["detect", "--run", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "no config.yaml" in err and "\n" not in err
     assert not (tmp_path / "empty" / "vision").exists()
-    simulate(cfg, "hover", tmp_path / "run", duration_s=0.5, progress=False)
+    shutil.copytree(hover_run(0.5), tmp_path / "run")
     (tmp_path / "run" / "mav0" / "cam0" / "data.csv").unlink()
     assert cli.main(["detect", "--run", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip()

@@ -87,6 +87,21 @@ class LqrController:
         c = self.vehicle.config
         return np.clip(u, c.motor_force_min_N, c.motor_force_max_N)
 
+    def forces_batch(self, e: FloatArray) -> FloatArray:
+        """Motor forces (n, 4) [N] of error states ``e`` (n, 12): :meth:`__call__` for many
+        vehicles at once (``pipeline.controllers.validation.final_norms_batch`` flies them)."""
+        x = np.array(e, dtype=np.float64)
+        x[:, 0:3] = _clip_norm_rows(x[:, 0:3], self.cfg.max_position_error_m)
+        x[:, 3:6] = _clip_norm_rows(x[:, 3:6], self.cfg.max_velocity_error_m_s)
+        u = self.vehicle.hover_force_N - x @ self.K.T
+        c = self.vehicle.config
+        return np.clip(u, c.motor_force_min_N, c.motor_force_max_N)
+
+
+def _clip_norm_rows(v: FloatArray, limit: float) -> FloatArray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(n <= limit, v, v * (limit / np.maximum(n, 1e-300)))
+
 
 def _clip_norm(v: FloatArray, limit: float) -> FloatArray:
     n = float(np.linalg.norm(v))

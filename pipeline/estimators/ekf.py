@@ -73,7 +73,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
 
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.estimators.conventional import triad
@@ -92,6 +91,7 @@ from pipeline.estimators.ekf_state import (
 from pipeline.estimators.hybrid import frame_steps
 from pipeline.estimators.vision_input import VisionPoses
 from pipeline.geometry import FloatArray, quat_normalize, quat_to_rotmat, rotmat_to_quat, skew
+from pipeline.metrics import chi2_ppf
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,7 @@ def initial_state(
 def _gate(model: EkfModel, dof: int) -> float:
     if model.gate_probability >= 1.0:
         return float("inf")
-    return float(chi2.ppf(model.gate_probability, dof))
+    return chi2_ppf(model.gate_probability, dof)
 
 
 @dataclass(frozen=True)
