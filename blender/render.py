@@ -74,13 +74,14 @@ class RenderResult:
 
 def apply_preset(
     scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps: float,
-    shutter_s: float = 0.0, rolling_duration: float = 1.0,
+    blur_window_s: float = 0.0, row_exposure_fraction: float = 1.0,
 ) -> None:  # fmt: skip
     """Set Cycles, film, colour management and output from a render preset.
 
-    ``shutter_s``: the window the camera's exposure keys span (exposure + rolling read-out);
-    ``rolling_duration`` < 1: a top-to-bottom rolling shutter, each row exposed for that
-    fraction of the window (Cycles' rolling shutter duration).
+    ``blur_window_s``: the window the camera's motion-blur keys span (the exposure, the preset's
+    ``shutter_s``, plus the rolling read-out) [s]; ``row_exposure_fraction`` < 1: a top-to-bottom
+    rolling shutter, each row exposed for that fraction of the window (Cycles' rolling shutter
+    duration).
     """
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
@@ -112,11 +113,11 @@ def apply_preset(
     c.volume_bounces = 0
     c.use_animated_seed = False
     r.fps, r.fps_base = max(1, round(fps)), max(1, round(fps)) / fps
-    r.use_motion_blur = shutter_s > 0.0
-    r.motion_blur_shutter = shutter_s * fps  # in frames; one frame = one system step
+    r.use_motion_blur = blur_window_s > 0.0
+    r.motion_blur_shutter = blur_window_s * fps  # in frames; one frame = one system step
     r.motion_blur_position = "CENTER"
-    c.rolling_shutter_type = "TOP" if rolling_duration < 1.0 else "NONE"
-    c.rolling_shutter_duration = rolling_duration
+    c.rolling_shutter_type = "TOP" if row_exposure_fraction < 1.0 else "NONE"
+    c.rolling_shutter_duration = row_exposure_fraction
     v = scene.view_settings
     scene.display_settings.display_device = "sRGB"
     v.view_transform, v.look = preset.view_transform, "None"
@@ -155,7 +156,7 @@ def blender_camera_pose(T_W_C: FloatArray) -> tuple[Vector, Quaternion]:
 
 
 def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan) -> None:
-    """Put the camera at the frame's pose; with motion blur, key it across the shutter window.
+    """Put the camera at the frame's pose; with motion blur, key it across the blur window.
 
     Blender frame 1 is the frame's instant and one frame is one system step; the keys
     (``frame.exposure_keys``, ≤ 1 ms apart, linear in between) sit at fractional frames, so the
@@ -288,7 +289,9 @@ def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) ->
     scene.camera = cam
     apply_camera(cam, plan.cfg.camera)
     fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
-    apply_preset(scene, plan.preset, plan.threads, fps, plan.shutter_s, plan.rolling_duration)
+    apply_preset(
+        scene, plan.preset, plan.threads, fps, plan.blur_window_s, plan.row_exposure_fraction
+    )
     bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
     return cam
 

@@ -351,6 +351,8 @@ class RenderPreset:
     board_texels_per_square: int = field(metadata={"min": 0, "max": 4096})
     max_bounces: int = field(metadata={"min": 0})
     motion_blur: bool
+    # the exposure time [s] (with motion_blur); the renderer's blur window is this plus the
+    # rolling read-out (camera.readout_ms)
     shutter_s: float = field(metadata=NONNEG)
     exposure_ev: float
     view_transform: Literal["Standard", "AgX", "Filmic", "Raw"]

@@ -43,7 +43,7 @@ class FramePlan:
 
     timestamp_ns: int
     T_W_C: FloatArray  # (4, 4) OpenCV camera pose at the timestamp
-    # camera poses across the shutter window (offset from the frame's centre [s], T_W_C), every
+    # camera poses across the blur window (offset from the frame's centre [s], T_W_C), every
     # ≤ 1 ms: the flight's own motion during the exposure and read-out; () without blur
     exposure_keys: tuple[tuple[float, FloatArray], ...]
     cycles_seed: int
@@ -64,8 +64,8 @@ class RenderPlan:
     cycles_seed: int  # the run's seed for Cycles (``run.cycles_seed`` of config.yaml)
     threads: int
     dt_s: float  # system step: one Blender frame
-    shutter_s: float  # the window the keys span: exposure (motion blur) + rolling read-out [s]
-    rolling_duration: float  # each row's exposure as a fraction of the window (1: global)
+    blur_window_s: float  # the window the keys span: exposure (motion blur) + rolling read-out [s]
+    row_exposure_fraction: float  # each row's exposure as a fraction of the window (1: global)
     frames: tuple[FramePlan, ...]  # every frame of the run, in timestamp order
     done: dict[int, str]  # timestamp -> its render.csv row, for frames already complete
     record: dict[str, Any]  # the content of render.yaml
@@ -276,10 +276,10 @@ def plan_render(
         "cycles_seed": run_seed,
     }
     done = _completed_frames(paths, frames, record)
-    rolling = exposure_s / window_s if readout_s > 0 else 1.0
+    row_fraction = exposure_s / window_s if readout_s > 0 else 1.0
     return RenderPlan(
-        paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, window_s, rolling,
-        frames, done, record,
+        paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, window_s,
+        row_fraction, frames, done, record,
     )  # fmt: skip
 
 
