@@ -10,7 +10,8 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 TRAJ ?= random
 SEED ?= 0
-QUALITY ?= fast
+# The render preset (test, fast, paper, high); QUALITY= is accepted as its old name.
+PRESET ?= $(or $(QUALITY),fast)
 CONFIG ?=
 # The run that `make simulate` / `make render` write:
 SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
@@ -22,7 +23,7 @@ CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
 help:
 	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | dataset | paper | train | export-policy | bench"
-	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) QUALITY=$(QUALITY) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
+	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) PRESET=$(PRESET) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON_SYS) -m venv $(VENV)
@@ -55,14 +56,14 @@ scene: setup
 	$(PY) -m blender.scene --out $(SCENE) $(CONFIG_ARG)
 
 render: $(RENDER_RUN)/config.yaml | setup
-	$(PY) -m pipeline render --run $(RENDER_RUN) --quality $(QUALITY) --scene $(SCENE)
+	$(PY) -m pipeline render --run $(RENDER_RUN) --preset $(PRESET) --scene $(SCENE)
 
-# Camera calibration (docs/vision.md): render the 70 calibration views with preset QUALITY
+# Camera calibration (docs/vision.md): render the 70 calibration views with preset PRESET
 # (cached in runs/calib/<key>/, reused by every run with the same camera and preset) and fit K.
-# QUALITY=paper is the paper's 1920 x 1080 in one sample: about 70 x 2 s of Cycles on 2 cores
+# PRESET=paper is the paper's 1920 x 1080 in one sample: about 70 x 2 s of Cycles on 2 cores
 # (the per-frame cost of docs/results/2026-12-18-paper-preset.md).
 calibrate: setup
-	$(PY) -m pipeline calibrate --quality $(QUALITY) $(CONFIG_ARG)
+	$(PY) -m pipeline calibrate --preset $(PRESET) $(CONFIG_ARG)
 
 # PPO policy (docs/controller.md): resumes TRAIN_RUN if it has a checkpoint, else starts
 # afresh (TRAIN_ARGS=--force to discard it); writes TRAIN_RUN/policy.npz, never the package's.
@@ -75,25 +76,26 @@ train: setup
 export-policy: setup
 	$(PY) -m pipeline export-policy --from $(TRAIN_RUN)/policy.npz $(CONFIG_ARG)
 
-# Evaluate a run (docs/estimators.md): calibrate (cached, when the run has frames; QUALITY= the
+# Evaluate a run (docs/estimators.md): calibrate (cached, when the run has frames; PRESET= the
 # preset it was rendered with), detect + PnP, every estimator, metrics.json, report.md, plots/.
 # VISION (the vision source, same values for every target): auto | frames | synthetic | none.
 evaluate: VISION ?= auto
 evaluate: setup
 	if [[ "$(VISION)" == auto || "$(VISION)" == frames ]] && \
 	   compgen -G "$(RUN)/mav0/cam0/data/*.png" > /dev/null; then
-	  $(PY) -m pipeline calibrate --run $(RUN) --quality $(QUALITY)
+	  $(PY) -m pipeline calibrate --run $(RUN) --preset $(PRESET)
 	fi
 	$(PY) -m pipeline evaluate --run $(RUN) --vision $(VISION)
 
 # Reproduce the paper's Tables III-V: hover and random-start episodes at the paper's 1920 x 1080
 # under the paper's conditions (configs/paper.yaml, or CONFIG=...; 1.7-2 h of rendering
-# on 2 cores, 23 min with QUALITY=fast: docs/estimators.md; resumes where it stopped). Quick version:
-#   make paper QUALITY=fast VISION=synthetic
-paper: QUALITY = paper
+# on 2 cores, 23 min with PRESET=fast: docs/estimators.md; resumes where it stopped). Quick version:
+#   make paper PRESET=fast VISION=synthetic
+# Its preset is paper unless PRESET= (or QUALITY=) is given on the command line.
+paper: PRESET = $(if $(filter command line,$(origin QUALITY)),$(QUALITY),paper)
 paper: VISION ?= frames
 paper: setup
-	$(PY) -m pipeline paper --out runs/paper-$(QUALITY)-$(VISION) --quality $(QUALITY) \
+	$(PY) -m pipeline paper --out runs/paper-$(PRESET)-$(VISION) --preset $(PRESET) \
 	  --vision $(VISION) --config $(or $(CONFIG),configs/paper.yaml)
 
 # One flight under a list of settings (docs/sweeps.md): every distinct render once, cached and
@@ -107,9 +109,11 @@ sweep: setup
 N ?= 4
 WORKERS ?=
 OUT ?= runs/datasets/$(basename $(notdir $(or $(CONFIG),configs/dataset.yaml)))
+# --preset only when PRESET= (or QUALITY=) is on the command line: else the dataset file's
+DATASET_PRESET_ARG = $(if $(filter command line,$(origin PRESET) $(origin QUALITY)),--preset $(PRESET),)
 dataset: setup
 	$(PY) -m pipeline dataset --config $(or $(CONFIG),configs/dataset.yaml) --out $(OUT) \
-	  --flights $(N) $(if $(filter command line,$(origin QUALITY)),--quality $(QUALITY),) \
+	  --flights $(N) $(DATASET_PRESET_ARG) \
 	  $(if $(WORKERS),--workers $(WORKERS),)
 
 clean:

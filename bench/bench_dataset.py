@@ -30,8 +30,8 @@ SCALING = [("1 worker × 1 thread", 1, 1), ("2 workers × 1 thread", 2, 1),
 MEMORY_FRAMES = 200
 
 
-def _spec(threads: int, quality: str, recycle: int, base: dict[str, Any]) -> dict[str, Any]:
-    return {"dataset": {"quality": quality, "seed": 0, "trajectories": ["hover"],
+def _spec(threads: int, preset: str, recycle: int, base: dict[str, Any]) -> dict[str, Any]:
+    return {"dataset": {"preset": preset, "seed": 0, "trajectories": ["hover"],
                         "shard_frames": 4, "recycle_frames": recycle,
                         "threads_per_worker": threads, "rosbag": False},
             "base": base, "vary": []}  # fmt: skip

@@ -45,10 +45,10 @@ def _hover_run(run_dir: Path, cfg: Config, n: int) -> None:
     write_pose_run(run_dir, cfg, p_W, q_WB, cycles_seed=1)
 
 
-def _render(run_dir: Path, quality: str) -> tuple[list[float], list[float], float]:
+def _render(run_dir: Path, preset: str) -> tuple[list[float], list[float], float]:
     """Render in a fresh process; (render seconds per frame, RSS per frame [MiB], wall [s])."""
     t0 = time.perf_counter()
-    cmd = [sys.executable, "-m", "blender.render", "--run", str(run_dir), "--quality", quality,
+    cmd = [sys.executable, "-m", "blender.render", "--run", str(run_dir), "--preset", preset,
            "--no-progress"]  # fmt: skip
     subprocess.run(cmd, cwd=REPO_ROOT, check=True, capture_output=True)
     wall = time.perf_counter() - t0

@@ -61,7 +61,7 @@ class RenderResult:
     """What one call of :func:`render_run` did."""
 
     run_dir: Path
-    quality: str
+    preset_name: str
     n_frames: int  # frames of the run
     n_rendered: int  # rendered by this call
     n_skipped: int  # already complete
@@ -334,7 +334,7 @@ def _remove_stale_temporaries(plan: RenderPlan) -> None:
 
 def render_run(
     run_dir: Path,
-    quality: str | None = None,
+    preset_name: str | None = None,
     *,
     scene_path: Path = DEFAULT_SCENE,
     threads: int | None = None,
@@ -346,8 +346,8 @@ def render_run(
     ----------
     run_dir : Path
         Run directory with ``config.yaml``, ground truth and ``cam0/data.csv``.
-    quality : str, optional
-        Render preset (default: the run config's ``render.quality``).
+    preset_name : str, optional
+        Render preset (default: the run config's ``render.preset``).
     scene_path : Path
         The world ``.blend`` (built by ``blender.scene`` for the run's board and world config).
     threads : int, optional
@@ -361,7 +361,7 @@ def render_run(
         Bad input (see :func:`pipeline.files.renderplan.plan_render` and
         :func:`blender.scene.open_world`); raised before anything is written.
     """
-    plan = plan_render(Path(run_dir), quality, threads=threads)
+    plan = plan_render(Path(run_dir), preset_name, threads=threads)
     scene = open_world(Path(scene_path))
     cam = prepare_scene(scene, plan, scene_path)
 
@@ -377,7 +377,7 @@ def render_run(
             bar = tqdm(
                 total=len(plan.frames),
                 initial=len(plan.frames) - len(todo),
-                desc=f"render {plan.quality}",
+                desc=f"render {plan.preset_name}",
                 unit="frame",
                 disable=not progress,
             )
@@ -396,16 +396,17 @@ def render_run(
     n_done = len(plan.frames) - len(todo)
     log.info("rendered %d frames, %d were complete", len(todo), n_done)
     return RenderResult(
-        plan.paths.root, plan.quality, len(plan.frames), len(todo), n_done,
+        plan.paths.root, plan.preset_name, len(plan.frames), len(todo), n_done,
         float(np.mean(times)) if times else float("nan"),
     )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m blender.render --run DIR [--quality NAME] [--scene FILE] [--threads N]``."""
+    """``python -m blender.render --run DIR [--preset NAME] [--scene FILE] [--threads N]``."""
     p = OneLineParser(prog="python -m blender.render", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, type=Path, help="run directory to render")
-    p.add_argument("--quality", help="render preset (test, fast, paper, high; default from config)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (test, fast, paper, high; default from config)")  # fmt: skip
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="world .blend")
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0: all usable CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -413,9 +414,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     def work() -> int:
-        res = render_run(args.run, args.quality, scene_path=args.scene, threads=args.threads,
+        res = render_run(args.run, args.preset, scene_path=args.scene, threads=args.threads,
                          progress=not args.no_progress)  # fmt: skip
-        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.quality}), "
+        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.preset_name}), "
               f"{res.n_skipped} already complete, {res.n_frames} in all")  # fmt: skip
         return 0
 

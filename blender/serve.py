@@ -5,7 +5,7 @@ processes, so a worker opens its world once and Cycles keeps its scene between f
 data) instead of paying a Blender start per shard. It talks only through files and one line of
 JSON per request and reply:
 
-- request on stdin: ``{"run": DIR, "quality": NAME, "scene": FILE.blend, "timestamps": [ns, ...],
+- request on stdin: ``{"run": DIR, "preset": NAME, "scene": FILE.blend, "timestamps": [ns, ...],
   "threads": N}``; the run directory holds what :func:`pipeline.files.renderplan.plan_render`
   reads (``config.yaml``, the ground truth, ``cam0/data.csv``);
 - reply on the file descriptor given by ``--reply-fd`` (stdout is Blender's log, sent to
@@ -46,27 +46,27 @@ class Server:
         self.work = work
         self.scene_path: Path | None = None
         self.scene: bpy.types.Scene | None = None
-        self.prepared: tuple[str, str] | None = None  # (run, quality) the scene is set up for
+        self.prepared: tuple[str, str] | None = None  # (run, preset) the scene is set up for
         self.plans: dict[tuple[str, str], RenderPlan] = {}
         self.cam: bpy.types.Object | None = None
 
-    def plan(self, run: str, quality: str, threads: int) -> RenderPlan:
-        key = (run, quality)
+    def plan(self, run: str, preset: str, threads: int) -> RenderPlan:
+        key = (run, preset)
         if key not in self.plans:
-            self.plans = {key: plan_render(Path(run), quality, threads=threads)}  # one run kept
+            self.plans = {key: plan_render(Path(run), preset, threads=threads)}  # one run kept
         return self.plans[key]
 
     def render(self, request: dict[str, Any]) -> list[list[float]]:
         """Render the requested frames not on disk yet; their render.csv-style rows."""
-        run, quality = str(request["run"]), str(request["quality"])
+        run, preset = str(request["run"]), str(request["preset"])
         scene_path = Path(str(request["scene"]))
-        plan = self.plan(run, quality, int(request.get("threads", 0)))
+        plan = self.plan(run, preset, int(request.get("threads", 0)))
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
-        if self.prepared != (run, quality):
+        if self.prepared != (run, preset):
             self.cam = prepare_scene(self.scene, plan, scene_path)
             write_render_records(plan)
-            self.prepared = (run, quality)
+            self.prepared = (run, preset)
         assert self.cam is not None
         wanted = {int(t) for t in request["timestamps"]}
         unknown = wanted - {f.timestamp_ns for f in plan.frames}

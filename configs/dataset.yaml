@@ -2,7 +2,7 @@
 # (docs/datasets.md). Flight k flies trajectories[k % 4]; its seed and its draws of `vary`
 # follow from dataset.seed and k alone.
 dataset:
-  quality: fast
+  preset: fast
   seed: 0
   trajectories: [hover, random, survey, aggressive]
   shard_frames: 10            # frames per unit of work sent to a render worker

@@ -129,7 +129,7 @@ world:
   sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)
 
 render:
-  quality: fast
+  preset: fast
   # shutter_s: the exposure time. 2 ms at fast, paper and high: daylight by the sunny-16 rule
   # (1/ISO s at f/16 in sun: ISO 100 at f/8 is 2.5 ms); test: none, a test asks for it
   presets:

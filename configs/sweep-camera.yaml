@@ -5,7 +5,7 @@ sweep:
   trajectory: survey
   duration_s: 5.0             # 51 frames at 10 Hz
   seeds: [0]
-  quality: paper
+  preset: paper
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:                         # the realistic flight of configs/default.yaml, moving fast:
   trajectories:               # a lemniscate of ±1 m in 4 s, flown at 0.46 m/s (up to 0.87 m/s)

@@ -9,7 +9,7 @@ sweep:
   trajectory: aggressive
   duration_s: 1.0             # 11 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:
   camera: {readout_ms: 0.0, time_offset_ms: 0.0}

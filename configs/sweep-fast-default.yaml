@@ -9,7 +9,7 @@ sweep:
   trajectory: hover
   duration_s: 0.5             # 6 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:
   render: {presets: {fast: {samples: 16, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, motion_blur: false, shutter_s: 0.0}}}  # the former fast where unset

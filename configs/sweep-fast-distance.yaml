@@ -8,7 +8,7 @@ sweep:
   trajectory: hover
   duration_s: 0.2             # 3 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:
   world: {sky_model: uniform}

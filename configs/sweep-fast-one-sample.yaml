@@ -7,7 +7,7 @@ sweep:
   trajectory: hover
   duration_s: 0.5             # 6 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:
   world: {sky_model: uniform}

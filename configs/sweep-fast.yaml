@@ -5,7 +5,7 @@ sweep:
   trajectory: hover
   duration_s: 1.0             # 11 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:
   # no blur: the render alone; the filter `fast` had before 2026-12-17 (this sweep's rows)

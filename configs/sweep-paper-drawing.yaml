@@ -9,7 +9,7 @@ sweep:
   trajectory: hover
   duration_s: 1.0             # 11 frames
   seeds: [0]
-  quality: paper
+  preset: paper
   calibration: synthetic
 base:
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0}}}

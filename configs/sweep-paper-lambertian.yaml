@@ -8,7 +8,7 @@ sweep:
   trajectory: hover
   duration_s: 0.5             # 6 frames
   seeds: [0]
-  quality: paper
+  preset: paper
   calibration: synthetic
 base:
   world: {sky_model: uniform}

@@ -6,7 +6,7 @@ sweep:
   trajectory: hover
   duration_s: 0.5             # 6 frames
   seeds: [0]
-  quality: paper
+  preset: paper
   calibration: synthetic
 base:
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0}}}

@@ -5,7 +5,7 @@ sweep:
   trajectory: hover
   duration_s: 1.0             # 11 frames
   seeds: [0]
-  quality: paper
+  preset: paper
   calibration: synthetic
 base:
   # no blur: the render alone; the filter `paper` had before 2026-12-17 (this sweep's rows)

@@ -6,7 +6,7 @@ sweep:
   trajectory: hover
   duration_s: 3.0
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
   ideal_samples: 256           # corners within 0.004 px of the truth (tests/test_ideal_render.py)
 base:

@@ -7,7 +7,7 @@ sweep:
   trajectory: hover
   duration_s: 3.0
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
   ideal_samples: 256
 base:

@@ -7,7 +7,7 @@ sweep:
   trajectory: hover
   duration_s: 0.5              # 6 frames of one still view
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
   ideal_samples: 256
 base:

@@ -7,7 +7,7 @@ sweep:
   trajectory: hover
   duration_s: 2.0             # 21 frames
   seeds: [0]
-  quality: fast
+  preset: fast
   calibration: synthetic
 base:                         # `fast` as it was until 2026-12-18 (8 samples)
   render: {presets: {fast: {adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8}}}  # the former fast where unset

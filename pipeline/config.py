@@ -163,8 +163,8 @@ class Config:
             ) from None
 
     def preset(self, name: str | None = None) -> RenderPreset:
-        """The named render preset, or the default quality (ConfigError if unknown)."""
-        key = self.render.quality if name is None else name
+        """The named render preset, or the default one (ConfigError if unknown)."""
+        key = self.render.preset if name is None else name
         try:
             return self.render.presets[key]
         except KeyError:
@@ -241,14 +241,33 @@ def stored_config_layers(data: Mapping[str, Any], where: str) -> list[Layer]:
     """The layers of a run's stored config over default.yaml.
 
     The stored values overlay today's defaults, so a run written before a config key existed
-    still loads with the new key's default; a stored key that no longer exists is an error. A run
-    stored before the realistic flight (no ``disturbances`` section) gets the paper profile
-    underneath, so the keys it predates take the values it was flown and scored with.
+    still loads with the new key's default; a stored key that no longer exists is an error, but a
+    renamed one (:data:`RENAMED_KEYS`) is read under its new name. A run stored before the
+    realistic flight (no ``disturbances`` section) gets the paper profile underneath, so the keys
+    it predates take the values it was flown and scored with.
     """
     layers: list[Layer] = []
     if "disturbances" not in data:
         layers.append((load_yaml(PAPER_CONFIG), f"{PAPER_CONFIG.name} (run predates its keys)"))
-    return [*layers, (data, where)]
+    return [*layers, (_renamed(data), where)]
+
+
+#: stored config keys that were renamed: (section, old name, new name)
+RENAMED_KEYS = (("render", "quality", "preset"),)  # the default preset's name
+
+
+def _renamed(data: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``data`` with the keys of :data:`RENAMED_KEYS` under their new names (a run stored
+    before a rename still loads; where both names are present the new one wins)."""
+    out = dict(data)
+    for section, old, new in RENAMED_KEYS:
+        block = out.get(section)
+        if isinstance(block, Mapping) and old in block:
+            block = dict(block)
+            value = block.pop(old)
+            block.setdefault(new, value)
+            out[section] = block
+    return out
 
 
 def config_from_dict(data: dict[str, Any], where: str) -> Config:

@@ -332,7 +332,7 @@ class WorldConfig:
 
 @dataclass(frozen=True)
 class RenderPreset:
-    """Cycles settings of one quality preset."""
+    """Cycles settings of one render preset."""
 
     width_px: int = field(metadata={"min": 16})
     height_px: int = field(metadata={"min": 16})
@@ -366,13 +366,13 @@ class RenderPreset:
 
 @dataclass(frozen=True)
 class RenderConfig:
-    quality: str  # the preset used when --quality is not given
+    preset: str  # the preset used when --preset is not given
     presets: dict[str, RenderPreset]
 
     def validate(self) -> None:
-        if self.quality not in self.presets:
+        if self.preset not in self.presets:
             raise ValueError(
-                f"quality {self.quality!r} is not a preset ({', '.join(self.presets)})"
+                f"preset {self.preset!r} is not one of the presets ({', '.join(self.presets)})"
             )
 
 

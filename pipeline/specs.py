@@ -32,7 +32,7 @@ class SweepBlock:
     """The ``sweep`` block of a sweep file."""
 
     trajectory: str
-    quality: str
+    preset: str  # the render preset
     seeds: tuple[int, ...] = (0,)
     duration_s: float | None = field(default=None, metadata={"gt": 0.0})
     calibration: Literal["synthetic", "rendered"] = "synthetic"
@@ -89,7 +89,7 @@ def load_sweep_spec(path: Path) -> SweepSpec:
 class DatasetBlock:
     """The ``dataset`` block of a dataset file."""
 
-    quality: str = "fast"
+    preset: str = "fast"  # the render preset (--preset overrides it)
     seed: int = 0
     trajectories: tuple[str, ...] = ("hover", "random", "survey", "aggressive")
     duration_s: float | None = field(default=None, metadata={"gt": 0.0})

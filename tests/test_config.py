@@ -26,7 +26,7 @@ def test_cross_field_validation(tmp_path):
     f.write_text("vehicle:\n  motor_force_max_N: 2.0\n")
     with pytest.raises(ConfigError, match="cannot lift"):
         load_config(f)
-    f.write_text("render:\n  quality: ultra\n")
+    f.write_text("render:\n  preset: ultra\n")
     with pytest.raises(ConfigError, match="ultra"):
         load_config(f)
 
@@ -46,3 +46,16 @@ def test_stored_config_missing_a_newer_key_still_loads(cfg):
     data["sim"]["warp_drive"] = True
     with pytest.raises(ConfigError, match="sim.warp_drive: unknown key"):
         config_from_dict(data, "old-run/config.yaml")
+
+
+def test_stored_config_with_a_renamed_key_loads_under_the_new_name(cfg, tmp_path):
+    """A run stored when the default preset was ``render.quality`` still loads (as
+    ``render.preset``); in a config file the old name is an unknown key."""
+    data = config_to_dict(cfg)
+    data["render"] = {"quality": "paper", **{k: v for k, v in data["render"].items()
+                                             if k != "preset"}}  # fmt: skip
+    assert config_from_dict(data, "old-run/config.yaml").render.preset == "paper"
+    f = tmp_path / "c.yaml"
+    f.write_text("render:\n  quality: paper\n")
+    with pytest.raises(ConfigError, match="render.quality: unknown key"):
+        load_config(f)

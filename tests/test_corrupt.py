@@ -46,7 +46,7 @@ def rendered(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "small.yaml").write_text(yaml.safe_dump(SMALL))
     run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", "0.5",
             "--config", "small.yaml"], d)  # fmt: skip
-    run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], d)
+    run_ok([*PY, "render", "--run", "run", "--preset", "test", "--no-progress"], d)
     run_ok([*PY, "detect", "--run", "run", "--no-progress"], d)
     return d / "run"
 
@@ -202,8 +202,8 @@ def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
         (d / "small.yaml").write_text(yaml.safe_dump({**SMALL, **start}))
         run_ok([*PY, "simulate", "--traj", "random", "--run", "run", "--duration", "0.6",
                 "--seed", "5", "--config", "small.yaml"], d)  # fmt: skip
-        run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], d)
-        run_ok([*PY, "calibrate", "--quality", "test", "--synthetic", "--config", "small.yaml",
+        run_ok([*PY, "render", "--run", "run", "--preset", "test", "--no-progress"], d)
+        run_ok([*PY, "calibrate", "--preset", "test", "--synthetic", "--config", "small.yaml",
                 "--cache", "calib", "--out", "calibration.yaml"], d)  # fmt: skip
         run_ok([*PY, "evaluate", "--run", "run", "--vision", "frames", "--calibration",
                 "calibration.yaml"], d)  # fmt: skip
@@ -223,14 +223,14 @@ def test_a_run_from_another_world_gets_its_world_the_renderer_refuses_a_wrong_on
     (tmp_path / "sun.yaml").write_text("world: {sun_elevation_deg: 30.0}\n")
     run_ok([*PY, "simulate", "--traj", "hover", "--run", "run", "--duration", "0.2",
             "--config", "sun.yaml"], tmp_path)  # fmt: skip
-    proc = subprocess.run([sys.executable, "-m", "blender.render", "--run", "run", "--quality",
+    proc = subprocess.run([sys.executable, "-m", "blender.render", "--run", "run", "--preset",
                            "test", "--no-progress"], cwd=tmp_path, capture_output=True,
                           text=True, env=bpy_env())  # fmt: skip
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
     assert proc.returncode == 2 and len(errors) == 1, proc.stderr[-2000:]
     assert "world.sun_elevation_deg = 55.0" in errors[0] and "30.0" in errors[0], errors
     assert not list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))
-    run_ok([*PY, "render", "--run", "run", "--quality", "test", "--no-progress"], tmp_path)
+    run_ok([*PY, "render", "--run", "run", "--preset", "test", "--no-progress"], tmp_path)
     assert len(list((tmp_path / "worlds").glob("*.blend"))) == 1
     assert len(list((tmp_path / "run" / "mav0" / "cam0").glob("data/*.png"))) == 3
 
@@ -267,6 +267,41 @@ def test_a_world_or_render_record_of_an_older_version(tmp_path: Path) -> None:
     record["preset"]["samples"] += 1
     (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(record))
     with pytest.raises(InputError, match="partly rendered"):
+        plan_render(run, "test")
+
+
+def test_a_run_rendered_before_the_preset_rename_resumes(tmp_path: Path) -> None:
+    """A run whose stored config names its default preset ``render.quality`` and whose render
+    record names the preset ``quality`` (before both became ``preset``/``preset_name``) resumes:
+    its finished frame is done; under another preset it is refused, naming the old one."""
+    import yaml
+
+    from pipeline.config import load_config
+    from pipeline.errors import InputError
+    from pipeline.files.renderplan import plan_render, write_pose_run
+
+    run = tmp_path / "run"
+    write_pose_run(run, load_config(), np.zeros((2, 3)) + [0.0, 0.0, 3.0],
+                   np.array([[0.0, 1.0, 0.0, 0.0]] * 2), cycles_seed=1)  # fmt: skip
+    stored = yaml.safe_load((run / "config.yaml").read_text())
+    stored["config"]["render"]["quality"] = stored["config"]["render"].pop("preset")
+    (run / "config.yaml").write_text(yaml.safe_dump(stored))
+    plan = plan_render(run, "test")
+    old = {("quality" if k == "preset_name" else k): v for k, v in plan.record.items()}
+    (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(old))
+    first = plan.frames[0]
+    for path in (first.png, first.exr, first.linear):
+        if path is None:
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"")
+    (run / "mav0/cam0/render.csv").write_text(
+        f"{first.timestamp_ns},1.0,4,{first.cycles_seed},1,1.0\n"
+    )
+    assert list(plan_render(run, "test").done) == [first.timestamp_ns]
+    old["quality"] = "fast"
+    (run / "mav0/cam0/render.yaml").write_text(yaml.safe_dump(old))
+    with pytest.raises(InputError, match="partly rendered with preset 'fast'"):
         plan_render(run, "test")
 
 

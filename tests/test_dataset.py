@@ -32,7 +32,7 @@ from pipeline.stages import dataset as D
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
 
 TINY = {
-    "dataset": {"quality": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
+    "dataset": {"preset": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
                 "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 12},
     "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}}},
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},

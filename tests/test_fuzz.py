@@ -219,15 +219,15 @@ def corpus(tmp_path_factory: pytest.TempPathFactory, cfg) -> Path:
             overlay = yaml.safe_load(text)
         except yaml.YAMLError:
             continue
-        sweep = {"sweep": {"trajectory": "hover", "duration_s": 0.3, "quality": "test"},
+        sweep = {"sweep": {"trajectory": "hover", "duration_s": 0.3, "preset": "test"},
                  "base": overlay, "settings": [{"name": "a", "set": {}}]}  # fmt: skip
         (d / f"sweep-c{i:04d}.yaml").write_text(yaml.safe_dump(sweep))
-        dataset = {"dataset": {"quality": "test", "duration_s": 0.3}, "base": overlay}
+        dataset = {"dataset": {"preset": "test", "duration_s": 0.3}, "base": overlay}
         (d / f"dataset-c{i:04d}.yaml").write_text(yaml.safe_dump(dataset))
     (d / "sweep-ok.yaml").write_text(yaml.safe_dump({
-        "sweep": {"trajectory": "hover", "duration_s": 0.3, "quality": "test"},
+        "sweep": {"trajectory": "hover", "duration_s": 0.3, "preset": "test"},
         "settings": [{"name": "a", "set": {}}]}))  # fmt: skip
-    (d / "dataset-ok.yaml").write_text(yaml.safe_dump({"dataset": {"quality": "test"}}))
+    (d / "dataset-ok.yaml").write_text(yaml.safe_dump({"dataset": {"preset": "test"}}))
     (d / "binary.yaml").write_bytes(bytes(range(256)) * 8)
     (d / "a_dir").mkdir()
     return d

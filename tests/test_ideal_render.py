@@ -23,11 +23,11 @@ VIEWS = [([0.0, 0.0, 2.95], 0.0, 0.01), ([0.0, 0.0, 2.9125], 0.0, 0.01),
          ([0.4, -0.3, 2.2], 0.3, 0.02)]  # fmt: skip
 
 
-def encoded(cfg, position, roll, quality="fast", pixel_filter=("blackman_harris", 1.5)):
+def encoded(cfg, position, roll, name="fast", pixel_filter=("blackman_harris", 1.5)):
     """The ideal frame (8-bit sRGB) and the true corners; Blackman-Harris 1.5 px unless named
     (a box filter's sharp edges pixel-lock the refiner: the test below)."""
     preset = dataclasses.replace(
-        cfg.preset(quality), pixel_filter=pixel_filter[0], pixel_filter_width_px=pixel_filter[1]
+        cfg.preset(name), pixel_filter=pixel_filter[0], pixel_filter_width_px=pixel_filter[1]
     )
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px).K
     T = look_at_T_W_C(position, [0.0, 0.0, 0.0], roll)

@@ -43,7 +43,7 @@ BAD_CONFIGS = {
     "negative_motor_lag": "disturbances: {motors: {time_constant_s: -0.01}}\n",
     "unknown_feedback": "controller: {feedback: psychic}\n",
     "negative_turn_on_bias": "sensors: {accel: {turn_on_bias_std: -0.1}}\n",
-    "unknown_preset_default": "render: {quality: ultra}\n",
+    "unknown_preset_default": "render: {preset: ultra}\n",
     "literal_choice": "controller: {kind: pid}\n",
 }
 

@@ -24,7 +24,7 @@ from tests.renderutil import ROOT, looking_at_board, pose_run, render_cli
 
 pytestmark = pytest.mark.bpy
 
-QUALITY = "test"
+PRESET = "test"
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -43,7 +43,7 @@ def two_frame_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     run = tmp_path_factory.mktemp("render") / "two"
     poses = [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6), looking_at_board(cfg, (15, -10, 40), 2.2)]
     pose_run(run, cfg, poses)
-    render_run(run, QUALITY, threads=2, progress=False)
+    render_run(run, PRESET, threads=2, progress=False)
     return run
 
 
@@ -57,7 +57,7 @@ def test_blender_camera_agrees_with_opencv_model() -> None:
     from blender.scene import CAMERA_NAME, build_world
 
     cfg = load_config()
-    preset = cfg.preset(QUALITY)
+    preset = cfg.preset(PRESET)
     scene = build_world(cfg)
     apply_preset(scene, preset, threads=1, fps=100.0)
     cam = scene.objects[CAMERA_NAME]
@@ -82,15 +82,15 @@ def test_blender_camera_agrees_with_opencv_model() -> None:
         np.testing.assert_allclose(uv_blender, project(K.K, T_W_C, p_W), atol=2e-3)
 
 
-@pytest.mark.parametrize("quality", ["test", "fast", "paper", "high"])
-def test_every_preset_key_reaches_cycles(quality: str) -> None:
+@pytest.mark.parametrize("name", ["test", "fast", "paper", "high"])
+def test_every_preset_key_reaches_cycles(name: str) -> None:
     """Each preset's sampling, filter, denoiser and bounces are what Cycles is set to."""
     from blender.render import PIXEL_FILTERS, SAMPLING_PATTERNS, apply_preset
     from blender.scene import DEFAULT_SCENE, open_world
 
     scene = open_world(DEFAULT_SCENE)
     for pattern in ("sobol", "blue_noise"):
-        preset = dataclasses.replace(load_config().preset(quality), sampling_pattern=pattern)
+        preset = dataclasses.replace(load_config().preset(name), sampling_pattern=pattern)
         apply_preset(scene, preset, threads=1, fps=100.0)
         c = scene.cycles
         assert c.sampling_pattern == SAMPLING_PATTERNS[pattern]
@@ -108,7 +108,7 @@ def test_every_preset_key_reaches_cycles(quality: str) -> None:
 
 def test_exported_intrinsics_and_extrinsics(two_frame_run: Path) -> None:
     cfg = load_config()
-    preset = cfg.preset(QUALITY)
+    preset = cfg.preset(PRESET)
     sensor = yaml.safe_load((two_frame_run / "mav0/cam0/sensor.yaml").read_text())
     f_px = cfg.camera.focal_length_mm / cfg.camera.sensor_width_mm * preset.width_px
     cu, cv = (preset.width_px - 1) / 2, (preset.height_px - 1) / 2
@@ -118,7 +118,7 @@ def test_exported_intrinsics_and_extrinsics(two_frame_run: Path) -> None:
     T_BS = np.array(sensor["T_BS"]["data"]).reshape(4, 4)
     np.testing.assert_allclose(T_BS, T_B_C(cfg.camera), atol=1e-12)
     record = yaml.safe_load((two_frame_run / "mav0/cam0/render.yaml").read_text())
-    assert record["quality"] == QUALITY and record["preset"]["samples"] == preset.samples
+    assert record["preset_name"] == PRESET and record["preset"]["samples"] == preset.samples
 
 
 def test_outputs_complete_and_depth_is_metric(two_frame_run: Path) -> None:
@@ -126,7 +126,7 @@ def test_outputs_complete_and_depth_is_metric(two_frame_run: Path) -> None:
     import cv2
     import OpenEXR
 
-    plan = plan_render(two_frame_run, QUALITY)
+    plan = plan_render(two_frame_run, PRESET)
     assert plan.todo == []
     log = read_render_log(plan.paths.render_log)
     assert sorted(log) == [f.timestamp_ns for f in plan.frames]
@@ -144,7 +144,7 @@ def test_outputs_complete_and_depth_is_metric(two_frame_run: Path) -> None:
 
 def test_rerun_skips_complete_frames(two_frame_run: Path) -> None:
     before = _files(two_frame_run / "mav0/cam0/data")
-    res = render_cli("--run", str(two_frame_run), "--quality", QUALITY)
+    res = render_cli("--run", str(two_frame_run), "--preset", PRESET)
     assert res.returncode == 0, res.stderr
     assert "0 frames rendered" in res.stdout
     assert _files(two_frame_run / "mav0/cam0/data") == before
@@ -160,14 +160,14 @@ def test_same_seed_identical_other_seed_differs(two_frame_run: Path, tmp_path: P
     same = tmp_path / "same"
     shutil.copytree(two_frame_run, same, ignore=shutil.ignore_patterns("data", "render.*"))
     shutil.rmtree(same / "mav0/depth0", ignore_errors=True)
-    render_run(same, QUALITY, threads=1, progress=False)
+    render_run(same, PRESET, threads=1, progress=False)
     assert _files(same / "mav0/cam0/data") == _files(two_frame_run / "mav0/cam0/data")
     assert _files(same / "mav0/depth0/data") == _files(two_frame_run / "mav0/depth0/data")
 
     other = tmp_path / "other"
     poses = [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)]
     pose_run(other, cfg, poses, cycles_seed=4321)
-    render_run(other, QUALITY, threads=2, progress=False)
+    render_run(other, PRESET, threads=2, progress=False)
     a = (two_frame_run / "mav0/cam0/data/0.png").read_bytes()
     b = (other / "mav0/cam0/data/0.png").read_bytes()
     assert a != b
@@ -202,10 +202,10 @@ def test_killed_render_resumes_to_identical_output(two_frame_run: Path, tmp_path
         pose_run(tmp_path / "whole", cfg, poses),
         pose_run(tmp_path / "killed", cfg, poses),
     )
-    assert render_cli("--run", str(whole), "--quality", QUALITY).returncode == 0
+    assert render_cli("--run", str(whole), "--preset", PRESET).returncode == 0
 
     cmd = [sys.executable, "-m", "blender.render", "--no-progress", "--run", str(killed),
-           "--quality", QUALITY]  # fmt: skip
+           "--preset", PRESET]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     log = killed / "mav0/cam0/render.csv"
     deadline = time.monotonic() + 120
@@ -216,7 +216,7 @@ def test_killed_render_resumes_to_identical_output(two_frame_run: Path, tmp_path
     n_done = len(read_render_log(log))
     assert 2 <= n_done < len(poses), "the kill must land mid-run"
 
-    res = render_cli("--run", str(killed), "--quality", QUALITY)
+    res = render_cli("--run", str(killed), "--preset", PRESET)
     assert res.returncode == 0, res.stderr
     for sub in ("mav0/cam0/data", "mav0/depth0/data"):
         assert _files(killed / sub) == _files(whole / sub)
@@ -250,7 +250,7 @@ def _frame_not_in_ground_truth(run: Path, tmp: Path) -> list[str]:
 
 def _frame_taller_than_sensor(run: Path, tmp: Path) -> list[str]:
     meta = yaml.safe_load((run / "config.yaml").read_text())
-    meta["config"]["render"]["presets"][QUALITY]["height_px"] = 320  # 1:1 > 24:36 mm
+    meta["config"]["render"]["presets"][PRESET]["height_px"] = 320  # 1:1 > 24:36 mm
     (run / "config.yaml").write_text(yaml.safe_dump(meta))
     return []
 
@@ -263,7 +263,7 @@ def _no_run_directory(run: Path, tmp: Path) -> list[str]:
 BAD_INPUTS: dict[str, Callable[[Path, Path], list[str]]] = {
     "missing scene": lambda run, tmp: ["--scene", str(tmp / "nowhere.blend")],
     "corrupt scene": _corrupt_scene,
-    "unknown preset": lambda run, tmp: ["--quality", "ultra"],
+    "unknown preset": lambda run, tmp: ["--preset", "ultra"],
     "no ground truth": _drop_ground_truth,
     "frame not in ground truth": _frame_not_in_ground_truth,
     "no run directory": _no_run_directory,
@@ -277,7 +277,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case: str, tmp_path: Path)
     run = _minimal_run(tmp_path, cfg)
     extra = BAD_INPUTS[case](run, tmp_path)
     before = _files(tmp_path)
-    res = render_cli("--run", str(run), "--quality", QUALITY, *extra)
+    res = render_cli("--run", str(run), "--preset", PRESET, *extra)
     assert res.returncode == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
@@ -286,7 +286,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case: str, tmp_path: Path)
 
 def test_refuses_to_resume_with_another_preset(two_frame_run: Path) -> None:
     before = _files(two_frame_run)
-    res = render_cli("--run", str(two_frame_run), "--quality", "fast")
+    res = render_cli("--run", str(two_frame_run), "--preset", "fast")
     assert res.returncode == 2
     assert "partly rendered with preset 'test'" in res.stderr
     assert _files(two_frame_run) == before
@@ -308,7 +308,7 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
     for name, cfg in (("default", load_config()), ("paper", load_config(PAPER_CONFIG))):
         run = tmp_path / name
         simulate(cfg, "hover", run, 3.0, progress=False)
-        launch_renderer(run, QUALITY, threads=2, progress=False)  # paper: its uniform-sky world
+        launch_renderer(run, PRESET, threads=2, progress=False)  # paper: its uniform-sky world
     assert [p.name for p in (tmp_path / "worlds").glob("*.blend")] == [
         f"{world_key(load_config(PAPER_CONFIG))}.blend"]  # fmt: skip
     for name in ("default", "paper"):
@@ -337,7 +337,7 @@ def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_pat
     cfg = dataclasses.replace(base, imaging=dataclasses.replace(base.imaging, enabled=True))
     run = tmp_path / "im"
     pose_run(run, cfg, [looking_at_board(cfg, (0.0, 0.0, 0.0), 1.6)])
-    render_run(run, QUALITY, threads=2, progress=False)
+    render_run(run, PRESET, threads=2, progress=False)
     paths = RunPaths(run)
     t = int(sorted(paths.linear_frames.glob("*.exr"))[0].stem)
     develop_run(run, progress=False)

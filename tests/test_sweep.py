@@ -14,7 +14,7 @@ from pipeline.specs import load_sweep_spec
 from pipeline.stages import sweep as S
 
 TINY = {
-    "sweep": {"trajectory": "hover", "duration_s": 0.3, "seeds": [0], "quality": "test"},
+    "sweep": {"trajectory": "hover", "duration_s": 0.3, "seeds": [0], "preset": "test"},
     "base": {
         "sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180
         "imaging": {"enabled": True, "shot_noise": False, "read_noise_e": 0.0},
@@ -53,7 +53,7 @@ def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"sweep": {**TINY["sweep"], "quality": "ultra"}}, "ultra"),
+        ({"sweep": {**TINY["sweep"], "preset": "ultra"}}, "ultra"),
         ({"sweep": {**TINY["sweep"], "seeds": []}}, "seeds"),
         ({"sweep": {**TINY["sweep"], "bogus": 1}}, "sweep.bogus: unknown key"),
         ({"settings": []}, "at least one setting"),

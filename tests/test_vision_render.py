@@ -23,7 +23,7 @@ def test_rendered_frames_give_true_body_poses(cfg: Config, tmp_path: Path) -> No
         looking_at_board(cfg, (-6.0, 10.0, 75.0), 2.8),  # each yaw within 90° of the last
     ]
     run = pose_run(tmp_path / "run", cfg, poses)
-    proc = render_cli("--run", str(run), "--quality", "test")
+    proc = render_cli("--run", str(run), "--preset", "test")
     assert proc.returncode == 0, proc.stderr
     res = detect_run(run, progress=False)
     assert res.n_found == 3, read_poses(run / "vision" / "poses.csv").reason

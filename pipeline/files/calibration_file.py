@@ -61,14 +61,14 @@ def read_calibration(path: Path, which: str = "fixed_zero") -> CameraCalibration
 NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms", "readout_ms")
 
 
-def calibration_key(cfg: Config, quality: str, synthetic: bool) -> str:
+def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
     """Hash of what the calibration images depend on: the world's inputs
     (:func:`pipeline.files.world.world_inputs`: board, world and the builder's hash), the
     camera, the preset and the views."""
     what = {
         **world_inputs(cfg),
         "camera": {k: v for k, v in to_plain(cfg.camera).items() if k not in NOT_INTRINSIC},
-        "preset": to_plain(cfg.preset(quality)),
+        "preset": to_plain(cfg.preset(preset)),
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
     }  # fmt: skip
     return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]

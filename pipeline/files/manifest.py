@@ -46,13 +46,13 @@ def write_manifest(out: Path, record: dict[str, Any]) -> Path:
         The dataset directory.
     record : dict
         The dataset record (what ``dataset.yaml`` holds): ``dataset_file`` (the dataset file's
-        content), ``quality`` and ``flights`` (each flight's name, seed, trajectory, variety
+        content), ``preset`` and ``flights`` (each flight's name, seed, trajectory, variety
         and config hash).
 
     Returns
     -------
     Path
-        ``out/manifest.yaml``: the dataset seed, the quality, the flights (with their frame
+        ``out/manifest.yaml``: the dataset seed, the preset, the flights (with their frame
         counts), provenance, every content file's path, size and SHA-256, and the logs' names.
     """
     files = [{"path": p.relative_to(out).as_posix(), "size": p.stat().st_size,
@@ -60,7 +60,7 @@ def write_manifest(out: Path, record: dict[str, Any]) -> Path:
     logs = [p.relative_to(out).as_posix() for p in sorted((out / "logs").glob("*.csv"))]
     doc = {
         "dataset_seed": record["dataset_file"].get("dataset", {}).get("seed", 0),
-        "quality": record["quality"],
+        "preset": record["preset"],
         "flights": [
             {**f, "frames": len(read_cam_index(RunPaths(out / "flights" / f["name"]).cam)[0])}
             for f in record["flights"]

@@ -9,8 +9,9 @@ Files written beside the frames:
 
 - ``mav0/cam0/sensor.yaml``: EuRoC/Kalibr camera description (intrinsics ``[fu, fv, cu, cv]`` in
   OpenCV pixel convention, zero distortion, resolution, rate, ``T_BS`` = camera → body).
-- ``mav0/cam0/render.yaml``: the preset (name and settings), the Cycles seed, the scene's build
-  record. A run partly rendered with another preset is refused.
+- ``mav0/cam0/render.yaml``: the preset (``preset_name`` and the settings, ``preset``), the
+  Cycles seed, the scene's build record. A run partly rendered with another preset is refused;
+  a record written before the name's key was renamed (``quality``) reads as ``preset_name``.
 - ``mav0/cam0/render.csv``: one row per finished frame (render time, samples, seed, RSS).
 """
 
@@ -58,7 +59,7 @@ class RenderPlan:
 
     paths: rundir.RunPaths
     cfg: Config
-    quality: str
+    preset_name: str
     preset: RenderPreset
     intrinsics: Intrinsics
     cycles_seed: int  # the run's seed for Cycles (``run.cycles_seed`` of config.yaml)
@@ -190,19 +191,19 @@ def write_pose_run(
 
 def plan_render(
     run_dir: Path,
-    quality: str | None = None,
+    preset_name: str | None = None,
     *,
     threads: int | None = None,
 ) -> RenderPlan:
-    """Check run directory ``run_dir`` and plan its render with preset ``quality``.
+    """Check run directory ``run_dir`` and plan its render with preset ``preset_name``.
 
     Parameters
     ----------
     run_dir : Path
         A run with ``config.yaml``, ``mav0/state_groundtruth_estimate0/data.csv`` and
         ``mav0/cam0/data.csv`` (other sensors are not needed).
-    quality : str, optional
-        Preset name; default ``render.quality`` of the run's config.
+    preset_name : str, optional
+        Preset name; default ``render.preset`` of the run's config.
     threads : int, optional
         Cycles threads (default or 0: every usable CPU).
 
@@ -221,7 +222,7 @@ def plan_render(
         run_seed = int(resolved.run["cycles_seed"])
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
-    name = cfg.render.quality if quality is None else quality
+    name = cfg.render.preset if preset_name is None else preset_name
     preset = cfg.preset(name)
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)  # aspect: Config.validate
 
@@ -271,7 +272,7 @@ def plan_render(
     dt_s = float(np.median(np.diff(gt.timestamps_ns))) * 1e-9 if len(gt.timestamps_ns) > 1 else 0.0
 
     record = {
-        "quality": name,
+        "preset_name": name,
         "preset": to_plain(preset),
         "cycles_seed": run_seed,
     }
@@ -292,6 +293,20 @@ def _with_defaults(preset: Any) -> Any:
     return {**defaults, **preset}
 
 
+#: keys of render.yaml that were renamed (old → new): a run rendered before resumes
+RENAMED_RECORD_KEYS = {"quality": "preset_name"}
+
+
+def _renamed_keys(record: dict[str, Any]) -> dict[str, Any]:
+    """A render record with its old keys under their new names (the new one wins if both)."""
+    out = dict(record)
+    for old, new in RENAMED_RECORD_KEYS.items():
+        if old in out:
+            value = out.pop(old)
+            out.setdefault(new, value)
+    return out
+
+
 def _completed_frames(
     paths: rundir.RunPaths, frames: tuple[FramePlan, ...], record: dict[str, Any]
 ) -> dict[int, str]:
@@ -300,13 +315,14 @@ def _completed_frames(
     record_path = paths.render_log.with_name("render.yaml")
     old = rundir.read_record(record_path, strict=True, what="render record")
     if old is not None:
-        same = all(old.get(k) == record[k] for k in ("quality", "cycles_seed")) and (
+        old = _renamed_keys(old)
+        same = all(old.get(k) == record[k] for k in ("preset_name", "cycles_seed")) and (
             _with_defaults(old.get("preset")) == record["preset"]  # record: every key
         )
         has_frames = any(f.png.exists() for f in frames)
         if not same and has_frames:
             raise InputError(
-                f"{paths.root} is partly rendered with preset {old.get('quality')!r} "
+                f"{paths.root} is partly rendered with preset {old.get('preset_name')!r} "
                 f"(settings in {record_path}); render it with that preset, or delete "
                 f"{paths.cam_frames} and {paths.depth_frames.parent} to start over"
             )

@@ -179,11 +179,11 @@ def checks(tables: dict[str, Any]) -> list[tuple[str, bool]]:
 
 
 def render_paper_report(
-    tables: dict[str, Any], quality: str, vision: str, conditions: dict[str, Any] | None = None
+    tables: dict[str, Any], preset: str, vision: str, conditions: dict[str, Any] | None = None
 ) -> str:
     """``report.md`` of the reproduction: our Tables III-V beside the paper's."""
     src = (
-        f"rendered frames (preset `{quality}`), detected and PnP-solved"
+        f"rendered frames (preset `{preset}`), detected and PnP-solved"
         if vision == "frames"
         else "SYNTHETIC vision poses (ground truth + noise; no rendering, no detection)"
         if vision == "synthetic"

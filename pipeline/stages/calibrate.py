@@ -1,6 +1,6 @@
 """The ``calibrate`` stage (paper §4): render views of the board, estimate K, compare with truth.
 
-``python -m pipeline calibrate [--run DIR] [--config FILE] [--quality NAME] [--synthetic]
+``python -m pipeline calibrate [--run DIR] [--config FILE] [--preset NAME] [--synthetic]
 [--cache DIR] [--out FILE] [--force]``
 
 1. **Views**: ``vision.calibration.n_images`` (70, as the paper) camera poses looking at the
@@ -51,9 +51,9 @@ from pipeline.vision.synthetic import draw_frame
 log = logging.getLogger(__name__)
 
 
-def write_calibration_run(cfg: Config, quality: str, run_dir: Path) -> list[FloatArray]:
+def write_calibration_run(cfg: Config, preset_name: str, run_dir: Path) -> list[FloatArray]:
     """Write the views as a renderable run directory; returns their ``T_W_C``."""
-    preset = cfg.preset(quality)
+    preset = cfg.preset(preset_name)
     views = calibration_views(cfg, preset.width_px, preset.height_px)
     paths = rundir.RunPaths(run_dir)
     N = cfg.sim.camera_every_n_steps
@@ -75,7 +75,7 @@ def write_calibration_run(cfg: Config, quality: str, run_dir: Path) -> list[Floa
     return views
 
 
-def result_to_yaml(res: CalibrationResult, key: str, quality: str, source: str) -> dict[str, Any]:
+def result_to_yaml(res: CalibrationResult, key: str, preset: str, source: str) -> dict[str, Any]:
     """Plain-data form of ``res`` for ``calibration.yaml``."""
 
     def fit(f: Fit) -> dict[str, Any]:
@@ -89,7 +89,7 @@ def result_to_yaml(res: CalibrationResult, key: str, quality: str, source: str) 
         "fit: distortion fixed to zero (paper); free_distortion: k1 k2 p1 p2 k3 estimated; "
         "errors: fit minus truth, fx/fy in %, cx/cy in px",
         "key": key,
-        "quality": quality,
+        "preset": preset,
         "source": source,
         "resolution": [res.width_px, res.height_px],
         "n_images": res.n_images,
@@ -102,21 +102,21 @@ def result_to_yaml(res: CalibrationResult, key: str, quality: str, source: str) 
 
 def calibrate(
     cfg: Config,
-    quality: str,
+    preset_name: str,
     *,
     cache_dir: Path = DEFAULT_CACHE,
     synthetic: bool = False,
     force: bool = False,
 ) -> tuple[Path, dict[str, Any]]:
-    """Calibrate the configured camera at preset ``quality`` (cached): (yaml path, content).
+    """Calibrate the configured camera at preset ``preset_name`` (cached): (yaml path, content).
 
     Raises
     ------
     UserError
         Unknown preset, too few usable views, a failed render (RenderFailed).
     """
-    preset = cfg.preset(quality)
-    key = calibration_key(cfg, quality, synthetic)
+    preset = cfg.preset(preset_name)
+    key = calibration_key(cfg, preset_name, synthetic)
     run_dir = Path(cache_dir) / key
     out = run_dir / "calibration.yaml"
     if out.is_file() and not force:
@@ -126,7 +126,7 @@ def calibrate(
             return out, cached
         log.warning("%s: unreadable cached calibration, recomputing", out)
     paths = rundir.RunPaths(run_dir)
-    views = write_calibration_run(cfg, quality, run_dir)
+    views = write_calibration_run(cfg, preset_name, run_dir)
     cam_t, names = rundir.read_cam_index(paths.cam)
     W, H = preset.width_px, preset.height_px
     if synthetic:
@@ -138,7 +138,7 @@ def calibrate(
             images = [distort_image(img, K, dist) for img in images]
         source = "synthetic (pipeline.vision.synthetic)"
     else:
-        launch_renderer(run_dir, quality)
+        launch_renderer(run_dir, preset_name)
         if cfg.imaging.enabled:  # the sensor model (and lens) on the linear views
             develop_run(run_dir, progress=False)
         images = []
@@ -147,16 +147,17 @@ def calibrate(
             if img is None:
                 raise InputError(f"{paths.cam_frames / n}: calibration frame missing or unreadable")
             images.append(img)
-        source = f"rendered ({quality})"
+        source = f"rendered ({preset_name})"
     res = calibrate_images(images, cfg)
-    data = result_to_yaml(res, key, quality, source)
+    data = result_to_yaml(res, key, preset_name, source)
     write_yaml_atomic(out, data)
     return out, data
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", type=Path, help="take camera, board and world from this run's config")
-    p.add_argument("--quality", help="render preset (default: the config's render.quality)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (default: the config's render.preset)")  # fmt: skip
     p.add_argument("--config", type=Path, help="YAML overlaying configs/default.yaml")
     p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="calibration cache")
     p.add_argument("--synthetic", action="store_true", help="draw the views instead of rendering")
@@ -166,9 +167,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_cli(args: argparse.Namespace) -> int:
     cfg = resolve_config(run_dir=args.run, config_file=args.config).cfg
-    quality = args.quality or cfg.render.quality
+    preset = args.preset or cfg.render.preset
     out, data = calibrate(
-        cfg, quality, cache_dir=args.cache, synthetic=args.synthetic, force=args.force
+        cfg, preset, cache_dir=args.cache, synthetic=args.synthetic, force=args.force
     )
     if args.out is not None:
         write_yaml_atomic(args.out, data)

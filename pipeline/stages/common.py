@@ -32,7 +32,7 @@ class RenderFailed(UserError):
 
 def launch_renderer(
     run_dir: Path,
-    quality: str | None = None,
+    preset: str | None = None,
     *,
     scene: Path | None = None,
     threads: int | None = None,
@@ -52,8 +52,8 @@ def launch_renderer(
     if scene is None:
         scene = run_world(Path(run_dir))
     cmd = ["--run", str(run_dir)]
-    if quality is not None:
-        cmd += ["--quality", quality]
+    if preset is not None:
+        cmd += ["--preset", preset]
     if scene is not None:
         cmd += ["--scene", str(scene)]
     if threads is not None:

@@ -1,12 +1,12 @@
 """The ``dataset`` stage: N seeded flights rendered on Ray, exported for the tools people use.
 
-``python -m pipeline dataset --config FILE --out DIR --flights N [--quality NAME] [--workers K]
+``python -m pipeline dataset --config FILE --out DIR --flights N [--preset NAME] [--workers K]
 [--duration S] [--address HOST:PORT] [--serial] [--no-progress]``
 
 A dataset file (``configs/dataset.yaml`` is the example; its schema is
 :class:`pipeline.specs.DatasetSpec`) has three blocks:
 
-- ``dataset``: ``quality`` (the render preset), ``seed`` (every flight's run seed and variety
+- ``dataset``: ``preset`` (the render preset), ``seed`` (every flight's run seed and variety
   draws derive from it and the flight's index, so flight k is the same in a dataset of 3 or of
   300), ``trajectories`` (cycled over the flights: flight k flies ``trajectories[k % n]``),
   optional ``duration_s``, ``shard_frames`` (frames per unit of work), ``recycle_frames``
@@ -105,7 +105,7 @@ def _nested(key: str, value: Any) -> dict[str, Any]:
 
 
 def resolve_flights(
-    spec: DatasetSpec, where: str, n_flights: int, quality: str, duration_s: float | None
+    spec: DatasetSpec, where: str, n_flights: int, preset: str, duration_s: float | None
 ) -> list[FlightJob]:
     """Every flight's seed, trajectory, variety and config (ConfigError names the key)."""
     b = spec.dataset
@@ -120,7 +120,7 @@ def resolve_flights(
         cfg = config_from_layers(layers)
         traj = b.trajectories[k % len(b.trajectories)]
         cfg.trajectory(traj)  # ConfigError naming the choices
-        cfg.preset(quality)
+        cfg.preset(preset)
         duration = duration_s if duration_s is not None else b.duration_s
         if duration is not None:
             cfg = with_duration(cfg, traj, duration)
@@ -162,7 +162,7 @@ def _check_dataset_record(out: Path, record: dict[str, Any]) -> None:
                 f"{out} holds another dataset ({f['name']} differs: {path}); "
                 "use another --out, or delete it to start over"
             )
-    if (old.get("quality"), old.get("dataset_file")) != (record["quality"], record["dataset_file"]):
+    if (old.get("preset"), old.get("dataset_file")) != (record["preset"], record["dataset_file"]):
         raise InputError(f"{out} holds another dataset (its file or preset differ: {path})")
 
 
@@ -178,7 +178,7 @@ def _read_render_log(path: Path) -> list[str]:
 
 
 def run_dataset(
-    spec_path: Path, out: Path, n_flights: int, *, quality: str | None = None,
+    spec_path: Path, out: Path, n_flights: int, *, preset: str | None = None,
     workers: int | None = None, duration_s: float | None = None, address: str | None = None,
     serial: bool = False, progress: bool = True,
 ) -> DatasetResult:  # fmt: skip
@@ -196,9 +196,9 @@ def run_dataset(
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
     b = spec.dataset
-    q = quality or b.quality
-    flights = resolve_flights(spec, str(spec_path), n_flights, q, duration_s)
-    record = {"dataset_file": load_yaml(spec_path), "quality": q,
+    preset = preset or b.preset
+    flights = resolve_flights(spec, str(spec_path), n_flights, preset, duration_s)
+    record = {"dataset_file": load_yaml(spec_path), "preset": preset,
               "flights": [f.record() for f in flights]}  # fmt: skip
     out = Path(out)
     with _dataset_lock(out):
@@ -216,7 +216,8 @@ def run_dataset(
         for f in flights:
             todo = _frames_todo(RunPaths(flights_dir / f.name))
             for i in range(0, len(todo), b.shard_frames):
-                shards.append(Shard(len(shards), f.name, q, tuple(todo[i : i + b.shard_frames])))
+                chunk = tuple(todo[i : i + b.shard_frames])
+                shards.append(Shard(len(shards), f.name, preset, chunk))
         n_total = sum(len(read_cam_index(RunPaths(flights_dir / f.name).cam)[0]) for f in flights)
         n_todo = sum(len(s.timestamps) for s in shards)
         by_name = {f.name: f for f in flights}
@@ -231,7 +232,7 @@ def run_dataset(
 
         log_path = out / "logs" / "render.csv"
         log_rows = _read_render_log(log_path)
-        bar = tqdm(total=n_total, initial=n_total - n_todo, desc=f"render {q}", unit="frame",
+        bar = tqdm(total=n_total, initial=n_total - n_todo, desc=f"render {preset}", unit="frame",
                    disable=not progress, smoothing=0.05)  # fmt: skip
         t0, n_rendered = time.monotonic(), [0]
 
@@ -266,7 +267,7 @@ def run_dataset(
         bar.close()
         seconds = time.monotonic() - t0
         for f in tqdm(flights, desc="export", unit="flight", disable=not progress):
-            _finish_flight(f, flights_dir / f.name, q, b, out / ".cache" / "done")
+            _finish_flight(f, flights_dir / f.name, preset, b, out / ".cache" / "done")
         manifest = write_manifest(out, record)
     fph = n_todo / (seconds / 3600.0) if n_todo else float("nan")
     return DatasetResult(out, manifest, len(flights), n_total, n_todo, fph, n_workers)
@@ -281,17 +282,17 @@ def _build_worlds(flights: list[FlightJob], cache: Path, progress: bool) -> dict
     return worlds
 
 
-def _finish_flight(f: FlightJob, root: Path, quality: str, b: DatasetBlock, state: Path) -> None:
+def _finish_flight(f: FlightJob, root: Path, preset: str, b: DatasetBlock, state: Path) -> None:
     """Develop (with the sensor model on) and write every export of a rendered flight, once."""
     marker = state / f"{f.name}.yaml"
-    stamp = {"flight": f.record(), "quality": quality, "rosbag": b.rosbag,
+    stamp = {"flight": f.record(), "preset": preset, "rosbag": b.rosbag,
              "gps_origin": list(b.gps_origin_lat_lon_alt)}  # fmt: skip
     if read_record(marker, strict=True, what="export stamp") == stamp:
         return
     paths = RunPaths(root)
     if _frames_todo(paths):
         raise RenderFailed(f"{root}: the render ended with frames missing; rerun to resume")
-    plan = plan_render(root, quality)
+    plan = plan_render(root, preset)
     if f.cfg.imaging.enabled:  # the workers developed the frames: the record of it
         hashes = {fr.timestamp_ns: sha256_file(fr.png) for fr in plan.frames}
         write_yaml_atomic(paths.develop_record, develop_record(f.cfg, f.seed, hashes))
@@ -305,7 +306,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", required=True, type=Path, help="dataset file (configs/dataset.yaml)")
     p.add_argument("--out", required=True, type=Path, help="dataset directory (resumed if present)")
     p.add_argument("--flights", required=True, type=int, help="number of flights")
-    p.add_argument("--quality", help="render preset (default: the dataset file's)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (default: the dataset file's)")  # fmt: skip
     p.add_argument("--workers", type=int, help="render workers (default: the cluster's CPUs / "
                    "threads_per_worker)")  # fmt: skip
     p.add_argument("--duration", type=float, help="every flight's duration [s]")
@@ -319,7 +321,7 @@ def run_cli(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.config}: dataset file not found")
     if args.serial and (args.address or args.workers):
         raise ConfigError("--serial renders in this process: it takes no --address or --workers")
-    res = run_dataset(args.config, args.out, args.flights, quality=args.quality,
+    res = run_dataset(args.config, args.out, args.flights, preset=args.preset,
                       workers=args.workers, duration_s=args.duration, address=args.address,
                       serial=args.serial, progress=not args.no_progress)  # fmt: skip
     rate = (

@@ -35,13 +35,13 @@ from pipeline.imaging import srgb_encode
 from pipeline.vision.ideal import ideal_exposure
 
 
-def render_ideal(run_dir: Path, quality: str, samples: int, *, progress: bool = True) -> int:
+def render_ideal(run_dir: Path, preset: str, samples: int, *, progress: bool = True) -> int:
     """Render every missing frame of ``run_dir`` ideally; returns how many were rendered.
 
     No depth pass is written. Raises ConfigError for a rolling shutter (the ideal renderer
     exposes globally).
     """
-    plan = plan_render(Path(run_dir), quality, threads=1)
+    plan = plan_render(Path(run_dir), preset, threads=1)
     if plan.cfg.camera.readout_ms > 0:
         raise ConfigError("the ideal renderer has no rolling shutter (camera.readout_ms > 0)")
     paths = plan.paths
@@ -56,7 +56,7 @@ def render_ideal(run_dir: Path, quality: str, samples: int, *, progress: bool = 
             and f.png.is_file() and (f.linear is None or f.linear.is_file())}  # fmt: skip
     todo = [f for f in plan.frames if f.timestamp_ns not in rows]
     K, cfg = plan.intrinsics.K, plan.cfg
-    for frame in tqdm(todo, desc=f"ideal {quality}", unit="frame", disable=not progress):
+    for frame in tqdm(todo, desc=f"ideal {preset}", unit="frame", disable=not progress):
         t0 = time.perf_counter()
         keys = [T for _, T in frame.exposure_keys] or [frame.T_W_C]
         grey = ideal_exposure(keys, K, cfg.board, cfg.world, plan.preset, samples=samples)

@@ -1,12 +1,12 @@
 """The ``paper`` stage: reproduce the paper's Tables III-V over several episodes, resumably.
 
-``python -m pipeline paper --out DIR [--quality NAME] [--vision frames|synthetic|none]
+``python -m pipeline paper --out DIR [--preset NAME] [--vision frames|synthetic|none]
 [--config F]``
 
 Episodes: ``estimators.evaluation.paper_hover_episodes`` hover flights (30 s, Table III) and
 ``paper_random_episodes`` random-start flights (Table IV), seeds 0, 1, …; with the defaults
 4 × 3001 and 7 × 1501 samples, about the paper's 10,000 per table. Each episode is a run
-directory ``DIR/<traj>-seed<N>``: simulated if missing, rendered at ``--quality`` (``--vision
+directory ``DIR/<traj>-seed<N>``: simulated if missing, rendered at ``--preset`` (``--vision
 frames``, or ``auto``, which means the same here; the renderer resumes frame by frame), then
 evaluated. An episode whose ``metrics.json`` exists is not redone, so an interrupted
 reproduction resumes where it stopped. ``--vision synthetic`` skips rendering and uses synthetic
@@ -82,7 +82,7 @@ def _done(run_dir: Path, vision: VisionSource) -> bool:
 
 
 def run_episode(
-    ep: Episode, out: Path, cfg: Config, quality: str, vision: VisionSource, progress: bool
+    ep: Episode, out: Path, cfg: Config, preset: str, vision: VisionSource, progress: bool
 ) -> Path:
     """Simulate, render and evaluate one episode unless already done; return its run dir."""
     vision = "frames" if vision == "auto" else vision
@@ -95,7 +95,7 @@ def run_episode(
                  progress=progress, force=True)  # fmt: skip
     if vision == "frames":
         if not frames_complete(paths):
-            launch_renderer(run_dir, quality, progress=progress)
+            launch_renderer(run_dir, preset, progress=progress)
         evaluate(run_dir, vision="auto", progress=progress)
     else:
         evaluate(run_dir, vision=vision, progress=progress)
@@ -154,19 +154,19 @@ def aggregate(run_dirs: dict[str, list[Path]]) -> dict[str, Any]:
 
 
 def reproduce(
-    out: Path, cfg: Config, quality: str, vision: VisionSource, progress: bool = True
+    out: Path, cfg: Config, preset: str, vision: VisionSource, progress: bool = True
 ) -> dict[str, Any]:
     """Run (or resume) every episode and write ``out/metrics.json`` and ``out/report.md``."""
-    cfg.preset(quality)  # ConfigError early for an unknown preset
+    cfg.preset(preset)  # ConfigError early for an unknown preset
     done: dict[str, list[Path]] = {}
     eps = episodes(cfg)
     for ep in tqdm(eps, desc="paper episodes", unit="episode", disable=not progress):
-        d = run_episode(ep, out, cfg, quality, vision, progress=False)
+        d = run_episode(ep, out, cfg, preset, vision, progress=False)
         done.setdefault(ep.trajectory, []).append(d)
     tables = aggregate(done)
     vision = "frames" if vision == "auto" else vision
     doc = {
-        "quality": quality,
+        "preset": preset,
         "vision": vision,
         "conditions": cfg.conditions(),
         "tables": tables,
@@ -174,14 +174,15 @@ def reproduce(
     }
     write_text_atomic(out / "metrics.json", to_json_text(doc))
     write_text_atomic(
-        out / "report.md", render_paper_report(tables, quality, vision, cfg.conditions())
+        out / "report.md", render_paper_report(tables, preset, vision, cfg.conditions())
     )
     return doc
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory")
-    p.add_argument("--quality", help="render preset (default: the config's render.quality)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (default: the config's render.preset)")  # fmt: skip
     p.add_argument(
         "--vision", choices=VISION_SOURCES, default="frames",
         help="vision source: frames (render + detect; auto means the same), synthetic, none",
@@ -194,11 +195,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_cli(args: argparse.Namespace) -> int:
     cfg = resolve_config(config_file=args.config).cfg
-    quality = args.quality or cfg.render.quality
-    cfg.preset(quality)  # ConfigError early for an unknown preset
+    preset = args.preset or cfg.render.preset
+    cfg.preset(preset)  # ConfigError early for an unknown preset
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"{args.out}: exists and is not a directory")
-    doc = reproduce(args.out, cfg, quality, args.vision)
+    doc = reproduce(args.out, cfg, preset, args.vision)
     print((args.out / "report.md").read_text())
     failed = [c["claim"] for c in doc["checks"] if not c["ok"]]
     if failed:

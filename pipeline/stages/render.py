@@ -1,6 +1,6 @@
 """The ``render`` stage: render a run's camera frames with Blender Cycles, in a subprocess.
 
-``python -m pipeline render --run DIR [--quality NAME] [--scene FILE.blend] [--threads N]
+``python -m pipeline render --run DIR [--preset NAME] [--scene FILE.blend] [--threads N]
 [--no-progress]``
 
 The renderer itself is :mod:`blender.render` (it can be run directly as ``python -m
@@ -23,7 +23,8 @@ from pipeline.stages.develop import develop_run
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", required=True, type=Path, help="run directory to render")
-    p.add_argument("--quality", help="render preset (default: the run config's render.quality)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (default: the run config's render.preset)")  # fmt: skip
     p.add_argument(
         "--scene",
         type=Path,
@@ -39,7 +40,7 @@ def run_cli(args: argparse.Namespace) -> int:
         raise InputError(f"--threads must be >= 0, got {args.threads}")
     if not RunPaths(args.run).config.is_file():
         raise InputError(f"{args.run}: not a run directory (no config.yaml)")
-    launch_renderer(args.run, args.quality, scene=args.scene, threads=args.threads,
+    launch_renderer(args.run, args.preset, scene=args.scene, threads=args.threads,
                     progress=not args.no_progress)  # fmt: skip
     if resolve_config(run_dir=args.run).cfg.imaging.enabled:  # the sensor model, at once
         develop_run(args.run, progress=not args.no_progress)

@@ -76,7 +76,7 @@ class Shard:
 
     index: int
     flight: str
-    quality: str
+    preset: str  # the render preset's name
     timestamps: tuple[int, ...]
 
 
@@ -212,7 +212,7 @@ class RenderWorker:
         """
         root = self._stage_run(run)
         scene = self._stage_world(world)
-        request = {"run": str(root), "quality": shard.quality, "scene": str(scene),
+        request = {"run": str(root), "preset": shard.preset, "scene": str(scene),
                    "timestamps": list(shard.timestamps), "threads": self.threads}  # fmt: skip
         reply = self._ask(request)
         if not reply.get("ok"):

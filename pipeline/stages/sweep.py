@@ -6,7 +6,7 @@ A sweep file has three blocks (``configs/sweep-camera.yaml`` is an example; its 
 :class:`pipeline.specs.SweepSpec`):
 
 - ``sweep``: the flight (``trajectory``, optional ``duration_s``), the ``seeds``, the render
-  preset ``quality`` and the ``calibration`` (``synthetic``: exact board views drawn at the
+  ``preset`` and the ``calibration`` (``synthetic``: exact board views drawn at the
   preset's resolution, through the same lens; ``rendered``: the 70 views rendered with Cycles);
 - ``base``: an overlay of ``configs/default.yaml`` that every setting shares;
 - ``settings``: a list of ``{name, set}``, each ``set`` an overlay of the base (``{}``: the
@@ -94,8 +94,8 @@ class Job:
         return f"{self.render_key}-seed{self.seed}"
 
 
-def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
-    """What the frames of ``trajectory`` at ``quality`` depend on (the render key's content).
+def render_inputs(cfg: Config, trajectory: str, preset: str) -> dict[str, Any]:
+    """What the frames of ``trajectory`` at preset ``preset`` depend on (the render key's content).
 
     The flight (seed, vehicle, disturbances, sensors, controller, the trajectory), the camera
     as rendered (no lens distortion: develop applies it), board, world, the preset, and whether
@@ -108,7 +108,7 @@ def render_inputs(cfg: Config, trajectory: str, quality: str) -> dict[str, Any]:
     for key in AFTER_RENDER_CAMERA_KEYS:
         d["camera"].pop(key)
     d["imaging"] = {"enabled": d["imaging"]["enabled"]}
-    d["render"] = {"preset": d["render"]["presets"][quality]}
+    d["render"] = {"preset": d["render"]["presets"][preset]}
     d["trajectories"] = {trajectory: d["trajectories"][trajectory]}
     return d
 
@@ -124,13 +124,13 @@ def resolve_jobs(spec: SweepSpec, where: str) -> list[Job]:
                 ({"seed": seed}, f"{where}: sweep.seeds"),
             ])  # fmt: skip
             cfg.trajectory(spec.sweep.trajectory)
-            cfg.preset(spec.sweep.quality)
+            cfg.preset(spec.sweep.preset)
             if spec.sweep.duration_s is not None:
                 traj = {spec.sweep.trajectory: {"duration_s": spec.sweep.duration_s}}
                 cfg = config_from_layers(
                     [(config_to_dict(cfg), where), ({"trajectories": traj}, f"{where}: sweep")]
                 )
-            inputs = render_inputs(cfg, spec.sweep.trajectory, spec.sweep.quality)
+            inputs = render_inputs(cfg, spec.sweep.trajectory, spec.sweep.preset)
             if s.renderer == "ideal":
                 inputs = {**inputs, "renderer": "ideal", "samples": spec.sweep.ideal_samples}
             key = content_key(inputs)
@@ -196,14 +196,14 @@ def ensure_render(
         return paths
     with bar.watching(paths.render_log, _n_rendered(paths.render_log)):
         if job.setting.renderer == "ideal":
-            render_ideal(paths.root, spec.sweep.quality, spec.sweep.ideal_samples, progress=False)
+            render_ideal(paths.root, spec.sweep.preset, spec.sweep.ideal_samples, progress=False)
         else:
             scene = scene_for(job.cfg, out / "scenes")
-            launch_renderer(paths.root, spec.sweep.quality, scene=scene, progress=False)
+            launch_renderer(paths.root, spec.sweep.preset, scene=scene, progress=False)
     if not frames_complete(paths):
         raise InputError(f"{paths.root}: the render ended with frames missing; rerun the sweep")
     write_yaml_atomic(done, {"render_key": job.render_key, "inputs": render_inputs(
-        job.cfg, spec.sweep.trajectory, spec.sweep.quality)})  # fmt: skip
+        job.cfg, spec.sweep.trajectory, spec.sweep.preset)})  # fmt: skip
     return paths
 
 
@@ -231,7 +231,7 @@ def _render_stats(paths: RunPaths) -> tuple[float, float]:
 def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str) -> SweepRow:
     """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
     (``code``: the code revision, part of the stamp that lets a rerun skip it)."""
-    calib_path, calib = calibrate(job.cfg, spec.sweep.quality, cache_dir=out / "calib",
+    calib_path, calib = calibrate(job.cfg, spec.sweep.preset, cache_dir=out / "calib",
                                   synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
     stamp = {"config_hash": job.config_hash, "render_key": job.render_key,
              "calibration": calib.get("key"), "code": code}  # fmt: skip
@@ -251,16 +251,16 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
             develop_run(tmp, progress=False)
         res = evaluate(tmp, vision="frames", progress=False, plots=False, name=job.name,
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
-        corners = frame_corner_errors(tmp, job.cfg, spec.sweep.quality)
+        corners = frame_corner_errors(tmp, job.cfg, spec.sweep.preset)
         row = make_row(job, res.metrics_path, calib, corners, _render_stats(render))
         write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row)})
     return row
 
 
-def frame_corner_errors(run_dir: Path, cfg: Config, quality: str) -> CornerErrors:
+def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors:
     """The detected corners of ``run_dir`` against the truth projected through the true camera
     (the pose each frame was rendered from, the true K and lens)."""
-    plan = plan_render(run_dir, quality)
+    plan = plan_render(run_dir, preset)
     dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
     corners_W = board_corners_W(cfg.board)
     truth = {f.timestamp_ns: project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
@@ -334,7 +334,7 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
     ]
     title = f"Sweep {Path(spec_path).name}"
     b = spec.sweep
-    conditions = (f"`{b.quality}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
+    conditions = (f"`{b.preset}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
                   f"{', '.join(map(str, b.seeds))}, code {code}")  # fmt: skip
     plots = write_sweep_plots(out / "plots", rows, title, conditions)
     write_yaml_atomic(out / "sweep.yaml", {
