@@ -7,10 +7,11 @@ of a world's inputs. That build record is stored in the scene as the custom prop
 :data:`BUILD_KEY`; the renderer and the tests compare it with the config they use. The camera
 object it holds is a placeholder the renderer re-poses and re-configures for every run.
 
-Geometry (world frame W of the README): the printed sheet's top surface lies exactly at z = 0,
+Geometry (world frame W of the README): the print's top surface lies exactly at z = 0,
 the inner-corner grid is centred on the origin and x_W runs along the long side (``squares_x``).
-Each square is its own quad carrying a black or white material, so the edges are exact (no
-texture filtering is involved). The ground plane sits ``world.ground_offset_m`` below z = 0.
+Each square is its own quad carrying the print's black or white material, so the edges are
+exact (no texture filtering is involved). The ground plane sits ``world.ground_offset_m`` below
+z = 0.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
 BOARD_NAME = "board"
 SHEET_IMAGE_NAME = "board_sheet"
-SHEET_MATERIAL_NAME = "paper_sheet"
+PRINT_MATERIAL_NAME = "print"  # the print drawn as one image (board_texels_per_square > 0)
 TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
@@ -83,8 +84,8 @@ def _bsdf_material(
     return mat, bsdf
 
 
-def paper_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
-    """Matte printed paper of linear albedo ``albedo`` (a rough specular layer of
+def print_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
+    """The matte print of linear albedo ``albedo`` (a rough specular layer of
     ``board.specular_level``)."""
     mat, bsdf = _bsdf_material(name, board.roughness)
     bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
@@ -232,7 +233,7 @@ def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.type
     t = texels_per_square
     for data, name in (
         (bpy.data.images, SHEET_IMAGE_NAME),
-        (bpy.data.materials, SHEET_MATERIAL_NAME),
+        (bpy.data.materials, PRINT_MATERIAL_NAME),
     ):
         if name in data:
             data.remove(data[name])
@@ -245,7 +246,7 @@ def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.type
     rgba[:, :, 3] = 1.0
     image.pixels.foreach_set(rgba.ravel())
     image.pack()
-    mat = paper_material(SHEET_MATERIAL_NAME, board.white_albedo, board)
+    mat = print_material(PRINT_MATERIAL_NAME, board.white_albedo, board)
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     coord = nodes.new("ShaderNodeTexCoord")
     mapping = nodes.new("ShaderNodeMapping")  # u = (x + hx) / 2hx, v = (y + hy) / 2hy
@@ -265,7 +266,7 @@ def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh
     """The printed chessboard's mesh: top face at z = 0, white margin, thin sides.
 
     Square (i, j), counted from the -x_W, -y_W corner, is black when ``i + j`` is even: one
-    quad per square with a black or white paper, or (``texels_per_square`` > 0) one quad for
+    quad per square of the print's black or white, or (``texels_per_square`` > 0) one quad for
     the whole face with the printed image (:func:`sheet_image_material`; the margin is then
     rounded to whole texels).
     """
@@ -288,7 +289,7 @@ def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh
             si, sj = i - off, j - off
             inside = 0 <= si < board.squares_x and 0 <= sj < board.squares_y
             material_index.append(2 if textured else 1 if inside and (si + sj) % 2 == 0 else 0)
-    # Sides and bottom of the sheet (white paper).
+    # Sides and bottom of the sheet (the print's white).
     x0, x1, y0, y1, z0 = xs[0], xs[-1], ys[0], ys[-1], -board.thickness_m
     base = len(verts)
     box = [(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)]
@@ -301,9 +302,9 @@ def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh
 
     mesh = bpy.data.meshes.new(BOARD_NAME)
     mesh.from_pydata(verts, [], faces)
-    for name, albedo in (("paper_white", board.white_albedo), ("paper_black", board.black_albedo)):
+    for name, albedo in (("print_white", board.white_albedo), ("print_black", board.black_albedo)):
         mat = bpy.data.materials.get(name)  # one material for every drawing of the board
-        mesh.materials.append(mat if mat is not None else paper_material(name, albedo, board))
+        mesh.materials.append(mat if mat is not None else print_material(name, albedo, board))
     if textured:
         mesh.materials.append(sheet_image_material(board, texels_per_square))
     for poly, index in zip(mesh.polygons, material_index):

@@ -110,7 +110,7 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   square_m: 0.1
   margin_m: 0.1
   thickness_m: 0.001
-  roughness: 0.85             # matte printed paper
+  roughness: 0.85             # a matte print
   specular_level: 0.25        # its weak gloss (0: Lambertian)
   black_albedo: 0.03
   white_albedo: 0.8
@@ -125,7 +125,7 @@ world:
   sun_azimuth_deg: 30.0
   sun_strength_W_m2: 3.0
   sun_angle_deg: 0.53
-  sky_strength: 0.03            # the physical sky is bright: keep the white paper below 1.0
+  sky_strength: 0.03            # the physical sky is bright: keep the print's white below 1.0
   sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)
 
 render:

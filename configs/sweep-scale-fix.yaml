@@ -1,7 +1,7 @@
 # Putting the fast-preset scale bias's render-noise part where it lives: the still hover of
 # configs/sweep-scale-bias.yaml (31 frames), today's `fast` (8 samples, adaptive 0.05, box
 # 1 px) against more samples, where the adaptive sampler may spend them on the board's edges,
-# with the physical and the uniform sky (whose flat paper converges at once).
+# with the physical and the uniform sky (whose flat print converges at once).
 # make sweep CONFIG=configs/sweep-scale-fix.yaml (≈ 10 min on 2 cores).
 sweep:
   trajectory: hover

@@ -296,7 +296,7 @@ class BoardConfig:
     squares_x: int = field(metadata={"min": 3})  # along x_W (the long side)
     squares_y: int = field(metadata={"min": 3})
     square_m: float = field(metadata=POS)
-    margin_m: float = field(metadata=NONNEG)  # white paper border around the squares
+    margin_m: float = field(metadata=NONNEG)  # the print's white border around the squares
     thickness_m: float = field(metadata=NONNEG)
     roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     # the print's gloss: Principled BSDF "Specular IOR Level" (0.5: a dielectric's own 4 %

@@ -69,7 +69,7 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
     """`paper`'s way of drawing (1 sample, the board an image under Cubic filtering) at
     320 x 180 (24 texels a square, 17 px squares): Cycles' one sample of a pixel goes through
     its centre whatever the seed (two Cycles seeds differ on the board's edges by no more than
-    on flat paper: the physical sky's noise, no coverage noise), and the corners land on the
+    on a flat print: the physical sky's noise, no coverage noise), and the corners land on the
     projected truth to < 0.02 px mean per axis and < 0.08 px RMS on oblique views (the mesh
     board at 16 samples: ≈ 0.06 px), where the mesh board at 1 sample is aliased to 0.16 px."""
     from blender.render import render_run

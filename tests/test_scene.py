@@ -70,11 +70,11 @@ def test_board_colours_form_the_chessboard(world) -> None:
         i = math.floor(cx / board.square_m + board.squares_x / 2)
         j = math.floor(cy / board.square_m + board.squares_y / 2)
         inside = 0 <= i < board.squares_x and 0 <= j < board.squares_y
-        black = names[poly.material_index] == "paper_black"
+        black = names[poly.material_index] == "print_black"
         assert black == (inside and (i + j) % 2 == 0), (i, j)
         n_black += black
     assert n_black == board.squares_x * board.squares_y // 2
-    for name, albedo in (("paper_black", board.black_albedo), ("paper_white", board.white_albedo)):
+    for name, albedo in (("print_black", board.black_albedo), ("print_white", board.white_albedo)):
         bsdf = world.objects[BOARD_NAME].data.materials[name].node_tree.nodes["Principled BSDF"]
         assert tuple(bsdf.inputs["Base Color"].default_value)[:3] == pytest.approx((albedo,) * 3)
         assert bsdf.inputs["Roughness"].default_value == pytest.approx(board.roughness)
@@ -142,8 +142,8 @@ def _render_linear(scene, tmp_path, seed: int, samples: int, **preset_keys) -> n
 
 
 def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) -> None:
-    """The uniform sky lights the board as the physical one does (mean radiance of the white
-    paper within 0.5 %) with less than a third of its pixel noise (two seeds, 4 samples)."""
+    """The uniform sky lights the board as the physical one does (mean radiance of the print's
+    white within 0.5 %) with less than a third of its pixel noise (two seeds, 4 samples)."""
     from blender.scene import SKY_RADIANCE_KEY, build_world, sky_mean_radiance
 
     cfg = load_config()

@@ -58,7 +58,7 @@ def filter_weights(kind: str, width_px: float, x: FloatArray) -> FloatArray:
 
 
 def scene_radiance(board: BoardConfig, world: WorldConfig) -> tuple[float, float, float]:
-    """Lambertian radiance of (black square, white paper, ground) under the sun and sky."""
+    """Lambertian radiance of (black square, the print's white, ground) under the sun and sky."""
     if world.ground_texture not in GROUND_MEAN_ALBEDO:
         raise ConfigError(f"ideal renderer: no albedo for ground {world.ground_texture!r}")
     E = world.sun_strength_W_m2 * np.sin(np.deg2rad(world.sun_elevation_deg))
