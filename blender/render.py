@@ -61,7 +61,7 @@ class RenderResult:
     """What one call of :func:`render_run` did."""
 
     run_dir: Path
-    quality: str
+    preset_name: str
     n_frames: int  # frames of the run
     n_rendered: int  # rendered by this call
     n_skipped: int  # already complete
@@ -74,13 +74,14 @@ class RenderResult:
 
 def apply_preset(
     scene: bpy.types.Scene, preset: RenderPreset, threads: int, fps: float,
-    shutter_s: float = 0.0, rolling_duration: float = 1.0,
+    blur_window_s: float = 0.0, row_exposure_fraction: float = 1.0,
 ) -> None:  # fmt: skip
     """Set Cycles, film, colour management and output from a render preset.
 
-    ``shutter_s``: the window the camera's exposure keys span (exposure + rolling read-out);
-    ``rolling_duration`` < 1: a top-to-bottom rolling shutter, each row exposed for that
-    fraction of the window (Cycles' rolling shutter duration).
+    ``blur_window_s``: the window the camera's motion-blur keys span (the exposure, the preset's
+    ``shutter_s``, plus the rolling read-out) [s]; ``row_exposure_fraction`` < 1: a top-to-bottom
+    rolling shutter, each row exposed for that fraction of the window (Cycles' rolling shutter
+    duration).
     """
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
@@ -112,11 +113,11 @@ def apply_preset(
     c.volume_bounces = 0
     c.use_animated_seed = False
     r.fps, r.fps_base = max(1, round(fps)), max(1, round(fps)) / fps
-    r.use_motion_blur = shutter_s > 0.0
-    r.motion_blur_shutter = shutter_s * fps  # in frames; one frame = one system step
+    r.use_motion_blur = blur_window_s > 0.0
+    r.motion_blur_shutter = blur_window_s * fps  # in frames; one frame = one system step
     r.motion_blur_position = "CENTER"
-    c.rolling_shutter_type = "TOP" if rolling_duration < 1.0 else "NONE"
-    c.rolling_shutter_duration = rolling_duration
+    c.rolling_shutter_type = "TOP" if row_exposure_fraction < 1.0 else "NONE"
+    c.rolling_shutter_duration = row_exposure_fraction
     v = scene.view_settings
     scene.display_settings.display_device = "sRGB"
     v.view_transform, v.look = preset.view_transform, "None"
@@ -155,7 +156,7 @@ def blender_camera_pose(T_W_C: FloatArray) -> tuple[Vector, Quaternion]:
 
 
 def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan) -> None:
-    """Put the camera at the frame's pose; with motion blur, key it across the shutter window.
+    """Put the camera at the frame's pose; with motion blur, key it across the blur window.
 
     Blender frame 1 is the frame's instant and one frame is one system step; the keys
     (``frame.exposure_keys``, ≤ 1 ms apart, linear in between) sit at fractional frames, so the
@@ -288,7 +289,9 @@ def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) ->
     scene.camera = cam
     apply_camera(cam, plan.cfg.camera)
     fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
-    apply_preset(scene, plan.preset, plan.threads, fps, plan.shutter_s, plan.rolling_duration)
+    apply_preset(
+        scene, plan.preset, plan.threads, fps, plan.blur_window_s, plan.row_exposure_fraction
+    )
     bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
     return cam
 
@@ -331,7 +334,7 @@ def _remove_stale_temporaries(plan: RenderPlan) -> None:
 
 def render_run(
     run_dir: Path,
-    quality: str | None = None,
+    preset_name: str | None = None,
     *,
     scene_path: Path = DEFAULT_SCENE,
     threads: int | None = None,
@@ -343,8 +346,8 @@ def render_run(
     ----------
     run_dir : Path
         Run directory with ``config.yaml``, ground truth and ``cam0/data.csv``.
-    quality : str, optional
-        Render preset (default: the run config's ``render.quality``).
+    preset_name : str, optional
+        Render preset (default: the run config's ``render.preset``).
     scene_path : Path
         The world ``.blend`` (built by ``blender.scene`` for the run's board and world config).
     threads : int, optional
@@ -358,7 +361,7 @@ def render_run(
         Bad input (see :func:`pipeline.files.renderplan.plan_render` and
         :func:`blender.scene.open_world`); raised before anything is written.
     """
-    plan = plan_render(Path(run_dir), quality, threads=threads)
+    plan = plan_render(Path(run_dir), preset_name, threads=threads)
     scene = open_world(Path(scene_path))
     cam = prepare_scene(scene, plan, scene_path)
 
@@ -374,7 +377,7 @@ def render_run(
             bar = tqdm(
                 total=len(plan.frames),
                 initial=len(plan.frames) - len(todo),
-                desc=f"render {plan.quality}",
+                desc=f"render {plan.preset_name}",
                 unit="frame",
                 disable=not progress,
             )
@@ -393,16 +396,17 @@ def render_run(
     n_done = len(plan.frames) - len(todo)
     log.info("rendered %d frames, %d were complete", len(todo), n_done)
     return RenderResult(
-        plan.paths.root, plan.quality, len(plan.frames), len(todo), n_done,
+        plan.paths.root, plan.preset_name, len(plan.frames), len(todo), n_done,
         float(np.mean(times)) if times else float("nan"),
     )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m blender.render --run DIR [--quality NAME] [--scene FILE] [--threads N]``."""
+    """``python -m blender.render --run DIR [--preset NAME] [--scene FILE] [--threads N]``."""
     p = OneLineParser(prog="python -m blender.render", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, type=Path, help="run directory to render")
-    p.add_argument("--quality", help="render preset (test, fast, paper, high; default from config)")
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (test, fast, paper, high; default from config)")  # fmt: skip
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="world .blend")
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0: all usable CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -410,9 +414,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     def work() -> int:
-        res = render_run(args.run, args.quality, scene_path=args.scene, threads=args.threads,
+        res = render_run(args.run, args.preset, scene_path=args.scene, threads=args.threads,
                          progress=not args.no_progress)  # fmt: skip
-        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.quality}), "
+        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.preset_name}), "
               f"{res.n_skipped} already complete, {res.n_frames} in all")  # fmt: skip
         return 0
 

@@ -296,7 +296,7 @@ class BoardConfig:
     squares_x: int = field(metadata={"min": 3})  # along x_W (the long side)
     squares_y: int = field(metadata={"min": 3})
     square_m: float = field(metadata=POS)
-    margin_m: float = field(metadata=NONNEG)  # white paper border around the squares
+    margin_m: float = field(metadata=NONNEG)  # the print's white border around the squares
     thickness_m: float = field(metadata=NONNEG)
     roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     # the print's gloss: Principled BSDF "Specular IOR Level" (0.5: a dielectric's own 4 %
@@ -332,7 +332,7 @@ class WorldConfig:
 
 @dataclass(frozen=True)
 class RenderPreset:
-    """Cycles settings of one quality preset."""
+    """Cycles settings of one render preset."""
 
     width_px: int = field(metadata={"min": 16})
     height_px: int = field(metadata={"min": 16})
@@ -351,6 +351,8 @@ class RenderPreset:
     board_texels_per_square: int = field(metadata={"min": 0, "max": 4096})
     max_bounces: int = field(metadata={"min": 0})
     motion_blur: bool
+    # the exposure time [s] (with motion_blur); the renderer's blur window is this plus the
+    # rolling read-out (camera.readout_ms)
     shutter_s: float = field(metadata=NONNEG)
     exposure_ev: float
     view_transform: Literal["Standard", "AgX", "Filmic", "Raw"]
@@ -364,13 +366,13 @@ class RenderPreset:
 
 @dataclass(frozen=True)
 class RenderConfig:
-    quality: str  # the preset used when --quality is not given
+    preset: str  # the preset used when --preset is not given
     presets: dict[str, RenderPreset]
 
     def validate(self) -> None:
-        if self.quality not in self.presets:
+        if self.preset not in self.presets:
             raise ValueError(
-                f"quality {self.quality!r} is not a preset ({', '.join(self.presets)})"
+                f"preset {self.preset!r} is not one of the presets ({', '.join(self.presets)})"
             )
 
 
