@@ -55,7 +55,6 @@ class Match:
         return len(self.ref_index)
 
 
-
 def chi2_ppf(p: float, dof: float) -> float:
     """Quantile ``p`` of the χ² distribution with ``dof`` degrees of freedom.
 
@@ -64,6 +63,7 @@ def chi2_ppf(p: float, dof: float) -> float:
     costs a stage's process about 1 s, ``scipy.special`` a tenth of it.
     """
     return float(2.0 * gammaincinv(dof / 2.0, p))
+
 
 def match_timestamps(ref_ns: np.ndarray, est_ns: np.ndarray, what: str = "estimate") -> Match:
     """Match two integer-nanosecond clocks exactly.

@@ -13,6 +13,15 @@ from pipeline.flight import Flight
 from pipeline.flight import fly as fly_with
 
 PAPER_CONFIG = CONFIG_DIR / "paper.yaml"
+#: fixtures that start Blender (a renderer process): a test that uses one is marked ``bpy``
+RENDERING_FIXTURES = {"rendered"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``bpy`` every test that renders through a fixture (``make check`` leaves them out)."""
+    for item in items:
+        if RENDERING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.bpy)
 
 
 @pytest.fixture(scope="session")

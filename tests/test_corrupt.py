@@ -191,6 +191,7 @@ def test_a_start_below_the_ground_is_refused(tmp_path: Path) -> None:
     assert not (tmp_path / "low").exists()
 
 
+@pytest.mark.bpy
 def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
     import yaml
 

@@ -77,7 +77,7 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
 
     def corners(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
         cfg = load_config(overrides={"render": {"presets": {"test": keys}}})
-        run = pose_run(tmp_path / f"run-{len(keys)}-{seed}", cfg,
+        run = pose_run(tmp_path / f"run-{keys['board_texels_per_square']}-{seed}", cfg,
                        [looking_at_board(cfg, e, d, t) for e, d, t in VIEWS], seed)  # fmt: skip
         render_run(run, "test", progress=False)
         plan = plan_render(run, "test")
@@ -94,6 +94,7 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
 
     image = {"samples": 1, "board_texels_per_square": 24, "texture_interpolation": "Cubic"}
+    assert MESH_BOARD["board_texels_per_square"] != image["board_texels_per_square"]
     err, frames = corners(image, 0)
     assert np.all(np.abs(err.mean(axis=0)) < 0.02) and rms(err) < 0.08, (err.mean(axis=0), rms(err))
     _, other_seed = corners(image, 1)
