@@ -10,7 +10,7 @@ corpus gives every option of every stage a wrong type, an unknown option, a miss
 Every case must return exit code 2 with exactly one line ``error: ...`` on stderr, raise no
 exception (no traceback), and leave the corpus directory exactly as it was. The cases run in
 this process through :func:`pipeline.cli.main` (the real parser and stages; a few ms each);
-``tests/test_misuse.py`` runs 66 more as separate processes.
+``tests/test_misuse.py`` runs 76 more, one per entry point as its own process.
 """
 
 from __future__ import annotations
