@@ -256,17 +256,23 @@ def stored_config_layers(data: Mapping[str, Any], where: str) -> list[Layer]:
 RENAMED_KEYS = (("render", "quality", "preset"),)  # the default preset's name
 
 
+def with_renamed_keys(mapping: Mapping[str, Any], renames: Mapping[str, str]) -> dict[str, Any]:
+    """``mapping`` with each old key of ``renames`` (old -> new) under its new name; where both
+    names are present the new one wins (a file written before a rename still reads)."""
+    out = dict(mapping)
+    for old, new in renames.items():
+        if old in out:
+            out.setdefault(new, out.pop(old))
+    return out
+
+
 def _renamed(data: Mapping[str, Any]) -> Mapping[str, Any]:
-    """``data`` with the keys of :data:`RENAMED_KEYS` under their new names (a run stored
-    before a rename still loads; where both names are present the new one wins)."""
+    """``data`` with the keys of :data:`RENAMED_KEYS` under their new names."""
     out = dict(data)
     for section, old, new in RENAMED_KEYS:
         block = out.get(section)
         if isinstance(block, Mapping) and old in block:
-            block = dict(block)
-            value = block.pop(old)
-            block.setdefault(new, value)
-            out[section] = block
+            out[section] = with_renamed_keys(block, {old: new})
     return out
 
 

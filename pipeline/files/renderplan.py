@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, camera_pose, intrinsics
-from pipeline.config import Config, RenderPreset
+from pipeline.config import Config, RenderPreset, with_renamed_keys
 from pipeline.configio import to_plain
 from pipeline.errors import InputError
 from pipeline.files import rundir
@@ -297,16 +297,6 @@ def _with_defaults(preset: Any) -> Any:
 RENAMED_RECORD_KEYS = {"quality": "preset_name"}
 
 
-def _renamed_keys(record: dict[str, Any]) -> dict[str, Any]:
-    """A render record with its old keys under their new names (the new one wins if both)."""
-    out = dict(record)
-    for old, new in RENAMED_RECORD_KEYS.items():
-        if old in out:
-            value = out.pop(old)
-            out.setdefault(new, value)
-    return out
-
-
 def _completed_frames(
     paths: rundir.RunPaths, frames: tuple[FramePlan, ...], record: dict[str, Any]
 ) -> dict[int, str]:
@@ -315,7 +305,7 @@ def _completed_frames(
     record_path = paths.render_log.with_name("render.yaml")
     old = rundir.read_record(record_path, strict=True, what="render record")
     if old is not None:
-        old = _renamed_keys(old)
+        old = with_renamed_keys(old, RENAMED_RECORD_KEYS)
         same = all(old.get(k) == record[k] for k in ("preset_name", "cycles_seed")) and (
             _with_defaults(old.get("preset")) == record["preset"]  # record: every key
         )
