@@ -2,10 +2,12 @@
 
 For each stage (simulate, render, evaluate, calibrate, sweep, dataset) one uninterrupted run is
 the reference; then the same command is killed — the whole process group, Blender children
-included — at moments drawn uniformly over the reference's duration, every file under its final
-name is checked to be whole (PNGs decode to their end, EXRs open, CSVs have whole rows, YAML
-and JSON parse), the command is rerun to completion, and the outputs must equal the reference
-byte for byte (the files that hold wall-clock timings are compared without them).
+included — at moments drawn uniformly over the reference's duration, again and again in one
+directory (each rerun resumes what the last kill left, and is killed in its turn); after every
+kill each file under its final name is checked to be whole (PNGs decode to their end, EXRs
+open, CSVs have whole rows, YAML and JSON parse), and the run that finally completes must equal
+the reference byte for byte (the files that hold wall-clock timings are compared without
+them).
 """
 
 from __future__ import annotations
@@ -117,11 +119,16 @@ def digest(root: Path, skip: Callable[[Path], bool] = lambda p: False) -> dict[s
 def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out: str,
                     n_kills: int, prepare: Callable[[Path], None] = lambda d: None,
                     skip: Callable[[Path], bool] = lambda p: False) -> int:  # fmt: skip
-    """Reference run, then killed-and-rerun trials until ``n_kills`` kills hit (at most
-    ``2 n_kills`` trials); returns the kills that hit.
+    """Reference run, then chains of killed runs until ``n_kills`` kills hit (at most
+    ``3 n_kills`` trials); returns the kills that hit.
 
-    The moments are fractions of the run's duration as last measured: a trial that finished
-    before its kill (the machine's load fell since the reference) sets the duration anew.
+    A chain starts in a fresh directory; each trial reruns the command in it and is killed at
+    a moment drawn as a fraction of the reference's duration, so every kill after a chain's
+    first lands on a run resuming what the previous kill left. After each kill every file under
+    its final name must be whole; a trial that finishes before its kill (most often a resumed
+    run with little left to do) closes the chain, and its outputs must equal the reference's;
+    the last chain is run to its end. A fresh run that finishes before its kill (the machine's
+    load fell since the reference) sets the duration anew.
     """
     rng = np.random.default_rng([SEED, zlib.crc32(name.encode())])
     ref = tmp / f"{name}-ref"
@@ -130,25 +137,34 @@ def kill_and_resume(tmp: Path, name: str, make: Callable[[Path], list[str]], out
     seconds = run_ok(make(ref), ref)
     want = digest(ref / out, skip)
     assert want
-    hits = 0
-    for k in range(2 * n_kills):
-        if hits == n_kills:
-            break
-        frac = rng.uniform(0.1, 0.9)
-        d = tmp / f"{name}-{k}"
-        d.mkdir()
-        prepare(d)
-        finished_s = run_killed(make(d), d, frac * seconds)
-        hits += finished_s is None
-        seconds = seconds if finished_s is None else finished_s
-        if (d / out).exists():
-            check_whole(d / out)
-        run_ok(make(d), d)
+
+    def check_done(d: Path, k: int) -> None:
         got = digest(d / out, skip)
-        assert got == want, (name, k, frac, sorted(set(got) ^ set(want)) or
+        assert got == want, (name, k, sorted(set(got) ^ set(want)) or
                              [f for f in got if got[f] != want.get(f)])  # fmt: skip
         assert not list((d / out).rglob(".tmp-*")) and not list(d.glob(".tmp-*")), (name, k)
         shutil.rmtree(d)
+
+    hits, chain, d = 0, 0, tmp / f"{name}-0"
+    for k in range(3 * n_kills):
+        if hits == n_kills:
+            break
+        if chain == 0:
+            d = tmp / f"{name}-{k}"
+            d.mkdir()
+            prepare(d)
+        finished_s = run_killed(make(d), d, rng.uniform(0.1, 0.9) * seconds)
+        if finished_s is None:
+            hits, chain = hits + 1, chain + 1
+            if (d / out).exists():
+                check_whole(d / out)
+            continue
+        seconds = finished_s if chain == 0 else seconds
+        check_done(d, k)
+        chain = 0
+    if chain:
+        run_ok(make(d), d)
+        check_done(d, -1)
     return hits
 
 
