@@ -1,8 +1,8 @@
 """The dataset stage: seeded flights, exports other tools read, on a real Ray cluster, killed.
 
-One tiny dataset (2 flights × 16 frames of 96 × 54 px, 1 sample) is rendered serially, on a
-real two-node Ray cluster started with ``ray start`` on 127.0.0.1, and on the same cluster with
-a worker process killed mid-shard; the three must hold the same bytes.
+One tiny dataset (2 flights × 16 frames of 96 × 54 px, 1 sample) is rendered serially, and on
+a real two-node Ray cluster started with ``ray start`` on 127.0.0.1 with one of its render
+workers killed mid-job; the two must hold the same bytes.
 """
 
 from __future__ import annotations
@@ -338,21 +338,6 @@ def ray_cluster(tmp_path_factory: pytest.TempPathFactory):
         subprocess.run([ray, "stop", "--force"], capture_output=True, env=env, timeout=120)
 
 
-@pytest.mark.ray
-def test_ray_cluster_renders_the_serial_bytes(serial, ray_cluster, tmp_path) -> None:
-    address, env = ray_cluster
-    out = tmp_path / "out"
-    proc = cli("--config", str(write_spec(tmp_path)), "--out", str(out), "--flights",
-               str(N_FLIGHTS), "--address", address, "--workers", "2", env=env)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    assert "on 2 workers" in proc.stdout
-    assert check_manifest(out) == manifest_files(serial)
-    workers = {
-        ln.rsplit(",", 1)[1] for ln in (out / "logs" / "render.csv").read_text().splitlines()[1:]
-    }
-    assert len(workers) == 2  # both nodes rendered
-
-
 def _server_pids() -> list[tuple[int, int]]:
     """(pid, parent pid) of every running ``blender.serve`` process."""
     out = []
@@ -370,7 +355,12 @@ def _server_pids() -> list[tuple[int, int]]:
 
 
 @pytest.mark.ray
-def test_a_killed_worker_leaves_nothing_missing_or_duplicated(serial, ray_cluster, tmp_path):
+def test_a_ray_cluster_renders_the_serial_bytes_though_a_worker_is_killed(
+    serial, ray_cluster, tmp_path
+):
+    """One dataset job on the two-node cluster, one of its render workers killed (SIGKILL) once
+    two frames are on disk: the job, on 2 workers, completes with the serial dataset's bytes, and
+    the killed shard's frames are in the log once."""
     address, env = ray_cluster
     out = tmp_path / "out"
     job = subprocess.Popen(
@@ -390,6 +380,7 @@ def test_a_killed_worker_leaves_nothing_missing_or_duplicated(serial, ray_cluste
     stdout, stderr = job.communicate(timeout=600)
     assert killed is not None, "the job ended before a worker could be killed"
     assert job.returncode == 0, stderr
+    assert "on 2 workers" in stdout
     assert check_manifest(out) == manifest_files(serial)
     assert not Path(f"/proc/{killed}").exists()
     rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]

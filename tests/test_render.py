@@ -299,6 +299,7 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
     # built once beside it.
     import cv2
 
+    from pipeline.files.rundir import RunPaths, read_cam_index, write_cam_index
     from pipeline.files.world import world_key
     from pipeline.stages.common import launch_renderer
     from pipeline.stages.simulate import simulate
@@ -308,12 +309,14 @@ def test_default_hover_frames_differ_paper_hover_frames_show_one_view(tmp_path: 
     for name, cfg in (("default", load_config()), ("paper", load_config(PAPER_CONFIG))):
         run = tmp_path / name
         simulate(cfg, "hover", run, 3.0, progress=False)
+        cam = RunPaths(run).cam  # only the frames compared: t = 0 and t = 3 s
+        write_cam_index(cam, read_cam_index(cam)[0][[0, 30]])
         launch_renderer(run, PRESET, threads=2, progress=False)  # paper: its uniform-sky world
     assert [p.name for p in (tmp_path / "worlds").glob("*.blend")] == [
         f"{world_key(load_config(PAPER_CONFIG))}.blend"]  # fmt: skip
     for name in ("default", "paper"):
         run = tmp_path / name
-        first, last = sorted((run / "mav0" / "cam0" / "data").glob("*.png"))[::30][:2]
+        first, last = sorted((run / "mav0" / "cam0" / "data").glob("*.png"))
         a, b = (cv2.imread(str(f), cv2.IMREAD_GRAYSCALE).astype(float) for f in (first, last))
         change[name] = float(np.mean(np.abs(a - b)))
     assert change["default"] > 3 * change["paper"], change
