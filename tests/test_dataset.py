@@ -33,7 +33,7 @@ pytestmark = [pytest.mark.bpy, pytest.mark.slow, pytest.mark.xdist_group("datase
 
 TINY = {
     "dataset": {"preset": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
-                "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 12},
+                "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 32},  # one server a worker
     "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}}},
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
              {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},

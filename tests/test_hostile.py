@@ -98,9 +98,11 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
                 worst = max(worst, (float(e.max()), name))
             if np.median(e) > (1.5 if "blur 6 px" in name else 0.5):  # (6 px blur: ≈ 1.2 px)
                 inaccurate.append((name, float(np.median(e))))
+        if truth is None:  # no whole board: nothing OpenCV could find that the detector must
+            continue
         ok, _ = cv2.findChessboardCorners(img, cfg.board.inner_corners,
                                           flags=cv2.CALIB_CB_ADAPTIVE_THRESH)  # fmt: skip
-        if ok and truth is not None:
+        if ok:
             n_cv2 += 1
             if not det.found and det.reason == "budget":  # out of time (a loaded machine):
                 timed_out.append(name)  # can it find the board given the time?

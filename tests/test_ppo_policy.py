@@ -211,7 +211,8 @@ def test_learning_rate_schedule_is_log_linear_between_its_timesteps():
 @pytest.mark.slow
 @pytest.mark.train
 def test_short_training_raises_mean_return(tmp_path, monkeypatch):
-    """~100k timesteps (under a minute): the mean episode return goes up; resume continues;
+    """50k timesteps (half a minute): the mean episode return goes up (2.5 → 5.7 on 2026-12-19,
+    against the 1.3 × asked); resume continues;
     nothing is left in the system temp directory (SB3's default logger makes a folder there)."""
     from pipeline.controllers.ppo_train import read_history, train
 
@@ -221,16 +222,16 @@ def test_short_training_raises_mean_return(tmp_path, monkeypatch):
 
     small = load_config(
         overrides={
-            "ppo": {"total_timesteps": 100_000, "n_envs": 64, "n_steps": 128, "batch_size": 2048,
-                    "eval_every_timesteps": 50_000, "eval_episodes": 20, "curriculum_timesteps": 0,
-                    "learning_rate_final": 1e-4, "lr_decay_start": 20_000, "lr_decay_end": 90_000},
+            "ppo": {"total_timesteps": 50_000, "n_envs": 64, "n_steps": 128, "batch_size": 2048,
+                    "eval_every_timesteps": 25_000, "eval_episodes": 20, "curriculum_timesteps": 0,
+                    "learning_rate_final": 1e-4, "lr_decay_start": 10_000, "lr_decay_end": 45_000},
         }
     )  # fmt: skip
     res = train(small, tmp_path / "run", progress=False)
     rows = [
         r for r in read_history(tmp_path / "run" / "history.csv") if np.isfinite(r["mean_return"])
     ]
-    assert res.timesteps >= 100_000
+    assert res.timesteps >= 50_000
     assert rows[-1]["mean_return"] > 1.3 * rows[0]["mean_return"]
     assert (tmp_path / "run" / "learning_curve.png").stat().st_size > 1000
     assert (tmp_path / "run" / "checkpoint.zip").exists()
@@ -240,7 +241,7 @@ def test_short_training_raises_mean_return(tmp_path, monkeypatch):
     lr_end = PPO.load(tmp_path / "run" / "checkpoint.zip").policy.optimizer.param_groups[0]["lr"]
     assert lr_end == pytest.approx(1e-4)
     # Resuming continues the count instead of starting over.
-    more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 110_000}})
+    more = load_config(overrides={"ppo": {**small.ppo.__dict__, "total_timesteps": 60_000}})
     res2 = train(more, tmp_path / "run", resume=True, progress=False)
     assert res2.timesteps > res.timesteps
     assert not list(temp.glob("SB3-*"))
