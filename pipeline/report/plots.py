@@ -42,7 +42,7 @@ def save_figure(fig: Figure, path: Path) -> None:
     """Save ``fig`` as PNG at ``path`` atomically and close it."""
     try:
         with atomic_path(Path(path)) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
+            fig.savefig(tmp, format="png", dpi=110, pil_kwargs={"compress_level": 1})
     finally:
         plt.close(fig)
 

@@ -23,7 +23,9 @@ from pipeline.vision.synthetic import sample_views
 ZERO_DISTORTION_FLAGS = (
     cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3
 )
-_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+#: Levenberg-Marquardt's stop: 100 steps, or a relative parameter change under 1e-10 (1e-12 gave
+#: the same bits on 70 views at 2.5 x the time: its last steps only chase round-off)
+_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
 
 
 @dataclass(frozen=True)
