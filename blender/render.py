@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes.util
 import logging
 import os
 import resource
@@ -66,6 +67,7 @@ class RenderResult:
     n_rendered: int  # rendered by this call
     n_skipped: int  # already complete
     seconds_per_frame: float  # mean render time of this call's frames (NaN if none)
+    device: str  # where Cycles rendered: "CPU" or "<back-end>: <GPU names>"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -127,6 +129,62 @@ def apply_preset(
             if node.type == "TEX_IMAGE":
                 node.interpolation = preset.texture_interpolation
     scene.view_layers[0].use_pass_z = preset.depth
+
+
+#: Cycles' GPU back-ends, in the order ``auto`` and ``gpu`` try them
+GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
+
+
+#: the driver library a back-end loads (where it is absent, Cycles' own probe only warns)
+_DRIVER_LIBRARY = {"OPTIX": "cuda", "CUDA": "cuda", "HIP": "amdhip64", "ONEAPI": "ze_loader"}
+
+
+def _driver_present(backend: str) -> bool:
+    if backend == "METAL":
+        return sys.platform == "darwin"
+    return ctypes.util.find_library(_DRIVER_LIBRARY[backend]) is not None
+
+
+def gpu_devices() -> tuple[str, list[str]]:
+    """The first GPU back-end Cycles can use here and its devices' names ("", [] if none)."""
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    for backend in GPU_BACKENDS:
+        if not _driver_present(backend):
+            continue
+        try:
+            prefs.compute_device_type = backend
+        except TypeError:  # not built into this Blender, or not this platform's
+            continue
+        prefs.refresh_devices()
+        found = [d for d in prefs.devices if d.type == backend]
+        if found:
+            for d in prefs.devices:
+                d.use = d.type == backend
+            return backend, [d.name for d in found]
+    prefs.compute_device_type = "NONE"
+    return "", []
+
+
+def select_device(scene: bpy.types.Scene, choice: str) -> str:
+    """Set Cycles' device for ``choice`` (auto, cpu, gpu) and return what renders, e.g.
+    ``"CPU"`` or ``"OPTIX: NVIDIA H100"``.
+
+    Raises
+    ------
+    InputError
+        ``gpu`` on a machine where Cycles finds no GPU.
+    """
+    backend, names = gpu_devices() if choice != "cpu" else ("", [])
+    if not names:
+        if choice == "gpu":
+            raise InputError(
+                "render.device gpu: Cycles finds no GPU here (tried "
+                f"{', '.join(GPU_BACKENDS)}); use auto or cpu"
+            )
+        scene.cycles.device = "CPU"
+        return "CPU"
+    scene.cycles.device = "GPU"
+    return f"{backend}: {', '.join(names)}"
 
 
 def _node_trees() -> Iterator[bpy.types.NodeTree]:
@@ -272,9 +330,12 @@ def render_frame(
     return seconds
 
 
-def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) -> bpy.types.Object:
+def prepare_scene(
+    scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path, device_choice: str | None = None
+) -> tuple[bpy.types.Object, str]:
     """Check an opened world against ``plan``, draw its board as the preset says, set its
-    camera and Cycles up; the camera.
+    camera and Cycles up (on ``device_choice``, default the config's ``render.device``: see
+    :func:`select_device`); the camera and the device that renders.
 
     Raises
     ------
@@ -292,8 +353,11 @@ def prepare_scene(scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path) ->
     apply_preset(
         scene, plan.preset, plan.threads, fps, plan.blur_window_s, plan.row_exposure_fraction
     )
+    choice = plan.cfg.render.device if device_choice is None else device_choice
+    device = select_device(scene, choice)
+    log.info("rendering on %s", device)
     bpy.context.preferences.edit.keyframe_new_interpolation_type = "LINEAR"
-    return cam
+    return cam, device
 
 
 def write_render_records(plan: RenderPlan) -> None:
@@ -338,6 +402,7 @@ def render_run(
     *,
     scene_path: Path = DEFAULT_SCENE,
     threads: int | None = None,
+    device_choice: str | None = None,
     progress: bool = True,
 ) -> RenderResult:
     """Render every frame of run ``run_dir`` that is not complete yet.
@@ -352,6 +417,8 @@ def render_run(
         The world ``.blend`` (built by ``blender.scene`` for the run's board and world config).
     threads : int, optional
         Cycles CPU threads (default: every usable CPU). Output does not depend on it.
+    device_choice : str, optional
+        auto, cpu or gpu (default: the run config's ``render.device``).
     progress : bool
         Show a tqdm progress bar with ETA on stderr.
 
@@ -363,7 +430,7 @@ def render_run(
     """
     plan = plan_render(Path(run_dir), preset_name, threads=threads)
     scene = open_world(Path(scene_path))
-    cam = prepare_scene(scene, plan, scene_path)
+    cam, device = prepare_scene(scene, plan, scene_path, device_choice)
 
     with _run_lock(plan):
         _remove_stale_temporaries(plan)
@@ -397,7 +464,7 @@ def render_run(
     log.info("rendered %d frames, %d were complete", len(todo), n_done)
     return RenderResult(
         plan.paths.root, plan.preset_name, len(plan.frames), len(todo), n_done,
-        float(np.mean(times)) if times else float("nan"),
+        float(np.mean(times)) if times else float("nan"), device,
     )  # fmt: skip
 
 
@@ -409,15 +476,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="render preset (test, fast, paper, high; default from config)")  # fmt: skip
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="world .blend")
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0: all usable CPUs)")
+    p.add_argument("--device", choices=("auto", "cpu", "gpu"),
+                   help="where Cycles renders (default: the config's render.device)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--error-file", type=Path, help=argparse.SUPPRESS)  # see launch_renderer
     args = p.parse_args(argv)
 
     def work() -> int:
         res = render_run(args.run, args.preset, scene_path=args.scene, threads=args.threads,
-                         progress=not args.no_progress)  # fmt: skip
-        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.preset_name}), "
-              f"{res.n_skipped} already complete, {res.n_frames} in all")  # fmt: skip
+                         device_choice=args.device, progress=not args.no_progress)  # fmt: skip
+        print(f"{res.run_dir}: {res.n_rendered} frames rendered ({res.preset_name}, on "
+              f"{res.device}), {res.n_skipped} already complete, "
+              f"{res.n_frames} in all")  # fmt: skip
         return 0
 
     return run_user_errors(work, args.error_file)

@@ -64,7 +64,7 @@ class Server:
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
         if self.prepared != (run, preset):
-            self.cam = prepare_scene(self.scene, plan, scene_path)
+            self.cam, _ = prepare_scene(self.scene, plan, scene_path)
             write_render_records(plan)
             self.prepared = (run, preset)
         assert self.cam is not None

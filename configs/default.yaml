@@ -94,13 +94,29 @@ imaging:                      # the image sensor on the linear render (pipeline/
   read_noise_e: 2.5           # same class: ≈ 2-3 e-
   dark_offset_dn: 64.0        # a 12-bit black level
   adc_bits: 12
-  iso: 100.0
+  iso: 100.0                  # (manual exposure: the gain)
   base_iso: 100.0
+  max_iso: 25600.0            # auto exposure's highest gain (ISO 25600: 256 x)
   shot_noise: true
-  exposure: auto              # average metering: the auto_percentile of luminance ...
-  reference_radiance: 0.8     # (fixed exposure: this linear radiance reaches target_fraction)
-  auto_percentile: 99.0
-  target_fraction: 0.85       # ... reaches 85 % of full scale
+  exposure: auto              # average metering: the gain that brings the auto_percentile of
+  auto_percentile: 99.0       # luminance to target_fraction of full scale, the exposure time the
+  target_fraction: 0.85       # preset's shutter_s (shutter priority: it bounds the blur)
+  reference_radiance: 0.8     # the target level is encoded as this radiance (sRGB 0.906)
+  electrons_per_radiance_s: 4.8e+6  # the photon count: electrons a second a unit of radiance;
+                              # the default world's white print fills 85 % of the well in 2.5 ms
+                              # at ISO 100 (the sunny-16 rule at f/8): its 2 ms frames at ISO ≈ 130
+  unblurred_exposure_s: 0.002 # the exposure time of a preset that renders no blur (shutter_s 0)
+  color_filter: rggb          # a Bayer colour camera (the IMX264 is made in both); mono or rgb
+  demosaic: edge_aware        # OpenCV's edge-aware Bayer interpolation; or bilinear
+  vignetting_cos4: true       # natural fall-off: 0.68 in the corners of the 36 mm / 45 mm view
+  vignetting_mechanical_start: 0.8   # a housing's window would cut the corners from 0.8 of the
+  vignetting_mechanical_depth: 0.0   # half-diagonal by this much; 0: the lens is not vignetted
+  prnu_pct: 0.6               # IMX264 class: photo-response non-uniformity ≈ 0.5-1 %
+  dsnu_e: 1.5                 # dark-signal non-uniformity ≈ 1-2 e-
+  dark_current_e_s: 5.0       # at 25-30 °C
+  hot_pixel_fraction: 5.0e-5  # 12 hot pixels in a 640 x 360 frame, 100 at 1080p,
+  hot_pixel_e_s: 2.0e+5       # each 400 e- in 2 ms: a speck on a black square
+  sensor_seed: 1              # this camera unit's fixed pattern (not the run's seed)
   output_bits: 8
   jpeg_quality: 0             # 0: PNG; else JPEG quality of the encoded frames
 
@@ -130,6 +146,8 @@ world:
 
 render:
   preset: fast
+  device: auto                # a GPU where Cycles finds one (OptiX, CUDA, HIP, ...), else the CPU;
+                              # gpu: fail without one; cpu (GPU frames are not the CPU's bytes)
   # shutter_s: the exposure time. 2 ms at fast, paper and high: daylight by the sunny-16 rule
   # (1/ISO s at f/16 in sun: ISO 100 at f/8 is 2.5 ms); test: none, a test asks for it
   presets:

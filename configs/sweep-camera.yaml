@@ -32,6 +32,13 @@ base:                         # the realistic flight of configs/default.yaml, mo
     base_iso: 100.0
     output_bits: 8
     jpeg_quality: 0
+    color_filter: rgb         # and none of the camera's look: three values a pixel, no
+    vignetting_cos4: false    # vignetting, no fixed pattern
+    vignetting_mechanical_depth: 0.0
+    prnu_pct: 0.0
+    dsnu_e: 0.0
+    dark_current_e_s: 0.0
+    hot_pixel_fraction: 0.0
 settings:
   - {name: ideal camera, set: {}}
   - name: exposure 2 ms
@@ -40,12 +47,17 @@ settings:
     set: {render: {presets: {paper: {motion_blur: true, shutter_s: 0.008}}}}
   - name: rolling shutter 20 ms
     set: {camera: {readout_ms: 20.0}}
-  - name: sensor noise ISO 100      # IMX264 class (configs/default.yaml imaging), auto exposure
-    set: {imaging: {shot_noise: true, full_well_e: 10500.0, read_noise_e: 2.5,
-                    dark_offset_dn: 64.0, adc_bits: 12, exposure: auto}}
-  - name: sensor noise ISO 1600     # the same light, 16x the gain: 1/16 of the electrons
-    set: {imaging: {shot_noise: true, full_well_e: 10500.0, read_noise_e: 2.5,
-                    dark_offset_dn: 64.0, adc_bits: 12, exposure: auto, iso: 1600.0}}
+  - name: sensor noise             # IMX264 class (configs/default.yaml imaging), auto exposure
+    set: {imaging: {shot_noise: true, full_well_e: 10500.0, read_noise_e: 2.5,  # in the sun:
+                    dark_offset_dn: 64.0, adc_bits: 12, exposure: auto}}       # ISO ≈ 125
+  - name: sensor noise, 1/16 light  # a 16th of the light (four stops darker): auto exposure
+    set: {imaging: {shot_noise: true, full_well_e: 10500.0, read_noise_e: 2.5,  # takes 16x the
+                    dark_offset_dn: 64.0, adc_bits: 12, exposure: auto,        # gain, 1/16 of
+                    electrons_per_radiance_s: 2.625e+5}}      # the electrons
+  - name: the camera's look         # configs/default.yaml's: RGGB demosaiced, cos^4 vignetting,
+    set: {imaging: {color_filter: rggb, demosaic: edge_aware, vignetting_cos4: true,  # the
+                    prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,       # fixed pattern
+                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
   - name: JPEG 75
     set: {imaging: {jpeg_quality: 75}}
   - name: time offset 5 ms

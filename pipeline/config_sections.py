@@ -278,15 +278,41 @@ class ImagingConfig:
     read_noise_e: float = field(metadata=NONNEG)  # σ_r [e-]
     dark_offset_dn: float = field(metadata=NONNEG)  # black level D [DN]
     adc_bits: int = field(metadata={"min": 8, "max": 16})
-    iso: float = field(metadata=POS)
+    iso: float = field(metadata=POS)  # manual: the gain (iso / base_iso)
     base_iso: float = field(metadata=POS)  # the ISO at which W fills the ADC (gain 1)
     shot_noise: bool
-    exposure: Literal["auto", "fixed"]
-    reference_radiance: float = field(metadata=POS)  # fixed: radiance reaching target_fraction
+    # auto: the gain from the metered frame (base_iso to max_iso), manual: iso; both collect
+    # electrons_per_radiance_s x the exposure time; fixed: reference_radiance reaches
+    # target_fraction whatever the exposure (an idealised camera)
+    exposure: Literal["auto", "manual", "fixed"]
+    reference_radiance: float = field(metadata=POS)  # the radiance the target level shows as
     auto_percentile: float = field(metadata={"gt": 0.0, "max": 100.0})  # auto: metered value
     target_fraction: float = field(metadata={"gt": 0.0, "max": 1.0})  # of full scale
     output_bits: Literal[8, 16]
     jpeg_quality: int = field(metadata={"min": 0, "max": 100})  # 0: lossless PNG
+    # the photon count: signal electrons a second of exposure per unit of linear radiance
+    # (optics, aperture, quantum efficiency and pixel area in one number)
+    electrons_per_radiance_s: float = field(metadata=POS)
+    max_iso: float = field(metadata=POS)  # auto: the highest gain it may use
+    # the exposure time of a frame rendered without motion blur (the preset's shutter_s 0) [s]
+    unblurred_exposure_s: float = field(metadata=POS)
+    # rgb: three values a pixel (an idealised sensor); rggb: a Bayer colour filter array
+    # (R at row 0, column 0), demosaiced; mono: no filter (all the light, one value a pixel)
+    color_filter: Literal["rgb", "rggb", "mono"]
+    demosaic: Literal["bilinear", "edge_aware"]
+    vignetting_cos4: bool  # the lens's natural fall-off, cos^4 of the ray's angle
+    # mechanical vignetting (the housing's window, a hood): a smooth fall-off from this fraction
+    # of the half-diagonal to the corner, where it takes away vignetting_mechanical_depth
+    vignetting_mechanical_start: float = field(metadata={"min": 0.0, "max": 1.0})
+    vignetting_mechanical_depth: float = field(metadata={"min": 0.0, "max": 1.0})
+    prnu_pct: float = field(metadata=NONNEG)  # gain non-uniformity, 1 σ [%]
+    dsnu_e: float = field(metadata=NONNEG)  # dark-signal non-uniformity, 1 σ [e-]
+    dark_current_e_s: float = field(metadata=NONNEG)  # mean dark current [e-/s]
+    hot_pixel_fraction: float = field(metadata={"min": 0.0, "max": 0.01})
+    hot_pixel_e_s: float = field(metadata=NONNEG)  # a hot pixel's dark current
+    # the camera unit: its fixed pattern (PRNU, DSNU, hot pixels) is drawn from this seed, not
+    # the run's, so one camera keeps its pattern across runs
+    sensor_seed: int = field(metadata={"min": 0})
 
 
 @dataclass(frozen=True)
@@ -368,6 +394,9 @@ class RenderPreset:
 class RenderConfig:
     preset: str  # the preset used when --preset is not given
     presets: dict[str, RenderPreset]
+    # where Cycles renders: auto, a GPU Cycles can use (OptiX, CUDA, HIP, oneAPI, Metal) if
+    # there is one, else the CPU; gpu: a GPU or a one-line error; cpu
+    device: Literal["auto", "cpu", "gpu"]
 
     def validate(self) -> None:
         if self.preset not in self.presets:

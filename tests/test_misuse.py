@@ -117,6 +117,7 @@ def _cases() -> list[tuple[str, list[str]]]:
     cases += [(f"simulate: config {n}", [*sim, "--config", f"{n}.yaml"]) for n in BAD_CONFIGS]
     cases += [
         ("render: missing run", ["-m", "pipeline", "render", "--run", "nowhere"]),
+        ("render: unknown device", ["-m", "pipeline", "render", "--run", "run", "--device", "tpu"]),
         ("render: not a run", ["-m", "pipeline", "render", "--run", "."]),
         (
             "render: unknown preset",

@@ -331,6 +331,7 @@ def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_pat
     import cv2
 
     from blender.render import render_run
+    from pipeline.camera import intrinsics
     from pipeline.files.exr import read_linear_exr
     from pipeline.files.rundir import RunPaths
     from pipeline.imaging import digitise
@@ -353,12 +354,15 @@ def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_pat
     linear = read_linear_exr(paths.linear(t))
     luma = linear @ [0.2126, 0.7152, 0.0722]
     im = dataclasses.replace(cfg.imaging, exposure="fixed", target_fraction=1.0, iso=800.0,
-                             read_noise_e=5.0)  # fmt: skip
+                             read_noise_e=5.0, color_filter="rgb", prnu_pct=0.0, dsnu_e=0.0,
+                             hot_pixel_fraction=0.0, vignetting_cos4=False)  # fmt: skip
+    K = intrinsics(cfg.camera, 320, 180).K
     rng = np.random.default_rng(0)
     mean, var = [], []
     for ref in (8.0, 4.0, 2.0, 1.2):  # exposures: the same patches at other signal levels
         e = dataclasses.replace(im, reference_radiance=float(np.percentile(luma, 99)) * ref)
-        a, b = digitise(e, linear, rng)[..., 1], digitise(e, linear, rng)[..., 1]
+        a = digitise(e, linear, rng, exposure_s=0.002, K=K)[0][..., 1]
+        b = digitise(e, linear, rng, exposure_s=0.002, K=K)[0][..., 1]
         for lo, hi in ((0.0, 0.2), (0.2, 0.5), (0.5, 0.8), (0.8, 1.0)):  # flat patches by level
             q = np.quantile(luma, [lo, hi])
             m = (luma >= q[0]) & (luma < q[1])
@@ -455,3 +459,26 @@ def test_rolling_shutter_shears_a_sideways_moving_board(tmp_path: Path) -> None:
     assert len(slopes) >= 3
     predicted = -v * R * fx / (Z * H)  # later rows see the camera further along +x
     assert np.median(slopes) == pytest.approx(predicted, rel=0.1), slopes
+
+
+def test_the_render_device_is_a_gpu_only_where_cycles_finds_one() -> None:
+    # render.device: auto takes a GPU where Cycles finds one, else the CPU; gpu without one is
+    # the one-line error; cpu is the CPU whatever the machine has
+    import bpy
+
+    from blender.render import GPU_BACKENDS, gpu_devices, select_device
+    from pipeline.errors import InputError
+
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    backend, names = gpu_devices()
+    assert select_device(scene, "cpu") == "CPU" and scene.cycles.device == "CPU"
+    if names:  # a machine with a GPU
+        assert backend in GPU_BACKENDS
+        assert select_device(scene, "auto").startswith(backend) and scene.cycles.device == "GPU"
+        assert select_device(scene, "gpu").startswith(backend)
+    else:
+        assert select_device(scene, "auto") == "CPU" and scene.cycles.device == "CPU"
+        with pytest.raises(InputError, match="render.device gpu: Cycles finds no GPU") as e:
+            select_device(scene, "gpu")
+        assert "\n" not in str(e.value)

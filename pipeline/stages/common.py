@@ -36,9 +36,11 @@ def launch_renderer(
     *,
     scene: Path | None = None,
     threads: int | None = None,
+    device: str | None = None,
     progress: bool = True,
 ) -> None:
-    """Render ``run_dir`` with ``python -m blender.render`` in a subprocess (resumable there).
+    """Render ``run_dir`` with ``python -m blender.render`` in a subprocess (resumable there),
+    on ``device`` (auto, cpu, gpu; default: the run config's ``render.device``).
 
     The renderer's progress bar passes through; its one-line error (a user error: exit code 2)
     comes back here through a file and is raised as :class:`RenderFailed`, as is any other
@@ -58,6 +60,8 @@ def launch_renderer(
         cmd += ["--scene", str(scene)]
     if threads is not None:
         cmd += ["--threads", str(threads)]
+    if device is not None:
+        cmd += ["--device", device]
     if not progress:
         cmd.append("--no-progress")
     code, message = _run_blender_module("blender.render", cmd)

@@ -66,7 +66,7 @@ from pipeline.files.rundir import RunPaths, read_cam_index, read_record
 from pipeline.files.world import world_key
 from pipeline.specs import DatasetBlock, DatasetSpec, load_dataset_spec
 from pipeline.stages.common import RenderFailed, world_scene
-from pipeline.stages.develop import develop_record
+from pipeline.stages.develop import develop_record, exposure_time_s, frame_iso
 from pipeline.stages.render_pool import RayPool, SerialPool
 from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
@@ -295,7 +295,11 @@ def _finish_flight(f: FlightJob, root: Path, preset: str, b: DatasetBlock, state
     plan = plan_render(root, preset)
     if f.cfg.imaging.enabled:  # the workers developed the frames: the record of it
         hashes = {fr.timestamp_ns: sha256_file(fr.png) for fr in plan.frames}
-        write_yaml_atomic(paths.develop_record, develop_record(f.cfg, f.seed, hashes))
+        exposure_s = exposure_time_s(paths, f.cfg)
+        isos = {fr.timestamp_ns: frame_iso(f.cfg, paths.linear(fr.timestamp_ns), exposure_s)
+                for fr in plan.frames}  # fmt: skip
+        record = develop_record(f.cfg, f.seed, exposure_s, isos, hashes)
+        write_yaml_atomic(paths.develop_record, record)
     write_exports(plan, root)
     if b.rosbag:
         write_rosbag_atomic(plan, root / "rosbag", b.gps_origin_lat_lon_alt)

@@ -8,9 +8,10 @@ again without re-rendering, e.g. under another ISO or JPEG quality (``--config``
 of ``cam0/data`` is replaced atomically by :func:`pipeline.imaging.develop` of its linear frame
 (sensor noise on the per-frame stream ``imaging`` of the run seed and the timestamp, so the same
 settings give the same bytes; the lens distortion ``camera.distortion_k1_k2_p1_p2_k3`` first,
-:func:`pipeline.imaging.distort_image`), then ``cam0/develop.yaml`` records the settings and
-the frames' SHA-256. The run's stored config is not changed: ``develop.yaml`` says what the
-PNGs hold.
+:func:`pipeline.imaging.distort_image`), exposed for the time the run was rendered with (its
+``render.yaml`` preset's ``shutter_s``, :func:`exposure_time_s`), then ``cam0/develop.yaml``
+records the settings, the exposure time, each frame's ISO and the frames' SHA-256. The run's
+stored config is not changed: ``develop.yaml`` says what the PNGs hold.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
 from pipeline.files.exr import read_linear_exr
 from pipeline.files.runconfig import resolve_config
-from pipeline.files.rundir import RunPaths, read_cam_index
-from pipeline.imaging import develop, distort_image, jpeg_roundtrip
+from pipeline.files.rundir import RunPaths, read_cam_index, read_record
+from pipeline.imaging import develop, distort_image, exposure, jpeg_roundtrip, sensor_signal
 
 
 @dataclass(frozen=True)
@@ -69,40 +70,87 @@ def develop_run(
             "with imaging.enabled first"
         )
     seed = int(resolved.run.get("seed", cfg.seed))
-    hashes = {}
+    exposure_s = exposure_time_s(paths, cfg)
+    hashes, isos = {}, {}
     for t in tqdm(cam_t, desc="develop", unit="frame", disable=not progress):
-        data = develop_frame(cfg, seed, int(t), paths.linear(int(t)))
+        data, isos[int(t)] = develop_frame(cfg, seed, int(t), paths.linear(int(t)), exposure_s)
         write_bytes_atomic(paths.frame(int(t)), data)
         hashes[int(t)] = hashlib.sha256(data).hexdigest()
-    write_yaml_atomic(paths.develop_record, develop_record(cfg, seed, hashes))
+    write_yaml_atomic(paths.develop_record, develop_record(cfg, seed, exposure_s, isos, hashes))
     return DevelopResult(paths.root, len(cam_t))
 
 
-def develop_frame(cfg: Config, seed: int, timestamp_ns: int, linear: Path) -> bytes:
-    """The PNG bytes of one frame developed from its linear EXR ``linear`` (run seed ``seed``).
+def exposure_time_s(paths: RunPaths, cfg: Config) -> float:
+    """The exposure time of a rendered run's frames [s]: its ``render.yaml`` preset's
+    ``shutter_s`` (the blur rendered), ``imaging.unblurred_exposure_s`` where that is 0.
+
+    Raises
+    ------
+    InputError
+        No or a malformed ``render.yaml`` (the run is not rendered).
+    """
+    path = paths.render_log.with_name("render.yaml")
+    record = read_record(path, strict=True, what="render record")
+    if record is None:
+        raise InputError(f"{path}: missing: render the run first")
+    preset = record.get("preset")
+    shutter = preset.get("shutter_s") if isinstance(preset, dict) else None
+    if not isinstance(shutter, (int, float)) or isinstance(shutter, bool) or shutter < 0:
+        raise InputError(f"{path}: malformed render record (no preset.shutter_s)")
+    return float(shutter) if shutter > 0 else cfg.imaging.unblurred_exposure_s
+
+
+def develop_frame(
+    cfg: Config, seed: int, timestamp_ns: int, linear: Path, exposure_s: float
+) -> tuple[bytes, float]:
+    """The PNG bytes of one frame developed from its linear EXR ``linear`` (run seed ``seed``,
+    exposed for ``exposure_s`` [s]) and the ISO its exposure took.
 
     The lens distortion first (if any), then the sensor model on the frame's own ``imaging``
     stream, then the JPEG round trip (if ``imaging.jpeg_quality``).
     """
     im = cfg.imaging
-    rgb = read_linear_exr(linear)
-    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
-    if np.any(dist):
-        K = intrinsics(cfg.camera, rgb.shape[1], rgb.shape[0]).K
-        rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
-    img = develop(im, rgb, seeds.frame_rng(seed, "imaging", timestamp_ns))
+    rgb, K = _on_the_sensor(cfg, linear)
+    rng = seeds.frame_rng(seed, "imaging", timestamp_ns)
+    img, exposed = develop(im, rgb, rng, exposure_s=exposure_s, K=K)
     if im.jpeg_quality:
         img = jpeg_roundtrip(img, im.jpeg_quality)
     ok, buf = cv2.imencode(".png", img[..., ::-1])
     if not ok:
         raise InputError(f"{linear}: PNG encoding failed")
-    return bytes(buf.tobytes())
+    return bytes(buf.tobytes()), exposed.iso(im)
 
 
-def develop_record(cfg: Config, seed: int, frames_sha256: dict[int, str]) -> dict[str, Any]:
-    """The content of ``cam0/develop.yaml``: the imaging settings, the seed, every PNG's hash."""
-    hashes = {str(t): frames_sha256[t] for t in sorted(frames_sha256)}
-    return {"imaging": to_plain(cfg.imaging), "seed": seed, "frames_sha256": hashes}
+def _on_the_sensor(cfg: Config, linear: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The linear frame as it reaches the sensor (through the lens's distortion) and K."""
+    rgb = read_linear_exr(linear)
+    K = intrinsics(cfg.camera, rgb.shape[1], rgb.shape[0]).K
+    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    if np.any(dist):
+        rgb = distort_image(rgb.astype(np.float32), K, dist).astype(np.float64)
+    return rgb, K
+
+
+def frame_iso(cfg: Config, linear: Path, exposure_s: float) -> float:
+    """The ISO :func:`develop_frame` takes for the linear frame ``linear`` (its exposure has
+    no random draw: the record of frames developed elsewhere)."""
+    rgb, K = _on_the_sensor(cfg, linear)
+    return exposure(cfg.imaging, sensor_signal(cfg.imaging, rgb, K), exposure_s).iso(cfg.imaging)
+
+
+def develop_record(
+    cfg: Config,
+    seed: int,
+    exposure_s: float,
+    frames_iso: dict[int, float],
+    frames_sha256: dict[int, str],
+) -> dict[str, Any]:
+    """The content of ``cam0/develop.yaml``: the imaging settings, the seed, the exposure time
+    [s], each frame's ISO (auto exposure's gain) and every PNG's hash."""
+    order = sorted(frames_sha256)
+    return {"imaging": to_plain(cfg.imaging), "seed": seed, "exposure_s": exposure_s,
+            "frames_iso": {str(t): round(float(frames_iso[t]), 3) for t in order},
+            "frames_sha256": {str(t): frames_sha256[t] for t in order}}  # fmt: skip
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -1,7 +1,7 @@
 """The ``render`` stage: render a run's camera frames with Blender Cycles, in a subprocess.
 
 ``python -m pipeline render --run DIR [--preset NAME] [--scene FILE.blend] [--threads N]
-[--no-progress]``
+[--device auto|cpu|gpu] [--no-progress]``
 
 The renderer itself is :mod:`blender.render` (it can be run directly as ``python -m
 blender.render`` with the same options); this stage launches it the one way every stage does
@@ -32,6 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "for a run of another board or world its own, built once in RUN/../worlds/)",
     )
     p.add_argument("--threads", type=int, help="Cycles threads (default: all usable CPUs)")
+    p.add_argument("--device", choices=("auto", "cpu", "gpu"),
+                   help="where Cycles renders (default: the run's render.device)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -41,7 +43,7 @@ def run_cli(args: argparse.Namespace) -> int:
     if not RunPaths(args.run).config.is_file():
         raise InputError(f"{args.run}: not a run directory (no config.yaml)")
     launch_renderer(args.run, args.preset, scene=args.scene, threads=args.threads,
-                    progress=not args.no_progress)  # fmt: skip
+                    device=args.device, progress=not args.no_progress)  # fmt: skip
     if resolve_config(run_dir=args.run).cfg.imaging.enabled:  # the sensor model, at once
         develop_run(args.run, progress=not args.no_progress)
     return 0

@@ -35,7 +35,7 @@ from pipeline.files.provenance import provenance
 from pipeline.files.runconfig import ResolvedConfig, resolve_config
 from pipeline.files.rundir import RunPaths
 from pipeline.stages.common import RenderFailed, bpy_env
-from pipeline.stages.develop import develop_frame
+from pipeline.stages.develop import develop_frame, exposure_time_s
 
 #: the run files a render needs, relative to the run directory
 RUN_INPUTS = ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/cam0/data.csv")
@@ -224,9 +224,11 @@ class RenderWorker:
         files: list[tuple[str, bytes]] = []
         for rel in RUN_RECORDS:
             files.append((rel, (root / rel).read_bytes()))
+        exposure_s = exposure_time_s(paths, resolved.cfg) if develop else 0.0
         for t in shard.timestamps:
             if develop:
-                paths.frame(t).write_bytes(develop_frame(resolved.cfg, seed, t, paths.linear(t)))
+                png, _ = develop_frame(resolved.cfg, seed, t, paths.linear(t), exposure_s)
+                paths.frame(t).write_bytes(png)
             for p in (paths.depth(t), paths.linear(t), paths.frame(t)):  # the PNG last
                 if p.is_file():
                     files.append((p.relative_to(root).as_posix(), p.read_bytes()))

@@ -336,7 +336,8 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
     b = spec.sweep
     conditions = (f"`{b.preset}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
                   f"{', '.join(map(str, b.seeds))}, code {code}")  # fmt: skip
-    plots = write_sweep_plots(out / "plots", rows, title, conditions)
+    with atomic_dir(out / "plots") as tmp:  # the folder whole: a killed sweep leaves no half
+        plots = write_sweep_plots(tmp, rows, title, conditions)
     write_yaml_atomic(out / "sweep.yaml", {
         "sweep_file": load_yaml(spec_path), "provenance": provenance(),
         "jobs": [{"setting": j.setting.name, "seed": j.seed, "run": f"settings/{j.name}",

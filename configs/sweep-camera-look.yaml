@@ -1,0 +1,47 @@
+# The camera's own look (docs/rendering.md "Image sensor"), one element at a time and all
+# together, in the default world at `fast` on a moving flight; and the exposure time with the
+# noise its photon count brings, in a sixteenth of the light (four stops: an overcast day).
+# The baseline is the default sensor with its look off (three values a pixel, no vignetting, no
+# fixed pattern; shot and read noise and auto gain on). Only the exposure rows render again
+# (their blur); every other row is developed from the baseline's linear frames.
+# make sweep CONFIG=configs/sweep-camera-look.yaml (≈ 15-20 min on 2 cores).
+sweep:
+  trajectory: survey
+  duration_s: 5.0             # 51 frames at 10 Hz
+  seeds: [0]
+  preset: fast
+  calibration: synthetic      # exact views through the same lens: the calibration is not the study
+base:
+  trajectories:               # a lemniscate of ±1 m in 4 s, flown at 0.46 m/s (up to 0.87 m/s)
+    survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
+  imaging: {enabled: true, color_filter: rgb, vignetting_cos4: false,
+            vignetting_mechanical_depth: 0.0, prnu_pct: 0.0, dsnu_e: 0.0, dark_current_e_s: 0.0,
+            hot_pixel_fraction: 0.0}
+settings:
+  - {name: the sensor without its look, set: {}}
+  - name: vignetting cos^4
+    set: {imaging: {vignetting_cos4: true}}
+  - name: vignetting cos^4 + mechanical 0.5 from 0.6
+    set: {imaging: {vignetting_cos4: true, vignetting_mechanical_start: 0.6,
+                    vignetting_mechanical_depth: 0.5}}
+  - name: RGGB, bilinear demosaic
+    set: {imaging: {color_filter: rggb, demosaic: bilinear}}
+  - name: RGGB, edge-aware demosaic
+    set: {imaging: {color_filter: rggb, demosaic: edge_aware}}
+  - name: mono sensor
+    set: {imaging: {color_filter: mono}}
+  - name: fixed pattern (PRNU 0.6 %, DSNU 1.5 e-, hot pixels)
+    set: {imaging: {prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
+                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
+  - name: the whole look (configs/default.yaml)
+    set: {imaging: {color_filter: rggb, demosaic: edge_aware, vignetting_cos4: true,
+                    prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
+                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
+  - name: 1/16 light, 2 ms
+    set: {imaging: {electrons_per_radiance_s: 3.0e+5}}
+  - name: 1/16 light, 0.5 ms
+    set: {imaging: {electrons_per_radiance_s: 3.0e+5},
+          render: {presets: {fast: {shutter_s: 0.0005}}}}
+  - name: 1/16 light, 8 ms
+    set: {imaging: {electrons_per_radiance_s: 3.0e+5},
+          render: {presets: {fast: {shutter_s: 0.008}}}}
