@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.scene import CAMERA_NAME, DEFAULT_SCENE, draw_board, open_world, read_build_record
+from blender.vehicle import VEHICLE_NAME, build_vehicle, pose_vehicle, remove_vehicle
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
@@ -310,6 +311,9 @@ def render_frame(
 ) -> float:
     """Render one frame to its PNG (and depth EXR) atomically; returns the render time [s]."""
     pose_camera(scene, cam, frame)
+    vehicle = bpy.data.objects.get(VEHICLE_NAME)
+    if vehicle is not None and frame.vehicle_keys:
+        pose_vehicle(scene, vehicle, frame)
     scene.cycles.seed = frame.cycles_seed
     t0 = time.perf_counter()
     with native_output_silenced():
@@ -349,6 +353,10 @@ def prepare_scene(
         raise InputError(f"{scene_path}: no camera object {CAMERA_NAME!r}")
     scene.camera = cam
     apply_camera(cam, plan.cfg.camera)
+    if any(f.vehicle_keys for f in plan.frames):  # a flown run: the vehicle in its world
+        build_vehicle(scene, plan.cfg)
+    else:
+        remove_vehicle()
     fps = 1.0 / plan.dt_s if plan.dt_s > 0 else 100.0
     apply_preset(
         scene, plan.preset, plan.threads, fps, plan.blur_window_s, plan.row_exposure_fraction

@@ -120,6 +120,16 @@ imaging:                      # the image sensor on the linear render (pipeline/
   output_bits: 8
   jpeg_quality: 0             # 0: PNG; else JPEG quality of the encoded frames
 
+airframe:                     # the vehicle the renderer draws (its shadow: docs/rendering.md)
+  enabled: true               # arms from vehicle: 0.26 m, 0.05 m wide; propellers at the rotor
+  propeller_diameter_m: 0.254 # speeds of the flight (10 in, the paper's 1 kg class)
+  propeller_chord_m: 0.025
+  motor_diameter_m: 0.035
+  motor_height_m: 0.03
+  body_size_m: [0.16, 0.16, 0.06]
+  housing_size_m: [0.05, 0.05, 0.03]   # the camera's, under the body
+  albedo: 0.06                # carbon and black plastic
+
 board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈ A2)
   squares_x: 8
   squares_y: 6

@@ -28,6 +28,7 @@ camera:
   readout_ms: 0.0
   distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]
 imaging: {enabled: false}
+airframe: {enabled: false}    # the paper's world has no vehicle in it (no shadow)
 vision: {latency_ms: 0.0}
 # the paper's game engine (Panda3D) drew the board as a texture lit evenly: the uniform sky of
 # the same irradiance and a Lambertian print, whose light the one sample of `paper` gets without

@@ -19,6 +19,7 @@ from typing import Any
 from pipeline.config_sections import (  # noqa: F401 - the sections are part of this API
     NONNEG,
     POS,
+    AirframeConfig,
     BoardConfig,
     CalibrationConfig,
     CameraConfig,
@@ -69,6 +70,7 @@ class Config:
     controller: ControllerConfig
     camera: CameraConfig
     imaging: ImagingConfig
+    airframe: AirframeConfig
     board: BoardConfig
     world: WorldConfig
     render: RenderConfig

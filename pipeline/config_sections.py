@@ -316,6 +316,22 @@ class ImagingConfig:
 
 
 @dataclass(frozen=True)
+class AirframeConfig:
+    """The vehicle as the renderer draws it (blender/vehicle.py): a '+' quadrotor whose arms
+    are ``vehicle.arm_length_m`` long and ``vehicle.arm_thickness_m`` wide, at the true pose of
+    every frame, its propellers turning at the recorded rotor speeds."""
+
+    enabled: bool  # false: no vehicle in the world (no shadow)
+    propeller_diameter_m: float = field(metadata=POS)
+    propeller_chord_m: float = field(metadata=POS)  # a blade's width
+    motor_diameter_m: float = field(metadata=POS)
+    motor_height_m: float = field(metadata=POS)
+    body_size_m: tuple[float, float, float]  # the central box, x y z
+    housing_size_m: tuple[float, float, float]  # the camera's, its bottom face at the camera
+    albedo: float = field(metadata={"min": 0.0, "max": 1.0})  # frame and motors (carbon, plastic)
+
+
+@dataclass(frozen=True)
 class BoardConfig:
     """Printed chessboard landmark lying flat at the world origin."""
 

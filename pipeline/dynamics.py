@@ -89,6 +89,20 @@ class Vehicle:
         return self.config.mass_kg * self.config.gravity_m_s2 / 4.0
 
 
+#: rotors 1-4 in the body frame, in units of the arm length D ('+' layout: the mixer's roll and
+#: pitch rows put rotor 1 on +x_B, 2 on +y_B, 3 on -x_B, 4 on -y_B)
+ROTOR_AXES_B = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+#: each rotor's spin about +z_B (+1: counter-clockwise seen from above): the mixer's yaw row
+#: gives rotors 1 and 3 the drag torque -K_m w^2 on the body, opposite to their spin
+ROTOR_SPIN = (1.0, -1.0, 1.0, -1.0)
+
+
+def rotor_speeds_rad_s(cfg: VehicleConfig, u_N: FloatArray) -> FloatArray:
+    """Rotor speeds ``w_i = sqrt(u_i / K_f)`` [rad/s] of motor forces ``u_N`` [N] (the paper's
+    mixer, ``u_i = K_f w_i^2``; a negative force counts as none)."""
+    return np.sqrt(np.clip(np.asarray(u_N, float), 0.0, None) / cfg.thrust_coeff_N_s2)
+
+
 def make_vehicle(cfg: VehicleConfig) -> Vehicle:
     """Precompute inertia, mixer and drag constants of ``cfg``."""
     J = cfg.inertia_kg_m2  # positive definite: VehicleConfig.validate

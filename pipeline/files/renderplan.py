@@ -18,20 +18,22 @@ Files written beside the frames:
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, camera_pose, intrinsics
+from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, intrinsics
 from pipeline.config import Config, RenderPreset, with_renamed_keys
 from pipeline.configio import to_plain
+from pipeline.dynamics import ROTOR_SPIN, rotor_speeds_rad_s
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.files.world import SCRIPT_KEY, world_mismatch
-from pipeline.geometry import FloatArray, interpolate_pose
+from pipeline.geometry import FloatArray, interpolate_pose, quat_to_rotmat, transform
 
 RENDER_LOG_HEADER = (
     "#timestamp [ns]", "render_time [s]", "samples []", "cycles_seed []", "threads []", "rss [MiB]",
@@ -51,6 +53,10 @@ class FramePlan:
     png: Path
     exr: Path | None  # None when the preset writes no depth
     linear: Path | None = None  # linear radiance EXR (imaging.enabled), for the sensor model
+    # the vehicle (airframe.enabled, a flown run): across the blur window (or at its centre
+    # without blur) the offset [s], the body pose T_W_B and the four rotor angles about +z_B
+    # [rad]; () where no vehicle is drawn
+    vehicle_keys: tuple[tuple[float, FloatArray, FloatArray], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -247,9 +253,12 @@ def plan_render(
     window_s = exposure_s + readout_s
     n_keys = max(3, int(np.ceil(window_s / 1e-3)) + 1) if window_s > 0 else 0
 
-    def pose(t_ns: int) -> FloatArray:  # the truth interpolated at t (exact at its samples)
+    def body(t_ns: int) -> FloatArray:  # the truth interpolated at t (exact at its samples)
         p, q = interpolate_pose(gt.timestamps_ns, gt.p_W, gt.v_W, gt.q_WB, t_ns)
-        return camera_pose(p, q, T_B_C_)
+        return transform(quat_to_rotmat(q), p)
+
+    def pose(t_ns: int) -> FloatArray:
+        return body(t_ns) @ T_B_C_
 
     centre = [pose(int(t) + offset_ns) for t in cam_t]  # exposed at t + δ
     taus = np.linspace(-0.5 * window_s, 0.5 * window_s, n_keys)
@@ -257,6 +266,15 @@ def plan_render(
         tuple((float(tau), pose(int(t) + offset_ns + int(round(tau * 1e9)))) for tau in taus)
         for t in cam_t
     ]
+    rotors = rotor_angles(paths, cfg) if cfg.airframe.enabled else None
+
+    def vehicle(t: int) -> tuple[tuple[float, FloatArray, FloatArray], ...]:
+        if rotors is None:
+            return ()
+        offsets = [float(tau) for tau in taus] if n_keys else [0.0]
+        at = [int(t) + offset_ns + int(round(tau * 1e9)) for tau in offsets]
+        return tuple((tau, body(ti), rotors(ti)) for tau, ti in zip(offsets, at))
+
     frames = tuple(
         FramePlan(
             timestamp_ns=int(t),
@@ -266,6 +284,7 @@ def plan_render(
             png=paths.frame(int(t)),
             exr=paths.depth(int(t)) if preset.depth else None,
             linear=paths.linear(int(t)) if cfg.imaging.enabled else None,
+            vehicle_keys=vehicle(int(t)),
         )
         for j, t in enumerate(cam_t)
     )
@@ -282,6 +301,32 @@ def plan_render(
         paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, window_s,
         row_fraction, frames, done, record,
     )  # fmt: skip
+
+
+def rotor_angles(paths: rundir.RunPaths, cfg: Config) -> Callable[[int], FloatArray] | None:
+    """The four rotor angles about +z_B [rad] of a flown run as a function of time [ns]: the
+    rotor speeds of the recorded motor forces (``truth0``'s u_1..u_4, :func:`rotor_speeds_rad_s`)
+    integrated from 0 at the first sample, each with its rotor's spin; ``None`` for a run with
+    no recorded forces (render-only poses: no vehicle is drawn).
+
+    Raises
+    ------
+    InputError
+        A malformed ``truth0`` file.
+    """
+    if not paths.truth_extra.is_file():
+        return None
+    t_ns, extra = rundir.read_csv(paths.truth_extra, len(rundir.TRUTH_HEADER) - 1)
+    u = extra[:, 6:10]  # u_1..u_4 [N]
+    w = rotor_speeds_rad_s(cfg.vehicle, u) * np.asarray(ROTOR_SPIN)
+    t_s = (t_ns - t_ns[0]) * 1e-9
+    theta = np.vstack([np.zeros(4), np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t_s)[:, None], 0)])
+
+    def at(t: int) -> FloatArray:
+        ts = (t - int(t_ns[0])) * 1e-9
+        return np.array([np.interp(ts, t_s, theta[:, i]) for i in range(4)])
+
+    return at
 
 
 def _with_defaults(preset: Any) -> Any:

@@ -1,0 +1,157 @@
+"""The vehicle in its world: a '+' quadrotor drawn from the config, flown at each frame's pose.
+
+:func:`build_vehicle` makes the airframe of ``airframe`` and ``vehicle`` (a central body, four
+arms of ``vehicle.arm_length_m`` and ``vehicle.arm_thickness_m``, motors, two-blade
+propellers of ``airframe.propeller_diameter_m`` on their rotor axes, the camera's housing
+with its bottom face at the camera's centre), unlinked from the cached world and rebuilt at
+every render, so the world's ``.blend`` does not depend on it. :func:`pose_vehicle` puts it at
+the frame's body pose and turns each propeller to its rotor angle, keyed like the camera across
+the blur window (``FramePlan.vehicle_keys``): the propellers blur over the exposure at the
+recorded rotor speeds.
+
+What the camera sees of it: nothing. The camera looks down from the bottom face of its housing,
+under the body; the arms, motors and propellers are above its image plane, so they cast their
+shadow into the view but never appear in it (tested on the depth pass). The shadow is in view
+only when the sun is high enough (docs/rendering.md "The vehicle and its shadow").
+"""
+
+from __future__ import annotations
+
+import math
+
+import bmesh
+import bpy
+from mathutils import Matrix, Quaternion, Vector
+
+from pipeline.config import Config
+from pipeline.dynamics import ROTOR_AXES_B
+from pipeline.files.renderplan import FramePlan
+
+VEHICLE_NAME = "Vehicle"
+ROTOR_NAME = "Vehicle rotor {}"
+
+#: the blade's pitch at the hub [deg] (the shadow's width along the blade)
+BLADE_PITCH_DEG = 12.0
+
+
+def _material(name: str, albedo: float, roughness: float) -> bpy.types.Material:
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def _part(
+    name: str,
+    size: tuple[float, float, float],
+    centre: tuple[float, float, float],
+    material: bpy.types.Material,
+    parent: bpy.types.Object,
+    *,
+    cylinder: bool = False,
+    rotation: Matrix | None = None,
+) -> bpy.types.Object:
+    """A box (or a vertical cylinder of diameter ``size[0]``) of ``size`` [m] at ``centre``
+    in its parent's frame."""
+    bm = bmesh.new()
+    if cylinder:
+        bmesh.ops.create_cone(bm, cap_ends=True, segments=24, radius1=0.5, radius2=0.5, depth=1.0)
+    else:
+        bmesh.ops.create_cube(bm, size=1.0)
+    bmesh.ops.scale(bm, vec=Vector(size), verts=bm.verts)
+    if rotation is not None:
+        bmesh.ops.rotate(bm, cent=Vector((0.0, 0.0, 0.0)), matrix=rotation, verts=bm.verts)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.parent = parent
+    obj.location = centre
+    return obj
+
+
+def remove_vehicle() -> None:
+    """Delete every object of an earlier :func:`build_vehicle` (a render server's next run)."""
+    for obj in [o for o in bpy.data.objects if o.name.startswith(VEHICLE_NAME)]:
+        mesh = obj.data if obj.type == "MESH" else None
+        bpy.data.objects.remove(obj, do_unlink=True)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+
+
+def build_vehicle(scene: bpy.types.Scene, cfg: Config) -> bpy.types.Object | None:
+    """The airframe of ``cfg`` linked into ``scene`` (module docstring); its root, an empty at
+    the body frame B (x_B forward, z_B up), or ``None`` with ``airframe.enabled`` false."""
+    remove_vehicle()
+    a, v = cfg.airframe, cfg.vehicle
+    if not a.enabled:
+        return None
+    root = bpy.data.objects.new(VEHICLE_NAME, None)
+    root.rotation_mode = "QUATERNION"
+    frame = _material("vehicle_frame", a.albedo, 0.45)
+    blade = _material("vehicle_propeller", a.albedo, 0.35)
+    D, w = v.arm_length_m, v.arm_thickness_m
+    bx, by, bz = a.body_size_m
+    parts = [_part(f"{VEHICLE_NAME} body", (bx, by, bz), (0.0, 0.0, 0.0), frame, root)]
+    arm_h = 0.5 * w  # a flat arm: as wide as vehicle.arm_thickness_m, half as high
+    motor_top = 0.5 * arm_h + a.motor_height_m
+    for i, (ax, ay) in enumerate(ROTOR_AXES_B):
+        size = (D, w, arm_h) if ax else (w, D, arm_h)
+        parts.append(_part(f"{VEHICLE_NAME} arm {i + 1}", size, (0.5 * D * ax, 0.5 * D * ay, 0.0),
+                           frame, root))  # fmt: skip
+        centre = (D * ax, D * ay, 0.5 * arm_h + 0.5 * a.motor_height_m)
+        d = a.motor_diameter_m
+        parts.append(_part(f"{VEHICLE_NAME} motor {i + 1}", (d, d, a.motor_height_m), centre,
+                           frame, root, cylinder=True))  # fmt: skip
+        rotor = bpy.data.objects.new(ROTOR_NAME.format(i + 1), None)
+        rotor.parent, rotor.location = root, (D * ax, D * ay, motor_top + 0.005)
+        rotor.rotation_mode = "XYZ"
+        rotor.cycles.motion_steps = 4  # 8 segments of the blur: the blade sweeps a curve
+        parts.append(rotor)
+        pitch = Matrix.Rotation(math.radians(BLADE_PITCH_DEG), 3, "X")
+        parts.append(_part(f"{VEHICLE_NAME} propeller {i + 1}",
+                           (a.propeller_diameter_m, a.propeller_chord_m, 0.003), (0.0, 0.0, 0.0),
+                           blade, rotor, rotation=pitch))  # fmt: skip
+    hx, hy, hz = a.housing_size_m
+    px, py, pz = cfg.camera.p_B_C_m
+    parts.append(_part(f"{VEHICLE_NAME} camera housing", (hx, hy, hz), (px, py, pz + 0.5 * hz),
+                       frame, root))  # fmt: skip
+    for obj in (root, *parts):
+        scene.collection.objects.link(obj)
+    return root
+
+
+def pose_vehicle(scene: bpy.types.Scene, root: bpy.types.Object, frame: FramePlan) -> None:
+    """Put the vehicle at the frame's body pose and its propellers at their rotor angles; with
+    motion blur, keyed across the blur window as the camera (``frame.vehicle_keys``)."""
+    rotors = [bpy.data.objects[ROTOR_NAME.format(i + 1)] for i in range(4)]
+    for obj in (root, *rotors):
+        obj.animation_data_clear()
+    fps = scene.render.fps / scene.render.fps_base
+    keys = frame.vehicle_keys
+    centre = min(keys, key=lambda k: abs(k[0]))
+    q0 = Matrix(centre[1][:3, :3].tolist()).to_quaternion()
+
+    def place(T: object, angles: object) -> None:
+        m = Matrix(T.tolist())  # type: ignore[attr-defined]
+        q = m.to_quaternion()
+        q.make_compatible(q0)
+        root.location, root.rotation_quaternion = m.to_translation(), Quaternion(q)
+        for rotor, angle in zip(rotors, angles):  # type: ignore[call-overload]
+            rotor.rotation_euler = (0.0, 0.0, float(angle))
+
+    if scene.render.use_motion_blur and len(keys) > 1:
+        for tau, T, angles in keys:
+            place(T, angles)
+            f = 1.0 + tau * fps
+            root.keyframe_insert("location", frame=f)
+            root.keyframe_insert("rotation_quaternion", frame=f)
+            for rotor in rotors:
+                rotor.keyframe_insert("rotation_euler", frame=f)
+    place(centre[1], centre[2])
