@@ -19,10 +19,10 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate sweep dataset paper train export-policy bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate sweep gallery dataset paper train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | dataset | paper | train | export-policy | bench"
+	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | gallery | dataset | paper | train | export-policy | bench"
 	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) PRESET=$(PRESET) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
@@ -104,6 +104,11 @@ paper: setup
 # resumed; results.csv, report.md and plots/ in runs/sweeps/<file stem>.
 sweep: setup
 	$(PY) -m pipeline sweep --config $(or $(CONFIG),configs/sweep-camera.yaml)
+
+# One contact sheet of the world's variety (each ground, light, height, the vehicle's shadow,
+# the camera's look) into docs/gallery.jpg; the tiles' runs in runs/gallery/ (resumed)
+gallery: setup
+	$(PY) -m pipeline gallery --config $(or $(CONFIG),configs/gallery.yaml)
 
 # N seeded flights for other vision work (docs/datasets.md): rendered on Ray (a local instance,
 # or the cluster of RAY_ADDRESS), exported as EuRoC, Kalibr, TUM and ROS 2 bags; resumes.

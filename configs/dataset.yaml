@@ -18,3 +18,10 @@ vary:
   - {key: world.ground_texture, choice: [asphalt, concrete, grass]}
   - {key: world.ground_texture_scale, uniform: [0.5, 2.0]}
   - {key: disturbances.wind.mean_W_m_s, uniform: [[-3.0, -3.0, 0.0], [3.0, 3.0, 0.0]]}
+  # the camera's look (docs/rendering.md "Image sensor"): colour or mono, a camera unit of its
+  # own, its PRNU, a housing's vignetting, and 0-2 stops less light (the gain, the noise)
+  - {key: imaging.color_filter, choice: [rggb, mono]}
+  - {key: imaging.sensor_seed, choice: [1, 2, 3, 4, 5, 6, 7, 8]}
+  - {key: imaging.prnu_pct, uniform: [0.3, 1.0]}
+  - {key: imaging.vignetting_mechanical_depth, uniform: [0.0, 0.3]}
+  - {key: imaging.electrons_per_radiance_s, uniform: [1.2e+6, 4.8e+6]}

@@ -159,3 +159,38 @@ class DatasetSpec:
 def load_dataset_spec(path: Path) -> DatasetSpec:
     """The dataset file at ``path``, validated (a ConfigError names the file and the key)."""
     return build(DatasetSpec, load_yaml(path), str(path))
+
+
+# ---------------------------------------------------------------------------------------------
+# The gallery file (python -m pipeline gallery --config FILE)
+
+
+@dataclass(frozen=True)
+class GalleryBlock:
+    """The ``gallery`` block of a gallery file."""
+
+    preset: str = "fast"  # the render preset of every tile
+    seed: int = 0
+    time_s: float = field(default=0.2, metadata={"min": 0.0})  # the hover's frame shown [s]
+
+
+@dataclass(frozen=True)
+class GallerySpec:
+    """A whole gallery file: tiles, each a name and an overlay of ``base`` (like a sweep's
+    settings), each one frame of a hover."""
+
+    tiles: tuple[SweepSetting, ...]
+    gallery: GalleryBlock = field(default_factory=GalleryBlock)
+    base: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if not self.tiles:
+            raise ValueError("tiles: give at least one tile")
+        names = [slug(t.name) for t in self.tiles]
+        if len(set(names)) != len(names):
+            raise ValueError("tiles: two tiles share a name")
+
+
+def load_gallery_spec(path: Path) -> GallerySpec:
+    """The gallery file at ``path``, validated (a ConfigError names the file and the key)."""
+    return build(GallerySpec, load_yaml(path), str(path))

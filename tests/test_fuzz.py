@@ -154,6 +154,7 @@ VALID = {
     "detect": ["--run", "run"],
     "evaluate": ["--run", "run", "--vision", "none"],
     "sweep": ["--config", "sweep-ok.yaml", "--out", "s"],
+    "gallery": ["--config", "gallery.yaml", "--out", "g.png", "--work", "g"],
     "dataset": ["--config", "dataset-ok.yaml", "--out", "d", "--flights", "1", "--serial"],
     "paper": ["--out", "p", "--vision", "none"],
     "train": ["--run", "t"],

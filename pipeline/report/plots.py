@@ -39,10 +39,13 @@ LENGTH_UNITS = (("m", 1.0, 1.0), ("cm", 1e2, 1e-2), ("mm", 1e3, 0.0))
 
 
 def save_figure(fig: Figure, path: Path) -> None:
-    """Save ``fig`` as PNG at ``path`` atomically and close it."""
+    """Save ``fig`` at ``path`` atomically and close it: PNG, or JPEG (quality 90) for a path
+    ending ``.jpg`` (photographs: a tenth of the PNG's size)."""
+    jpeg = Path(path).suffix.lower() in (".jpg", ".jpeg")
+    kwargs = {"quality": 90} if jpeg else {"compress_level": 1}
     try:
         with atomic_path(Path(path)) as tmp:
-            fig.savefig(tmp, format="png", dpi=110, pil_kwargs={"compress_level": 1})
+            fig.savefig(tmp, format="jpeg" if jpeg else "png", dpi=110, pil_kwargs=kwargs)
     finally:
         plt.close(fig)
 
@@ -215,7 +218,9 @@ class SheetFrame:
     found: bool = True  # the detect stage accepted a pose on this frame
 
 
-def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
+def contact_sheet_figure(
+    frames: Sequence[SheetFrame], title: str, *, legend: bool = True
+) -> Figure:
     """Grid of frames with true (green +), vision-pose (red x) and detected (cyan o) corners.
 
     Every frame fills its cell: the axes show the image's extent whatever its corners project
@@ -259,10 +264,14 @@ def contact_sheet_figure(frames: Sequence[SheetFrame], title: str) -> Figure:
             ax.set_title(f.label, fontsize=8)
         else:  # the mark sits in the title, over the frame: it hides none of the image
             ax.set_title(f"NO BOARD  {f.label}", fontsize=8, color="red", fontweight="bold")
-    fig.suptitle(title + "\n(green +: truth, red x: vision pose, cyan o: detected)", fontsize=9)
+    key = "\n(green +: truth, red x: vision pose, cyan o: detected)" if legend else ""
+    fig.suptitle(title + key, fontsize=9)
     return fig
 
 
-def contact_sheet(path: Path, frames: Sequence[SheetFrame], title: str) -> None:
-    """Write :func:`contact_sheet_figure` as a PNG at ``path``."""
-    save_figure(contact_sheet_figure(frames, title), path)
+def contact_sheet(
+    path: Path, frames: Sequence[SheetFrame], title: str, *, legend: bool = True
+) -> None:
+    """Write :func:`contact_sheet_figure` as a PNG at ``path`` (``legend``: the corner marks'
+    key under the title)."""
+    save_figure(contact_sheet_figure(frames, title, legend=legend), path)

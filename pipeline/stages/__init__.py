@@ -15,6 +15,7 @@ STAGES: dict[str, tuple[str, str]] = {
     "detect": ("pipeline.stages.detect", "board detection + PnP per frame: vision/poses.csv"),
     "evaluate": ("pipeline.stages.evaluate", "run the estimators on a run and score them"),
     "sweep": ("pipeline.stages.sweep", "one flight under a list of render/camera settings"),
+    "gallery": ("pipeline.stages.gallery", "one contact sheet of the world's variety"),
     "dataset": (
         "pipeline.stages.dataset",
         "N seeded flights rendered on Ray, with Kalibr/TUM/ROS 2 exports",
