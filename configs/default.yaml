@@ -108,6 +108,8 @@ imaging:                      # the image sensor on the linear render (pipeline/
   unblurred_exposure_s: 0.002 # the exposure time of a preset that renders no blur (shutter_s 0)
   color_filter: rggb          # a Bayer colour camera (the IMX264 is made in both); mono or rgb
   demosaic: edge_aware        # OpenCV's edge-aware Bayer interpolation; or bilinear
+  white_balance: white_patch  # the brightest pixels (the print) made neutral; or none
+  white_balance_percentile: 99.0
   vignetting_cos4: true       # natural fall-off: 0.68 in the corners of the 36 mm / 45 mm view
   vignetting_mechanical_start: 0.8   # a housing's window would cut the corners from 0.8 of the
   vignetting_mechanical_depth: 0.0   # half-diagonal by this much; 0: the lens is not vignetted

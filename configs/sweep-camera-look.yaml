@@ -14,7 +14,7 @@ sweep:
 base:
   trajectories:               # a lemniscate of ±1 m in 4 s, flown at 0.46 m/s (up to 0.87 m/s)
     survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
-  imaging: {enabled: true, color_filter: rgb, vignetting_cos4: false,
+  imaging: {enabled: true, color_filter: rgb, vignetting_cos4: false, white_balance: none,
             vignetting_mechanical_depth: 0.0, prnu_pct: 0.0, dsnu_e: 0.0, dark_current_e_s: 0.0,
             hot_pixel_fraction: 0.0}
 settings:
@@ -28,14 +28,18 @@ settings:
     set: {imaging: {color_filter: rggb, demosaic: bilinear}}
   - name: RGGB, edge-aware demosaic
     set: {imaging: {color_filter: rggb, demosaic: edge_aware}}
-  - name: mono sensor
+  - name: mono sensor, the colour camera's aperture   # 3x the light at base gain: clipped
     set: {imaging: {color_filter: mono}}
+  - name: mono sensor, a third of the light (1.6 stops down)
+    set: {imaging: {color_filter: mono, electrons_per_radiance_s: 1.6e+6}}
+  - name: white balance (white patch)
+    set: {imaging: {white_balance: white_patch}}
   - name: fixed pattern (PRNU 0.6 %, DSNU 1.5 e-, hot pixels)
     set: {imaging: {prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
                     hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
   - name: the whole look (configs/default.yaml)
     set: {imaging: {color_filter: rggb, demosaic: edge_aware, vignetting_cos4: true,
-                    prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
+                    white_balance: white_patch, prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
                     hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
   - name: 1/16 light, 2 ms
     set: {imaging: {electrons_per_radiance_s: 3.0e+5}}

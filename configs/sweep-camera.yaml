@@ -32,6 +32,7 @@ base:                         # the realistic flight of configs/default.yaml, mo
     base_iso: 100.0
     output_bits: 8
     jpeg_quality: 0
+    white_balance: none
     color_filter: rgb         # and none of the camera's look: three values a pixel, no
     vignetting_cos4: false    # vignetting, no fixed pattern
     vignetting_mechanical_depth: 0.0

@@ -300,6 +300,10 @@ class ImagingConfig:
     # (R at row 0, column 0), demosaiced; mono: no filter (all the light, one value a pixel)
     color_filter: Literal["rgb", "rggb", "mono"]
     demosaic: Literal["bilinear", "edge_aware"]
+    # white_patch: the brightest pixels' colour (above this percentile of luminance) is white;
+    # none: the channels as the sensor gives them (a sky-lit scene stays blue)
+    white_balance: Literal["none", "white_patch"]
+    white_balance_percentile: float = field(metadata={"min": 50.0, "max": 100.0})
     vignetting_cos4: bool  # the lens's natural fall-off, cos^4 of the ray's angle
     # mechanical vignetting (the housing's window, a hood): a smooth fall-off from this fraction
     # of the half-diagonal to the corner, where it takes away vignetting_mechanical_depth

@@ -234,6 +234,25 @@ def srgb_encode(linear: FloatArray) -> FloatArray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
+def white_balance_gains(cfg: ImagingConfig, dn: FloatArray) -> FloatArray:
+    """The camera's white balance: gains (3,) on R, G, B (G = 1) that make the frame's white
+    neutral. ``white_patch``: the mean colour of its brightest pixels (the luminance above the
+    ``white_balance_percentile``, none clipped: the print's white in this world) is taken as
+    white; ``none`` (and a mono sensor): no gain. Gains are bounded to [1/4, 4]."""
+    if cfg.white_balance == "none" or cfg.color_filter == "mono":
+        return np.ones(3)
+    s = dn - cfg.dark_offset_dn
+    unclipped = np.all(dn < 2**cfg.adc_bits - 1, axis=2)
+    luma = s @ LUMA
+    if not np.any(unclipped):
+        return np.ones(3)
+    bright = unclipped & (luma >= np.percentile(luma[unclipped], cfg.white_balance_percentile))
+    mean = s[bright].mean(axis=0)
+    if not np.all(mean > 0.0):
+        return np.ones(3)
+    return np.asarray(np.clip(mean[1] / mean, 0.25, 4.0))
+
+
 def develop(
     cfg: ImagingConfig,
     linear_rgb: FloatArray,
@@ -248,7 +267,8 @@ def develop(
     dn = demosaic(cfg, raw)
     # the target level (f_t of full scale) shown as reference_radiance
     full = 2**cfg.adc_bits - 1
-    radiance = (dn - cfg.dark_offset_dn) * (cfg.reference_radiance / (cfg.target_fraction * full))
+    signal = (dn - cfg.dark_offset_dn) * white_balance_gains(cfg, dn)
+    radiance = signal * (cfg.reference_radiance / (cfg.target_fraction * full))
     top = 2**cfg.output_bits - 1
     code = np.round(srgb_encode(radiance) * top)
     return code.astype(np.uint8 if cfg.output_bits == 8 else np.uint16), e

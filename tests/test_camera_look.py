@@ -28,7 +28,7 @@ def K(cfg):
 
 def plain(cfg, **kw):
     """The sensor model with the look and the noise off (each test turns on what it studies)."""
-    off = dict(enabled=True, color_filter="rgb", vignetting_cos4=False,
+    off = dict(enabled=True, color_filter="rgb", white_balance="none", vignetting_cos4=False,
                vignetting_mechanical_depth=0.0, prnu_pct=0.0, dsnu_e=0.0, dark_current_e_s=0.0,
                hot_pixel_fraction=0.0, shot_noise=False, read_noise_e=0.0)  # fmt: skip
     return dataclasses.replace(cfg.imaging, **{**off, **kw})
@@ -172,3 +172,24 @@ def test_the_default_camera_has_its_look_on(cfg, K):
     raw[0::2, 0::2] = 1000.0  # only the red sites lit
     rgb = demosaic(im, raw)
     assert rgb[H // 2, W // 2, 0] > 900 and rgb[H // 2, W // 2, 2] < 100
+
+
+def test_white_balance_makes_the_print_neutral_under_a_blue_sky(cfg, K):
+    # sky light alone: everything bluish; the brightest pixels (a white print) are made grey,
+    # a grey ground stays in proportion; with none the cast stays
+    sky = np.array([0.55, 0.75, 1.0])
+    scene = np.broadcast_to(0.1 * sky, (H, W, 3)).copy()  # grey ground under a blue sky
+    scene[60:120, 100:220] = 0.8 * sky  # the white print
+    im = plain(cfg, exposure="fixed", adc_bits=16, output_bits=16, white_balance="white_patch")
+    out = to_linear(develop(im, scene, np.random.default_rng(0), exposure_s=0.002, K=K)[0], 16)
+    white, ground = out[90, 160], out[10, 10]
+    assert np.ptp(white) / white.mean() < 0.01 and np.ptp(ground) / ground.mean() < 0.01
+    assert white.mean() / ground.mean() == pytest.approx(8.0, rel=0.02)
+    none = dataclasses.replace(im, white_balance="none")
+    cast = to_linear(develop(none, scene, np.random.default_rng(0), exposure_s=0.002, K=K)[0], 16)
+    assert cast[90, 160, 2] / cast[90, 160, 0] == pytest.approx(1.0 / 0.55, rel=0.01)
+    # in the default sun the print is white already: the gains stay near 1 (tested on RGGB)
+    rggb = dataclasses.replace(im, color_filter="rggb")
+    sun = np.broadcast_to(np.array([0.8, 0.8, 0.8]), (H, W, 3)).copy()
+    img = to_linear(develop(rggb, sun, np.random.default_rng(0), exposure_s=0.002, K=K)[0], 16)
+    assert np.abs(img[2:-2, 2:-2] - 0.8).max() < 0.01

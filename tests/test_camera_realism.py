@@ -124,6 +124,7 @@ def test_time_offset_renders_each_frame_at_t_plus_delta(cfg, tmp_path):
 #: the sensor without its look (vignetting, colour filter, fixed pattern): the EMVA model alone
 PLAIN_SENSOR = dict(
     color_filter="rgb",
+    white_balance="none",
     vignetting_cos4=False,
     vignetting_mechanical_depth=0.0,
     prnu_pct=0.0,

@@ -18,8 +18,9 @@ TINY = {
     "base": {
         "sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180
         "imaging": {"enabled": True, "shot_noise": False, "read_noise_e": 0.0,  # and no look:
-                    "color_filter": "rgb", "vignetting_cos4": False, "prnu_pct": 0.0,  # the
-                    "dsnu_e": 0.0, "hot_pixel_fraction": 0.0},  # renderers compared alone
+                    "color_filter": "rgb", "white_balance": "none",  # the renderers compared
+                    "vignetting_cos4": False, "prnu_pct": 0.0,
+                    "dsnu_e": 0.0, "hot_pixel_fraction": 0.0},  # alone
     },
     "settings": [
         {"name": "base", "set": {}},
