@@ -29,7 +29,7 @@ import bpy
 import numpy as np
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
-from pipeline.camera import sheet_half_extent_m, sheet_texture
+from pipeline.camera import board_surface_z_m, sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
 from pipeline.files.world import world_inputs
@@ -277,6 +277,8 @@ def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh
     else:
         xs = _edges(board.squares_x, board.square_m, board.margin_m)
         ys = _edges(board.squares_y, board.square_m, board.margin_m)
+    if not board.flat:
+        return _curved_board_mesh(board, texels_per_square, xs, ys)
     off = 1 if board.margin_m > 0 else 0
     verts = [(x, y, 0.0) for y in ys for x in xs]
     faces: list[tuple[int, ...]] = []
@@ -302,13 +304,82 @@ def board_mesh(board: BoardConfig, texels_per_square: int = 0) -> bpy.types.Mesh
 
     mesh = bpy.data.meshes.new(BOARD_NAME)
     mesh.from_pydata(verts, [], faces)
+    _board_materials(mesh, board, texels_per_square)
+    for poly, index in zip(mesh.polygons, material_index):
+        poly.material_index = index
+    mesh.update()
+    mesh[TEXELS_KEY] = texels_per_square
+    return mesh
+
+
+#: the curved sheet's facets [m]: its sag between vertices stays under 0.02 mm
+CURVED_STEP_M = 0.0125
+
+
+def _refined(edges: list[float]) -> tuple[list[float], list[int]]:
+    """``edges`` with every interval cut into pieces of at most :data:`CURVED_STEP_M`, and the
+    index of the interval each piece comes from."""
+    out, parent = [edges[0]], []
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        n = max(1, math.ceil((b - a) / CURVED_STEP_M - 1e-9))
+        out += [a + (b - a) * m / n for m in range(1, n + 1)]
+        parent += [k] * n
+    return out, parent
+
+
+def _board_materials(mesh: bpy.types.Mesh, board: BoardConfig, texels_per_square: int) -> None:
     for name, albedo in (("print_white", board.white_albedo), ("print_black", board.black_albedo)):
         mat = bpy.data.materials.get(name)  # one material for every drawing of the board
         mesh.materials.append(mat if mat is not None else print_material(name, albedo, board))
-    if textured:
+    if texels_per_square > 0:
         mesh.materials.append(sheet_image_material(board, texels_per_square))
+
+
+def _curved_board_mesh(
+    board: BoardConfig, texels_per_square: int, xs: list[float], ys: list[float]
+) -> bpy.types.Mesh:
+    """:func:`board_mesh` of a sheet that is not flat: its top a grid of facets of at most
+    :data:`CURVED_STEP_M` on :func:`pipeline.camera.board_surface_z_m` (each square's facets
+    carry its material; shaded smooth), its bottom ``thickness_m`` below, sides along the edge."""
+    fx, px = _refined(xs)
+    fy, py = _refined(ys)
+    nx, ny = len(fx), len(fy)
+    gx, gy = np.meshgrid(np.array(fx), np.array(fy))
+    z = board_surface_z_m(board, gx, gy)
+    top = [(float(x), float(y), float(h)) for x, y, h in zip(gx.ravel(), gy.ravel(), z.ravel())]
+    bottom = [(x, y, h - board.thickness_m) for x, y, h in top]
+    verts = top + bottom
+    nb = len(top)
+    textured = texels_per_square > 0
+    off = 1 if board.margin_m > 0 else 0
+    faces: list[tuple[int, ...]] = []
+    material_index: list[int] = []
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            faces.append((a, a + 1, a + nx + 1, a + nx))
+            si, sj = px[i] - off, py[j] - off
+            inside = 0 <= si < board.squares_x and 0 <= sj < board.squares_y
+            material_index.append(2 if textured else 1 if inside and (si + sj) % 2 == 0 else 0)
+    n_top = len(faces)
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a = nb + j * nx + i
+            faces.append((a, a + nx, a + nx + 1, a + 1))
+    ring = ([i for i in range(nx)] + [j * nx + nx - 1 for j in range(1, ny)]
+            + [(ny - 1) * nx + i for i in range(nx - 2, -1, -1)]
+            + [j * nx for j in range(ny - 2, 0, -1)])  # fmt: skip
+    for k, a in enumerate(ring):  # counter-clockwise from above: the sides face outwards
+        b = ring[(k + 1) % len(ring)]
+        faces.append((a, nb + a, nb + b, b))
+    material_index += [0] * (len(faces) - n_top)
+    mesh = bpy.data.meshes.new(BOARD_NAME)
+    mesh.from_pydata(verts, [], faces)
+    _board_materials(mesh, board, texels_per_square)
     for poly, index in zip(mesh.polygons, material_index):
         poly.material_index = index
+    sharp = mesh.attributes.new("sharp_face", "BOOLEAN", "FACE")
+    sharp.data.foreach_set("value", [k >= n_top for k in range(len(faces))])
     mesh.update()
     mesh[TEXELS_KEY] = texels_per_square
     return mesh

@@ -34,7 +34,7 @@ vision: {latency_ms: 0.0}
 # the same irradiance and a Lambertian print, whose light the one sample of `paper` gets without
 # the noise of sampling a gloss (docs/rendering.md "One sample, as a game engine draws")
 world: {sky_model: uniform}
-board: {specular_level: 0.0}
+board: {specular_level: 0.0, curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # a perfect plane
 # `fast` draws as `paper` does at its 640 x 360: one sample, the board an image of 16 texels a
 # square, and no denoiser (the one sample of this scene has no noise to remove; within 10 % of
 # `high`'s settings there at 3 m and 5 m; docs/rendering.md "Choosing the presets")

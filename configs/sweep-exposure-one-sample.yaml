@@ -12,6 +12,7 @@ sweep:
   preset: fast
   calibration: synthetic
 base:
+  board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   camera: {readout_ms: 0.0, time_offset_ms: 0.0}
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}

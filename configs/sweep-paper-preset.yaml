@@ -9,6 +9,7 @@ sweep:
   preset: paper
   calibration: synthetic
 base:
+  board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0}}}
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}

@@ -8,6 +8,7 @@ sweep:
   preset: paper
   calibration: synthetic
 base:
+  board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   # no blur: the render alone; the filter `paper` had before 2026-12-17 (this sweep's rows)
   # and `paper` as it was until 2026-12-18 (the mesh board, 8 samples)
   render: {presets: {paper: {motion_blur: false, shutter_s: 0.0, pixel_filter: blackman_harris,

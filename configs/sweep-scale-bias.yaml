@@ -10,6 +10,7 @@ sweep:
   calibration: synthetic
   ideal_samples: 256           # corners within 0.004 px of the truth (tests/test_ideal_render.py)
 base:
+  board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   sim: {altitude_m: 2.95}
   # the paper's still air and ideal motors: every frame of the hover sees the same view
   disturbances:

@@ -11,6 +11,7 @@ sweep:
   calibration: synthetic
   ideal_samples: 256
 base:
+  board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   sim: {altitude_m: 2.95}
   disturbances:
     wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}

@@ -91,13 +91,47 @@ def board_corners_W(board: BoardConfig) -> FloatArray:
     """World coordinates (N, 3) [m] of the inner corners, N = (sx-1)(sy-1).
 
     Row-major over the grid: index ``k = j * (sx - 1) + i`` with ``i`` along +x_W and ``j``
-    along +y_W; the grid is centred on the world origin and lies at z = 0 (the paper's surface).
+    along +y_W; the grid is centred on the world origin and lies at z = 0 (the paper's surface):
+    the printed layout, the model calibration and PnP assume. Where the sheet curls the true
+    corners are :func:`board_corners_true_W`.
     """
     nx, ny = board.inner_corners
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
     x = (i.ravel() - (nx - 1) / 2.0) * board.square_m
     y = (j.ravel() - (ny - 1) / 2.0) * board.square_m
     return np.column_stack([x, y, np.zeros_like(x)])
+
+
+def board_surface_z_m(board: BoardConfig, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
+    """Height [m] above z = 0 of the print's top at the printed position (x, y) [m].
+
+    ``curl_m (x / X)² + sag_m (y / Y)² + waviness_m (1 + w(x, y)) / 2`` with X, Y the sheet's
+    half sides (squares and margin) and ``w`` in [-1, 1] the mean of three plane waves of
+    wavelength ``waviness_wavelength_m``, their directions and phases drawn from
+    ``shape_seed``. The sheet rests on its lowest point (0 at the centre without waviness). The
+    print follows the surface over (x, y): the arc length a curl adds is ignored (< 0.02 mm for
+    3 mm over the sheet's half side).
+    """
+    x, y = np.asarray(x_m, float), np.asarray(y_m, float)
+    X = board.squares_x * board.square_m / 2.0 + board.margin_m
+    Y = board.squares_y * board.square_m / 2.0 + board.margin_m
+    z = board.curl_m * (x / X) ** 2 + board.sag_m * (y / Y) ** 2
+    if board.waviness_m > 0.0:
+        rng = np.random.default_rng(np.random.SeedSequence([board.shape_seed, 0xB0A2]))
+        angle, phase = rng.uniform(0.0, np.pi, 3), rng.uniform(0.0, 2 * np.pi, 3)
+        k = 2 * np.pi / board.waviness_wavelength_m
+        w = sum(np.cos(k * (np.cos(a) * x + np.sin(a) * y) + f) for a, f in zip(angle, phase))
+        z = z + board.waviness_m * (1.0 + w / 3.0) / 2.0
+    return np.asarray(z)
+
+
+def board_corners_true_W(board: BoardConfig) -> FloatArray:
+    """World coordinates (N, 3) [m] of the inner corners on the print's true surface
+    (:func:`board_surface_z_m`), in :func:`board_corners_W` order: the ground truth frames are
+    rendered with and annotations export. Equal to :func:`board_corners_W` for a flat sheet."""
+    c = board_corners_W(board)
+    c[:, 2] = board_surface_z_m(board, c[:, 0], c[:, 1])
+    return c
 
 
 def board_outline_W(board: BoardConfig) -> FloatArray:

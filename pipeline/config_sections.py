@@ -350,6 +350,19 @@ class BoardConfig:
     specular_level: float = field(metadata={"min": 0.0, "max": 1.0})
     black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
     white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the sheet's shape (pipeline.camera.board_surface_z_m): its short edges rise by curl_m (a
+    # roll's memory, along x), its long edges by sag_m (cupped across, along y), plus seeded
+    # bumps of up to waviness_m at waviness_wavelength_m; all 0: a perfect plane
+    curl_m: float = field(metadata={"min": 0.0, "max": 0.1})
+    sag_m: float = field(metadata={"min": 0.0, "max": 0.1})
+    waviness_m: float = field(metadata={"min": 0.0, "max": 0.05})
+    waviness_wavelength_m: float = field(metadata=POS)
+    shape_seed: int = field(metadata={"min": 0})
+
+    @property
+    def flat(self) -> bool:
+        """The sheet is a plane (no curl, sag or waviness)."""
+        return self.curl_m == 0.0 and self.sag_m == 0.0 and self.waviness_m == 0.0
 
     @property
     def inner_corners(self) -> tuple[int, int]:

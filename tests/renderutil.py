@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_W
+from pipeline.camera import T_B_C, board_corners_true_W
 from pipeline.config import Config
 from pipeline.files.renderplan import write_pose_run
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat
@@ -85,4 +85,4 @@ def board_truth_px(cfg: Config, K: FloatArray, T_W_C: FloatArray) -> FloatArray:
     """Ground-truth inner corners projected to pixels (N, 2)."""
     from pipeline.camera import project
 
-    return project(K, T_W_C, board_corners_W(cfg.board))
+    return project(K, T_W_C, board_corners_true_W(cfg.board))  # on the print's true surface

@@ -183,11 +183,11 @@ def test_exports_kalibr_annotations(serial: Path) -> None:
     poses = np.loadtxt(root / "annotations" / "camera_poses.csv", delimiter=",")
     corners = np.loadtxt(root / "annotations" / "corners.csv", delimiter=",")
     assert len(corners) == len(poses) * 35
-    from pipeline.camera import board_corners_W
+    from pipeline.camera import board_corners_true_W
     from pipeline.config import load_config
     from pipeline.geometry import quat_to_rotmat
 
-    X_W = board_corners_W(load_config().board)
+    X_W = board_corners_true_W(load_config().board)  # the curled print's true corners
     n_visible = 0
     for row in poses:
         R, p = quat_to_rotmat(row[4:8]), row[1:4]

@@ -103,10 +103,15 @@ def _without_timings(doc: object) -> object:
 
 
 def digest(root: Path, skip: Callable[[Path], bool] = lambda p: False) -> dict[str, str]:
-    """Relative path -> SHA-256 of every final file (metrics.json without its timings)."""
+    """Relative path -> SHA-256 of every final file (metrics.json without its timings; a world
+    cache's .blend only by name: Blender does not write a .blend byte for byte again, what is
+    rendered from it is)."""
     out = {}
     for p in final_files(root):
         if p.name in TIMING_FILES or skip(p):
+            continue
+        if p.suffix == ".blend":
+            out[p.relative_to(root).as_posix()] = "a world"
             continue
         if p.name == "metrics.json":
             doc = _without_timings(json.loads(p.read_text()))

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_W
+from pipeline.camera import board_corners_true_W, board_surface_z_m
 from pipeline.config import load_config
 from pipeline.vision.synthetic import look_at_T_W_C
 
@@ -38,21 +38,26 @@ def _world_vertices(obj) -> np.ndarray:
 
 
 def test_board_dimensions(world) -> None:
-    """Top face exactly at z = 0, sheet = squares + margin, inner corners centred on 0."""
+    """The sheet = squares + margin, inner corners centred on 0; its top on the print's surface
+    (the default sheet curls: pipeline.camera.board_surface_z_m), its bottom thickness_m below,
+    every inner corner a vertex of the top at its true height."""
     from blender.scene import BOARD_NAME
 
     board = load_config().board
+    assert not board.flat
     obj = world.objects[BOARD_NAME]
     v = _world_vertices(obj)
     hx = board.squares_x * board.square_m / 2 + board.margin_m
     hy = board.squares_y * board.square_m / 2 + board.margin_m
-    np.testing.assert_allclose(v.min(axis=0), [-hx, -hy, -board.thickness_m], atol=1e-7)
-    np.testing.assert_allclose(v.max(axis=0), [hx, hy, 0.0], atol=1e-7)
-    assert v[:, 2].max() == 0.0
-    # Every inner corner of the grid is a vertex of the top face.
-    top = v[v[:, 2] == 0.0]
-    for c in board_corners_W(board):
-        assert np.min(np.linalg.norm(top - c, axis=1)) < 1e-7
+    np.testing.assert_allclose(v[:, :2].min(axis=0), [-hx, -hy], atol=1e-7)
+    np.testing.assert_allclose(v[:, :2].max(axis=0), [hx, hy], atol=1e-7)
+    surface = board_surface_z_m(board, v[:, 0], v[:, 1])
+    top = np.abs(v[:, 2] - surface) < 1e-6
+    bottom = np.abs(v[:, 2] - (surface - board.thickness_m)) < 1e-6
+    assert np.all(top | bottom) and top.sum() == bottom.sum()
+    assert v[:, 2].min() > -board.thickness_m - 1e-6  # it rests on its lowest point, z = 0
+    for c in board_corners_true_W(board):
+        assert np.min(np.linalg.norm(v[top] - c, axis=1)) < 1e-6
 
 
 def test_board_colours_form_the_chessboard(world) -> None:
@@ -62,18 +67,19 @@ def test_board_colours_form_the_chessboard(world) -> None:
     board = load_config().board
     obj = world.objects[BOARD_NAME]
     names = [m.name for m in obj.data.materials]
-    n_black = 0
+    black_m2 = 0.0
     for poly in obj.data.polygons:
         cx, cy, cz = poly.center
-        if abs(cz) > 1e-9 or abs(poly.normal[2] - 1.0) > 1e-9:
-            continue  # sides and bottom
+        if poly.normal[2] < 0.9 or cz < -1e-4:
+            continue  # sides and bottom (the top of the curled sheet faces up, at z >= 0)
         i = math.floor(cx / board.square_m + board.squares_x / 2)
         j = math.floor(cy / board.square_m + board.squares_y / 2)
         inside = 0 <= i < board.squares_x and 0 <= j < board.squares_y
         black = names[poly.material_index] == "print_black"
         assert black == (inside and (i + j) % 2 == 0), (i, j)
-        n_black += black
-    assert n_black == board.squares_x * board.squares_y // 2
+        black_m2 += poly.area * black
+    n_black = board.squares_x * board.squares_y // 2
+    assert black_m2 == pytest.approx(n_black * board.square_m**2, rel=1e-4)  # facets, curled
     for name, albedo in (("print_black", board.black_albedo), ("print_white", board.white_albedo)):
         bsdf = world.objects[BOARD_NAME].data.materials[name].node_tree.nodes["Principled BSDF"]
         assert tuple(bsdf.inputs["Base Color"].default_value)[:3] == pytest.approx((albedo,) * 3)

@@ -17,6 +17,7 @@ TINY = {
     "sweep": {"trajectory": "hover", "duration_s": 0.3, "seeds": [0], "preset": "test"},
     "base": {
         "sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180
+        "board": {"curl_m": 0.0, "sag_m": 0.0, "waviness_m": 0.0},  # the ideal renderer's plane
         "imaging": {"enabled": True, "shot_noise": False, "read_noise_e": 0.0,  # and no look:
                     "color_filter": "rgb", "white_balance": "none",  # the renderers compared
                     "vignetting_cos4": False, "prnu_pct": 0.0,

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.camera import T_B_C_mounted, board_corners_W
+from pipeline.camera import T_B_C_mounted, board_corners_true_W
 from pipeline.config import Config
 from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
 from pipeline.files.renderplan import RenderPlan, camera_sensor_yaml
@@ -93,7 +93,7 @@ def corner_annotations(plan: RenderPlan) -> tuple[np.ndarray, FloatArray]:
     ``in_front``: the corner is in front of the camera; ``visible``: it is in front and inside
     the image (``-0.5 ≤ u < W - 0.5``, the same for v; nothing in the world occludes the board).
     """
-    corners_W = board_corners_W(plan.cfg.board)
+    corners_W = board_corners_true_W(plan.cfg.board)
     dist = np.asarray(plan.cfg.camera.distortion_k1_k2_p1_p2_k3, float)
     W, H = plan.intrinsics.width_px, plan.intrinsics.height_px
     n = len(corners_W)
@@ -136,7 +136,18 @@ def write_exports(plan: RenderPlan, out: Path) -> list[Path]:
     poses = out / "annotations" / "camera_poses.csv"
     t, rows = camera_poses(plan)
     write_text_atomic(poses, format_rows(CAMERA_POSE_HEADER, t, rows))
-    return [*files, tum, corners, poses]
+    board = out / "annotations" / "board_corners.csv"
+    write_text_atomic(board, board_corners_csv(cfg))
+    return [*files, tum, corners, poses, board]
+
+
+def board_corners_csv(cfg: Config) -> str:
+    """``annotations/board_corners.csv``: each inner corner's id and its world position [m] on
+    the print's true surface (a curled sheet's corners lie above z = 0)."""
+    lines = ["corner_id [],p_W_x [m],p_W_y [m],p_W_z [m]"]
+    for k, p in enumerate(board_corners_true_W(cfg.board)):
+        lines.append(",".join([str(k), *(repr(float(v)) for v in p)]))
+    return "\n".join(lines) + "\n"
 
 
 def _format_int_columns(

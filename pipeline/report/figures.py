@@ -14,6 +14,7 @@ import numpy as np
 from pipeline import metrics as M
 from pipeline.camera import (
     T_B_C,
+    board_corners_true_W,
     board_corners_W,
     board_outline_W,
     camera_pose,
@@ -97,7 +98,8 @@ def contact_frames(
         if len(order)
         else []
     )
-    corners_W = board_corners_W(cfg.board)
+    corners_W = board_corners_W(cfg.board)  # the plane PnP fits
+    true_W = board_corners_true_W(cfg.board)  # the print's surface
     T_BC = T_B_C(cfg.camera)
     detected = read_corners(corners_path(paths))
     tiles: list[plots.SheetFrame] = []
@@ -109,7 +111,7 @@ def contact_frames(
         h, w = img.shape[:2]
         K = intrinsics(cfg.camera, w, h).K
         k = int(np.searchsorted(gt.timestamps_ns, t))
-        uv_true = project(K, camera_pose(gt.p_W[k], gt.q_WB[k], T_BC), corners_W)
+        uv_true = project(K, camera_pose(gt.p_W[k], gt.q_WB[k], T_BC), true_W)
         found = bool(poses.found[j])
         uv_vis = None
         if found:

@@ -26,6 +26,7 @@ Config: default.yaml < ``--run``'s stored config < ``--config FILE`` (the one ru
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 from pathlib import Path
 from typing import Any
@@ -52,7 +53,12 @@ log = logging.getLogger(__name__)
 
 
 def write_calibration_run(cfg: Config, preset_name: str, run_dir: Path) -> list[FloatArray]:
-    """Write the views as a renderable run directory; returns their ``T_W_C``."""
+    """Write the views as a renderable run directory; returns their ``T_W_C``.
+
+    The target is the board's pattern on a rigid, flat print (a calibration is made with a
+    rigid target, not the sheet lying on the ground: its curl is not the camera's)."""
+    board = dataclasses.replace(cfg.board, curl_m=0.0, sag_m=0.0, waviness_m=0.0)
+    cfg = dataclasses.replace(cfg, board=board)
     preset = cfg.preset(preset_name)
     views = calibration_views(cfg, preset.width_px, preset.height_px)
     paths = rundir.RunPaths(run_dir)

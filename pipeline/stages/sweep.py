@@ -47,7 +47,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from pipeline.camera import board_corners_W
+from pipeline.camera import board_corners_true_W
 from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
@@ -262,7 +262,7 @@ def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors
     (the pose each frame was rendered from, the true K and lens)."""
     plan = plan_render(run_dir, preset)
     dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
-    corners_W = board_corners_W(cfg.board)
+    corners_W = board_corners_true_W(cfg.board)
     truth = {f.timestamp_ns: project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
              for f in plan.frames}  # fmt: skip
     return corner_errors(read_corners(corners_path(RunPaths(run_dir))), truth)

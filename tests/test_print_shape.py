@@ -1,0 +1,70 @@
+"""The print as an object: the sheet curls, sags and waves (pipeline.camera.board_surface_z_m),
+the renderer draws that surface, and the ground truth follows it while PnP keeps its plane."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.camera import board_corners_true_W, board_corners_W, board_surface_z_m, project
+from pipeline.config import load_config
+from pipeline.files.exports import board_corners_csv
+from tests.conftest import PAPER_CONFIG
+
+CURLED = {"board": {"curl_m": 0.02, "sag_m": 0.005, "waviness_m": 0.002},
+          "sim": {"altitude_m": 1.6}, "imaging": {"enabled": False}}  # fmt: skip
+
+
+def test_the_sheet_shape_is_its_keys_and_the_truth_follows_it():
+    b = load_config().board  # the default: an A2 sheet on the ground, a few mm
+    X = b.squares_x * b.square_m / 2 + b.margin_m
+    Y = b.squares_y * b.square_m / 2 + b.margin_m
+    flat = load_config(overrides={"board": {"waviness_m": 0.0}}).board
+    assert board_surface_z_m(flat, 0.0, 0.0) == 0.0
+    assert board_surface_z_m(flat, X, 0.0) == pytest.approx(flat.curl_m)
+    assert board_surface_z_m(flat, 0.0, -Y) == pytest.approx(flat.sag_m)
+    grid = np.meshgrid(np.linspace(-X, X, 81), np.linspace(-Y, Y, 61))
+    z = board_surface_z_m(b, *grid)
+    assert 0.0 <= z.min() and z.max() <= b.curl_m + b.sag_m + b.waviness_m + 1e-12
+    wave = z - board_surface_z_m(flat, *grid)
+    assert 0.0 <= wave.min() and wave.max() <= b.waviness_m and np.ptp(wave) > 0.5 * b.waviness_m
+    true, model = board_corners_true_W(b), board_corners_W(b)
+    assert np.array_equal(true[:, :2], model[:, :2]) and np.all(model[:, 2] == 0.0)
+    assert 0.0 < true[:, 2].max() < 0.004  # the corners lie up to a few mm above the plane
+    lines = board_corners_csv(load_config()).splitlines()
+    assert lines[0] == "corner_id [],p_W_x [m],p_W_y [m],p_W_z [m]" and len(lines) == 36
+    assert np.allclose([float(v) for v in lines[-1].split(",")[1:]], true[-1], atol=0, rtol=0)
+    paper = load_config(PAPER_CONFIG).board  # the paper's perfect plane
+    assert paper.flat and np.array_equal(board_corners_true_W(paper), board_corners_W(paper))
+
+
+@pytest.mark.bpy
+def test_a_curled_print_is_rendered_where_its_true_corners_project(tmp_path):
+    # An independent check of the curled truth: OpenCV's corners on a rendered 20 mm curl land
+    # on the true 3-D corners projected with the exported camera, not on the plane's
+    import cv2
+
+    from pipeline.files.renderplan import plan_render
+    from pipeline.files.rundir import RunPaths, read_cam_index, write_cam_index
+    from pipeline.stages.common import launch_renderer
+    from pipeline.stages.simulate import simulate
+
+    run = tmp_path / "curled"
+    simulate(load_config(overrides=CURLED), "hover", run, 0.2, progress=False)
+    cam = RunPaths(run).cam
+    write_cam_index(cam, read_cam_index(cam)[0][[1]])
+    launch_renderer(run, "test", threads=2, progress=False)
+    plan = plan_render(run, "test")
+    (frame,) = plan.frames
+    img = cv2.imread(str(frame.png), cv2.IMREAD_GRAYSCALE)
+    ok, found = cv2.findChessboardCorners(img, plan.cfg.board.inner_corners)
+    assert ok
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    found = cv2.cornerSubPix(img, found, (5, 5), (-1, -1), crit).reshape(-1, 2)
+    rms = {}
+    for name, corners in (("true", board_corners_true_W(plan.cfg.board)),
+                          ("plane", board_corners_W(plan.cfg.board))):  # fmt: skip
+        uv = project(plan.intrinsics.K, frame.T_W_C, corners)
+        gap = np.linalg.norm(found[:, None] - uv[None], axis=2).min(axis=1)
+        rms[name] = float(np.sqrt(np.mean(gap**2)))
+    assert rms["true"] < 0.12 and rms["plane"] > 2.5 * rms["true"], rms
