@@ -236,14 +236,17 @@ def srgb_encode(linear: FloatArray) -> FloatArray:
 
 def white_balance_gains(cfg: ImagingConfig, dn: FloatArray) -> FloatArray:
     """The camera's white balance: gains (3,) on R, G, B (G = 1) that make the frame's white
-    neutral. ``white_patch``: the mean colour of its brightest pixels (the luminance above the
-    ``white_balance_percentile``, none clipped: the print's white in this world) is taken as
-    white; ``none`` (and a mono sensor): no gain. Gains are bounded to [1/4, 4]."""
+    neutral. ``white_patch``: the mean colour of its brightest pixels (the luminance of the 7 x 7
+    mean above the ``white_balance_percentile``, none clipped: the print's white in this
+    world) is taken as white; ``none`` (and a mono sensor): no gain. Gains are bounded to
+    [1/4, 4]."""
     if cfg.white_balance == "none" or cfg.color_filter == "mono":
         return np.ones(3)
     s = dn - cfg.dark_offset_dn
     unclipped = np.all(dn < 2**cfg.adc_bits - 1, axis=2)
-    luma = s @ LUMA
+    # chosen on the luminance of the 7 x 7 mean: a pixel's own noise does not choose it (the
+    # brightest pixels of a noisy frame are those whose green came out high: a magenta cast)
+    luma = cv2.blur(np.ascontiguousarray(s @ LUMA, np.float32), (7, 7))
     if not np.any(unclipped):
         return np.ones(3)
     bright = unclipped & (luma >= np.percentile(luma[unclipped], cfg.white_balance_percentile))

@@ -193,3 +193,15 @@ def test_white_balance_makes_the_print_neutral_under_a_blue_sky(cfg, K):
     sun = np.broadcast_to(np.array([0.8, 0.8, 0.8]), (H, W, 3)).copy()
     img = to_linear(develop(rggb, sun, np.random.default_rng(0), exposure_s=0.002, K=K)[0], 16)
     assert np.abs(img[2:-2, 2:-2] - 0.8).max() < 0.01
+
+
+def test_white_balance_of_a_noisy_frame_has_no_cast(cfg, K):
+    # at ISO ≈ 2000 the brightest single pixels are those whose green came out high; the
+    # white patch is chosen on a local mean, so the grey print stays grey (within 2 %; chosen
+    # pixel by pixel it came out 7.7 % magenta)
+    im = dataclasses.replace(cfg.imaging, electrons_per_radiance_s=3.0e5, vignetting_cos4=False)
+    scene = np.full((H, W, 3), 0.08)
+    scene[50:130, 80:240] = 0.74
+    out, e = develop(im, scene, np.random.default_rng(0), exposure_s=0.002, K=K)
+    mean = to_linear(out[60:120, 100:220]).reshape(-1, 3).mean(axis=0)
+    assert e.iso(im) > 1500 and np.ptp(mean) / mean.mean() < 0.02, mean

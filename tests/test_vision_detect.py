@@ -191,3 +191,32 @@ def test_a_board_running_off_the_frame_never_breaks_detection(cfg: Config, K: np
                 assert np.all((det.corners_px >= 0) & (det.corners_px < [W - 1, H - 1]))
                 assert _order_error(det.corners_px, f.corners_px) < 0.5, (roll_rad, x_m)
         assert reasons[0] == "ok" and reasons[-1] != "ok", reasons
+
+
+def test_an_over_exposed_board_whose_whites_spread_is_found(
+    cfg: Config, K: np.ndarray, views: list, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A soft frame three times over-exposed, clipped (a mono camera at a colour camera's
+    # aperture, configs/sweep-camera-look.yaml): the whites spread over the edges, so an
+    # X-corner's centre is brighter than its ring. Plain OpenCV finds every such board; so do
+    # we, and to the projected truth; with ChESS's full mean weight on it we found none.
+    import cv2
+
+    from pipeline.vision import detect as D
+
+    rng = np.random.default_rng(5)
+    corners_W = board_corners_W(cfg.board)
+    frames = []
+    for T_W_C in views:
+        img = syn.draw_frame(K, T_W_C, cfg.board, W, H, rng).astype(np.float32)
+        clipped = np.clip(cv2.GaussianBlur(img, (0, 0), 1.2) * 3.0, 0, 247).astype(np.uint8)
+        assert cv2.findChessboardCorners(clipped, cfg.board.inner_corners)[0]
+        frames.append((clipped, project(K, T_W_C, corners_W)))
+    for img, truth in frames:
+        det = detect_board(img, cfg.board.inner_corners, corners_W, cfg.vision)
+        assert det.found and _order_error(det.corners_px, truth) < 1.0, det.reason
+    monkeypatch.setattr(D, "CLIPPED_MEAN_WEIGHT", 16.0)
+    found = [
+        detect_board(i, cfg.board.inner_corners, corners_W, cfg.vision).found for i, _ in frames
+    ]
+    assert sum(found) < len(frames) // 2

@@ -32,7 +32,10 @@ refined by :mod:`pipeline.vision.grid`. Per frame:
    which costs a quarter of the first: less than all of it); otherwise the frame ends with
    ``budget``. A dim or
    under-exposed region (contrast under ``3 min_contrast``, above ``min_contrast / 5``) is
-   stretched to full scale before the X-corner search; a corner whose refinement ran off the
+   stretched to full scale before the X-corner search, and on an over-exposed one (its whites
+   a plateau at the top level, spread over the edges, so that an X-corner's centre is brighter
+   than its ring) the ring test weighs ChESS's mean term half as much;
+   a corner whose refinement ran off the
    grid (a hard shadow edge through it) is put back on the others' homography. The budget
    counts the calling thread's CPU time, so a loaded machine does not change which frames
    are detected; ``detect_ms`` reports wall time. Every stage is linear in the (bounded)
@@ -159,6 +162,19 @@ def _contrast(work: np.ndarray) -> float:
     return float(np.searchsorted(cdf, 0.98) - np.searchsorted(cdf, 0.02))
 
 
+#: ChESS's mean-term weight on a clipped frame (16 elsewhere)
+CLIPPED_MEAN_WEIGHT = 8.0
+#: the share of the working pixels at the image's top level above which it is clipped
+CLIPPED_FRACTION = 0.02
+
+
+def _clipped(work: np.ndarray) -> bool:
+    """The bright end of ``work`` is clipped: at least :data:`CLIPPED_FRACTION` of its pixels
+    sit at its top grey level (an over-exposed print is a plateau; an exposed one is noisy)."""
+    top = int(work.max())
+    return top >= 128 and np.count_nonzero(work >= top) >= CLIPPED_FRACTION * work.size
+
+
 def _search(
     gray: np.ndarray,
     roi: tuple[int, int, int, int],
@@ -186,7 +202,10 @@ def _search(
         lo = float(np.searchsorted(np.cumsum(cv2.calcHist([work], [0], None, [256], [0, 256])
                                              .ravel()) / work.size, 0.02))  # fmt: skip
         work = cv2.convertScaleAbs(work, alpha=255.0 / contrast, beta=-lo * 255.0 / contrast)
-    cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast))
+    # a clipped frame's whites spread over the edges: its X-corners' centres are brighter than
+    # their rings, and ChESS's mean term weighs less there
+    weight = CLIPPED_MEAN_WEIGHT if _clipped(work) else 16.0
+    cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast, weight))
     stages["xcorners"] = clock.wall_ms()
     n_corners = pattern[0] * pattern[1]
     min_matched = int(np.ceil(cfg.min_xcorners_frac * n_corners))

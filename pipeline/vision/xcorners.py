@@ -26,7 +26,9 @@ _MAX_CANDIDATES = 400  # strongest saddle peaks examined per frame
 _CHESS_MIN = 1.2  # minimum ChESS score per unit ring amplitude of a verified X-corner
 
 
-def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
+def xcorner_candidates(
+    work: np.ndarray, min_contrast: float, mean_weight: float = 16.0
+) -> FloatArray:
     """Verified X-corner candidates (M, 3): x, y [working px] and ChESS score per unit amplitude,
     strongest first, of a small grey image.
 
@@ -34,6 +36,9 @@ def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
     most ``_MAX_CANDIDATES`` strongest), kept when the 16-sample ring around them has an
     amplitude of at least ``min_contrast`` grey levels and a ChESS score of at least
     ``_CHESS_MIN`` per unit amplitude (alternating quadrants with point symmetry).
+    ``mean_weight`` weighs ChESS's mean term (the ring's mean against the centre's: 16, the
+    paper's, rejects edges and blobs; a clipped frame's X-corners have a centre brighter than
+    their ring, as the white spreads over the edges, and get a lighter weight).
     """
     g = cv2.GaussianBlur(work.astype(np.float32), (5, 5), 1.0)
     ixx = cv2.Sobel(g, cv2.CV_32F, 2, 0, ksize=3)
@@ -57,7 +62,7 @@ def xcorner_candidates(work: np.ndarray, min_contrast: float) -> FloatArray:
     sum_resp = np.abs((ring[:, 0:4] + ring[:, 8:12]) - (ring[:, 4:8] + ring[:, 12:16])).sum(axis=1)
     diff_resp = np.abs(ring[:, 0:8] - ring[:, 8:16]).sum(axis=1)
     mean_resp = np.abs(ring.mean(axis=1) - g[ys, xs])
-    chess = sum_resp - diff_resp - 16.0 * mean_resp
+    chess = sum_resp - diff_resp - mean_weight * mean_resp
     amp = ring.max(axis=1) - ring.min(axis=1)
     score = chess / np.maximum(amp, 1e-6)
     ok = (amp >= min_contrast) & (score >= _CHESS_MIN)
