@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import shutil
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -237,9 +239,14 @@ def corpus(tmp_path_factory: pytest.TempPathFactory, hover_run) -> Path:
 def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
     """(size, mtime) of the corpus folder (a file added, removed or renamed in it changes its
     mtime), of every folder in it and of the run's files."""
-    paths = [root, *(p for p in root.iterdir() if p.is_dir()), *(root / "run").rglob("*")]
-    return {str(p): ((p.stat().st_size if p.is_file() else -1), p.stat().st_mtime_ns)
-            for p in paths}  # fmt: skip
+    with os.scandir(root) as entries:  # the entries' types without a stat each (3,900 of them)
+        folders = [Path(e.path) for e in entries if e.is_dir(follow_symlinks=False)]
+    paths = [root, *folders, *(root / "run").rglob("*")]
+    out = {}
+    for p in paths:
+        st = p.stat()
+        out[str(p)] = (st.st_size if stat.S_ISREG(st.st_mode) else -1, st.st_mtime_ns)
+    return out
 
 
 def test_the_corpus_is_large_and_reaches_every_entry() -> None:
