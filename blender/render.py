@@ -34,7 +34,14 @@ from mathutils import Matrix, Quaternion, Vector
 from tqdm import tqdm
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
-from blender.scene import CAMERA_NAME, DEFAULT_SCENE, draw_board, open_world, read_build_record
+from blender.scene import (
+    CAMERA_NAME,
+    CLOUDS_NAME,
+    DEFAULT_SCENE,
+    draw_board,
+    open_world,
+    read_build_record,
+)
 from blender.vehicle import VEHICLE_NAME, build_vehicle, pose_vehicle, remove_vehicle
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
@@ -314,6 +321,11 @@ def render_frame(
     vehicle = bpy.data.objects.get(VEHICLE_NAME)
     if vehicle is not None and frame.vehicle_keys:
         pose_vehicle(scene, vehicle, frame)
+    clouds = bpy.data.objects.get(CLOUDS_NAME)
+    if clouds is not None:  # their shadows drift with the frame's time
+        vx, vy = clouds["velocity_m_s"]
+        t = frame.timestamp_ns * 1e-9
+        clouds.location = (vx * t, vy * t, clouds.location.z)
     scene.cycles.seed = frame.cycles_seed
     t0 = time.perf_counter()
     with native_output_silenced():

@@ -29,7 +29,7 @@ import bpy
 import numpy as np
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
-from pipeline.camera import board_surface_z_m, sheet_half_extent_m, sheet_texture
+from pipeline.camera import board_surface_z_m, cloud_mask, sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
 from pipeline.files.world import world_inputs
@@ -42,6 +42,8 @@ PRINT_MATERIAL_NAME = "print"  # the print drawn as one image (board_texels_per_
 TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
 GROUND_NAME = "ground"
 SUN_NAME = "sun"
+CLOUDS_NAME = "clouds"
+CLOUD_HEIGHT_M = 50.0  # the clouds' shadow layer (only its shadow matters: it sets no scale)
 CAMERA_NAME = "cam0"
 SKY_RADIANCE_KEY = "uniform_radiance_rgb"  # on the world datablock: what the probe measured
 
@@ -474,6 +476,50 @@ def build_lights(world: WorldConfig) -> bpy.types.Object:
     return sun
 
 
+def build_clouds(world: WorldConfig) -> bpy.types.Object | None:
+    """The clouds' shadows (``world.cloud_cover`` > 0): a plane ``CLOUD_HEIGHT_M`` up that only
+    shadow rays see, stopping ``cloud_opacity`` of the light under each cloud of
+    :func:`pipeline.camera.cloud_mask` (a mix of a transparent and an opaque BSDF). The sky
+    lights the ground through diffuse rays, which do not see it: a cloud's shadow is the sun's.
+    The renderer moves it by ``cloud_velocity_m_s`` × the frame's time (``velocity_m_s``)."""
+    if world.cloud_cover <= 0.0:
+        return None
+    mask, side = cloud_mask(world)
+    image = bpy.data.images.new("cloud_mask", mask.shape[1], mask.shape[0], alpha=False,
+                                float_buffer=True, is_data=True)  # fmt: skip
+    rgba = np.repeat(mask[:, :, None], 4, axis=2)
+    rgba[:, :, 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    mat = bpy.data.materials.new("clouds")
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out = nodes.new("ShaderNodeOutputMaterial")
+    coord, mapping = nodes.new("ShaderNodeTexCoord"), nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (1.0 / side, 1.0 / side, 1.0)
+    links.new(coord.outputs["Object"], mapping.inputs["Vector"])
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image, tex.extension, tex.interpolation = image, "REPEAT", "Linear"
+    links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    opacity = nodes.new("ShaderNodeMath")
+    opacity.operation, opacity.inputs[1].default_value = "MULTIPLY", world.cloud_opacity
+    links.new(tex.outputs["Color"], opacity.inputs[0])
+    mix = nodes.new("ShaderNodeMixShader")
+    links.new(opacity.outputs["Value"], mix.inputs["Fac"])
+    links.new(nodes.new("ShaderNodeBsdfTransparent").outputs["BSDF"], mix.inputs[1])
+    links.new(nodes.new("ShaderNodeBsdfDiffuse").outputs["BSDF"], mix.inputs[2])
+    links.new(mix.outputs["Shader"], out.inputs["Surface"])
+    # wide enough for every shadow ray from the ground to cross it (sun down to 5°)
+    reach = CLOUD_HEIGHT_M / math.tan(math.radians(max(world.sun_elevation_deg, 5.0)))
+    obj = _square_plane(CLOUDS_NAME, world.ground_size_m + 2.0 * reach + side, 0.0, mat)
+    obj.location = (0.0, 0.0, CLOUD_HEIGHT_M)
+    for ray in ("camera", "diffuse", "glossy", "transmission", "volume_scatter"):
+        setattr(obj, f"visible_{ray}", False)
+    obj["velocity_m_s"] = list(world.cloud_velocity_m_s)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
 def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float, float, float]:
     """Cosine-weighted mean radiance ``E/π`` (linear RGB, W m⁻² sr⁻¹) of a world, by Cycles.
 
@@ -564,6 +610,7 @@ def build_world(cfg: Config) -> bpy.types.Scene:
     build_board(cfg.board)
     build_ground(cfg.world)
     build_lights(cfg.world)
+    build_clouds(cfg.world)
     build_camera(cfg.camera)
     scene[BUILD_KEY] = json.dumps(build_record(cfg), sort_keys=True)
     return scene

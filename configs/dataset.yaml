@@ -25,3 +25,7 @@ vary:
   - {key: imaging.prnu_pct, uniform: [0.3, 1.0]}
   - {key: imaging.vignetting_mechanical_depth, uniform: [0.0, 0.3]}
   - {key: imaging.electrons_per_radiance_s, uniform: [1.2e+6, 4.8e+6]}
+  # weather and the print: clouds whose shadows drift over the board, a sheet's curl
+  - {key: world.cloud_cover, choice: [0.0, 0.0, 0.3, 0.6]}
+  - {key: world.cloud_seed, choice: [0, 1, 2, 3, 4, 5, 6, 7]}
+  - {key: board.curl_m, uniform: [0.0, 0.008]}

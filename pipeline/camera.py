@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import BoardConfig, CameraConfig
+from pipeline.config import BoardConfig, CameraConfig, WorldConfig
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat, transform
 
 
@@ -132,6 +132,39 @@ def board_corners_true_W(board: BoardConfig) -> FloatArray:
     c = board_corners_W(board)
     c[:, 2] = board_surface_z_m(board, c[:, 0], c[:, 1])
     return c
+
+
+#: texels a side of the cloud mask's tile, and its size in units of cloud_scale_m
+CLOUD_TEXELS = 256
+CLOUD_TILE_SCALES = 8.0
+
+
+@functools.lru_cache(maxsize=4)
+def cloud_mask(world: WorldConfig) -> tuple[np.ndarray, float]:
+    """The clouds' shadow pattern: a periodic tile (``CLOUD_TEXELS``², float32 in [0, 1], 1
+    under a cloud) and its side on the ground [m].
+
+    A seeded field (``cloud_seed``) of white noise low-passed in Fourier space at features of
+    ``cloud_scale_m`` (so the tile repeats seamlessly every ``CLOUD_TILE_SCALES`` of them),
+    cut at its ``1 - cloud_cover`` quantile with a soft edge of a tenth of a feature: the
+    share of the ground under a cloud is ``cloud_cover`` (a cloud's shadow stops
+    ``cloud_opacity`` of the sun, not of the sky: the renderer applies it to the sun's
+    shadow rays only).
+    """
+    n, side = CLOUD_TEXELS, CLOUD_TILE_SCALES * world.cloud_scale_m
+    rng = np.random.default_rng(np.random.SeedSequence([world.cloud_seed, 0xC10D]))
+    k = np.fft.fftfreq(n, d=side / n)  # cycles per metre
+    k2 = k[:, None] ** 2 + k[None, :] ** 2
+    spectrum = np.fft.fft2(rng.standard_normal((n, n))) * np.exp(-k2 * world.cloud_scale_m**2)
+    field = np.real(np.fft.ifft2(spectrum))
+    if world.cloud_cover <= 0.0:
+        return np.zeros((n, n), np.float32), side
+    if world.cloud_cover >= 1.0:
+        return np.ones((n, n), np.float32), side
+    cut = np.quantile(field, 1.0 - world.cloud_cover)
+    width = 0.1 * np.std(field)
+    z = np.clip((field - cut) / width + 0.5, 0.0, 1.0)
+    return (z * z * (3.0 - 2.0 * z)).astype(np.float32), side
 
 
 def board_outline_W(board: BoardConfig) -> FloatArray:

@@ -387,6 +387,14 @@ class WorldConfig:
     # physical: Blender's multiple-scattering sky texture; uniform: a sky of the same
     # irradiance on open horizontal ground, one radiance everywhere (docs/rendering.md "Sky")
     sky_model: Literal["physical", "uniform"]
+    # clouds (pipeline.camera.cloud_mask): the fraction of the ground in their shadow, the
+    # fraction of the sun a cloud stops, the size of their pattern on the ground, their
+    # shadow's drift over the ground, the pattern's seed; 0 cover: a clear sky
+    cloud_cover: float = field(metadata={"min": 0.0, "max": 1.0})
+    cloud_opacity: float = field(metadata={"min": 0.0, "max": 1.0})
+    cloud_scale_m: float = field(metadata=POS)
+    cloud_velocity_m_s: tuple[float, float]
+    cloud_seed: int = field(metadata={"min": 0})
 
 
 @dataclass(frozen=True)
