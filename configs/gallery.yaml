@@ -19,8 +19,6 @@ tiles:
     set: {world: {sun_elevation_deg: 80.0, sun_azimuth_deg: 200.0}, sim: {altitude_m: 2.0}}
   - name: "scattered clouds (cover 0.4): their shadow on the board"
     set: {world: {cloud_cover: 0.4, cloud_scale_m: 1.5}}
-  - name: "low sun 20°, 3 m"
-    set: {world: {sun_elevation_deg: 20.0, sun_azimuth_deg: 120.0}}
   - name: "overcast: a full cover stops the sun"
     set: {world: {cloud_cover: 1.0, cloud_opacity: 1.0, sky_strength: 0.1},
           imaging: {electrons_per_radiance_s: 1.2e+6}}
