@@ -461,14 +461,25 @@ def build_lights(world: WorldConfig) -> bpy.types.Object:
     sky.sun_elevation = math.radians(world.sun_elevation_deg)
     sky.sun_rotation = sky_sun_rotation(world)
     bg.inputs["Strength"].default_value = world.sky_strength
-    tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    colour = sky.outputs["Color"]
+    if world.cloud_cover > 0.0:  # clouds grey the sky: towards its own luminance, by the cover
+        grey = tree.nodes.new("ShaderNodeRGBToBW")
+        tree.links.new(colour, grey.inputs["Color"])
+        mix = tree.nodes.new("ShaderNodeMix")
+        mix.data_type = "RGBA"
+        mix.inputs["Factor"].default_value = world.cloud_cover
+        tree.links.new(colour, _rgba_input(mix, "A"))
+        tree.links.new(grey.outputs["Val"], _rgba_input(mix, "B"))
+        colour = _rgba_output(mix)
+    tree.links.new(colour, bg.inputs["Color"])
     tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
     # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
     # measurable extra noise, and skipping its importance map saves about 15 % of a frame.
     sky_world.cycles.sampling_method = "NONE"
     if world.sky_model == "uniform":
         radiance = sky_mean_radiance(sky_world)
-        tree.nodes.remove(sky)
+        for node in [n for n in tree.nodes if n not in (out, bg)]:  # the sky and its greying
+            tree.nodes.remove(node)
         bg.inputs["Color"].default_value = (*radiance, 1.0)
         bg.inputs["Strength"].default_value = 1.0
         sky_world[SKY_RADIANCE_KEY] = list(radiance)
