@@ -2,8 +2,9 @@
 
 The default hover at 3 m (its first ``FRAMES`` frames after the first, which also pays the
 scene synchronisation), rendered at `fast` (640 × 360, one sample, denoised) in one process per
-world: the bare world (a flat print, no vehicle, a clear sky), then each element added alone,
-then all of them (the default world). The sensor model is off (it is not the renderer's
+world: the bare world (a flat print, no vehicle, a clear sky, a clean asphalt with nothing on
+it), then each element added alone, each other ground bare, then all of them (the default
+world). The sensor model is off (it is not the renderer's
 cost). Figures are seconds a frame and the ratio to the bare world of this run.
 """
 
@@ -24,15 +25,30 @@ from pipeline.stages.common import launch_renderer
 from pipeline.stages.simulate import simulate
 
 FRAMES = 6
+CLEAN = {
+    "cloud_cover": 0.0,
+    "ground_wear": 0.0,
+    "ground_marking_offset_m": 0.0,
+    "clutter_density_m2": 0.0,
+    "curb_distance_m": 0.0,
+}
 BARE = {"board": {"curl_m": 0.0, "sag_m": 0.0, "waviness_m": 0.0},
-        "airframe": {"enabled": False}, "world": {"cloud_cover": 0.0}}  # fmt: skip
+        "airframe": {"enabled": False}, "world": CLEAN}  # fmt: skip
 WORLDS: dict[str, dict[str, Any]] = {
-    "bare (flat print, no vehicle, clear)": BARE,
+    "bare (flat print, no vehicle, clear, clean asphalt)": BARE,
     "+ the vehicle": {**BARE, "airframe": {"enabled": True}},
     "+ the curled print (3, 1, 0.5 mm)": {**BARE, "board": {}},
-    "+ clouds (cover 0.4)": {**BARE, "world": {"cloud_cover": 0.4}},
+    "+ clouds (cover 0.4)": {**BARE, "world": {**CLEAN, "cloud_cover": 0.4}},
+    "+ wear and a line": {**BARE, "world": {**CLEAN, "ground_wear": 0.5,
+                                             "ground_marking_offset_m": 1.6}},
+    "+ clutter (0.8 /m²) and a kerb": {**BARE, "world": {**CLEAN, "clutter_density_m2": 0.8,
+                                                          "curb_distance_m": 2.2}},
+    "concrete slabs (bare)": {**BARE, "world": {**CLEAN, "ground_texture": "concrete"}},
+    "a lawn of tufts (bare)": {**BARE, "world": {**CLEAN, "ground_texture": "grass"}},
+    "gravel (bare)": {**BARE, "world": {**CLEAN, "ground_texture": "gravel"}},
+    "a tiled floor (bare)": {**BARE, "world": {**CLEAN, "ground_texture": "floor"}},
     "all (the default world + clouds 0.4)": {"world": {"cloud_cover": 0.4}},
-}
+}  # fmt: skip
 
 
 def seconds_per_frame(work: Path, name: str, overrides: dict[str, Any]) -> float:

@@ -21,7 +21,6 @@ import math
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +28,8 @@ import bpy
 import numpy as np
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
+from blender.ground import build_ground
+from blender.nodes import bsdf_material, rgba_input, rgba_output
 from pipeline.camera import board_surface_z_m, cloud_mask, sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
@@ -40,7 +41,6 @@ BOARD_NAME = "board"
 SHEET_IMAGE_NAME = "board_sheet"
 PRINT_MATERIAL_NAME = "print"  # the print drawn as one image (board_texels_per_square > 0)
 TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
-GROUND_NAME = "ground"
 SUN_NAME = "sun"
 CLOUDS_NAME = "clouds"
 CLOUD_HEIGHT_M = 50.0  # the clouds' shadow layer (only its shadow matters: it sets no scale)
@@ -72,139 +72,13 @@ def read_build_record(scene: bpy.types.Scene) -> dict[str, Any]:
 # Materials
 
 
-def _bsdf_material(
-    name: str, roughness: float, node_type: str = "ShaderNodeBsdfPrincipled"
-) -> tuple[bpy.types.Material, bpy.types.Node]:
-    """A new material whose node tree is one BSDF (Principled by default) feeding the output."""
-    mat = bpy.data.materials.new(name)
-    tree = mat.node_tree
-    tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new(node_type)
-    bsdf.inputs["Roughness"].default_value = roughness
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat, bsdf
-
-
 def print_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
     """The matte print of linear albedo ``albedo`` (a rough specular layer of
     ``board.specular_level``)."""
-    mat, bsdf = _bsdf_material(name, board.roughness)
+    mat, bsdf = bsdf_material(name, board.roughness)
     bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
     bsdf.inputs["Specular IOR Level"].default_value = board.specular_level
     return mat
-
-
-@dataclass(frozen=True)
-class GroundLook:
-    """Palette and scales [1/m] of one procedural ground texture (linear RGB colours)."""
-
-    dark: tuple[float, float, float]
-    light: tuple[float, float, float]
-    speckle: tuple[float, float, float]
-    macro_scale: float  # large stains and tone variation
-    grain_scale: float  # fine grain
-    speckle_scale: float  # aggregate stones / grass blades
-    speckle_amount: float  # 0..1, share of the surface the speckles cover
-    bump_strength: float
-
-
-GROUND_LOOKS: dict[str, GroundLook] = {
-    "asphalt": GroundLook((0.035, 0.035, 0.037), (0.11, 0.105, 0.10), (0.32, 0.30, 0.28),
-                          0.15, 45.0, 140.0, 0.18, 0.35),
-    "concrete": GroundLook((0.25, 0.24, 0.22), (0.45, 0.44, 0.41), (0.18, 0.17, 0.16),
-                           0.2, 30.0, 90.0, 0.10, 0.15),
-    "grass": GroundLook((0.025, 0.06, 0.012), (0.10, 0.17, 0.03), (0.16, 0.15, 0.05),
-                        0.25, 25.0, 180.0, 0.25, 0.5),
-}  # fmt: skip
-
-
-def ground_material(world: WorldConfig) -> bpy.types.Material:
-    """Photoreal procedural ground: macro tone variation, fine grain, speckles and bump.
-
-    Texture coordinates are object coordinates in metres scaled by
-    ``world.ground_texture_scale``; no image is involved, so nothing is downloaded or packed.
-    The ground is a plane, so the noise and Voronoi textures are 2-D (a 3-D texture sampled on
-    a plane has the same statistics at about twice the cost), and the surface is a rough
-    diffuse (Oren-Nayar) BSDF: asphalt, concrete and grass have no visible specular lobe from
-    above, and the Principled BSDF cost about 15 % of a frame (docs/rendering.md).
-    """
-    look = GROUND_LOOKS[world.ground_texture]
-    mat, bsdf = _bsdf_material("ground", world.ground_roughness, "ShaderNodeBsdfDiffuse")
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    coord = nodes.new("ShaderNodeTexCoord")
-    mapping = nodes.new("ShaderNodeMapping")
-    mapping.inputs["Scale"].default_value = (world.ground_texture_scale,) * 3
-    links.new(coord.outputs["Object"], mapping.inputs["Vector"])
-
-    def noise(scale: float, detail: float, roughness: float) -> bpy.types.Node:
-        n = nodes.new("ShaderNodeTexNoise")
-        n.noise_dimensions = "2D"
-        n.inputs["Scale"].default_value = scale
-        n.inputs["Detail"].default_value = detail
-        n.inputs["Roughness"].default_value = roughness
-        links.new(mapping.outputs["Vector"], n.inputs["Vector"])
-        return n
-
-    def mix(a: Any, b: Any, factor: Any) -> bpy.types.Node:
-        m = nodes.new("ShaderNodeMix")
-        m.data_type = "RGBA"
-        for socket, value in (("A", a), ("B", b), ("Factor", factor)):
-            target = m.inputs[socket] if socket == "Factor" else _rgba_input(m, socket)
-            if isinstance(value, tuple):
-                target.default_value = value + (1.0,)
-            elif isinstance(value, float):
-                target.default_value = value
-            else:
-                links.new(value, target)
-        return m
-
-    # Octaves finer than ~1 mm are below a pixel even at 1080p from 3 m: they would only cost.
-    macro = noise(look.macro_scale, 3.0, 0.55)
-    grain = noise(look.grain_scale, 5.0, 0.65)
-    # Tone: dark..light driven by the grain, the whole modulated by macro stains.
-    tone = mix(look.dark, look.light, grain.outputs["Fac"])
-    stained = mix(_rgba_output(tone), look.dark, _scaled(nodes, links, macro.outputs["Fac"], 0.6))
-    # Speckles: the brightest cells of a Voronoi pattern.
-    vor = nodes.new("ShaderNodeTexVoronoi")
-    vor.feature = "F1"
-    vor.voronoi_dimensions = "2D"
-    vor.inputs["Scale"].default_value = look.speckle_scale
-    vor.inputs["Randomness"].default_value = 1.0
-    links.new(mapping.outputs["Vector"], vor.inputs["Vector"])
-    ramp = nodes.new("ShaderNodeValToRGB")
-    ramp.color_ramp.elements[0].position = 1.0 - look.speckle_amount
-    ramp.color_ramp.elements[0].color = (0.0, 0.0, 0.0, 1.0)
-    ramp.color_ramp.elements[1].position = min(1.0, 1.0 - look.speckle_amount + 0.05)
-    ramp.color_ramp.elements[1].color = (1.0, 1.0, 1.0, 1.0)
-    links.new(vor.outputs["Color"], ramp.inputs["Fac"])
-    color = mix(_rgba_output(stained), look.speckle, ramp.outputs["Color"])
-    links.new(_rgba_output(color), bsdf.inputs["Color"])
-    bump = nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = look.bump_strength
-    bump.inputs["Distance"].default_value = 0.002
-    links.new(grain.outputs["Fac"], bump.inputs["Height"])
-    links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
-    return mat
-
-
-def _rgba_input(node: bpy.types.Node, name: str) -> bpy.types.NodeSocket:
-    """The colour-typed input ``name`` of a Mix node (it has one per data type)."""
-    return next(s for s in node.inputs if s.name == name and s.type == "RGBA")
-
-
-def _rgba_output(node: bpy.types.Node) -> bpy.types.NodeSocket:
-    """The colour-typed ``Result`` output of a Mix node."""
-    return next(s for s in node.outputs if s.name == "Result" and s.type == "RGBA")
-
-
-def _scaled(nodes: Any, links: Any, socket: bpy.types.NodeSocket, k: float) -> bpy.types.NodeSocket:
-    """``socket * k`` through a Math node."""
-    m = nodes.new("ShaderNodeMath")
-    m.operation = "MULTIPLY"
-    links.new(socket, m.inputs[0])
-    m.inputs[1].default_value = k
-    return m.outputs["Value"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -423,14 +297,6 @@ def _square_plane(
     return bpy.data.objects.new(name, mesh)
 
 
-def build_ground(world: WorldConfig) -> bpy.types.Object:
-    """A square ground plane of side ``ground_size_m`` whose top is ``ground_offset_m`` below 0."""
-    obj = _square_plane(GROUND_NAME, world.ground_size_m, -world.ground_offset_m,
-                        ground_material(world))  # fmt: skip
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
-
-
 def sun_direction_W(world: WorldConfig) -> tuple[float, float, float]:
     """Unit vector from the ground towards the sun (azimuth from +x_W towards +y_W)."""
     el, az = math.radians(world.sun_elevation_deg), math.radians(world.sun_azimuth_deg)
@@ -468,9 +334,9 @@ def build_lights(world: WorldConfig) -> bpy.types.Object:
         mix = tree.nodes.new("ShaderNodeMix")
         mix.data_type = "RGBA"
         mix.inputs["Factor"].default_value = world.cloud_cover
-        tree.links.new(colour, _rgba_input(mix, "A"))
-        tree.links.new(grey.outputs["Val"], _rgba_input(mix, "B"))
-        colour = _rgba_output(mix)
+        tree.links.new(colour, rgba_input(mix, "A"))
+        tree.links.new(grey.outputs["Val"], rgba_input(mix, "B"))
+        colour = rgba_output(mix)
     tree.links.new(colour, bg.inputs["Color"])
     tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
     # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
@@ -540,7 +406,7 @@ def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float,
     the world's importance map on: the estimate's noise is below 0.01 %.
     """
     scene = bpy.data.scenes.new("sky_probe")
-    mat, bsdf = _bsdf_material("probe_white", 0.0, "ShaderNodeBsdfDiffuse")
+    mat, bsdf = bsdf_material("probe_white", 0.0, "ShaderNodeBsdfDiffuse")
     bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     plane = _square_plane("probe_plane", 2.0e4, 0.0, mat)
     mesh = plane.data
@@ -619,7 +485,7 @@ def build_world(cfg: Config) -> bpy.types.Scene:
     scene.cycles.device = "CPU"
     scene.view_settings.view_transform = "Standard"
     build_board(cfg.board)
-    build_ground(cfg.world)
+    build_ground(cfg.world, cfg.board)
     build_lights(cfg.world)
     build_clouds(cfg.world)
     build_camera(cfg.camera)

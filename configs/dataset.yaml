@@ -15,8 +15,16 @@ vary:
   - {key: world.sun_elevation_deg, uniform: [25.0, 80.0]}
   - {key: world.sun_azimuth_deg, uniform: [0.0, 360.0]}
   - {key: world.sky_strength, uniform: [0.015, 0.045]}
-  - {key: world.ground_texture, choice: [asphalt, concrete, grass]}
-  - {key: world.ground_texture_scale, uniform: [0.5, 2.0]}
+  # the ground and what lies on it (docs/rendering.md "Ground and clutter")
+  - {key: world.ground_texture, choice: [asphalt, concrete, grass, gravel, floor]}
+  - {key: world.ground_texture_scale, uniform: [0.7, 1.4]}
+  - {key: world.ground_seed, choice: [0, 1, 2, 3, 4, 5, 6, 7]}
+  - {key: world.ground_wear, uniform: [0.0, 1.0]}
+  - {key: world.ground_marking_offset_m, choice: [0.0, 1.6, 2.5]}
+  - {key: world.clutter_density_m2, uniform: [0.0, 2.0]}
+  - {key: world.clutter_seed, choice: [0, 1, 2, 3, 4, 5, 6, 7]}
+  - {key: world.clutter_on_board, choice: [0, 0, 0, 1, 2]}
+  - {key: world.curb_distance_m, choice: [0.0, 2.2, 3.0]}
   - {key: disturbances.wind.mean_W_m_s, uniform: [[-3.0, -3.0, 0.0], [3.0, 3.0, 0.0]]}
   # the camera's look (docs/rendering.md "Image sensor"): colour or mono, a camera unit of its
   # own, its PRNU, a housing's vignetting, and 0-2 stops less light (the gain, the noise)

@@ -154,6 +154,15 @@ world:
   ground_texture_scale: 1.0
   ground_roughness: 0.9
   ground_offset_m: 0.002      # ground top below z = 0 (under the 1 mm sheet: no coincident faces)
+  ground_seed: 0
+  ground_wear: 0.5            # stains, repairs and cracks of a car park's asphalt (0: new)
+  ground_marking_offset_m: 1.6   # a painted line 1.6 m off the board's centre, along x_W
+  detail_radius_m: 10.0       # clutter and grass tufts within 10 m of the board
+  clutter_density_m2: 0.8     # stones, leaves, twigs, a box or a cone: about 2 in a hover's view
+  clutter_seed: 0
+  clutter_on_board: 0         # leaves and twigs on the printed squares (occluders on purpose)
+  curb_distance_m: 2.2        # a kerb along x_W, 2.2 m off the board's centre (0: none)
+  grass_tufts_m2: 800.0       # on grass ground: tufts of 3-D blades a square metre
   sun_elevation_deg: 55.0
   sun_azimuth_deg: 30.0
   sun_strength_W_m2: 3.0

@@ -1,4 +1,4 @@
-# The world's variety on one contact sheet: make gallery (docs/gallery.png; ≈ 2-4 min on 2
+# The world's variety on one contact sheet: make gallery (docs/gallery.jpg; ≈ 3-5 min on 2
 # cores: a world for each ground and sun, one `fast` frame a tile). Each tile overlays `base`
 # over configs/default.yaml, as a sweep's settings do, and shows one frame of its hover.
 gallery:
@@ -9,10 +9,14 @@ base:
   disturbances: {wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}}   # the set-point view
 tiles:
   - {name: "asphalt, sun 55° (the default), 3 m", set: {}}
-  - name: "concrete, 3 m"
+  - name: "concrete slabs, 3 m"
     set: {world: {ground_texture: concrete}}
-  - name: "grass, 3 m"
+  - name: "a lawn of 3-D tufts, 3 m"
     set: {world: {ground_texture: grass}}
+  - name: "gravel, 3 m"
+    set: {world: {ground_texture: gravel}}
+  - name: "an indoor floor of tiles, 3 m"
+    set: {world: {ground_texture: floor}}
   - name: "the vehicle's shadow: sun 84°, 3 m"
     set: {world: {sun_elevation_deg: 84.0, sun_azimuth_deg: 60.0}}
   - name: "shadow across the board: sun 80°, 2 m"
@@ -24,8 +28,12 @@ tiles:
           imaging: {electrons_per_radiance_s: 1.2e+6}}
   - name: "near: 1.5 m"
     set: {sim: {altitude_m: 1.5}}
-  - name: "far: 6 m"
+  - name: "far: 6 m (the clutter, the line)"
     set: {sim: {altitude_m: 6.0}}
+  - name: "a kerb 1 m and a painted line 0.8 m off the board"
+    set: {world: {curb_distance_m: 1.0, ground_marking_offset_m: 0.8}}
+  - name: "a worn car park: dense clutter, 3 leaves on the board"
+    set: {world: {ground_wear: 1.0, clutter_density_m2: 3.0, clutter_on_board: 3}}
   - name: "a mono camera, 3 m"
     set: {imaging: {color_filter: mono}}
   - name: "the ideal camera (configs/paper.yaml's look), 3 m"

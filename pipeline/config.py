@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.config_sections import (  # noqa: F401 - the sections are part of this API
+    CURB_SIZE_M,
     NONNEG,
     POS,
     AirframeConfig,
@@ -117,6 +118,20 @@ class Config:
             raise ValueError(
                 f"world.ground_offset_m ({self.world.ground_offset_m:g} m) must exceed "
                 f"board.thickness_m ({self.board.thickness_m:g} m): the ground lies under the sheet"
+            )
+        world, board = self.world, self.board
+        half_y = board.squares_y * board.square_m / 2.0 + board.margin_m
+        if 0.0 < world.curb_distance_m < half_y + CURB_SIZE_M[1]:
+            raise ValueError(
+                f"world.curb_distance_m ({world.curb_distance_m:g} m) must be 0 (no kerb) or at "
+                f"least the sheet's half side plus the kerb's height ({half_y + CURB_SIZE_M[1]:g}"
+                " m): the kerb and its shadow stay off the print"
+            )
+        if 0.0 < world.ground_marking_offset_m < half_y:
+            raise ValueError(
+                f"world.ground_marking_offset_m ({world.ground_marking_offset_m:g} m) must be 0 "
+                f"(no line) or at least the sheet's half side ({half_y:g} m): the line is "
+                "painted on the ground, not on the print"
             )
         if any(cam.distortion_k1_k2_p1_p2_k3) and not self.imaging.enabled:
             raise ValueError(

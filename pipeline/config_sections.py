@@ -370,15 +370,37 @@ class BoardConfig:
         return (self.squares_x - 1, self.squares_y - 1)
 
 
+#: the kerb's width and height [m] (a road's kerb stone: 15 cm by 12 cm above the road)
+CURB_SIZE_M = (0.15, 0.12)
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     """Ground and daylight around the board."""
 
     ground_size_m: float = field(metadata=POS)
-    ground_texture: Literal["asphalt", "concrete", "grass"]
+    # the surface (blender/ground.py): asphalt, concrete slabs with saw-cut joints, a lawn of
+    # 3-D grass tufts on soil, loose gravel, an indoor floor of tiles
+    ground_texture: Literal["asphalt", "concrete", "grass", "gravel", "floor"]
     ground_texture_scale: float = field(metadata=POS)
     ground_roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     ground_offset_m: float = field(metadata=POS)  # ground top below the board's top (z = 0)
+    ground_seed: int = field(metadata={"min": 0})  # the ground's pattern, cracks and grass
+    # 0..1: stains, patches of repair and cracks (0: a clean new surface)
+    ground_wear: float = field(metadata={"min": 0.0, "max": 1.0})
+    # a painted line along x_W at y_W = -offset [m] (0: none)
+    ground_marking_offset_m: float = field(metadata=NONNEG)
+    # the disc about the board [m] that holds the clutter and the grass's tufts (beyond it,
+    # the surface's texture alone: no flight of the trajectories sees past 7 m)
+    detail_radius_m: float = field(metadata=POS)
+    # pipeline/clutter.py: objects a square metre (stones, leaves, twigs, boxes, cones), their
+    # seed, and how many leaves and twigs lie on the printed squares (occluders on purpose)
+    clutter_density_m2: float = field(metadata=NONNEG)
+    clutter_seed: int = field(metadata={"min": 0})
+    clutter_on_board: int = field(metadata={"min": 0, "max": 50})
+    # a concrete kerb (CURB_SIZE_M) along x_W, its near face at y_W = +distance [m] (0: none)
+    curb_distance_m: float = field(metadata=NONNEG)
+    grass_tufts_m2: float = field(metadata=NONNEG)  # tufts a square metre on grass ground
     sun_elevation_deg: float = field(metadata={"min": 0.0, "max": 90.0})
     sun_azimuth_deg: float
     sun_strength_W_m2: float = field(metadata=NONNEG)

@@ -34,7 +34,8 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
     (
         "maths",
         1,
-        ("pipeline.geometry", "pipeline.camera", "pipeline.metrics", "pipeline.timestamps"),
+        ("pipeline.geometry", "pipeline.camera", "pipeline.clutter", "pipeline.metrics",
+         "pipeline.timestamps"),
     ),  # fmt: skip
     (
         "simulation",

@@ -434,7 +434,10 @@ def test_exposure_blurs_an_edge_by_v_T_fx_over_Z(tmp_path: Path) -> None:
     e0 = _edges(_edge_profiles(still / "mav0/cam0/data" / name, rows), 10)
     e1 = _edges(_edge_profiles(blur / "mav0/cam0/data" / name, rows), 10)
     assert len(e0) >= 4 and len(e1) == len(e0)
-    widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(e0, e1)]
+    # the squares' edges: sharp in the still frame (the sheet's edges against the textured
+    # ground carry the ground's own gradients in their window)
+    widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(e0, e1) if m0 < 4.0]
+    assert len(widths) >= 2
     assert np.median(widths) == pytest.approx(v * T * fx / Z, rel=0.1), widths
 
 

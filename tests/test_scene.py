@@ -91,7 +91,8 @@ def test_board_colours_form_the_chessboard(world) -> None:
 def test_ground_lights_and_no_external_assets(world) -> None:
     import bpy
 
-    from blender.scene import GROUND_NAME, SUN_NAME, sun_direction_W
+    from blender.ground import GROUND_NAME
+    from blender.scene import SUN_NAME, sun_direction_W
 
     w = load_config().world
     v = _world_vertices(world.objects[GROUND_NAME])
@@ -114,11 +115,20 @@ def test_build_is_reproducible() -> None:
     from blender.scene import BOARD_NAME, BUILD_KEY, build_world
 
     cfg = load_config()
+
+    def placed(scene) -> dict[str, np.ndarray]:  # every object, the clutter's and kerb's too
+        return {o.name: np.array(o.matrix_world) for o in scene.objects}
+
     first = build_world(cfg)
-    v1, rec1 = _world_vertices(first.objects[BOARD_NAME]), first[BUILD_KEY]
+    v1, rec1, objects = _world_vertices(first.objects[BOARD_NAME]), first[BUILD_KEY], placed(first)
+    assert sum(o.startswith(("stone", "leaf", "twig")) for o in objects) > 100
     second = build_world(cfg)
     np.testing.assert_array_equal(_world_vertices(second.objects[BOARD_NAME]), v1)
     assert second[BUILD_KEY] == rec1
+    again = placed(second)
+    assert again.keys() == objects.keys()
+    for name, M in objects.items():
+        np.testing.assert_array_equal(again[name], M, err_msg=name)
 
 
 def _render_linear(scene, tmp_path, seed: int, samples: int, **preset_keys) -> np.ndarray:

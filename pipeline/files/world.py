@@ -1,8 +1,8 @@
 """A world's inputs: the one definition of what a world ``.blend`` is built from.
 
 A world is a pure function of the config's :data:`WORLD_SECTIONS` (``board``, ``world``) and
-of the script that builds it, ``blender/scene.py``, read as bytes. :func:`world_inputs` is that
-definition, and every user of it goes through it:
+of the script that builds it, ``blender/scene.py`` and its modules (:data:`BUILDER_MODULES`),
+read as bytes. :func:`world_inputs` is that definition, and every user of it goes through it:
 
 - the scene builder stores it in the ``.blend`` as the build record (``blender.scene``);
 - the world cache names a built world by :func:`world_key` (``<key>.blend``), so an edited
@@ -26,6 +26,10 @@ from pipeline.configio import to_plain
 
 #: the script that builds a world from the config
 SCENE_SCRIPT = REPO_ROOT / "blender" / "scene.py"
+#: the modules it builds the ground, its clutter and their materials with
+BUILDER_MODULES = tuple(
+    REPO_ROOT / p for p in ("blender/ground.py", "blender/nodes.py", "pipeline/clutter.py")
+)
 #: the config sections a world is built from
 WORLD_SECTIONS = ("board", "world")
 #: the build record's key holding :data:`SCENE_SCRIPT`'s SHA-256
@@ -38,8 +42,12 @@ def content_key(data: Any) -> str:
 
 
 def scene_script_sha256(script: Path | None = None) -> str:
-    """SHA-256 (hex) of the scene builder's bytes (``script``, default :data:`SCENE_SCRIPT`)."""
-    return hashlib.sha256(Path(script or SCENE_SCRIPT).read_bytes()).hexdigest()
+    """SHA-256 (hex) of the scene builder's bytes: ``script`` (default :data:`SCENE_SCRIPT`)
+    followed by each of :data:`BUILDER_MODULES`."""
+    h = hashlib.sha256()
+    for path in (Path(script or SCENE_SCRIPT), *BUILDER_MODULES):
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def world_overlay(cfg: Config) -> dict[str, Any]:

@@ -39,7 +39,8 @@ def render_ideal(run_dir: Path, preset: str, samples: int, *, progress: bool = T
     """Render every missing frame of ``run_dir`` ideally; returns how many were rendered.
 
     No depth pass is written. Raises ConfigError for a rolling shutter (the ideal renderer
-    exposes globally) or a sheet that is not flat (it draws the printed plane).
+    exposes globally), a sheet that is not flat (it draws the printed plane) or objects on the
+    print (``world.clutter_on_board``).
     """
     plan = plan_render(Path(run_dir), preset, threads=1)
     if plan.cfg.camera.readout_ms > 0:
@@ -47,6 +48,9 @@ def render_ideal(run_dir: Path, preset: str, samples: int, *, progress: bool = T
     if not plan.cfg.board.flat:
         raise ConfigError("the ideal renderer draws a flat print: set board.curl_m, sag_m and "
                           "waviness_m to 0")  # fmt: skip
+    if plan.cfg.world.clutter_on_board > 0:
+        raise ConfigError("the ideal renderer draws the print unoccluded: set "
+                          "world.clutter_on_board to 0")  # fmt: skip
     paths = plan.paths
     paths.cam_frames.mkdir(parents=True, exist_ok=True)
     if plan.cfg.imaging.enabled:

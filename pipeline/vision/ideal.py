@@ -28,8 +28,10 @@ from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray
 from pipeline.vision.synthetic import plane_homography
 
-#: the mean linear albedo of each ground look of the world (its palettes' mix, rounded)
-GROUND_MEAN_ALBEDO = {"asphalt": 0.09, "concrete": 0.33, "grass": 0.08}
+#: the mean linear albedo of each ground of the world, as rendered (a view of 6.4 x 3.6 m
+#: under the uniform sky, tests/test_ground.py; rounded)
+GROUND_MEAN_ALBEDO = {"asphalt": 0.065, "concrete": 0.24, "grass": 0.05, "gravel": 0.22,
+                      "floor": 0.42}  # fmt: skip
 
 
 #: the filter's support as a multiple of its width, as Cycles builds its filter table

@@ -1,0 +1,111 @@
+"""The ground and what lies on it (blender/ground.py), rendered: each surface's light is the one
+the ideal renderer assumes, clutter has height and casts its shadow, the lawn's tufts stand
+around the print and not on it."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.clutter import clutter_layout, sheet_half_sides_m
+from pipeline.config import load_config
+from pipeline.vision.synthetic import look_at_T_W_C
+
+pytestmark = pytest.mark.bpy
+
+#: a world with nothing but the ground (its wear and line kept) under a uniform sky
+BARE = {"sky_model": "uniform", "clutter_density_m2": 0.0, "curb_distance_m": 0.0}
+
+
+def _render(scene, cfg, tmp_path, eye, samples: int = 8, size=(96, 54)):
+    """Linear RGB (H, W, 3) and depth [m] of a view straight down from ``eye`` (x, y, z) [m]."""
+    import bpy
+
+    from blender.render import (
+        apply_camera,
+        apply_preset,
+        blender_camera_pose,
+        read_combined_pass,
+        read_depth_pass,
+    )
+    from blender.scene import CAMERA_NAME
+
+    preset = dataclasses.replace(cfg.render.presets["test"], width_px=size[0], height_px=size[1],
+                                 samples=samples, depth=True)  # fmt: skip
+    apply_preset(scene, preset, threads=2, fps=100.0)
+    cam = scene.objects[CAMERA_NAME]
+    apply_camera(cam, cfg.camera)
+    T_W_C = look_at_T_W_C(list(eye), [eye[0], eye[1], 0.0], 0.0)
+    cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
+    s = scene.render.image_settings
+    s.media_type, s.file_format, s.color_depth = "MULTI_LAYER_IMAGE", "OPEN_EXR_MULTILAYER", "32"
+    bpy.ops.render.render(write_still=False)
+    path = tmp_path / "view.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    return read_combined_pass(path), read_depth_pass(path)
+
+
+@pytest.mark.parametrize("ground", ["asphalt", "concrete", "grass", "gravel", "floor"])
+def test_each_ground_reflects_the_ideal_renderers_albedo(ground, tmp_path) -> None:
+    """A view of each surface away from the board: its mean reflectance (radiance over the
+    irradiance's E/π) is the one the ideal renderer draws it with, within 25 % (the tufts'
+    and stones' self-shadowing included), and it has texture."""
+    from blender.scene import SKY_RADIANCE_KEY, build_world
+    from pipeline.vision.ideal import GROUND_MEAN_ALBEDO
+
+    cfg = load_config(overrides={"world": {**BARE, "ground_texture": ground}})
+    scene = build_world(cfg)
+    rgb, _ = _render(scene, cfg, tmp_path, (5.0, -4.0, 8.0))  # 6.4 x 3.6 m
+    w = cfg.world
+    sky = np.array(scene.world[SKY_RADIANCE_KEY])
+    E = w.sun_strength_W_m2 * math.sin(math.radians(w.sun_elevation_deg)) + math.pi * sky
+    albedo = rgb.reshape(-1, 3).mean(axis=0) / (E / math.pi)
+    assert albedo.mean() == pytest.approx(GROUND_MEAN_ALBEDO[ground], rel=0.25), albedo
+    assert rgb[..., 1].std() > 0.05 * rgb[..., 1].mean()  # not a flat colour
+
+
+def test_a_box_has_its_height_in_the_depth_pass_and_its_shadow_on_the_ground(tmp_path) -> None:
+    """The largest box of the layout, seen from 3 m: its top is nearer by its height (depth
+    pass), and the ground beside it is darker on the side away from the sun than towards it."""
+    from blender.scene import build_world
+
+    cfg = load_config(overrides={"world": {"sky_model": "uniform", "clutter_density_m2": 1.5}})
+    w = cfg.world
+    box = max((i for i in clutter_layout(w, cfg.board) if i.kind == "box"), key=lambda i: i.size_m)
+    scene = build_world(cfg)
+    rgb, depth = _render(scene, cfg, tmp_path, (box.x_m, box.y_m, 3.0), 4, (160, 90))
+    ground = 3.0 + w.ground_offset_m
+    assert depth[45, 80] == pytest.approx(ground - box.height_m, abs=0.01)
+    assert np.percentile(depth, 95) == pytest.approx(ground, abs=0.01)
+    # 160 px over the view's width at 3 m: px per metre; the shadow lies away from the sun
+    fx = 160 * cfg.camera.focal_length_mm / cfg.camera.sensor_width_mm
+    el, az = math.radians(w.sun_elevation_deg), math.radians(w.sun_azimuth_deg)
+    reach_m = box.size_m / 2 + 0.5 * box.height_m / math.tan(el)
+    # image x runs along +x_W, image y along -y_W (looking down with up = +y_W)
+    du, dv = math.cos(az) * reach_m * fx / ground, -math.sin(az) * reach_m * fx / ground
+    away = rgb[int(45 - dv), int(80 - du), 1]
+    towards = rgb[int(45 + dv), int(80 + du), 1]
+    assert away < 0.6 * towards, (away, towards)
+
+
+def test_grass_tufts_stand_around_the_print_and_not_on_it() -> None:
+    """The lawn's instances: as many as the density asks over the disc, none on the sheet."""
+    import bpy
+
+    from blender.ground import GRASS_NAME
+    from blender.scene import build_world
+
+    cfg = load_config(overrides={"world": {"ground_texture": "grass", "detail_radius_m": 2.0,
+                                           "grass_tufts_m2": 400.0}})  # fmt: skip
+    build_world(cfg)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    xy = np.array([tuple(i.matrix_world.translation[:2]) for i in depsgraph.object_instances
+                   if i.is_instance and i.parent and i.parent.name == GRASS_NAME])  # fmt: skip
+    hx, hy = sheet_half_sides_m(cfg.board)
+    area = math.pi * 2.0**2 - 4 * hx * hy
+    assert len(xy) == pytest.approx(400.0 * area, rel=0.1)
+    assert not np.any((np.abs(xy[:, 0]) < hx) & (np.abs(xy[:, 1]) < hy))
+    assert np.hypot(xy[:, 0], xy[:, 1]).max() < 2.0 + 0.5 * math.sqrt(2)  # the disc's cells
