@@ -65,8 +65,8 @@ GROUND_LOOKS: dict[str, GroundLook] = {
                           0.15, 45.0, 140.0, 0.18, 0.35),
     "concrete": GroundLook((0.25, 0.24, 0.22), (0.45, 0.44, 0.41), (0.18, 0.17, 0.16),
                            0.2, 30.0, 90.0, 0.10, 0.15, joints_m=1.5, joint_width_m=0.008),
-    # soil and thatch under the tufts of build_grass
-    "grass": GroundLook((0.04, 0.045, 0.018), (0.11, 0.13, 0.045), (0.16, 0.14, 0.07),
+    # green thatch and soil under the tufts of build_grass
+    "grass": GroundLook((0.035, 0.06, 0.015), (0.09, 0.15, 0.035), (0.15, 0.13, 0.06),
                         0.25, 25.0, 180.0, 0.25, 0.5),
     # grey-beige river gravel: stones of about 1.4 cm (the Voronoi cells below)
     "gravel": GroundLook((0.12, 0.115, 0.10), (0.46, 0.43, 0.38), (0.58, 0.55, 0.50),
@@ -225,14 +225,14 @@ def build_ground(world: WorldConfig, board: BoardConfig) -> bpy.types.Object:
 
 
 def _tuft_mesh(name: str, rng: np.random.Generator) -> bpy.types.Mesh:
-    """A tuft of 7-11 blades [m]: tapered strips of four segments, leaning out and curving."""
+    """A tuft of 12-19 blades [m]: tapered strips of four segments, leaning out and curving."""
     verts: list[tuple[float, float, float]] = []
     faces: list[tuple[int, ...]] = []
-    for _ in range(int(rng.integers(7, 12))):
+    for _ in range(int(rng.integers(12, 20))):
         a = rng.uniform(0.0, 2.0 * math.pi)
         out = np.array([math.cos(a), math.sin(a), 0.0])
         side = np.array([-math.sin(a), math.cos(a), 0.0])
-        base = out * rng.uniform(0.0, 0.012)
+        base = out * rng.uniform(0.0, 0.025)
         h, w, lean = rng.uniform(0.035, 0.09), rng.uniform(0.0025, 0.004), rng.uniform(0.2, 0.9)
         first = len(verts)
         for k in range(5):

@@ -162,7 +162,7 @@ world:
   clutter_seed: 0
   clutter_on_board: 0         # leaves and twigs on the printed squares (occluders on purpose)
   curb_distance_m: 2.2        # a kerb along x_W, 2.2 m off the board's centre (0: none)
-  grass_tufts_m2: 800.0       # on grass ground: tufts of 3-D blades a square metre
+  grass_tufts_m2: 300.0       # on grass ground: tufts of 12-19 3-D blades a square metre
   sun_elevation_deg: 55.0
   sun_azimuth_deg: 30.0
   sun_strength_W_m2: 3.0

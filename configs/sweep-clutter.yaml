@@ -2,10 +2,10 @@
 # the default clutter (0.8 objects a square metre off the print, a kerb, a worn asphalt with a
 # painted line), dense clutter, leaves and twigs on the printed squares (occluders), and each
 # of the five grounds with the default clutter, on the default hover at 3 m, `fast`, the
-# default camera and print. make sweep CONFIG=configs/sweep-clutter.yaml (≈ 15 min on 2 cores).
+# default camera and print. make sweep CONFIG=configs/sweep-clutter.yaml (≈ 20 min on 2 cores).
 sweep:
   trajectory: hover
-  duration_s: 3.0             # 31 frames at 10 Hz
+  duration_s: 2.0             # 21 frames at 10 Hz
   seeds: [0]
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
@@ -18,10 +18,8 @@ settings:
     set: {}
   - name: dense clutter (3 /m²)
     set: {world: {clutter_density_m2: 3.0}}
-  - name: 2 on the board
-    set: {world: {clutter_on_board: 2}}
-  - name: 6 on the board
-    set: {world: {clutter_on_board: 6}}
+  - name: 4 on the board
+    set: {world: {clutter_on_board: 4}}
   - name: concrete
     set: {world: {ground_texture: concrete}}
   - name: grass

@@ -34,7 +34,9 @@ pytestmark = [pytest.mark.bpy, pytest.mark.slow, pytest.mark.xdist_group("datase
 TINY = {
     "dataset": {"preset": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
                 "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 32},  # one server a worker
-    "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}}},
+    # a sparse lawn in a small disc: its 3-D tufts would cost more than these tiny frames
+    "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}},
+             "world": {"detail_radius_m": 4.0, "grass_tufts_m2": 100.0}},
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
              {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},
              {"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
