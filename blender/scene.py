@@ -303,8 +303,52 @@ def sun_direction_W(world: WorldConfig) -> tuple[float, float, float]:
     return (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
 
 
-def build_lights(world: WorldConfig) -> bpy.types.Object:
-    """Sun lamp (hard-ish shadows of angular diameter ``sun_angle_deg``) plus a physical sky."""
+#: an indoor LED panel's size [m] (a 1200 x 300 mm troffer)
+PANEL_SIZE_M = (1.2, 0.3)
+PANEL_NAME = "panel"
+
+
+def build_indoor_lights(world: WorldConfig) -> None:
+    """A hall's ceiling (``world.lighting: indoor``): a square grid of rectangular LED panels
+    ``indoor_ceiling_m`` up, every ``indoor_panel_spacing_m``, facing down, and the hall's
+    bounce light as a uniform grey background of ``indoor_ambient`` of their light.
+
+    The grid reaches ``detail_radius_m + 2 · indoor_ceiling_m`` out. An unbounded ceiling of
+    panels of power P every s metres lights the floor with E = P / s² (all of its flux lands on
+    it); a ceiling of half-width W seen from under its centre gives sin²(atan(W / h)) of that,
+    so each panel's power is ``indoor_irradiance_W_m2 · s² / sin²(atan(W / h))``: the floor
+    under the board gets ``indoor_irradiance_W_m2`` (tests/test_ground.py measures it).
+    """
+    s, h = world.indoor_panel_spacing_m, world.indoor_ceiling_m
+    n = int(math.ceil((world.detail_radius_m + 2.0 * h) / s))
+    reach = math.atan((n * s + s / 2.0) / h)
+    power = world.indoor_irradiance_W_m2 * s * s / math.sin(reach) ** 2
+    for i in range(-n, n + 1):
+        for j in range(-n, n + 1):
+            light = bpy.data.lights.new(f"{PANEL_NAME} {i} {j}", type="AREA")
+            light.shape, light.size, light.size_y = "RECTANGLE", *PANEL_SIZE_M
+            light.energy = power
+            obj = bpy.data.objects.new(light.name, light)
+            obj.location = (i * s, j * s, h)  # an area light shines along its local -z: down
+            bpy.context.scene.collection.objects.link(obj)
+    hall = bpy.data.worlds.new("hall")
+    tree = hall.node_tree
+    tree.nodes.clear()
+    out, bg = tree.nodes.new("ShaderNodeOutputWorld"), tree.nodes.new("ShaderNodeBackground")
+    radiance = world.indoor_ambient * world.indoor_irradiance_W_m2 / math.pi
+    bg.inputs["Color"].default_value = (radiance, radiance, radiance, 1.0)
+    bg.inputs["Strength"].default_value = 1.0
+    tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    hall.cycles.sampling_method = "NONE"
+    bpy.context.scene.world = hall
+
+
+def build_lights(world: WorldConfig) -> bpy.types.Object | None:
+    """Sun lamp (hard-ish shadows of angular diameter ``sun_angle_deg``) plus a physical sky;
+    indoors, :func:`build_indoor_lights` instead (no sun: None)."""
+    if world.lighting == "indoor":
+        build_indoor_lights(world)
+        return None
     light = bpy.data.lights.new(SUN_NAME, type="SUN")
     light.energy = world.sun_strength_W_m2
     light.angle = math.radians(world.sun_angle_deg)

@@ -163,6 +163,11 @@ world:
   clutter_on_board: 0         # leaves and twigs on the printed squares (occluders on purpose)
   curb_distance_m: 2.2        # a kerb along x_W, 2.2 m off the board's centre (0: none)
   grass_tufts_m2: 300.0       # on grass ground: tufts of 12-19 3-D blades a square metre
+  lighting: daylight          # or indoor: a hall lit by a ceiling of LED panels (no sun, no sky)
+  indoor_ceiling_m: 5.0
+  indoor_panel_spacing_m: 2.5
+  indoor_irradiance_W_m2: 0.03   # ~1,000 lux, a well-lit hall (the sun's 3 W/m²: ~100,000 lux)
+  indoor_ambient: 0.2         # the hall's walls and ceiling: a fifth of the panels' light again
   sun_elevation_deg: 55.0
   sun_azimuth_deg: 30.0
   sun_strength_W_m2: 3.0

@@ -38,5 +38,5 @@ tiles:
     set: {imaging: {color_filter: mono}}
   - name: "the ideal camera (configs/paper.yaml's look), 3 m"
     set: {imaging: {enabled: false}}
-  - name: "dim (1/16 light, ISO ≈ 2000), 3 m"
-    set: {imaging: {electrons_per_radiance_s: 3.0e+5}}
+  - name: "indoors: a hall's LED panels over a tiled floor (~1,000 lux)"
+    set: {world: {lighting: indoor, ground_texture: floor, clutter_density_m2: 0.1}}

@@ -53,6 +53,18 @@ CLUTTER_KINDS: dict[str, ClutterKind] = {
 }
 
 
+#: the kinds' weights on an indoor floor: boxes and cones, no stones, leaves or twigs
+FLOOR_WEIGHTS = {"stone": 0.0, "leaf": 0.0, "twig": 0.0, "box": 0.7, "cone": 0.3}
+
+
+def kind_weights(world: WorldConfig) -> dict[str, float]:
+    """Each kind's share of the draws: :data:`CLUTTER_KINDS`', or on the indoor floor
+    (``ground_texture: floor``) :data:`FLOOR_WEIGHTS`."""
+    if world.ground_texture == "floor":
+        return dict(FLOOR_WEIGHTS)
+    return {name: kind.weight for name, kind in CLUTTER_KINDS.items()}
+
+
 @dataclass(frozen=True)
 class ClutterItem:
     """One object: its kind, centre on the ground (x_W, y_W) [m], heading about z_W [rad],
@@ -110,8 +122,9 @@ def clutter_layout(world: WorldConfig, board: BoardConfig) -> list[ClutterItem]:
     """
     rng = np.random.default_rng(np.random.SeedSequence([world.clutter_seed, 0xC1A7]))
     radius = world.detail_radius_m
-    kinds = list(CLUTTER_KINDS)
-    weights = np.array([CLUTTER_KINDS[k].weight for k in kinds])
+    shares = kind_weights(world)
+    kinds = list(shares)
+    weights = np.array([shares[k] for k in kinds])
     count = int(rng.poisson(world.clutter_density_m2 * math.pi * radius**2))
     items: list[ClutterItem] = []
     for _ in range(count):

@@ -127,6 +127,13 @@ class Config:
                 f"least the sheet's half side plus the kerb's height ({half_y + CURB_SIZE_M[1]:g}"
                 " m): the kerb and its shadow stay off the print"
             )
+        if world.lighting == "indoor" and world.cloud_cover > 0.0:
+            raise ValueError("world.cloud_cover must be 0 under world.lighting: indoor")
+        if world.lighting == "indoor" and world.indoor_ceiling_m <= self.sim.altitude_m:
+            raise ValueError(
+                f"world.indoor_ceiling_m ({world.indoor_ceiling_m:g} m) must be above "
+                f"sim.altitude_m ({self.sim.altitude_m:g} m): the vehicle flies under it"
+            )
         if 0.0 < world.ground_marking_offset_m < half_y:
             raise ValueError(
                 f"world.ground_marking_offset_m ({world.ground_marking_offset_m:g} m) must be 0 "

@@ -401,6 +401,15 @@ class WorldConfig:
     # a concrete kerb (CURB_SIZE_M) along x_W, its near face at y_W = +distance [m] (0: none)
     curb_distance_m: float = field(metadata=NONNEG)
     grass_tufts_m2: float = field(metadata=NONNEG)  # tufts a square metre on grass ground
+    # daylight: the sun and sky below; indoor: a hall's ceiling of LED panels, no sun or sky
+    lighting: Literal["daylight", "indoor"]
+    indoor_ceiling_m: float = field(metadata=POS)  # the panels' height above the board
+    indoor_panel_spacing_m: float = field(metadata=POS)  # a square grid of 1.2 x 0.3 m panels
+    # the panels' irradiance on the floor under them [W/m²] (in the sun's units: 3 W/m² is a
+    # sunny day's ~100,000 lux, so 0.03 is a well-lit hall's ~1,000 lux)
+    indoor_irradiance_W_m2: float = field(metadata=POS)
+    # the walls' and ceiling's bounce light: a uniform radiance of this fraction of the panels'
+    indoor_ambient: float = field(metadata={"min": 0.0, "max": 1.0})
     sun_elevation_deg: float = field(metadata={"min": 0.0, "max": 90.0})
     sun_azimuth_deg: float
     sun_strength_W_m2: float = field(metadata=NONNEG)

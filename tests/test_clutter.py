@@ -68,6 +68,12 @@ def test_density_kinds_and_sizes_follow_the_table() -> None:
     assert r.max() <= cfg.world.detail_radius_m
 
 
+def test_an_indoor_floor_has_boxes_and_cones_only() -> None:
+    cfg = _world(ground_texture="floor", clutter_density_m2=0.5)
+    kinds = {i.kind for i in clutter_layout(cfg.world, cfg.board)}
+    assert kinds == {"box", "cone"}
+
+
 def test_none_without_density_and_occluders_on_the_squares_when_asked() -> None:
     cfg = _world(clutter_density_m2=0.0, clutter_on_board=4)
     items = clutter_layout(cfg.world, cfg.board)
@@ -93,6 +99,8 @@ def test_nothing_lies_on_or_behind_the_kerb() -> None:
         ({"ground_marking_offset_m": 0.3}, "world.ground_marking_offset_m"),
         ({"clutter_on_board": 51}, "clutter_on_board"),
         ({"ground_texture": "sand"}, "ground_texture"),
+        ({"lighting": "indoor", "cloud_cover": 0.3}, "cloud_cover"),
+        ({"lighting": "indoor", "indoor_ceiling_m": 2.5}, "indoor_ceiling_m"),
     ],
 )
 def test_a_kerb_or_line_on_the_print_is_a_config_error(keys, words) -> None:

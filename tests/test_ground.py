@@ -48,20 +48,30 @@ def _render(scene, cfg, tmp_path, eye, samples: int = 8, size=(96, 54)):
     return read_combined_pass(path), read_depth_pass(path)
 
 
-@pytest.mark.parametrize("ground", ["asphalt", "concrete", "grass", "gravel", "floor"])
-def test_each_ground_reflects_the_ideal_renderers_albedo(ground, tmp_path) -> None:
+@pytest.mark.parametrize(
+    "ground, lighting",
+    [("asphalt", "daylight"), ("concrete", "daylight"), ("grass", "daylight"),
+     ("gravel", "daylight"), ("floor", "daylight"), ("floor", "indoor")],
+)  # fmt: skip
+def test_each_ground_reflects_the_ideal_renderers_albedo(ground, lighting, tmp_path) -> None:
     """A view of each surface away from the board: its mean reflectance (radiance over the
     irradiance's E/π) is the one the ideal renderer draws it with, within 25 % (the tufts'
-    and stones' self-shadowing included), and it has texture."""
+    and stones' self-shadowing included), and it has texture. Indoors, E is the panels'
+    ``indoor_irradiance_W_m2`` and their bounce: the panels' power is what it should be."""
     from blender.scene import SKY_RADIANCE_KEY, build_world
-    from pipeline.vision.ideal import GROUND_MEAN_ALBEDO
+    from pipeline.vision.ideal import GROUND_MEAN_ALBEDO, scene_radiance
 
-    cfg = load_config(overrides={"world": {**BARE, "ground_texture": ground}})
+    over = {**BARE, "ground_texture": ground, "lighting": lighting}
+    cfg = load_config(overrides={"world": over})
     scene = build_world(cfg)
-    rgb, _ = _render(scene, cfg, tmp_path, (5.0, -4.0, 8.0))  # 6.4 x 3.6 m
     w = cfg.world
-    sky = np.array(scene.world[SKY_RADIANCE_KEY])
-    E = w.sun_strength_W_m2 * math.sin(math.radians(w.sun_elevation_deg)) + math.pi * sky
+    if lighting == "indoor":  # under the ceiling: 2.4 x 1.35 m between two rows of panels
+        rgb, _ = _render(scene, cfg, tmp_path, (3.75, -3.75, 3.0))
+        E = scene_radiance(cfg.board, w)[2] / GROUND_MEAN_ALBEDO[ground] * math.pi
+    else:
+        rgb, _ = _render(scene, cfg, tmp_path, (5.0, -4.0, 8.0))  # 6.4 x 3.6 m
+        sky = np.array(scene.world[SKY_RADIANCE_KEY])
+        E = w.sun_strength_W_m2 * math.sin(math.radians(w.sun_elevation_deg)) + math.pi * sky
     albedo = rgb.reshape(-1, 3).mean(axis=0) / (E / math.pi)
     assert albedo.mean() == pytest.approx(GROUND_MEAN_ALBEDO[ground], rel=0.25), albedo
     assert rgb[..., 1].std() > 0.05 * rgb[..., 1].mean()  # not a flat colour

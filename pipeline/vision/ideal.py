@@ -60,11 +60,15 @@ def filter_weights(kind: str, width_px: float, x: FloatArray) -> FloatArray:
 
 
 def scene_radiance(board: BoardConfig, world: WorldConfig) -> tuple[float, float, float]:
-    """Lambertian radiance of (black square, the print's white, ground) under the sun and sky."""
+    """Lambertian radiance of (black square, the print's white, ground) under the sun and sky
+    (or the indoor panels and their bounce)."""
     if world.ground_texture not in GROUND_MEAN_ALBEDO:
         raise ConfigError(f"ideal renderer: no albedo for ground {world.ground_texture!r}")
-    E = world.sun_strength_W_m2 * np.sin(np.deg2rad(world.sun_elevation_deg))
-    E += np.pi * world.sky_strength
+    if world.lighting == "indoor":  # the panels, and their bounce as a uniform radiance
+        E = world.indoor_irradiance_W_m2 * (1.0 + world.indoor_ambient)
+    else:
+        E = world.sun_strength_W_m2 * np.sin(np.deg2rad(world.sun_elevation_deg))
+        E += np.pi * world.sky_strength
     to_L = E / np.pi
     return (board.black_albedo * to_L, board.white_albedo * to_L,
             GROUND_MEAN_ALBEDO[world.ground_texture] * to_L)  # fmt: skip
