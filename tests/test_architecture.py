@@ -34,8 +34,13 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
     (
         "maths",
         1,
-        ("pipeline.geometry", "pipeline.camera", "pipeline.clutter", "pipeline.metrics",
-         "pipeline.timestamps"),
+        (
+            "pipeline.geometry",
+            "pipeline.camera",
+            "pipeline.clutter",
+            "pipeline.metrics",
+            "pipeline.timestamps",
+        ),
     ),  # fmt: skip
     (
         "simulation",
