@@ -389,11 +389,17 @@ def _twig_mesh(name: str) -> bpy.types.Mesh:
     return _to_mesh(bm, name)
 
 
+def _add_block(bm: bmesh.types.BMesh, size: tuple[float, float, float], bottom_z: float) -> None:
+    """A box of ``size`` (x, y, z) centred on the z axis, its bottom at ``bottom_z``."""
+    verts = bmesh.ops.create_cube(bm, size=1.0)["verts"]
+    bmesh.ops.scale(bm, vec=Vector(size), verts=verts)
+    bmesh.ops.translate(bm, vec=Vector((0.0, 0.0, bottom_z + size[2] / 2.0)), verts=verts)
+
+
 def _box_mesh(name: str) -> bpy.types.Mesh:
+    """A cardboard box of unit length, bevelled."""
     bm = bmesh.new()
-    bmesh.ops.create_cube(bm, size=1.0)
-    bmesh.ops.scale(bm, vec=Vector((1.0, 0.72, 0.7)), verts=bm.verts)
-    bmesh.ops.translate(bm, vec=Vector((0.0, 0.0, 0.35)), verts=bm.verts)
+    _add_block(bm, (1.0, 0.72, 0.7), 0.0)
     bmesh.ops.bevel(bm, geom=list(bm.edges), offset=0.012, segments=2, affect="EDGES")
     return _to_mesh(bm, name)
 
@@ -401,9 +407,7 @@ def _box_mesh(name: str) -> bpy.types.Mesh:
 def _cone_mesh(name: str) -> bpy.types.Mesh:
     """A traffic cone of unit height: a square rubber base and a tapered body."""
     bm = bmesh.new()
-    bmesh.ops.create_cube(bm, size=1.0)
-    bmesh.ops.scale(bm, vec=Vector((0.62, 0.62, 0.035)), verts=bm.verts)
-    bmesh.ops.translate(bm, vec=Vector((0.0, 0.0, 0.0175)), verts=bm.verts)
+    _add_block(bm, (0.62, 0.62, 0.035), 0.0)
     body = bmesh.ops.create_cone(bm, cap_ends=True, segments=32, radius1=0.2, radius2=0.035,
                                  depth=0.965)["verts"]  # fmt: skip
     bmesh.ops.translate(bm, vec=Vector((0.0, 0.0, 0.035 + 0.965 / 2)), verts=body)
@@ -507,9 +511,8 @@ def _kerb(world: WorldConfig, coll: bpy.types.Collection) -> bpy.types.Object:
     width, height = CURB_SIZE_M
     length = 2.0 * world.detail_radius_m
     bm = bmesh.new()
-    bmesh.ops.create_cube(bm, size=1.0)
     depth = height + 0.02  # its foot 2 cm into the ground
-    bmesh.ops.scale(bm, vec=Vector((length, width, depth)), verts=bm.verts)
+    _add_block(bm, (length, width, depth), -depth / 2.0)  # centred on its object's origin
     top = [
         e
         for e in bm.edges

@@ -106,6 +106,8 @@ imaging:                      # the image sensor on the linear render (pipeline/
                               # the default world's white print fills 85 % of the well in 2.5 ms
                               # at ISO 100 (the sunny-16 rule at f/8): its 2 ms frames at ISO ≈ 130
   unblurred_exposure_s: 0.002 # the exposure time of a preset that renders no blur (shutter_s 0)
+  exposure_time: preset       # the preset's shutter_s; auto: the camera chooses it for the light
+  max_exposure_s: 0.02        # (auto) at most 1/50 s, then it raises the gain (indoors: at 20 ms)
   color_filter: rggb          # a Bayer colour camera (the IMX264 is made in both); mono or rgb
   demosaic: edge_aware        # OpenCV's edge-aware Bayer interpolation; or bilinear
   white_balance: white_patch  # the brightest pixels (the print) made neutral; or none

@@ -296,6 +296,11 @@ class ImagingConfig:
     max_iso: float = field(metadata=POS)  # auto: the highest gain it may use
     # the exposure time of a frame rendered without motion blur (the preset's shutter_s 0) [s]
     unblurred_exposure_s: float = field(metadata=POS)
+    # preset: the render preset's shutter_s (shutter priority); auto: the time that brings the
+    # print's white, metered from the world's light, to target_fraction at the base gain, up to
+    # max_exposure_s (then the gain: a camera's program exposure); the blur is rendered with it
+    exposure_time: Literal["preset", "auto"]
+    max_exposure_s: float = field(metadata=POS)
     # rgb: three values a pixel (an idealised sensor); rggb: a Bayer colour filter array
     # (R at row 0, column 0), demosaiced; mono: no filter (all the light, one value a pixel)
     color_filter: Literal["rgb", "rggb", "mono"]

@@ -21,7 +21,9 @@ and takes the gain that brings it to ``target_fraction`` of full scale, between 
 and ``max_iso``, at the exposure time given (the preset's shutter: shutter priority, so the
 rendered blur is the exposure's own); at less light the same brightness is made of fewer
 electrons and the shot noise grows as √g; a scene too bright for the base gain clips.
-``manual`` keeps ``iso``. ``fixed`` is the idealised camera of the earlier model: the radiance
+``manual`` keeps ``iso``. The exposure time (``exposure_time``) is the preset's, or ``auto``:
+:func:`auto_exposure_time_s`, chosen before the frame is rendered so that its blur is the time's
+own. ``fixed`` is the idealised camera of the earlier model: the radiance
 ``reference_radiance`` reaches ``target_fraction`` whatever the exposure time.
 
 The colour filter (``color_filter``): ``rgb`` gives each pixel three values (an idealised
@@ -163,6 +165,19 @@ def _metered(cfg: ImagingConfig, signal: FloatArray) -> float:
         r, g, b = s[0::2, 0::2], 0.5 * (s[0::2, 1::2] + s[1::2, 0::2]), s[1::2, 1::2]
         luma = LUMA[0] * r + LUMA[1] * g + LUMA[2] * b
     return float(np.percentile(luma, cfg.auto_percentile))
+
+
+def auto_exposure_time_s(cfg: ImagingConfig, metered_radiance: float) -> float:
+    """The exposure time [s] a camera's program exposure chooses (``exposure_time: auto``).
+
+    The time that brings ``metered_radiance`` (the print's white, from the world's light: what
+    the ``auto_percentile`` meters) to ``target_fraction`` of the full well at the base gain,
+    ``t = f W / (η L)``, at most ``max_exposure_s`` (beyond it the auto gain makes up the rest).
+    """
+    if not metered_radiance > 0.0:
+        return cfg.max_exposure_s
+    t = cfg.target_fraction * cfg.full_well_e / (cfg.electrons_per_radiance_s * metered_radiance)
+    return float(min(t, cfg.max_exposure_s))
 
 
 def exposure(cfg: ImagingConfig, signal: FloatArray, exposure_s: float) -> Exposure:

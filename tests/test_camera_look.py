@@ -205,3 +205,37 @@ def test_white_balance_of_a_noisy_frame_has_no_cast(cfg, K):
     out, e = develop(im, scene, np.random.default_rng(0), exposure_s=0.002, K=K)
     mean = to_linear(out[60:120, 100:220]).reshape(-1, 3).mean(axis=0)
     assert e.iso(im) > 1500 and np.ptp(mean) / mean.mean() < 0.02, mean
+
+
+def test_auto_exposure_time_follows_the_light_and_the_blur_is_rendered_with_it(tmp_path):
+    """``exposure_time: auto``: the time that fills the well to the target with the print's
+    white at the base gain (inverse to the light), at most ``max_exposure_s`` indoors; the
+    render plan blurs each frame over that time and records it (develop's photon count)."""
+    from pipeline.files.renderplan import plan_render, write_pose_run
+    from pipeline.imaging import auto_exposure_time_s
+    from pipeline.vision.ideal import scene_radiance
+
+    def auto(**world):
+        c = load_config(overrides={"imaging": {"exposure_time": "auto"}, "world": world})
+        return c, auto_exposure_time_s(c.imaging, scene_radiance(c.board, c.world)[1])
+
+    day, t_day = auto()
+    i = day.imaging
+    white = scene_radiance(day.board, day.world)[1]
+    assert t_day == pytest.approx(i.target_fraction * i.full_well_e
+                                  / (i.electrons_per_radiance_s * white))  # fmt: skip
+    assert 1e-3 < t_day < 5e-3  # a sunny day's few milliseconds
+    low, t_low = auto(sun_elevation_deg=20.0)
+    ratio = white / scene_radiance(low.board, low.world)[1]
+    assert t_low == pytest.approx(t_day * ratio) and t_low > 2 * t_day
+    hall, t_hall = auto(lighting="indoor")
+    assert t_hall == hall.imaging.max_exposure_s  # the light wants 10 x more: the gain adds it
+
+    poses = np.array([[0.0, 0.0, 3.0]] * 3), np.array([[1.0, 0.0, 0.0, 0.0]] * 3)
+    write_pose_run(tmp_path / "hall", hall, *poses, cycles_seed=1)
+    plan = plan_render(tmp_path / "hall", "fast", threads=1)
+    assert plan.preset.shutter_s == t_hall and plan.record["preset"]["shutter_s"] == t_hall
+    taus = [tau for tau, _ in plan.frames[0].exposure_keys]
+    assert max(taus) - min(taus) == pytest.approx(t_hall + hall.camera.readout_ms * 1e-3)
+    write_pose_run(tmp_path / "preset", load_config(), *poses, cycles_seed=1)
+    assert plan_render(tmp_path / "preset", "fast", threads=1).preset.shutter_s == 0.002

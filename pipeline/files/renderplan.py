@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,8 @@ from pipeline.files import rundir
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.files.world import SCRIPT_KEY, world_mismatch
 from pipeline.geometry import FloatArray, interpolate_pose, quat_to_rotmat, transform
+from pipeline.imaging import auto_exposure_time_s
+from pipeline.vision.ideal import scene_radiance
 
 RENDER_LOG_HEADER = (
     "#timestamp [ns]", "render_time [s]", "samples []", "cycles_seed []", "threads []", "rss [MiB]",
@@ -230,6 +232,9 @@ def plan_render(
         raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
     name = cfg.render.preset if preset_name is None else preset_name
     preset = cfg.preset(name)
+    if cfg.imaging.enabled and cfg.imaging.exposure_time == "auto":  # the camera's own time
+        white = scene_radiance(cfg.board, cfg.world)[1]
+        preset = replace(preset, shutter_s=auto_exposure_time_s(cfg.imaging, white))
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)  # aspect: Config.validate
 
     gt = rundir.read_groundtruth(paths)
