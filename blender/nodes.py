@@ -109,6 +109,15 @@ class Shader:
         m.inputs["From Min"].default_value, m.inputs["From Max"].default_value = low, high
         return m.outputs["Result"]
 
+    def map_range(self, value: Socket, lo: float, hi: float, to_lo: float, to_hi: float) -> Socket:
+        """``value`` mapped linearly from [lo, hi] to [to_lo, to_hi], clamped."""
+        m = self.nodes.new("ShaderNodeMapRange")
+        m.interpolation_type, m.clamp = "LINEAR", True
+        self._set(m.inputs["Value"], value)
+        for name, v in (("From Min", lo), ("From Max", hi), ("To Min", to_lo), ("To Max", to_hi)):
+            m.inputs[name].default_value = v
+        return m.outputs["Result"]
+
     def ramp(self, value: Socket, stops: list[tuple[float, RGB]],
              interpolation: str = "LINEAR") -> Socket:  # fmt: skip
         """A colour ramp through ``stops`` (position, colour)."""

@@ -29,7 +29,7 @@ import numpy as np
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.ground import build_ground
-from blender.nodes import bsdf_material, rgba_input, rgba_output
+from blender.nodes import Shader, Socket, bsdf_material, rgba_input, rgba_output
 from pipeline.camera import board_surface_z_m, cloud_mask, sheet_half_extent_m, sheet_texture
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
@@ -72,12 +72,36 @@ def read_build_record(scene: bpy.types.Scene) -> dict[str, Any]:
 # Materials
 
 
-def print_material(name: str, albedo: float, board: BoardConfig) -> bpy.types.Material:
+#: the RMS of the fibre texture's two noises summed (Blender's Perlin fBm of these settings,
+#: measured on renders: tests/test_print_shape.py), so that fibre_pct is the albedo's RMS
+FIBRE_NOISE_RMS = 0.15
+
+
+def _fibred(s: Shader, board: BoardConfig, colour: Socket) -> Socket:
+    """``colour`` times the paper's fibre texture: ``1 + fibre_pct/100 · (n - 1) / RMS`` of the
+    sum ``n`` of two noises on the sheet (fibres and flocs of 1-3 mm, cloudiness of 2-3 cm)."""
+    if board.fibre_pct <= 0.0:
+        return colour
+    uv = s.coords("Object")
+    n = s.math("ADD", s.noise(uv, 300.0, 3.0, 0.55), s.noise(uv, 40.0, 2.0, 0.5))
+    k = board.fibre_pct / 100.0 / FIBRE_NOISE_RMS
+    factor = s.math("ADD", s.math("MULTIPLY", s.math("SUBTRACT", n, 1.0), k), 1.0)
+    return s.mix(colour, factor, 1.0, "MULTIPLY")  # the factor as a grey
+
+
+def print_material(
+    name: str, albedo: float, board: BoardConfig, *, toner: bool = False
+) -> bpy.types.Material:
     """The matte print of linear albedo ``albedo`` (a rough specular layer of
-    ``board.specular_level``)."""
-    mat, bsdf = bsdf_material(name, board.roughness)
+    ``board.specular_level``; ``toner``: the black squares' sheen, ``toner_specular_level`` at
+    ``toner_roughness``) with the paper's fibre texture (:func:`_fibred`)."""
+    mat, bsdf = bsdf_material(name, board.toner_roughness if toner else board.roughness)
+    level = board.toner_specular_level if toner else board.specular_level
+    bsdf.inputs["Specular IOR Level"].default_value = level
     bsdf.inputs["Base Color"].default_value = (albedo, albedo, albedo, 1.0)
-    bsdf.inputs["Specular IOR Level"].default_value = board.specular_level
+    colour = _fibred(Shader(mat), board, (albedo, albedo, albedo))
+    if not isinstance(colour, tuple):
+        mat.node_tree.links.new(colour, bsdf.inputs["Base Color"])
     return mat
 
 
@@ -134,7 +158,15 @@ def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.type
     node.extension = "EXTEND"
     node.interpolation = "Linear"  # the render preset sets it (blender.render.apply_preset)
     links.new(mapping.outputs["Vector"], node.inputs["Vector"])
-    links.new(node.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    bsdf, s = nodes["Principled BSDF"], Shader(mat)
+    links.new(_fibred(s, board, node.outputs["Color"]), bsdf.inputs["Base Color"])
+    # the toner's sheen where the print is black, the paper's where it is white
+    ink = s.separate(node.outputs["Color"])[0]
+    lo, hi = board.black_albedo, board.white_albedo
+    links.new(s.map_range(ink, lo, hi, board.toner_specular_level, board.specular_level),
+              bsdf.inputs["Specular IOR Level"])  # fmt: skip
+    links.new(s.map_range(ink, lo, hi, board.toner_roughness, board.roughness),
+              bsdf.inputs["Roughness"])  # fmt: skip
     return mat
 
 
@@ -206,7 +238,9 @@ def _refined(edges: list[float]) -> tuple[list[float], list[int]]:
 def _board_materials(mesh: bpy.types.Mesh, board: BoardConfig, texels_per_square: int) -> None:
     for name, albedo in (("print_white", board.white_albedo), ("print_black", board.black_albedo)):
         mat = bpy.data.materials.get(name)  # one material for every drawing of the board
-        mesh.materials.append(mat if mat is not None else print_material(name, albedo, board))
+        if mat is None:
+            mat = print_material(name, albedo, board, toner=name == "print_black")
+        mesh.materials.append(mat)
     if texels_per_square > 0:
         mesh.materials.append(sheet_image_material(board, texels_per_square))
 

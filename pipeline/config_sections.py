@@ -355,6 +355,12 @@ class BoardConfig:
     specular_level: float = field(metadata={"min": 0.0, "max": 1.0})
     black_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
     white_albedo: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the toner's sheen on the black squares (laser toner is glossier than the paper): its
+    # "Specular IOR Level" and roughness
+    toner_specular_level: float = field(metadata={"min": 0.0, "max": 1.0})
+    toner_roughness: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the paper's fibres and flocs: its albedo varies by about this RMS [%] over millimetres
+    fibre_pct: float = field(metadata={"min": 0.0, "max": 20.0})
     # the sheet's shape (pipeline.camera.board_surface_z_m): its short edges rise by curl_m (a
     # roll's memory, along x), its long edges by sag_m (cupped across, along y), plus seeded
     # bumps of up to waviness_m at waviness_wavelength_m; all 0: a perfect plane

@@ -86,3 +86,37 @@ def board_truth_px(cfg: Config, K: FloatArray, T_W_C: FloatArray) -> FloatArray:
     from pipeline.camera import project
 
     return project(K, T_W_C, board_corners_true_W(cfg.board))  # on the print's true surface
+
+
+def render_down(scene, cfg: Config, tmp_path: Path, eye, samples: int = 8, size=(96, 54)):
+    """Linear RGB (H, W, 3) and depth [m] of a view straight down from ``eye`` (x, y, z) [m]
+    of an opened world ``scene`` (bpy in this process), the `test` preset at ``samples`` and
+    ``size`` (width, height) [px]."""
+    import dataclasses
+
+    import bpy
+
+    from blender.render import (
+        apply_camera,
+        apply_preset,
+        blender_camera_pose,
+        read_combined_pass,
+        read_depth_pass,
+    )
+    from blender.scene import CAMERA_NAME
+
+    preset = dataclasses.replace(cfg.render.presets["test"], width_px=size[0], height_px=size[1],
+                                 samples=samples, depth=True)  # fmt: skip
+    apply_preset(scene, preset, threads=2, fps=100.0)
+    cam = scene.objects[CAMERA_NAME]
+    apply_camera(cam, cfg.camera)
+    from pipeline.vision.synthetic import look_at_T_W_C
+
+    T_W_C = look_at_T_W_C(list(eye), [eye[0], eye[1], 0.0], 0.0)
+    cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
+    s = scene.render.image_settings
+    s.media_type, s.file_format, s.color_depth = "MULTI_LAYER_IMAGE", "OPEN_EXR_MULTILAYER", "32"
+    bpy.ops.render.render(write_still=False)
+    path = tmp_path / "view.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    return read_combined_pass(path), read_depth_pass(path)

@@ -4,7 +4,6 @@ around the print and not on it."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -12,40 +11,12 @@ import pytest
 
 from pipeline.clutter import clutter_layout, sheet_half_sides_m
 from pipeline.config import load_config
-from pipeline.vision.synthetic import look_at_T_W_C
+from tests.renderutil import render_down
 
 pytestmark = pytest.mark.bpy
 
 #: a world with nothing but the ground (its wear and line kept) under a uniform sky
 BARE = {"sky_model": "uniform", "clutter_density_m2": 0.0, "curb_distance_m": 0.0}
-
-
-def _render(scene, cfg, tmp_path, eye, samples: int = 8, size=(96, 54)):
-    """Linear RGB (H, W, 3) and depth [m] of a view straight down from ``eye`` (x, y, z) [m]."""
-    import bpy
-
-    from blender.render import (
-        apply_camera,
-        apply_preset,
-        blender_camera_pose,
-        read_combined_pass,
-        read_depth_pass,
-    )
-    from blender.scene import CAMERA_NAME
-
-    preset = dataclasses.replace(cfg.render.presets["test"], width_px=size[0], height_px=size[1],
-                                 samples=samples, depth=True)  # fmt: skip
-    apply_preset(scene, preset, threads=2, fps=100.0)
-    cam = scene.objects[CAMERA_NAME]
-    apply_camera(cam, cfg.camera)
-    T_W_C = look_at_T_W_C(list(eye), [eye[0], eye[1], 0.0], 0.0)
-    cam.location, cam.rotation_quaternion = blender_camera_pose(T_W_C)
-    s = scene.render.image_settings
-    s.media_type, s.file_format, s.color_depth = "MULTI_LAYER_IMAGE", "OPEN_EXR_MULTILAYER", "32"
-    bpy.ops.render.render(write_still=False)
-    path = tmp_path / "view.exr"
-    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
-    return read_combined_pass(path), read_depth_pass(path)
 
 
 @pytest.mark.parametrize(
@@ -66,10 +37,10 @@ def test_each_ground_reflects_the_ideal_renderers_albedo(ground, lighting, tmp_p
     scene = build_world(cfg)
     w = cfg.world
     if lighting == "indoor":  # under the ceiling: 2.4 x 1.35 m between two rows of panels
-        rgb, _ = _render(scene, cfg, tmp_path, (3.75, -3.75, 3.0))
+        rgb, _ = render_down(scene, cfg, tmp_path, (3.75, -3.75, 3.0))
         E = scene_radiance(cfg.board, w)[2] / GROUND_MEAN_ALBEDO[ground] * math.pi
     else:
-        rgb, _ = _render(scene, cfg, tmp_path, (5.0, -4.0, 8.0))  # 6.4 x 3.6 m
+        rgb, _ = render_down(scene, cfg, tmp_path, (5.0, -4.0, 8.0))  # 6.4 x 3.6 m
         sky = np.array(scene.world[SKY_RADIANCE_KEY])
         E = w.sun_strength_W_m2 * math.sin(math.radians(w.sun_elevation_deg)) + math.pi * sky
     albedo = rgb.reshape(-1, 3).mean(axis=0) / (E / math.pi)
@@ -86,7 +57,7 @@ def test_a_box_has_its_height_in_the_depth_pass_and_its_shadow_on_the_ground(tmp
     w = cfg.world
     box = max((i for i in clutter_layout(w, cfg.board) if i.kind == "box"), key=lambda i: i.size_m)
     scene = build_world(cfg)
-    rgb, depth = _render(scene, cfg, tmp_path, (box.x_m, box.y_m, 3.0), 4, (160, 90))
+    rgb, depth = render_down(scene, cfg, tmp_path, (box.x_m, box.y_m, 3.0), 4, (160, 90))
     ground = 3.0 + w.ground_offset_m
     assert depth[45, 80] == pytest.approx(ground - box.height_m, abs=0.01)
     assert np.percentile(depth, 95) == pytest.approx(ground, abs=0.01)

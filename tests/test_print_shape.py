@@ -68,3 +68,26 @@ def test_a_curled_print_is_rendered_where_its_true_corners_project(tmp_path):
         gap = np.linalg.norm(found[:, None] - uv[None], axis=2).min(axis=1)
         rms[name] = float(np.sqrt(np.mean(gap**2)))
     assert rms["true"] < 0.12 and rms["plane"] > 2.5 * rms["true"], rms
+
+
+@pytest.mark.bpy
+def test_the_papers_fibres_vary_its_white_by_fibre_pct(tmp_path):
+    """A close view (10 cm up: 0.4 mm a pixel) inside a white square of a flat print: with the
+    fibres its relative variance exceeds the fibre-free render's (same seed, the sampling's
+    noise) by fibre_pct² (within 35 % in RMS)."""
+    from blender.scene import build_world
+    from tests.renderutil import render_down
+
+    def white_rms(fibre_pct: float) -> float:
+        cfg = load_config(overrides={
+            "board": {"curl_m": 0.0, "sag_m": 0.0, "waviness_m": 0.0, "fibre_pct": fibre_pct},
+            "world": {"sky_model": "uniform"}})  # fmt: skip
+        scene = build_world(cfg)
+        scene.cycles.seed = 3
+        # square (1, 0) from the -x, -y corner is white: centred at (-0.25, -0.25)
+        rgb, _ = render_down(scene, cfg, tmp_path, (-0.25, -0.25, 0.1), 16, (192, 108))
+        g = rgb[..., 1]
+        return float(np.var(g) / np.mean(g) ** 2)
+
+    plain, fibred = white_rms(0.0), white_rms(1.5)
+    assert np.sqrt(max(fibred - plain, 0.0)) == pytest.approx(0.015, rel=0.35), (plain, fibred)
