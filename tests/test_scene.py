@@ -80,12 +80,15 @@ def test_board_colours_form_the_chessboard(world) -> None:
         black_m2 += poly.area * black
     n_black = board.squares_x * board.squares_y // 2
     assert black_m2 == pytest.approx(n_black * board.square_m**2, rel=1e-4)  # facets, curled
-    for name, albedo in (("print_black", board.black_albedo), ("print_white", board.white_albedo)):
+    for name, albedo, roughness, specular in (
+        ("print_black", board.black_albedo, board.toner_roughness, board.toner_specular_level),
+        ("print_white", board.white_albedo, board.roughness, board.specular_level),
+    ):  # the toner's sheen on the black, the paper's on the white
         bsdf = world.objects[BOARD_NAME].data.materials[name].node_tree.nodes["Principled BSDF"]
         assert tuple(bsdf.inputs["Base Color"].default_value)[:3] == pytest.approx((albedo,) * 3)
-        assert bsdf.inputs["Roughness"].default_value == pytest.approx(board.roughness)
-        specular = bsdf.inputs["Specular IOR Level"].default_value
-        assert specular == pytest.approx(board.specular_level)
+        assert bsdf.inputs["Roughness"].default_value == pytest.approx(roughness)
+        assert bsdf.inputs["Specular IOR Level"].default_value == pytest.approx(specular)
+        assert bsdf.inputs["Base Color"].is_linked  # through the paper's fibres
 
 
 def test_ground_lights_and_no_external_assets(world) -> None:
