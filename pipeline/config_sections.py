@@ -592,6 +592,10 @@ class VisionConfig:
     pnp_method: Literal["ippe", "iterative", "sqpnp"]
     reproj_max_px: float = field(metadata=POS)  # reject a pose above this RMS [px]
     ambiguity_ratio: float = field(metadata={"min": 1.0})  # planar twins this close: use prior
+    # PnP drops the corners whose residual exceeds max(outlier_min_px, outlier_ratio x the
+    # median) and solves again (pipeline.vision.pnp.outliers): a leaf over a corner
+    outlier_min_px: float = field(metadata=POS)
+    outlier_ratio: float = field(metadata={"min": 1.0})
     latency_ms: float = field(metadata=NONNEG)  # exposure → pose at the estimator [ms]
     calibration: CalibrationConfig
     subpix_blur_px: float = field(default=1.5, metadata={"min": 0.0, "max": 5.0})  # refiner σ

@@ -121,3 +121,26 @@ def test_unknown_method_rejected(setup: tuple) -> None:
     K, corners_W, T_BC = setup
     with pytest.raises(ValueError, match="unknown PnP method"):
         solve_board_pose(np.zeros((len(corners_W), 2)), corners_W, K, T_BC, method="epnp")
+
+
+def test_corners_off_the_board_are_dropped_and_the_pose_solved_from_the_rest(setup) -> None:
+    """Four corners moved 6 px (a leaf over them) on 0.1 px noise: without the outlier rule
+    the pose is centimetres off; with it those four are dropped, the pose is what the clean
+    corners give, and a clean frame keeps every corner (20 poses)."""
+    K, corners_W, T_BC = setup
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        T_W_B = _body_pose(rng)
+        uv = project(K, T_W_B @ T_BC, corners_W) + rng.normal(0.0, 0.1, (len(corners_W), 2))
+        clean = solve_board_pose(uv, corners_W, K, T_BC, outlier_min_px=0.5)
+        assert clean.inliers is not None and clean.inliers.all()
+        hit = rng.choice(len(corners_W), 4, replace=False)
+        bad = uv.copy()
+        bad[hit] += 6.0 * np.array([np.cos(a := rng.uniform(0, 2 * np.pi)), np.sin(a)])
+        naive = solve_board_pose(bad, corners_W, K, T_BC)
+        robust = solve_board_pose(bad, corners_W, K, T_BC, outlier_min_px=0.5)
+        assert robust.inliers is not None and set(np.flatnonzero(~robust.inliers)) == set(hit)
+        err = np.linalg.norm(robust.p_WB - T_W_B[:3, 3])
+        assert err < 2.0 * np.linalg.norm(clean.p_WB - T_W_B[:3, 3]) + 1e-3
+        assert np.linalg.norm(naive.p_WB - T_W_B[:3, 3]) > 3.0 * err
+        assert robust.reproj_rms_px < 0.2 < naive.reproj_rms_px

@@ -186,10 +186,11 @@ def detect_run(
             pose = solve_board_pose(
                 det.corners_px, corners_W, K, T_BC, dist=dist, method=vision.pnp_method,
                 prior_T_W_C=None if prior is None else prior.T_W_C,
-                ambiguity_ratio=vision.ambiguity_ratio,
+                ambiguity_ratio=vision.ambiguity_ratio, outlier_min_px=vision.outlier_min_px,
+                outlier_ratio=vision.outlier_ratio,
             )  # fmt: skip
             pnp_ms = (time.perf_counter() - t0) * 1e3
-            n = len(det.corners_px)
+            n = len(det.corners_px) if pose.inliers is None else int(pose.inliers.sum())
             if not pose.reproj_rms_px <= vision.reproj_max_px:
                 rows.append(
                     PoseRow(t, False, "reproj", det.detect_ms, pnp_ms, n, pose.reproj_rms_px)

@@ -42,6 +42,8 @@ METHODS = {
 }
 
 _R_Z_PI = np.diag([-1.0, -1.0, 1.0])  # rotation by π about z_W
+#: passes of the outlier rule (each drops what the last fit shows, then solves again)
+OUTLIER_PASSES = 3
 
 
 @dataclass(frozen=True)
@@ -50,8 +52,9 @@ class BoardPose:
 
     T_W_C: FloatArray  # (4, 4) camera → world
     T_W_B: FloatArray  # (4, 4) body → world
-    reproj_rms_px: float  # RMS over the corners of the reprojection distance [px]
+    reproj_rms_px: float  # RMS over the corners used of the reprojection distance [px]
     method: str
+    inliers: FloatArray | None = None  # (N,) bool: the corners the pose was solved from
 
     @property
     def p_WB(self) -> FloatArray:
@@ -72,9 +75,25 @@ def reprojection_rms(
     T_C_W: FloatArray,
 ) -> float:
     """RMS [px] over the points of the distance between ``corners_px`` and the reprojections."""
+    return float(np.sqrt(np.mean(reprojection_residuals_px(corners_px, corners_W, K, dist,
+                                                          T_C_W) ** 2)))  # fmt: skip
+
+
+def reprojection_residuals_px(
+    corners_px: FloatArray, corners_W: FloatArray, K: FloatArray, dist: FloatArray,
+    T_C_W: FloatArray,
+) -> FloatArray:  # fmt: skip
+    """Distance (N,) [px] of each of ``corners_px`` from its reprojection under ``T_C_W``."""
     rvec, _ = cv2.Rodrigues(T_C_W[:3, :3])
-    uv, _ = cv2.projectPoints(corners_W, rvec, T_C_W[:3, 3], K, dist)
-    return float(np.sqrt(np.mean(np.sum((uv.reshape(-1, 2) - corners_px) ** 2, axis=1))))
+    uv, _ = cv2.projectPoints(np.asarray(corners_W, np.float64), rvec, T_C_W[:3, 3], K, dist)
+    return np.asarray(np.linalg.norm(uv.reshape(-1, 2) - corners_px, axis=1))
+
+
+def outliers(residuals_px: FloatArray, min_px: float, ratio: float) -> FloatArray:
+    """The corners (N,) bool whose residual exceeds ``max(min_px, ratio · median)``: a corner
+    the detector put where the board is not (a leaf over it, a shadow's edge through it)."""
+    r = np.asarray(residuals_px, float)
+    return np.asarray(r > max(min_px, ratio * float(np.median(r))))
 
 
 def pnp_candidates(
@@ -136,8 +155,16 @@ def solve_board_pose(
     method: str = "ippe",
     prior_T_W_C: FloatArray | None = None,
     ambiguity_ratio: float = 1.5,
+    outlier_min_px: float | None = None,
+    outlier_ratio: float = 5.0,
+    min_inlier_fraction: float = 0.6,
 ) -> BoardPose:
     """Body pose in the world from the board's corners (see the module docstring for the rules).
+
+    With ``outlier_min_px``, the corners of :func:`outliers` of a fit are dropped and the pose
+    solved again from the rest, up to :data:`OUTLIER_PASSES` times, while at least
+    ``min_inlier_fraction`` of them remain: ``BoardPose.inliers`` says which were used, and
+    its RMS is theirs.
 
     Parameters
     ----------
@@ -154,19 +181,34 @@ def solve_board_pose(
         Planar twins whose RMS are within this factor are decided by the prior.
     """
     corners_px = np.asarray(corners_px, dtype=np.float64)
+    corners_W = np.asarray(corners_W, dtype=np.float64)
     d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64)
-    cands = [(reprojection_rms(corners_px, corners_W, K, d, T), T) for T in
-             pnp_candidates(corners_px, corners_W, K, d, method)]  # fmt: skip
-    cands.sort(key=lambda c: c[0])
-    rms, T_C_W = cands[0]
-    if (
-        prior_T_W_C is not None
-        and len(cands) > 1
-        and cands[1][0] <= ambiguity_ratio * max(rms, 1e-9)
-    ):
-        rms, T_C_W = min(
-            cands[:2], key=lambda c: _attitude_distance(transform_inv(c[1]), prior_T_W_C)
-        )
+
+    def fit(px: FloatArray, W: FloatArray) -> tuple[float, FloatArray]:
+        cands = [(reprojection_rms(px, W, K, d, T), T) for T in
+                 pnp_candidates(px, W, K, d, method)]  # fmt: skip
+        cands.sort(key=lambda c: c[0])
+        if (
+            prior_T_W_C is not None
+            and len(cands) > 1
+            and cands[1][0] <= ambiguity_ratio * max(cands[0][0], 1e-9)
+        ):
+            return min(
+                cands[:2], key=lambda c: _attitude_distance(transform_inv(c[1]), prior_T_W_C)
+            )
+        return cands[0]
+
+    rms, T_C_W = fit(corners_px, corners_W)
+    inliers = np.ones(len(corners_px), bool)
+    for _ in range(OUTLIER_PASSES if outlier_min_px is not None else 0):
+        residuals = reprojection_residuals_px(corners_px, corners_W, K, d, T_C_W)
+        bad = outliers(residuals[inliers], float(outlier_min_px or 0.0), outlier_ratio)
+        keep = inliers.copy()
+        keep[np.flatnonzero(inliers)[bad]] = False
+        if not bad.any() or keep.sum() < max(6, min_inlier_fraction * len(keep)):
+            break
+        inliers = keep
+        rms, T_C_W = fit(corners_px[inliers], corners_W[inliers])
     twin = symmetric_twin(T_C_W)
     options = [body_pose(T_C_W, T_B_C), body_pose(twin, T_B_C)]
     if prior_T_W_C is not None:
@@ -174,4 +216,4 @@ def solve_board_pose(
     else:
         yaw_rad = float(quat_to_euler321(rotmat_to_quat(options[0][1][:3, :3]))[2])
         T_W_C, T_W_B = options[0] if -np.pi / 2 < yaw_rad <= np.pi / 2 else options[1]
-    return BoardPose(T_W_C, T_W_B, rms, method)
+    return BoardPose(T_W_C, T_W_B, rms, method, inliers)
