@@ -30,8 +30,8 @@ tiles:
     set: {sim: {altitude_m: 1.5}}
   - name: "far: 6 m (the clutter, the line)"
     set: {sim: {altitude_m: 6.0}}
-  - name: "a kerb 1 m and a painted line 0.8 m off the board"
-    set: {world: {curb_distance_m: 1.0, ground_marking_offset_m: 0.8}}
+  - name: "a kerb (top) and a painted line (bottom) beside the board"
+    set: {world: {curb_distance_m: 0.55, ground_marking_offset_m: 0.55}}
   - name: "a worn car park: dense clutter, 3 leaves on the board"
     set: {world: {ground_wear: 1.0, clutter_density_m2: 3.0, clutter_on_board: 3}}
   - name: "a mono camera, 3 m"
