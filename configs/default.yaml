@@ -145,7 +145,7 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   black_albedo: 0.03
   white_albedo: 0.8
   toner_specular_level: 0.5   # laser toner's sheen on the black squares (a dielectric's 4 %)
-  toner_roughness: 0.45
+  toner_roughness: 0.6        # a semi-matte toner: a sun within ~15° of the zenith glares on it
   fibre_pct: 1.5              # the paper's albedo varies by 1.5 % RMS over its fibres and flocs
   curl_m: 0.003               # an A2 sheet off a roll, lying on the ground: its short edges 3 mm
   sag_m: 0.001                # up, its long edges 1 mm, bumps of 0.5 mm (pipeline.camera

@@ -38,6 +38,6 @@ tiles:
     set: {imaging: {color_filter: mono}}
   - name: "the ideal camera (configs/paper.yaml's look), 3 m"
     set: {imaging: {enabled: false}}
-  - name: "indoors: LED panels over a tiled floor (~1,000 lux), 20 ms at ISO ≈ 1,000"
+  - name: "indoors: LED panels (~1,000 lux), 20 ms at ISO ≈ 1,000"
     set: {world: {lighting: indoor, ground_texture: floor, clutter_density_m2: 0.1},
           imaging: {exposure_time: auto}}

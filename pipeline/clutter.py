@@ -53,16 +53,17 @@ CLUTTER_KINDS: dict[str, ClutterKind] = {
 }
 
 
-#: the kinds' weights on an indoor floor: boxes and cones, no stones, leaves or twigs
-FLOOR_WEIGHTS = {"stone": 0.0, "leaf": 0.0, "twig": 0.0, "box": 0.7, "cone": 0.3}
+#: the kinds an indoor floor keeps of the outdoor mix (no stones, leaves or twigs)
+FLOOR_KINDS = ("box", "cone")
 
 
 def kind_weights(world: WorldConfig) -> dict[str, float]:
-    """Each kind's share of the draws: :data:`CLUTTER_KINDS`', or on the indoor floor
-    (``ground_texture: floor``) :data:`FLOOR_WEIGHTS`."""
-    if world.ground_texture == "floor":
-        return dict(FLOOR_WEIGHTS)
-    return {name: kind.weight for name, kind in CLUTTER_KINDS.items()}
+    """Each kind's weight in the draws (:data:`CLUTTER_KINDS`'); on the indoor floor
+    (``ground_texture: floor``) only :data:`FLOOR_KINDS` keep theirs, so the floor has their
+    share of the density (4 %: a box or a cone every 30 m² at the default 0.8)."""
+    floor = world.ground_texture == "floor"
+    return {name: kind.weight if not floor or name in FLOOR_KINDS else 0.0
+            for name, kind in CLUTTER_KINDS.items()}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,8 @@ def _draw(rng: np.random.Generator, kind: str, x: float, y: float, on_board: boo
 def clutter_layout(world: WorldConfig, board: BoardConfig) -> list[ClutterItem]:
     """The world's clutter, deterministic in ``world.clutter_seed`` (module docstring).
 
-    The count off the board is Poisson with mean ``clutter_density_m2 · π detail_radius_m²``;
+    The count off the board is Poisson with mean ``clutter_density_m2 · π detail_radius_m²``
+    (times the kinds' share on the floor, :func:`kind_weights`);
     a drawn position that breaks its clearance (or the curb's footprint) is drawn again, up to
     a hundred times an object, so a crowded world has fewer objects than asked for rather than
     objects on the print.
@@ -125,7 +127,8 @@ def clutter_layout(world: WorldConfig, board: BoardConfig) -> list[ClutterItem]:
     shares = kind_weights(world)
     kinds = list(shares)
     weights = np.array([shares[k] for k in kinds])
-    count = int(rng.poisson(world.clutter_density_m2 * math.pi * radius**2))
+    share = weights.sum() / sum(k.weight for k in CLUTTER_KINDS.values())
+    count = int(rng.poisson(world.clutter_density_m2 * share * math.pi * radius**2))
     items: list[ClutterItem] = []
     for _ in range(count):
         kind = kinds[int(rng.choice(len(kinds), p=weights / weights.sum()))]

@@ -68,10 +68,12 @@ def test_density_kinds_and_sizes_follow_the_table() -> None:
     assert r.max() <= cfg.world.detail_radius_m
 
 
-def test_an_indoor_floor_has_boxes_and_cones_only() -> None:
-    cfg = _world(ground_texture="floor", clutter_density_m2=0.5)
-    kinds = {i.kind for i in clutter_layout(cfg.world, cfg.board)}
-    assert kinds == {"box", "cone"}
+def test_an_indoor_floor_has_the_boxes_and_cones_of_the_outdoor_mix_only() -> None:
+    cfg = _world(ground_texture="floor", clutter_density_m2=5.0)
+    items = clutter_layout(cfg.world, cfg.board)
+    assert {i.kind for i in items} == {"box", "cone"}
+    mean = 5.0 * 0.04 * math.pi * cfg.world.detail_radius_m**2  # their 4 % of the draws
+    assert abs(len(items) - mean) < 4.0 * math.sqrt(mean)
 
 
 def test_none_without_density_and_occluders_on_the_squares_when_asked() -> None:
