@@ -258,7 +258,9 @@ def test_a_distorted_render_calibrates_back_to_its_coefficients(tmp_path):
     """Rendered views (Cycles, then develop's lens and sensor noise) through the calibration.
 
     The sensor's noise without its look (colour filter, vignetting, fixed pattern): with the
-    default look p1 comes back 2.02e-4 off (2026-12-20), on this test's bound."""
+    default look p1 comes back 2.02e-4 off (2026-12-20), on this test's bound. The print as it
+    was then (no fibres, the toner as matte as the paper): the toner's sheen moves p2 by
+    2.4e-4 (2026-12-21), a glossy target's own bias, not the lens model's."""
     from pipeline.config import load_config
     from pipeline.stages.calibrate import calibrate
 
@@ -267,6 +269,7 @@ def test_a_distorted_render_calibrates_back_to_its_coefficients(tmp_path):
         "camera": {"distortion_k1_k2_p1_p2_k3": list(TRUE_LENS)},
         "vision": {"calibration": {"n_images": 40}},
         "imaging": PLAIN_SENSOR,
+        "board": {"fibre_pct": 0.0, "toner_specular_level": 0.25, "toner_roughness": 0.85},
     })  # fmt: skip
     assert cfg.imaging.enabled and cfg.imaging.shot_noise  # sensor noise on the rendered views
     _, data = calibrate(cfg, "test", cache_dir=tmp_path)

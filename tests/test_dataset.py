@@ -286,7 +286,8 @@ def test_the_render_server_gives_blender_render_bytes(tmp_path: Path) -> None:
     from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, WorldFile
     from tests.renderutil import pose_run, render_cli
 
-    cfg = load_config(overrides={"imaging": {"enabled": False}, **TINY["base"]})
+    # the default world (the committed .blend both renderers open): the spec's render keys only
+    cfg = load_config(overrides={"imaging": {"enabled": False}, "render": TINY["base"]["render"]})
     poses = [(np.array([0.05 * k, 0.0, 1.5]), np.array([1.0, 0.0, 0.0, 0.0])) for k in range(5)]
     whole = pose_run(tmp_path / "whole", cfg, poses)
     proc = render_cli("--run", str(whole), "--quality", "test")
