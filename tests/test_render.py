@@ -410,11 +410,13 @@ def _edge_profiles(png: Path, rows: slice) -> np.ndarray:
 
 
 def _edges(d: np.ndarray, half: int) -> list[tuple[float, float]]:
-    """(centroid, second central moment) of |d| around each strong gradient peak."""
+    """(centroid, second central moment) of |d| around each strong gradient peak (a third of
+    the strongest: the squares' edges, whose black the toner's sheen lifts, against the
+    sheet's edge on the dark ground)."""
     a = np.abs(d)
     out, x = [], half
     while x < len(a) - half:
-        if a[x] > 0.5 * a.max() and a[x] == a[x - half : x + half + 1].max():
+        if a[x] > 0.3 * a.max() and a[x] == a[x - half : x + half + 1].max():
             w = a[x - half : x + half + 1]
             xs = np.arange(x - half, x + half + 1)
             c = float(np.sum(w * xs) / np.sum(w))
