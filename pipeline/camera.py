@@ -102,6 +102,12 @@ def board_corners_W(board: BoardConfig) -> FloatArray:
     return np.column_stack([x, y, np.zeros_like(x)])
 
 
+def sheet_half_sides_m(board: BoardConfig) -> tuple[float, float]:
+    """Half sides (x_W, y_W) [m] of the printed sheet (squares and margin)."""
+    return (board.squares_x * board.square_m / 2.0 + board.margin_m,
+            board.squares_y * board.square_m / 2.0 + board.margin_m)  # fmt: skip
+
+
 def board_surface_z_m(board: BoardConfig, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
     """Height [m] above z = 0 of the print's top at the printed position (x, y) [m].
 
@@ -113,8 +119,7 @@ def board_surface_z_m(board: BoardConfig, x_m: FloatArray, y_m: FloatArray) -> F
     3 mm over the sheet's half side).
     """
     x, y = np.asarray(x_m, float), np.asarray(y_m, float)
-    X = board.squares_x * board.square_m / 2.0 + board.margin_m
-    Y = board.squares_y * board.square_m / 2.0 + board.margin_m
+    X, Y = sheet_half_sides_m(board)
     z = board.curl_m * (x / X) ** 2 + board.sag_m * (y / Y) ** 2
     if board.waviness_m > 0.0:
         rng = np.random.default_rng(np.random.SeedSequence([board.shape_seed, 0xB0A2]))

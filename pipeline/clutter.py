@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.camera import sheet_half_sides_m
 from pipeline.config import BoardConfig, WorldConfig
 
 #: the sun elevation [deg] below which a tall object's shadow is taken at this one (a long
@@ -84,12 +85,6 @@ class ClutterItem:
     @property
     def height_m(self) -> float:
         return self.size_m * CLUTTER_KINDS[self.kind].height_ratio
-
-
-def sheet_half_sides_m(board: BoardConfig) -> tuple[float, float]:
-    """Half sides (x_W, y_W) [m] of the printed sheet (squares and margin)."""
-    return (board.squares_x * board.square_m / 2.0 + board.margin_m,
-            board.squares_y * board.square_m / 2.0 + board.margin_m)  # fmt: skip
 
 
 def clearance_m(item: ClutterItem, world: WorldConfig) -> float:

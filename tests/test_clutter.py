@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.camera import sheet_half_sides_m
 from pipeline.clutter import (
     CLUTTER_KINDS,
     clearance_m,
     clutter_layout,
     distance_to_sheet_m,
-    sheet_half_sides_m,
 )
 from pipeline.config import load_config
 from pipeline.errors import ConfigError
