@@ -42,15 +42,28 @@ disturbances:                 # docs/flight.md; all off in configs/paper.yaml (s
     accel_amplitude_m_s2: 0.0 # soft-mounted flight controllers see ≈ 0.5-3 m/s^2 (set > 0 to add)
     gyro_amplitude_rad_s: 0.0
 
-sensors:                      # paper Table II
+sensors:                      # paper Table II's noise, and the errors of a datasheet
   bias_model: random_walk     # or per_step (the paper's literal reading; see README)
   # turn_on_bias_std: per-axis σ of the power-on bias. BMI088 class: zero-g offset ±20 mg
   # (0.2 m/s^2) and zero-rate offset ±1 °/s (17 mrad/s) before calibration; σ = half of that.
-  accel: {noise_std: 0.1, bias_drift: 0.001, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.1}
-  gyro: {noise_std: 0.035, bias_drift: 0.0003, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.005}
-  mag: {noise_std: 15.0, bias_drift: 0.15, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.0}
+  # scale_factor_std / cross_axis_std: σ of each axis' sensitivity error and of each
+  # off-diagonal term (misalignment); g_sensitivity_std: σ of each term of the gyro's G.
+  # BMI088 class: accel sensitivity ±2 %, cross-axis ±1 %; gyro sensitivity ±1 %, cross-axis
+  # ±1 %, g-sensitivity 0.1 °/s/g (1.8e-4 rad/s per m/s^2); σ = half of the ± figure.
+  accel: {noise_std: 0.1, bias_drift: 0.001, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.1,
+          scale_factor_std: 0.01, cross_axis_std: 0.005}
+  gyro: {noise_std: 0.035, bias_drift: 0.0003, initial_bias_max_frac: 0.01, turn_on_bias_std: 0.005,
+         scale_factor_std: 0.005, cross_axis_std: 0.005, g_sensitivity_std: 0.00009}
+  # the compass after a hard/soft-iron calibration on the vehicle: residual hard iron 10 mG
+  # (turn_on_bias_std), soft iron 2 % per axis and 1 % cross-axis (a 3-axis AMR part, IST8310 class)
+  mag: {noise_std: 15.0, bias_drift: 0.15, initial_bias_max_frac: 0.01, turn_on_bias_std: 10.0,
+        scale_factor_std: 0.02, cross_axis_std: 0.01}
   mag_field_W_mG: [178.0, 0.0, 144.0]   # ≈ UFABC (Santo André): 229 mG, inclination -39° (up)
-  gps: {rate_hz: 10.0, position_std_m: 1.71, velocity_std_m_s: 0.5}
+  # A u-blox M8 class receiver, standalone (no SBAS/RTK): 2.5 m CEP horizontal ≈ 2.1 m σ per
+  # axis, wandering with a correlation time of about a minute (Gauss-Markov), fix-to-fix jitter
+  # of a few decimetres; velocity 0.05 m/s (50 %) ≈ 0.1 m/s σ with multipath
+  gps: {rate_hz: 10.0, position_std_m: 2.1, correlation_time_s: 60.0, white_position_std_m: 0.3,
+        velocity_std_m_s: 0.1}
 
 controller:
   kind: ppo                   # ppo (the trained policy, paper §3) or classical (LQR about hover)
@@ -269,8 +282,22 @@ estimators:
     triad_gain: 0.02          # complementary blend of eq. 10 with TRIAD (see README)
     triad_accel_gate: 0.01    # TRIAD only when | |a| - g | <= 1% of g (quasi-static)
     accel_sample: previous    # sample k-1 (the force over k-1 → k) at the mid attitude; paper: current
-  ekf:                        # ours: error-state EKF (IMU noise from `sensors`)
+  ekf:                        # ours: error-state EKF (docs/estimators.md)
     initialisation: sensors   # cold start: TRIAD + first GPS fix + first vision pose; or truth
+    # where its sensor noise comes from: datasheet (below: the parts' published figures, not
+    # the simulator's values) or simulator (the run's `sensors`: the paper profile)
+    tuning: datasheet
+    datasheet:
+      # BMI088 class with the paper's Table II noise (the vehicle's vibration floor): per-sample σ
+      # at 100 Hz, bias random walk [unit/√s], power-on bias σ (half the ± zero offset)
+      accel: {noise_std: 0.1, bias_rw: 0.001, bias0_std: 0.1}
+      gyro: {noise_std: 0.035, bias_rw: 0.0003, bias0_std: 0.005}
+      # the compass: noise, drift and the residual hard iron of its calibration
+      mag: {noise_std: 15.0, bias_rw: 0.15, bias0_std: 10.0}
+      # u-blox M8 class, standalone: 2.5 m CEP ≈ 2.1 m σ, τ ≈ 60 s; velocity 0.1 m/s
+      gps: {position_std_m: 2.1, correlation_time_s: 60.0, white_position_std_m: 0.3,
+            velocity_std_m_s: 0.1}
+    noise_scale: 1.0          # multiplies every sensor figure above (the tuning table: 0.5, 1, 2)
     triad_attitude_std_rad: 0.3   # P0 of the TRIAD attitude: covers the random start's tilt
     converged_position_m: 0.01    # time to converge: position error stays under this after
     vision_position_std_m: 0.003
@@ -278,18 +305,19 @@ estimators:
     vision_reference_rms_px: 0.3
     vision_reference_width_px: 1920   # the σ above hold at 1920 px; ∝ 1/width for others
     vision_covariance: pnp    # pnp: first-order PnP covariance per frame (frames only); fixed: σ
-    vision_min_pixel_std_px: 0.05    # σ_px floor: stands in for the calibration's error (docs/estimators.md)
     vision_model_position_std_m: 0.0      # extra error added to the pnp covariance (none: the
     vision_model_attitude_std_rad: 0.0    # covariance is the PnP Jacobian and the corner noise)
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
+    reinit_after_rejections: 10   # this many rejected poses in a row: start again from vision
     use_magnetometer: true
     use_gps: true
-    process_noise_scale: 1.0
   synthetic_vision:           # truth + noise, used only with `evaluate --vision synthetic`
     position_std_m: 0.002
     attitude_std_rad: 0.001
     reference_distance_m: 3.0
     image_margin_px: 10.0
+    # the calibration's error of fx, fy, cx, cy at 1920 px (∝ width): OpenCV's σ of a 70-view fit
+    calibration_std_px: [0.5, 0.5, 0.3, 0.3]
   evaluation:
     rpe_delta_s: 1.0
     nees_confidence: 0.95

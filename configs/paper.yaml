@@ -10,15 +10,21 @@ disturbances:
   wind: {mean_W_m_s: [0.0, 0.0, 0.0], turbulence: none}
   motors: {time_constant_s: 0.0, thrust_noise_frac: 0.0}
   vibration: {accel_amplitude_m_s2: 0.0, gyro_amplitude_rad_s: 0.0}
+# Table II's ideal sensors: no turn-on bias, scale factor, misalignment, g-sensitivity, hard or
+# soft iron; GPS errors white at 1.71 m and 0.5 m/s
 sensors:
-  accel: {turn_on_bias_std: 0.0}
-  gyro: {turn_on_bias_std: 0.0}
-  mag: {turn_on_bias_std: 0.0}
+  accel: {turn_on_bias_std: 0.0, scale_factor_std: 0.0, cross_axis_std: 0.0}
+  gyro: {turn_on_bias_std: 0.0, scale_factor_std: 0.0, cross_axis_std: 0.0, g_sensitivity_std: 0.0}
+  mag: {turn_on_bias_std: 0.0, scale_factor_std: 0.0, cross_axis_std: 0.0}
+  gps: {position_std_m: 1.71, correlation_time_s: 0.0, white_position_std_m: 0.0, velocity_std_m_s: 0.5}
 controller:
   feedback: truth
 estimators:
   conventional: {accel_sample: current}
-  ekf: {initialisation: truth}
+  # the paper's filter knew its sensors: the simulator's own figures; its synthetic vision sees
+  # the exact K (no calibration error)
+  ekf: {initialisation: truth, tuning: simulator}
+  synthetic_vision: {calibration_std_px: [0.0, 0.0, 0.0, 0.0]}
 # the ideal camera: no lens distortion, global shutter, exact mounting and timing, no latency,
 # Blender's own noiseless encoding
 camera:

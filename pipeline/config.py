@@ -31,6 +31,7 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     EstimatorsConfig,
     EvaluationConfig,
     GpsConfig,
+    GyroNoiseConfig,
     ImagingConfig,
     LqrConfig,
     MotorConfig,

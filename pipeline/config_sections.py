@@ -91,13 +91,26 @@ class NoiseConfig:
     bias_drift: float = field(metadata=NONNEG)  # see SensorsConfig.bias_model for its unit
     initial_bias_max_frac: float = field(metadata=NONNEG)  # |b0| <= frac * noise_std per axis
     turn_on_bias_std: float = field(metadata=NONNEG)  # N(0, σ²) per axis added at power-on
+    scale_factor_std: float = field(metadata=NONNEG)  # sensitivity error per axis [fraction]
+    cross_axis_std: float = field(metadata=NONNEG)  # each off-diagonal term [fraction]
+
+
+@dataclass(frozen=True)
+class GyroNoiseConfig(NoiseConfig):
+    """The gyroscope's errors, and its sensitivity to the specific force."""
+
+    g_sensitivity_std: float = field(metadata=NONNEG)  # each term of G [rad/s per m/s²]
 
 
 @dataclass(frozen=True)
 class GpsConfig:
+    """GPS fixes: a Gauss-Markov position error plus white jitter, white velocity errors."""
+
     rate_hz: float = field(metadata=POS)
-    position_std_m: float = field(metadata=NONNEG)
-    velocity_std_m_s: float = field(metadata=NONNEG)
+    position_std_m: float = field(metadata=NONNEG)  # stationary σ per axis [m]
+    correlation_time_s: float = field(metadata=NONNEG)  # τ of the position error; 0: white
+    white_position_std_m: float = field(metadata=NONNEG)  # independent per fix [m]
+    velocity_std_m_s: float = field(metadata=NONNEG)  # white per fix [m/s]
 
 
 @dataclass(frozen=True)
@@ -112,7 +125,7 @@ class SensorsConfig:
 
     bias_model: Literal["random_walk", "per_step"]
     accel: NoiseConfig  # [m s^-2]
-    gyro: NoiseConfig  # [rad s^-1]
+    gyro: GyroNoiseConfig  # [rad s^-1]
     mag: NoiseConfig  # [mG]
     mag_field_W_mG: tuple[float, float, float]  # Earth field in the world frame [mG]
     gps: GpsConfig
@@ -499,15 +512,49 @@ class ConventionalConfig:
 
 
 @dataclass(frozen=True)
+class SensorTuning:
+    """One three-axis sensor's figures as the filter takes them (per-sample σ, densities)."""
+
+    noise_std: float = field(metadata=POS)  # per sample, sensor units
+    bias_rw: float = field(metadata=NONNEG)  # bias random-walk density [unit/√s]
+    bias0_std: float = field(metadata=NONNEG)  # σ of the bias at power-on, sensor units
+
+
+@dataclass(frozen=True)
+class GpsTuning:
+    """The receiver's figures as the filter takes them (a Gauss-Markov position error)."""
+
+    position_std_m: float = field(metadata=POS)  # stationary σ per axis [m]
+    correlation_time_s: float = field(metadata=NONNEG)  # τ; 0: white
+    white_position_std_m: float = field(metadata=NONNEG)  # per fix [m]
+    velocity_std_m_s: float = field(metadata=POS)  # per fix [m/s]
+
+
+@dataclass(frozen=True)
+class DatasheetTuning:
+    """The filter's own sensor figures (``estimators.ekf.tuning: datasheet``)."""
+
+    accel: SensorTuning  # [m/s²]
+    gyro: SensorTuning  # [rad/s]
+    mag: SensorTuning  # [mG]
+    gps: GpsTuning
+
+
+@dataclass(frozen=True)
 class EkfConfig:
     """Our error-state EKF (``ekf``; ``gps_ekf`` without vision): pipeline/estimators/ekf.py
     (these keys become its constants in pipeline/estimators/ekf_model.py).
 
-    IMU, magnetometer and GPS noise come from the run's ``sensors`` section (the datasheet);
-    these keys cover what a datasheet does not say.
+    ``tuning`` says where its sensor noise figures come from: ``datasheet`` (default) the
+    ``datasheet`` block, a receiver's and an IMU's published figures, never the simulator's
+    values; ``simulator`` the run's ``sensors`` section (the paper profile: the paper's filter
+    knew its sensors exactly). ``noise_scale`` multiplies every one of them (the tuning table).
     """
 
     initialisation: Literal["truth", "sensors"]  # truth: p0, v0, q0 as the paper's integrators
+    tuning: Literal["datasheet", "simulator"]
+    datasheet: DatasheetTuning
+    noise_scale: float = field(metadata=POS)  # multiplies every sensor noise figure
     triad_attitude_std_rad: float = field(metadata=POS)  # P0 of a TRIAD start (covers a tilt)
     converged_position_m: float = field(metadata=POS)  # "time to converge" threshold
     vision_position_std_m: float = field(metadata=POS)  # per axis, at the reference RMS
@@ -515,13 +562,12 @@ class EkfConfig:
     vision_reference_rms_px: float = field(metadata=POS)  # larger reprojection RMS scales σ up
     vision_reference_width_px: int = field(metadata={"min": 1})  # σ hold at this frame width
     vision_covariance: Literal["pnp", "fixed"]  # pnp: σ_px² (JᵀJ)⁻¹ of the frame's corners
-    vision_min_pixel_std_px: float = field(metadata=POS)  # floor of σ_px for the pnp covariance
     vision_model_position_std_m: float = field(metadata=NONNEG)  # added to pnp (model error)
     vision_model_attitude_std_rad: float = field(metadata=NONNEG)  # added to pnp (model error)
     gate_probability: float = field(metadata={"gt": 0.0, "max": 1.0})  # χ² gate; 1 disables
+    reinit_after_rejections: int = field(metadata={"min": 1})  # consecutive rejected poses
     use_magnetometer: bool
     use_gps: bool  # GPS in ``ekf`` too (``gps_ekf`` always uses it)
-    process_noise_scale: float = field(metadata=POS)  # multiplies the IMU noise densities
 
 
 @dataclass(frozen=True)
@@ -532,6 +578,9 @@ class SyntheticVisionConfig:
     attitude_std_rad: float = field(metadata=NONNEG)  # per axis, at the reference distance
     reference_distance_m: float = field(metadata=POS)  # σ grow linearly with camera distance
     image_margin_px: float = field(metadata=NONNEG)  # found iff every corner is this far inside
+    # σ of the calibrated intrinsics' error (fx, fy, cx, cy) [px] at 1920 px wide, drawn once per
+    # run (stream calibration_error) and seen through every pose; the ekf considers it
+    calibration_std_px: tuple[float, float, float, float] = field(metadata=NONNEG)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_
 from pipeline.errors import UserError
 from pipeline.estimators.ekf import Ekf, StepMeasurements, UpdateCounts, steady_state_covariance
 from pipeline.estimators.ekf_model import ekf_model
-from pipeline.estimators.ekf_state import N_ERR, NominalState
+from pipeline.estimators.ekf_state import N_NAV, NominalState
 from pipeline.geometry import (
     FloatArray,
     quat_from_rotvec,
@@ -133,12 +133,14 @@ def onboard_start(
             s = np.sqrt(floor / P0[i, i])
             P0[:, i] *= s
             P0[i, :] *= s
-    d = np.linalg.cholesky(P0) @ rng.standard_normal(N_ERR)  # δx = truth - estimate
+    # δx = truth - estimate for the navigation states; the GPS error starts at zero (its truth is
+    # the receiver's, which P0 covers) and there are no intrinsics without vision
+    d = np.linalg.cholesky(P0[:N_NAV, :N_NAV]) @ rng.standard_normal(N_NAV)
     b_g, b_a, b_m = biases0
     x0 = NominalState(
         truth0.p_W - d[0:3], truth0.v_W - d[3:6],
         quat_normalize(quat_mul(truth0.q_WB, quat_from_rotvec(-d[6:9]))),
-        b_g - d[9:12], b_a - d[12:15], b_m - d[15:18],
+        b_g - d[9:12], b_a - d[12:15], b_m - d[15:18], np.zeros(3),
     )  # fmt: skip
     return x0, P0
 
@@ -171,9 +173,10 @@ def fly(
     streams = SensorStreams(
         rng["accel"], rng["gyro"], rng["mag"], rng["gps"],
         seeds.rng(cfg.seed, "turn_on_bias"), seeds.rng(cfg.seed, "vibration"),
+        seeds.rng(cfg.seed, "sensor_errors"),
     )  # fmt: skip
     noise = draw_noise(cfg.sensors, n, dt, streams)
-    sensors = SensorModel(cfg.sensors, dist.vibration, noise, n, dt)
+    sensors = SensorModel(cfg.sensors, dist.vibration, noise, n, dt, cfg.vehicle.gravity_m_s2)
     wind = wind_series(dist.wind, cfg.sim.altitude_m, n, dt, seeds.rng(cfg.seed, "wind"))
     still_air = dist.wind.turbulence == "none" and not np.any(dist.wind.mean_W_m_s)
     motor_noise = seeds.rng(cfg.seed, "motors").standard_normal((n, 4))

@@ -27,6 +27,8 @@ KEYED: dict[str, int] = {
     "vibration": 0x71B0,
     "onboard_estimator": 0x0B0A,
     "imaging": 0x1A6E,
+    "sensor_errors": 0x5E4E,
+    "calibration_error": 0xCA1B,
 }
 
 

@@ -10,6 +10,20 @@ Vibration (``disturbances.vibration``): each rotor's imbalance adds a vector of 
 rotating at the rotor speed in the body x-y plane to the accelerometer (and to the gyroscope),
 sampled at the IMU instants without an anti-alias filter (a raw MEMS output).
 
+Datasheet errors (constant over a flight, drawn at power-on from the keyed stream
+``sensor_errors``): each three-axis sensor measures ``M x`` instead of ``x``, with
+``M = I + diag(s) + C``, ``s ~ N(0, scale_factor_std²)`` per axis (sensitivity tolerance) and
+``C`` off-diagonal ``N(0, cross_axis_std²)`` (cross-axis sensitivity: axis misalignment and
+non-orthogonality); the gyroscope adds ``G f`` with ``G`` (3, 3) of ``N(0, g_sensitivity_std²)``
+[rad/s per m/s²] and ``f`` the specific force of the previous sample (the rate is sampled before
+the step's motor forces are known; at t = 0 the hover force). For the magnetometer ``M`` is the
+residual soft iron and ``turn_on_bias_std`` the residual hard iron after a compass calibration.
+
+GPS (``sensors.gps``): the position error is a first-order Gauss-Markov process of stationary
+σ ``position_std_m`` and correlation time ``correlation_time_s`` sampled at the fixes
+(``e_j = a e_{j-1} + σ √(1 - a²) n_j``, ``a = exp(-Δt/τ)``; τ = 0: white, the paper), plus white
+``white_position_std_m`` per fix; the velocity error is white.
+
 The noise (bias series and white noise) does not depend on the signal, so it is drawn for the
 whole flight before it flies (:func:`draw_noise`), and :class:`SensorModel` samples one step at a
 time: that lets an estimator run inside the simulation loop on exactly the recorded data.
@@ -33,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import NoiseConfig, SensorsConfig, VibrationConfig
+from pipeline.config import GpsConfig, NoiseConfig, SensorsConfig, VibrationConfig
 from pipeline.geometry import FloatArray
 
 
@@ -92,6 +106,60 @@ class SensorStreams:
     gps: np.random.Generator
     turn_on_bias: np.random.Generator
     vibration: np.random.Generator
+    sensor_errors: np.random.Generator
+
+
+@dataclass(frozen=True)
+class AxisErrors:
+    """The constant datasheet errors of the three sensors (see the module docstring)."""
+
+    accel_M: FloatArray  # (3, 3) I + scale factor + cross-axis
+    gyro_M: FloatArray  # (3, 3)
+    gyro_G: FloatArray  # (3, 3) g-sensitivity [rad/s per m/s²]
+    mag_M: FloatArray  # (3, 3) soft iron
+
+    @property
+    def ideal(self) -> bool:
+        """No datasheet error: the measurements are those of the paper's ideal sensors."""
+        eye = np.eye(3)
+        return bool(
+            np.array_equal(self.accel_M, eye) and np.array_equal(self.gyro_M, eye)
+            and np.array_equal(self.mag_M, eye) and not np.any(self.gyro_G)
+        )  # fmt: skip
+
+
+def _axis_matrix(noise: NoiseConfig, draw: FloatArray) -> FloatArray:
+    """``I + diag(s) + C`` from 9 standard normals (3 scale factors, 6 off-diagonal terms)."""
+    M = np.eye(3)
+    M[np.diag_indices(3)] += draw[:3] * noise.scale_factor_std
+    M[~np.eye(3, dtype=bool)] += draw[3:9] * noise.cross_axis_std
+    return M
+
+
+def draw_axis_errors(cfg: SensorsConfig, rng: np.random.Generator) -> AxisErrors:
+    """The datasheet errors of a flight: 36 standard normals, always drawn in one order."""
+    d = rng.standard_normal(36)
+    return AxisErrors(
+        _axis_matrix(cfg.accel, d[0:9]), _axis_matrix(cfg.gyro, d[9:18]),
+        d[18:27].reshape(3, 3) * cfg.gyro.g_sensitivity_std, _axis_matrix(cfg.mag, d[27:36]),
+    )  # fmt: skip
+
+
+def gps_position_errors(
+    gps: GpsConfig, m: int, dt_fix_s: float, rng: np.random.Generator
+) -> FloatArray:
+    """(M, 3) GPS position errors [m]: Gauss-Markov plus white (see the module docstring).
+
+    The first ``3 M`` normals are those the paper's white fixes drew (τ = 0 gives them back)."""
+    n = rng.standard_normal((m, 3))
+    if gps.correlation_time_s > 0.0:
+        a = float(np.exp(-dt_fix_s / gps.correlation_time_s))
+        e = np.empty((m, 3))
+        e[0] = n[0]
+        for j in range(1, m):
+            e[j] = a * e[j - 1] + np.sqrt(1.0 - a * a) * n[j]
+        n = e
+    return n * gps.position_std_m
 
 
 @dataclass(frozen=True)
@@ -105,6 +173,7 @@ class SensorNoise:
     gps_p: FloatArray  # (M, 3) [m]
     gps_v: FloatArray  # (M, 3) [m/s]
     rotor_phase0: FloatArray  # (4,) imbalance phase of each rotor at t = 0 [rad]
+    axes: AxisErrors
 
 
 def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) -> SensorNoise:
@@ -116,10 +185,13 @@ def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) 
     mag = axis_noise(cfg.mag, model, n, dt_s, streams.mag, turn_on[2])
     every = max(1, int(round(1.0 / (cfg.gps.rate_hz * dt_s))))
     m = len(range(0, n, every))
-    gps_p = streams.gps.standard_normal((m, 3)) * cfg.gps.position_std_m
+    gps_p = gps_position_errors(cfg.gps, m, every * dt_s, streams.gps)
     gps_v = streams.gps.standard_normal((m, 3)) * cfg.gps.velocity_std_m_s
+    if cfg.gps.white_position_std_m > 0.0:  # drawn after the paper's draws: they stay
+        gps_p = gps_p + streams.gps.standard_normal((m, 3)) * cfg.gps.white_position_std_m
     phase0 = streams.vibration.uniform(0.0, 2 * np.pi, 4)
-    return SensorNoise(accel, gyro, mag, every, gps_p, gps_v, phase0)
+    axes = draw_axis_errors(cfg, streams.sensor_errors)
+    return SensorNoise(accel, gyro, mag, every, gps_p, gps_v, phase0, axes)
 
 
 @dataclass(frozen=True)
@@ -148,9 +220,10 @@ class SensorModel:
 
     def __init__(
         self, cfg: SensorsConfig, vibration: VibrationConfig, noise: SensorNoise, n: int,
-        dt_s: float,
+        dt_s: float, gravity_m_s2: float = 9.81,
     ) -> None:  # fmt: skip
         self.cfg, self.vib, self.noise, self.dt_s = cfg, vibration, noise, dt_s
+        self.hover_g = gravity_m_s2  # the specific force before t = 0 (hovering) [m/s²]
         self.field_W = np.asarray(cfg.mag_field_W_mG)
         self.gyro = np.empty((n, 3))
         self.mag = np.empty((n, 3))
@@ -159,6 +232,8 @@ class SensorModel:
         self.gps_p = np.empty((len(self.gps_index), 3))
         self.gps_v = np.empty((len(self.gps_index), 3))
         self.phase = noise.rotor_phase0.copy()
+        self.axes = None if noise.axes.ideal else noise.axes
+        self.f_prev_B = np.zeros(3)  # the specific force of the previous sample [m/s²]
 
     def _vibration(self, amplitude: float) -> FloatArray:
         """The rotors' summed in-plane imbalance vector at the current phases (amplitude > 0)."""
@@ -173,8 +248,13 @@ class SensorModel:
         n = self.noise
         a = self.vib.gyro_amplitude_rad_s
         gyro_true = omega_B + self._vibration(a) if a > 0.0 else omega_B
-        self.gyro[k] = gyro_true + n.gyro.bias[k] + n.gyro.white[k]
         field_B = np.einsum("ji,j->i", R_WB, self.field_W)
+        ax = self.axes
+        if ax is not None:
+            f_prev = self.f_prev_B if k > 0 else R_WB.T @ np.array([0.0, 0.0, self.hover_g])
+            gyro_true = ax.gyro_M @ gyro_true + ax.gyro_G @ f_prev
+            field_B = ax.mag_M @ field_B
+        self.gyro[k] = gyro_true + n.gyro.bias[k] + n.gyro.white[k]
         self.mag[k] = field_B + n.mag.bias[k] + n.mag.white[k]
         fix = None
         if k % n.gps_every == 0:
@@ -189,6 +269,9 @@ class SensorModel:
         n = self.noise
         a = self.vib.accel_amplitude_m_s2
         f = specific_force_B + self._vibration(a) if a > 0.0 else specific_force_B
+        self.f_prev_B = f
+        if self.axes is not None:
+            f = self.axes.accel_M @ f
         self.accel[k] = f + n.accel.bias[k] + n.accel.white[k]
         self.phase = self.phase + rotor_speed * self.dt_s
 

@@ -40,14 +40,17 @@ def noise_free(cfg: Config) -> Config:
     """``cfg`` with every sensor's noise and bias set to zero."""
     s = cfg.sensors
     zero = {
-        "noise_std": 0.0, "bias_drift": 0.0, "initial_bias_max_frac": 0.0, "turn_on_bias_std": 0.0
+        "noise_std": 0.0, "bias_drift": 0.0, "initial_bias_max_frac": 0.0, "turn_on_bias_std": 0.0,
+        "scale_factor_std": 0.0, "cross_axis_std": 0.0,
     }  # fmt: skip
     sensors = dataclasses.replace(
         s,
         accel=dataclasses.replace(s.accel, **zero),
-        gyro=dataclasses.replace(s.gyro, **zero),
+        gyro=dataclasses.replace(s.gyro, **zero, g_sensitivity_std=0.0),
         mag=dataclasses.replace(s.mag, **zero),
-        gps=dataclasses.replace(s.gps, position_std_m=0.0, velocity_std_m_s=0.0),
+        gps=dataclasses.replace(
+            s.gps, position_std_m=0.0, white_position_std_m=0.0, velocity_std_m_s=0.0
+        ),
     )
     return dataclasses.replace(cfg, sensors=sensors)
 

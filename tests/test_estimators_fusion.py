@@ -99,6 +99,9 @@ def test_ekf_converges_to_truth_on_noise_free_data(paper_cfg, tmp_path):
     assert np.linalg.norm(res.b_g[-1]) < 1e-4  # true biases are zero
 
 
+from pipeline.sensors import gps_position_errors  # noqa: E402
+
+
 def stationary_log(cfg: Config, n: int, rng: np.random.Generator) -> tuple[SensorLog, VisionPoses]:
     """A vehicle at rest at (0, 0, 3) m, level: IMU/mag/GPS per the sensor model, vision poses."""
     s, dt = cfg.sensors, cfg.sim.dt_s
@@ -115,7 +118,8 @@ def stationary_log(cfg: Config, n: int, rng: np.random.Generator) -> tuple[Senso
     mag = sense(np.tile(s.mag_field_W_mG, (n, 1)), s.mag)
     every = int(round(1 / (s.gps.rate_hz * dt)))
     tg = t[::every]
-    gp = np.array([0, 0, 3.0]) + rng.standard_normal((len(tg), 3)) * s.gps.position_std_m
+    gp = np.array([0, 0, 3.0]) + gps_position_errors(s.gps, len(tg), every * dt, rng)
+    gp = gp + rng.standard_normal((len(tg), 3)) * s.gps.white_position_std_m
     gv = rng.standard_normal((len(tg), 3)) * s.gps.velocity_std_m_s
     log = SensorLog(t, gyro, accel, mag, tg, gp, gv)
     e = cfg.estimators.ekf
@@ -204,7 +208,7 @@ def test_ekf_sensor_initialisation(cfg):
     res = run_ekf(model, log, no_vis, far, far, np.array([0.0, 1.0, 0, 0]))
     assert np.array_equal(res.estimate.p_W[0], log.gps_p_W[0])
     assert np.linalg.norm(attitude_residual(res.estimate.q_WB[0], [1.0, 0, 0, 0])) < 0.1
-    assert res.P[0, 0, 0] == pytest.approx(cfg.sensors.gps.position_std_m**2)
+    assert res.P[0, 0, 0] == pytest.approx(model.gps_fix_std_m**2)  # the receiver's bias + white
 
 
 def test_pnp_covariance_matches_monte_carlo_pnp(cfg):
@@ -333,3 +337,27 @@ def test_ekf_covariance_grows_through_a_vision_gap_and_nees_holds_when_it_return
     lo, hi = chi2_interval(dof, runs, 0.95)
     avg = after.mean(axis=0)
     assert np.mean((avg >= lo) & (avg <= hi)) > 0.85, avg.mean()
+
+
+def test_pixel_std_from_the_reprojection_rms_is_unbiased(cfg):
+    """Monte Carlo: corners with per-coordinate noise σ = 0.2 px through the detector's PnP; the
+    σ recovered from each fit's RMS averages to 0.2 px (the former √(2N / (2N-6)) gave 0.283)."""
+    from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+    from pipeline.estimators.vision_input import pixel_std_from_rms
+    from pipeline.geometry import transform
+    from pipeline.vision.pnp import solve_board_pose
+
+    K = intrinsics(cfg.camera, 640, 360).K
+    T_BC = T_B_C(cfg.camera)
+    corners = board_corners_W(cfg.board)
+    p, q = np.array([0.05, -0.03, 3.0]), quat_from_rotvec([0.02, -0.01, 0.3])
+    uv = project(K, transform(quat_to_rotmat(q), p) @ T_BC, corners)
+    rng = np.random.default_rng(1)
+    sigma = 0.2
+    est = []
+    for _ in range(300):
+        pose = solve_board_pose(uv + rng.normal(0, sigma, uv.shape), corners, K, T_BC)
+        est.append(pixel_std_from_rms(pose.reproj_rms_px, len(corners)) ** 2)
+    # the mean of σ̂² is unbiased; its standard error with 2N - 6 = 64 dof is σ² √(2/64) / √300
+    assert np.sqrt(np.mean(est)) == pytest.approx(sigma, rel=0.02)
+    assert np.sqrt(np.mean(est) * 2) > sigma * 1.3  # the old factor is far outside

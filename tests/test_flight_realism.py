@@ -171,7 +171,7 @@ def test_online_gps_ekf_equals_the_offline_one_on_the_recorded_data(cfg, tmp_pat
     t, onboard = read_csv(paths.onboard, len(ONBOARD_HEADER) - 1)
     P0 = np.array(yaml.safe_load(paths.onboard_sensor.read_text())["initial_covariance"])
     x = onboard[0]
-    x0 = NominalState(x[0:3], x[7:10], x[3:7], x[10:13], x[13:16], x[16:19])
+    x0 = NominalState(x[0:3], x[7:10], x[3:7], x[10:13], x[13:16], x[16:19], np.zeros(3))
     log = read_sensor_log(paths)
     z3 = np.zeros(3)
     res = run_ekf(ekf_model(c, use_vision=False), log, None, z3, z3, z3, initial=(x0, P0))
@@ -182,9 +182,16 @@ def test_online_gps_ekf_equals_the_offline_one_on_the_recorded_data(cfg, tmp_pat
 
 
 def test_feedback_estimate_flies_on_the_onboard_estimate(cfg):
+    # a white GPS: one 30 s run of a Gauss-Markov receiver (τ = 60 s) is one draw of its error,
+    # whose NEES over time is not an average (the consistency stage averages over seeds)
+    # (and the filter told so: tuned on the simulator's figures)
+    white = dataclasses.replace(cfg.sensors.gps, correlation_time_s=0.0)
+    ekf = dataclasses.replace(cfg.estimators.ekf, tuning="simulator")
     c = dataclasses.replace(
-        cfg, controller=dataclasses.replace(cfg.controller, feedback="estimate")
-    )
+        cfg, controller=dataclasses.replace(cfg.controller, feedback="estimate"),
+        sensors=dataclasses.replace(cfg.sensors, gps=white),
+        estimators=dataclasses.replace(cfg.estimators, ekf=ekf),
+    )  # fmt: skip
     f = fly(c, "hover", progress=False)
     assert f.onboard is not None
     err = f.onboard.x[:, 0:3] - f.X[:, 0:3]

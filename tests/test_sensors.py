@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from pipeline.config import NoiseConfig, VibrationConfig
 from pipeline.geometry import euler321_to_quat, quat_to_rotmat
@@ -13,9 +14,16 @@ from pipeline.sensors import (
     SensorStreams,
     axis_noise,
     bias_series,
+    draw_axis_errors,
     draw_noise,
+    gps_position_errors,
 )
 from tests.conftest import noise_free
+
+
+def noise_config(noise_std, bias_drift, initial_bias_max_frac):
+    """One sensor's white noise and bias only (no turn-on bias, scale or cross-axis error)."""
+    return NoiseConfig(noise_std, bias_drift, initial_bias_max_frac, 0.0, 0.0, 0.0)
 
 
 def measure(true, noise, model, dt_s, rng):
@@ -35,7 +43,7 @@ def simulate_sensors(cfg, dt_s, f_B, omega_B, R_WB, p_W, v_W, streams) -> Measur
 
 
 def streams(seed):
-    return SensorStreams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)))
+    return SensorStreams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(7)))
 
 
 def flight_at_rest(n, attitude=(0.2, -0.4, 1.0)):
@@ -60,9 +68,7 @@ def test_sensor_at_rest_reads_rotated_gravity_and_field(cfg):
 
 
 def test_white_noise_std_matches_config():
-    noise = NoiseConfig(
-        noise_std=0.1, bias_drift=0.0, initial_bias_max_frac=0.0, turn_on_bias_std=0.0
-    )
+    noise = noise_config(0.1, 0.0, 0.0)
     rng = np.random.default_rng(1)
     e = measure(np.zeros((200_000, 3)), noise, "random_walk", 0.01, rng)
     std = e.measured.std(axis=0)
@@ -73,9 +79,7 @@ def test_white_noise_std_matches_config():
 
 def test_random_walk_bias_grows_as_sqrt_time():
     beta, dt, n, runs = 0.001, 0.01, 3001, 600
-    noise = NoiseConfig(
-        noise_std=0.1, bias_drift=beta, initial_bias_max_frac=0.01, turn_on_bias_std=0.0
-    )
+    noise = noise_config(0.1, beta, 0.01)
     rng = np.random.default_rng(2)
     end = np.array([bias_series(noise, "random_walk", n, dt, rng)[[0, -1]] for _ in range(runs)])
     drift = end[:, 1] - end[:, 0]  # (runs, 3)
@@ -87,9 +91,7 @@ def test_random_walk_bias_grows_as_sqrt_time():
 
 
 def test_per_step_bias_is_the_papers_linear_ramp():
-    noise = NoiseConfig(
-        noise_std=0.1, bias_drift=0.001, initial_bias_max_frac=0.01, turn_on_bias_std=0.0
-    )
+    noise = noise_config(0.1, 0.001, 0.01)
     b = bias_series(noise, "per_step", 3001, 0.01, np.random.default_rng(3))
     steps = np.diff(b, axis=0)
     assert np.allclose(np.abs(steps), 0.001)
@@ -119,5 +121,66 @@ def test_gps_rate_and_noise(cfg):
     p = np.zeros((n, 3))
     m = simulate_sensors(cfg.sensors, 0.01, p, p, R, p, p, streams(8))
     assert np.array_equal(m.gps_index, np.arange(0, n, 10))
-    assert abs(m.gps_p_W.std() / cfg.sensors.gps.position_std_m - 1) < 0.03
-    assert abs(m.gps_v_W.std() / cfg.sensors.gps.velocity_std_m_s - 1) < 0.03
+    # white fixes (the paper's receiver): the std of 9,000 normals, within 3 %
+    white = dataclasses.replace(cfg.sensors.gps, correlation_time_s=0.0, white_position_std_m=0.0)
+    m = simulate_sensors(dataclasses.replace(cfg.sensors, gps=white), 0.01, p, p, R, p, p,
+                         streams(8))  # fmt: skip
+    assert abs(m.gps_p_W.std() / white.position_std_m - 1) < 0.03
+    assert abs(m.gps_v_W.std() / white.velocity_std_m_s - 1) < 0.03
+
+
+def test_gps_position_error_is_gauss_markov(cfg):
+    """Stationary σ and the autocorrelation exp(-lag/τ) of the receiver's wandering error."""
+    gps = dataclasses.replace(cfg.sensors.gps, position_std_m=2.0, correlation_time_s=1.0)
+    e = gps_position_errors(gps, 200_000, 0.1, np.random.default_rng(4))  # 20,000 s at 10 Hz
+    # 20,000 s / (2 τ) ≈ 10,000 independent stretches: the std within 1.5 %
+    assert np.all(np.abs(e.std(axis=0) / 2.0 - 1) < 0.015)
+    for lag, tol in ((10, 0.03), (30, 0.03)):  # 1 s and 3 s
+        rho = np.mean(np.sum(e[lag:] * e[:-lag], axis=1)) / np.mean(np.sum(e * e, axis=1))
+        assert abs(rho - np.exp(-lag * 0.1 / 1.0)) < tol
+    white = dataclasses.replace(gps, correlation_time_s=0.0)  # the paper's: white, same draws
+    w = gps_position_errors(white, 1000, 0.1, np.random.default_rng(4))
+    assert np.array_equal(w, np.random.default_rng(4).standard_normal((1000, 3)) * 2.0)
+
+
+def test_datasheet_errors_are_drawn_with_their_sigma(cfg):
+    """Scale factor, cross-axis and g-sensitivity terms over 4,000 power-ons: σ within 5 %."""
+    s = cfg.sensors
+    draws = [draw_axis_errors(s, np.random.default_rng(i)) for i in range(4000)]
+    off = ~np.eye(3, dtype=bool)
+    for name, noise in (("accel_M", s.accel), ("gyro_M", s.gyro), ("mag_M", s.mag)):
+        M = np.array([getattr(d, name) for d in draws])
+        assert np.std(np.diagonal(M, axis1=1, axis2=2) - 1) / noise.scale_factor_std == (
+            pytest.approx(1.0, abs=0.05)
+        )
+        assert np.std(M[:, off]) / noise.cross_axis_std == pytest.approx(1.0, abs=0.05)
+    G = np.array([d.gyro_G for d in draws])
+    assert np.std(G) / s.gyro.g_sensitivity_std == pytest.approx(1.0, abs=0.05)
+
+
+def test_sensors_measure_through_their_datasheet_errors(cfg):
+    """Noise-free sensors with datasheet errors read M x (+ G f for the gyro, the previous
+    sample's specific force); the same config without them reads x exactly."""
+    c = noise_free(cfg).sensors
+    c = dataclasses.replace(
+        c, accel=dataclasses.replace(c.accel, scale_factor_std=0.01, cross_axis_std=0.005),
+        gyro=dataclasses.replace(c.gyro, scale_factor_std=0.01, cross_axis_std=0.005,
+                                 g_sensitivity_std=1e-4),
+        mag=dataclasses.replace(c.mag, scale_factor_std=0.02, cross_axis_std=0.01),
+    )  # fmt: skip
+    n = 50
+    R = flight_at_rest(n)
+    rng = np.random.default_rng(0)
+    f_B = rng.normal(0, 3, (n, 3)) + [0, 0, 9.81]
+    w_B = rng.normal(0, 0.5, (n, 3))
+    z = np.zeros((n, 3))
+    m = simulate_sensors(c, 0.01, f_B, w_B, R, z, z, streams(3))
+    ax = draw_axis_errors(c, streams(3).sensor_errors)
+    assert np.allclose(m.accel.measured, f_B @ ax.accel_M.T, atol=1e-12)
+    f_prev = np.vstack([R[0].T @ [0, 0, 9.81], f_B[:-1]])
+    assert np.allclose(m.gyro.measured, w_B @ ax.gyro_M.T + f_prev @ ax.gyro_G.T, atol=1e-12)
+    field_B = np.einsum("nji,j->ni", R, cfg.sensors.mag_field_W_mG)
+    assert np.allclose(m.mag.measured, field_B @ ax.mag_M.T, atol=1e-9)
+    assert np.max(np.abs(m.accel.measured - f_B)) > 0.01  # the errors are there
+    ideal = simulate_sensors(noise_free(cfg).sensors, 0.01, f_B, w_B, R, z, z, streams(3))
+    assert np.array_equal(ideal.accel.measured, f_B) and np.array_equal(ideal.gyro.measured, w_B)

@@ -12,11 +12,19 @@ Joseph update in :mod:`pipeline.estimators.ekf_state`.
 
 State
 -----
-Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG])`` and
-an 18-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m)`` with the attitude error in
-the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion kinematics for the error-state Kalman
-filter", 2017, §5 and §7). The magnetometer bias is a state because after 30 s its random walk
-(0.8 mG) exceeds what 3000 compass samples average down to (15 mG / √3000 ≈ 0.3 mG).
+Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG],
+b_gps_W [m])`` and a 25-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m, δb_gps,
+δk)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
+kinematics for the error-state Kalman filter", 2017, §5 and §7). The magnetometer bias is a
+state because after 30 s its random walk (0.8 mG) exceeds what 3000 compass samples average down
+to (15 mG / √3000 ≈ 0.3 mG). ``b_gps`` is the receiver's slowly wandering position error (a
+first-order Gauss-Markov process of σ and τ from the tuning; with a white GPS, τ = 0, it stays
+zero with zero variance). ``δk = (δf_x, δf_y, δc_x, δc_y)`` [px] is the error of the calibrated
+intrinsics the vision poses were solved with: one constant for the whole run, which a filter
+taking each pose's error as independent would average away. It is a *consider* (Schmidt) state:
+P0 from the calibration's σ, measured through ``G = ∂pose/∂k``, never updated (its gain rows are
+zero), so it widens the pose covariance by what the calibration cannot know and keeps the
+correlation between frames (docs/estimators.md "The calibration's error").
 
 Propagation (every IMU step Δt, from step k-1 to k)
 ---------------------------------------------------
@@ -27,7 +35,8 @@ the specific force stamped k-1 is the one that acts over the step)
     p_k = p + v Δt + ½ a_W Δt²,       v_k = v + a_W Δt
     P_k = Φ P Φᵀ + Q_d,               Φ = I + F Δt + ½ (F Δt)²
 with the error dynamics ``δṗ = δv``, ``δv̇ = -R [a]× δθ - R δb_a``, ``δθ̇ = -[ω]× δθ - δb_g``
-and random-walk biases. ``Q_d`` holds ``σ_a² Δt²`` (velocity), ``σ_g² Δt²`` (attitude) — σ the
+random-walk biases, ``δḃ_gps = -δb_gps / τ`` (``Φ = exp(-Δt/τ)``) and a constant ``δk``.
+``Q_d`` holds ``σ_a² Δt²`` (velocity), ``σ_g² Δt²`` (attitude) — σ the
 per-sample white-noise std of Table II, i.e. the density times √rate — and ``β² Δt`` for each
 bias random walk β [unit/√s]. Under the paper's literal ``per_step`` bias model the bias ramps
 by β every step; the filter then models it as a random walk of β per step (``β²`` per step),
@@ -43,7 +52,9 @@ Updates (after propagation to the step a measurement is stamped with; Joseph for
   ``estimators.ekf.vision_*_std`` (at ``vision_reference_width_px``, scaled by
   ``reference width / frame width``: angles per pixel grow as frames shrink), scaled up by
   ``max(1, rms / vision_reference_rms_px)`` with the frame's PnP reprojection RMS when known.
-- **GPS**: position and velocity, stds from the run's ``sensors.gps``.
+- **Vision**, continued: ``H_k = G`` (the frame's ``∂pose/∂k``) on the consider states.
+- **GPS**: position ``p + b_gps`` and velocity; R holds the white part of the tuning's figures
+  (the Gauss-Markov part is the state ``b_gps``).
 - **Magnetometer** (every step): ``h = R(q)ᵀ m_W + b_m``, ``H_θ = [R(q)ᵀ m_W]×``, ``H_bm = I``;
   it informs yaw (and tilt a little) in both filters.
 - **Outlier gate**: a measurement whose squared Mahalanobis distance ``rᵀ S⁻¹ r`` exceeds the
@@ -55,12 +66,16 @@ block of the reset Jacobian ``I - ½[δθ]×`` applied to P.
 Initialisation (``estimators.ekf.initialisation``)
 --------------------------------------------------
 ``sensors`` (default, a cold start): q0 from the vision pose at t = 0 if found, else TRIAD; p0
-from that vision pose, else the GPS fix at t = 0; v0 from GPS; stds of the source
-(``triad_attitude_std_rad`` for TRIAD, which reads the thrust direction as "up" and so misses
-the tilt of a manoeuvre). The first vision pose is taken without the gate. ``truth`` (the paper
-profile): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the start of the paper's
-integrators. Biases start at zero with the std of the sensor model's initial bias (uniform in
-±frac σ: std frac σ / √3) combined with the turn-on bias σ. No update is applied at t = 0.
+from that vision pose, else the GPS fix at t = 0; v0 from GPS; stds of the source (the frame's
+PnP covariance for a vision pose, ``triad_attitude_std_rad`` for TRIAD, which reads the thrust
+direction as "up" and so misses the tilt of a manoeuvre; a GPS position carries the receiver's
+error ``b_gps``, correlated with it). Every later vision pose is gated, the first too; after
+``reinit_after_rejections`` rejections in a row the pose restarts from the latest vision pose
+(:func:`reinitialise`), so a wrong first pose (the planar twin) cannot lock out the right ones.
+``truth`` (the paper profile): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the start
+of the paper's integrators. Biases start at zero with the tuning's power-on σ (``tuning: simulator``: the sensor
+model's initial bias, uniform in ±frac σ, std frac σ / √3, combined with the turn-on bias σ).
+No update is applied at t = 0.
 
 The same :class:`Ekf` runs offline (:func:`run_ekf`) and onboard inside the simulation loop
 (``controller.feedback: estimate``, :mod:`pipeline.flight`).
@@ -76,9 +91,16 @@ import numpy as np
 
 from pipeline.estimators.common import Estimate, SensorLog
 from pipeline.estimators.conventional import triad
-from pipeline.estimators.ekf_model import EkfModel, bias_std, fixed_vision_covariance, process_noise
+from pipeline.estimators.ekf_model import (
+    EkfModel,
+    fixed_vision_covariance,
+    initial_covariance,
+    process_noise,
+)
 from pipeline.estimators.ekf_state import (
     BM,
+    GP,
+    KC,
     N_ERR,
     P_,
     TH,
@@ -99,7 +121,7 @@ class EkfResult:
     """A filter run: the estimate, its covariance and what happened to the measurements."""
 
     estimate: Estimate
-    P: FloatArray  # (N, 18, 18) error-state covariance after the step's updates
+    P: FloatArray  # (N, 25, 25) error-state covariance after the step's updates
     b_g: FloatArray  # (N, 3) estimated gyro bias [rad/s]
     b_a: FloatArray  # (N, 3) estimated accelerometer bias [m/s²]
     b_m: FloatArray  # (N, 3) estimated magnetometer bias [mG]
@@ -108,6 +130,7 @@ class EkfResult:
     n_gps_used: int
     n_gps_rejected: int
     n_mag_rejected: int
+    n_vision_reinits: int = 0
 
 
 def initial_state(
@@ -115,10 +138,17 @@ def initial_state(
     log: SensorLog,
     vision: VisionPoses | None,
     truth0: tuple[FloatArray, FloatArray, FloatArray],
+    vision_cov0: FloatArray | None = None,
 ) -> tuple[NominalState, FloatArray]:
-    """Initial nominal state and covariance (see the module docstring, "Initialisation")."""
+    """Initial nominal state and covariance (see the module docstring, "Initialisation").
+
+    ``vision_cov0`` (6, 6): the covariance of the vision pose at t = 0 (its PnP covariance);
+    else the model's fixed vision σ for that pose.
+    """
     z3 = np.zeros(3)
     sd_p, sd_v, sd_th = model.truth_init_std
+    from_gps = False
+    vis_block = None
     if model.initialisation == "truth":
         p0, v0, q0 = (np.asarray(a, float) for a in truth0)
     else:
@@ -130,16 +160,24 @@ def initial_state(
         v0, sd_v = (log.gps_v_W[0].copy(), model.gps_velocity_std_m_s) if has_gps0 else (z3, 5.0)
         if vis0 is not None and vision is not None:
             p0, q0 = vision.p_WB[vis0].copy(), vision.q_WB[vis0].copy()
-            sd_p, sd_th = 2 * model.vision_position_std_m, 2 * model.vision_attitude_std_rad
+            vis_block = (
+                vision_cov0 if vision_cov0 is not None
+                else fixed_vision_covariance(model, vision.reproj_rms_px[vis0])
+            )  # fmt: skip
         else:
             R0 = triad(
                 log.accel_B[0], log.mag_B[0], np.array([0.0, 0.0, 1.0]), model.mag_field_W_mG
             )
             q0, sd_th = rotmat_to_quat(R0), model.triad_attitude_std_rad
-            p0, sd_p = (log.gps_p_W[0].copy(), model.gps_position_std_m) if has_gps0 else (z3, 10.0)
-    sd = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th), bias_std(model)])
-    x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy())
-    return x, np.diag(sd**2)
+            from_gps = has_gps0
+            p0, sd_p = (log.gps_p_W[0].copy(), model.gps_fix_std_m) if has_gps0 else (z3, 10.0)
+    nav = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th)])
+    P = initial_covariance(model, nav, from_gps)
+    if vis_block is not None:  # the pose at t = 0 with its own (correlated) covariance
+        idx = np.r_[0:3, 6:9]
+        P[np.ix_(idx, idx)] = vis_block
+    x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy(), z3.copy())
+    return x, P
 
 
 def _gate(model: EkfModel, dof: int) -> float:
@@ -157,7 +195,17 @@ class StepMeasurements:
     accel_prev_B: FloatArray  # (3,) sample k-1 [m/s²]: the force that acts over k-1 → k
     mag_B: FloatArray | None  # (3,) sample k [mG]
     gps: tuple[FloatArray, FloatArray] | None = None  # (p_W [m], v_W [m/s]) stamped k
-    vision: tuple[FloatArray, FloatArray, FloatArray] | None = None  # (p_WB, q_WB, Σ (6, 6))
+    vision: VisionMeasurement | None = None
+
+
+@dataclass(frozen=True)
+class VisionMeasurement:
+    """One vision pose as the filter takes it."""
+
+    p_WB: FloatArray  # (3,) [m]
+    q_WB: FloatArray  # (4,) wxyz
+    cov: FloatArray  # (6, 6) its noise (δp [m], δθ [rad])
+    K_jac: FloatArray | None = None  # (6, 4) ∂pose/∂(f_x, f_y, c_x, c_y) [m/px, rad/px]
 
 
 @dataclass
@@ -169,6 +217,8 @@ class UpdateCounts:
     gps_used: int = 0
     gps_rejected: int = 0
     mag_rejected: int = 0
+    vision_rejected_in_a_row: int = 0
+    vision_reinits: int = 0
 
 
 class Ekf:
@@ -187,10 +237,9 @@ class Ekf:
         self.H_vis[3:6, TH] = np.eye(3)
         self.H_gps = np.zeros((6, N_ERR))
         self.H_gps[0:3, P_] = np.eye(3)
+        self.H_gps[0:3, GP] = np.eye(3)  # a fix is p + b_gps + white
         self.H_gps[3:6, V_] = np.eye(3)
-        self.R_gps = np.diag(
-            [model.gps_position_std_m**2] * 3 + [model.gps_velocity_std_m_s**2] * 3
-        )
+        self.R_gps = np.diag([model.gps_white_std_m**2] * 3 + [model.gps_velocity_std_m_s**2] * 3)
         self.R_mag = np.eye(3) * model.mag_std**2
         self.H_mag = np.zeros((3, N_ERR))
         self.H_mag[:, BM] = np.eye(3)
@@ -198,11 +247,7 @@ class Ekf:
     def step(
         self, x: NominalState, P: FloatArray, z: StepMeasurements, counts: UpdateCounts
     ) -> tuple[NominalState, FloatArray]:
-        """Propagate from step k-1 to k, then apply the step's magnetometer, GPS and vision.
-
-        A cold-started filter (``initialisation: sensors``) takes its first vision pose without
-        the gate: it is what pins down the TRIAD attitude and the GPS position.
-        """
+        """Propagate from step k-1 to k, then apply the step's magnetometer, GPS and vision."""
         x, P = self.predict_and_aid(x, P, z, counts)
         return self.update_vision(x, P, z.vision, counts)
 
@@ -224,26 +269,58 @@ class Ekf:
             x, P, ok = update(x, P, r, self.H_mag, self.R_mag, self.g3)
             tally.mag_rejected += not ok
         if model.use_gps and z.gps is not None:
-            r = np.concatenate([z.gps[0] - x.p_W, z.gps[1] - x.v_W])
+            r = np.concatenate([z.gps[0] - x.p_W - x.b_gps_W, z.gps[1] - x.v_W])
             x, P, ok = update(x, P, r, self.H_gps, self.R_gps, self.g6)
             tally.gps_used += ok
             tally.gps_rejected += not ok
         return x, P
 
     def update_vision(
-        self, x: NominalState, P: FloatArray,
-        vision: tuple[FloatArray, FloatArray, FloatArray] | None, counts: UpdateCounts,
+        self, x: NominalState, P: FloatArray, vision: VisionMeasurement | None,
+        counts: UpdateCounts,
     ) -> tuple[NominalState, FloatArray]:  # fmt: skip
-        """Apply one vision pose ``(p_WB, q_WB, Σ)`` stamped at the state's step (None: none)."""
+        """Apply one vision pose stamped at the state's step (None: none).
+
+        Every pose is gated, the first of a cold start too (against the TRIAD and GPS prior,
+        whose σ admit a true pose but not one metres or radians away). After
+        ``reinit_after_rejections`` rejected poses in a row the filter starts its pose again
+        from the latest one (:meth:`reinitialise`): a wrong first pose (PnP's planar twin) or a
+        drift past the gate cannot lock out every right pose.
+        """
         model = self.model
-        if model.use_vision and vision is not None:
-            p_z, q_z, R_vis = vision
-            cold = model.initialisation == "sensors" and counts.vision_used == 0
-            r = np.concatenate([p_z - x.p_W, attitude_residual(x.q_WB, q_z)])
-            x, P, ok = update(x, P, r, self.H_vis, R_vis, float("inf") if cold else self.g6)
-            counts.vision_used += ok
-            counts.vision_rejected += not ok
+        if not model.use_vision or vision is None:
+            return x, P
+        H = self.H_vis
+        H[:, KC] = 0.0 if vision.K_jac is None else vision.K_jac
+        r = np.concatenate([vision.p_WB - x.p_W, attitude_residual(x.q_WB, vision.q_WB)])
+        x, P, ok = update(x, P, r, H, vision.cov, self.g6)
+        counts.vision_used += ok
+        counts.vision_rejected += not ok
+        counts.vision_rejected_in_a_row = 0 if ok else counts.vision_rejected_in_a_row + 1
+        if counts.vision_rejected_in_a_row >= model.reinit_after_rejections:
+            x, P = reinitialise(x, P, vision)
+            counts.vision_reinits += 1
+            counts.vision_rejected_in_a_row = 0
         return x, P
+
+
+def reinitialise(
+    x: NominalState, P: FloatArray, vision: VisionMeasurement
+) -> tuple[NominalState, FloatArray]:
+    """The filter's pose restarted from a vision pose: p, q from it, their covariance its own,
+    their correlations with every other state dropped (velocity and biases are kept)."""
+    idx = np.r_[0:3, 6:9]
+    P = P.copy()
+    P[idx, :] = 0.0
+    P[:, idx] = 0.0
+    P[np.ix_(idx, idx)] = vision.cov
+    if vision.K_jac is not None:  # the pose carries the calibration's error
+        PK = vision.K_jac @ P[KC, KC]
+        P[idx, KC] = PK
+        P[KC, idx] = PK.T
+        P[np.ix_(idx, idx)] += PK @ vision.K_jac.T
+    x = dataclasses.replace(x, p_W=vision.p_WB.copy(), q_WB=quat_normalize(vision.q_WB))
+    return x, P
 
 
 def _step_delayed(
@@ -283,6 +360,7 @@ def run_ekf(
     q0_WB: FloatArray,
     vision_cov: FloatArray | None = None,
     initial: tuple[NominalState, FloatArray] | None = None,
+    vision_K_jac: FloatArray | None = None,
 ) -> EkfResult:
     """Run the filter over a whole sensor log.
 
@@ -292,9 +370,12 @@ def run_ekf(
         Per-frame vision poses (ignored when ``model.use_vision`` is false).
     vision_cov : (F, 6, 6), optional
         Per-frame covariance of the vision pose error (δp [m], δθ [rad]); else the model's σ.
+    vision_K_jac : (F, 6, 4), optional
+        Per-frame ``∂pose/∂k`` of the intrinsics (the consider states' measurement Jacobian,
+        :func:`pipeline.estimators.vision_input.pnp_pose_jacobians`); else no calibration error.
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
-    initial : (NominalState, (18, 18)), optional
+    initial : (NominalState, (25, 25)), optional
         Start from this state and covariance instead (the onboard filter's start, to replay it).
 
     Returns
@@ -304,7 +385,8 @@ def run_ekf(
     """
     n = len(log.timestamps_ns)
     if initial is None:
-        x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB))
+        cov0 = None if vision_cov is None or not len(vision_cov) else vision_cov[0]
+        x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB), cov0)
     else:
         x, P = initial
     vis_at = np.full(n, -1, dtype=np.int64)
@@ -334,7 +416,8 @@ def run_ekf(
                     vision_cov[i] if vision_cov is not None
                     else fixed_vision_covariance(model, vision.reproj_rms_px[i])
                 )  # fmt: skip
-                vis = (vision.p_WB[i], vision.q_WB[i], cov)
+                G = None if vision_K_jac is None else vision_K_jac[i]
+                vis = VisionMeasurement(vision.p_WB[i], vision.q_WB[i], cov, G)
             z = StepMeasurements(
                 log.gyro_B[k - 1], log.gyro_B[k], log.accel_B[k - 1], log.mag_B[k],
                 (log.gps_p_W[j], log.gps_v_W[j]) if j >= 0 else None, vis,
@@ -350,13 +433,14 @@ def run_ekf(
     return EkfResult(
         est, out_P, out_b[:, 0:3], out_b[:, 3:6], out_b[:, 6:9], counts.vision_used,
         counts.vision_rejected, counts.gps_used, counts.gps_rejected, counts.mag_rejected,
+        counts.vision_reinits,
     )  # fmt: skip
 
 
 def steady_state_covariance(
     model: EkfModel, gps_every_steps: int, yaw_rad: float = 0.0, duration_s: float = 120.0
 ) -> FloatArray:
-    """The covariance (18, 18) a filter without vision settles to in a level hover at a heading.
+    """The covariance (25, 25) a filter without vision settles to in a level hover at a heading.
 
     The filter is run on measurements that agree exactly with its state (zero residuals), so
     only the covariance recursion acts: what an onboard filter running since before take-off
@@ -368,12 +452,12 @@ def steady_state_covariance(
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     model = dataclasses.replace(model, mag_field_W_mG=Rz.T @ model.mag_field_W_mG)
     z3 = np.zeros(3)
-    x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3)
-    sd = np.concatenate([
-        np.full(3, model.gps_position_std_m), np.full(3, model.gps_velocity_std_m_s),
-        np.full(3, model.triad_attitude_std_rad), bias_std(model),
+    x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3, z3)
+    nav = np.concatenate([
+        np.full(3, model.gps_fix_std_m), np.full(3, model.gps_velocity_std_m_s),
+        np.full(3, model.triad_attitude_std_rad),
     ])  # fmt: skip
-    P = np.diag(sd**2)
+    P = initial_covariance(model, nav, True)
     ekf = Ekf(dataclasses.replace(model, use_vision=False, gate_probability=1.0))
     f = np.array([0.0, 0.0, model.gravity_m_s2])
     counts = UpdateCounts()

@@ -1,8 +1,10 @@
 """The constants of our error-state EKF (:mod:`pipeline.estimators.ekf`), and covariances from them.
 
 :class:`EkfModel` holds them and :func:`ekf_model` reads them from a run's config: the IMU,
-magnetometer and GPS noise from the ``sensors`` section (per-sample white-noise stds, bias
-random-walk densities), the rest from ``estimators.ekf``, with the vision stds scaled from
+magnetometer and GPS noise from ``estimators.ekf.datasheet`` (``tuning: datasheet``, the
+default: the parts' published figures) or from the run's ``sensors`` section (``tuning:
+simulator``: the simulator's own values, as the paper's filter knew them), times
+``noise_scale``; the rest from ``estimators.ekf``, with the vision stds scaled from
 ``vision_reference_width_px`` to the frames' width. From them: the per-step process noise
 ``Q_d`` (:func:`process_noise`), the initial bias stds of P0 (:func:`bias_std`) and the vision
 pose covariance of ``vision_covariance: fixed`` (:func:`fixed_vision_covariance`; the per-frame
@@ -36,7 +38,9 @@ class EkfModel:
     gyro_bias0_std: float  # [rad/s]
     accel_bias0_std: float  # [m/s²]
     mag_bias0_std: float  # [mG]
-    gps_position_std_m: float
+    gps_bias_std_m: float  # stationary σ of the Gauss-Markov GPS error [m] (0: white GPS)
+    gps_decay: float  # exp(-Δt/τ) of that error per IMU step (1 with white GPS)
+    gps_white_std_m: float  # the per-fix white part of a fix's error [m]
     gps_velocity_std_m_s: float
     vision_position_std_m: float
     vision_attitude_std_rad: float
@@ -49,42 +53,92 @@ class EkfModel:
     use_magnetometer: bool
     truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
     vision_latency_steps: int = 0  # a pose stamped k reaches the filter at step k + this
+    reinit_after_rejections: int = 10  # rejected vision poses in a row before a restart
+    #: σ of the calibrated intrinsics' error (fx, fy, cx, cy) [px]: the consider states' P0
+    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def gps_fix_std_m(self) -> float:
+        """σ per axis of one fix's position error, bias and white part together [m]."""
+        return float(np.hypot(self.gps_bias_std_m, self.gps_white_std_m))
 
 
-def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) -> EkfModel:
-    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``).
+@dataclass(frozen=True)
+class _Figures:
+    """The sensor figures of one tuning, before ``noise_scale``."""
 
-    ``frame_width_px``: width of the frames the vision poses came from (None: poses not from
-    frames, e.g. synthetic ones, whose σ are given in metres and radians).
-    """
+    noise: tuple[float, float, float]  # accel, gyro, mag per-sample σ
+    rw: tuple[float, float, float]  # bias random-walk densities
+    bias0: tuple[float, float, float]  # power-on bias σ
+    gps: tuple[float, float, float, float]  # σ, τ, white σ, velocity σ
+
+
+def _figures(cfg: Config) -> _Figures:
+    """The filter's sensor figures by ``estimators.ekf.tuning`` (module docstring)."""
+    if cfg.estimators.ekf.tuning == "datasheet":
+        d = cfg.estimators.ekf.datasheet
+        g = d.gps
+        parts = (d.accel, d.gyro, d.mag)
+        return _Figures(
+            tuple(p.noise_std for p in parts), tuple(p.bias_rw for p in parts),  # type: ignore[arg-type]
+            tuple(p.bias0_std for p in parts),  # type: ignore[arg-type]
+            (g.position_std_m, g.correlation_time_s, g.white_position_std_m, g.velocity_std_m_s),
+        )  # fmt: skip
     s = cfg.sensors
-    e = cfg.estimators.ekf
     dt = cfg.sim.dt_s
-    k = e.process_noise_scale
-    w = 1.0 if frame_width_px is None else e.vision_reference_width_px / frame_width_px
 
     def rw(beta: float) -> float:  # random-walk density [unit/√s]
         return beta if s.bias_model == "random_walk" else beta / np.sqrt(dt)
 
     def b0(n: NoiseConfig) -> float:  # uniform ±frac σ (std frac σ / √3) plus the turn-on σ
         uniform = n.initial_bias_max_frac * n.noise_std / np.sqrt(3.0)
-        return float(np.hypot(uniform, n.turn_on_bias_std)) + 1e-9
+        return float(np.hypot(uniform, n.turn_on_bias_std))
 
+    sensors = (s.accel, s.gyro, s.mag)
+    r = s.gps
+    return _Figures(
+        tuple(n.noise_std for n in sensors), tuple(rw(n.bias_drift) for n in sensors),  # type: ignore[arg-type]
+        tuple(b0(n) for n in sensors),  # type: ignore[arg-type]
+        (r.position_std_m, r.correlation_time_s, r.white_position_std_m, r.velocity_std_m_s),
+    )  # fmt: skip
+
+
+def ekf_model(
+    cfg: Config, use_vision: bool, frame_width_px: int | None = None,
+    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+) -> EkfModel:  # fmt: skip
+    """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``).
+
+    ``frame_width_px``: width of the frames the vision poses came from (None: poses not from
+    frames, e.g. synthetic ones, whose σ are given in metres and radians).
+    ``intrinsics_std_px``: σ of the error of the intrinsics the poses were solved with (the
+    calibration's; zero with the exact K): the consider states' P0.
+    """
+    e = cfg.estimators.ekf
+    dt = cfg.sim.dt_s
+    k = e.noise_scale
+    w = 1.0 if frame_width_px is None else e.vision_reference_width_px / frame_width_px
+    f = _figures(cfg)
+    (a_n, g_n, m_n), (a_rw, g_rw, m_rw), (a_b0, g_b0, m_b0) = f.noise, f.rw, f.bias0
+    gps_std, tau, gps_white, gps_vel = f.gps
+    correlated = tau > 0.0
     return EkfModel(
         dt_s=dt,
         gravity_m_s2=cfg.vehicle.gravity_m_s2,
-        mag_field_W_mG=np.asarray(s.mag_field_W_mG, float),
-        gyro_std=k * s.gyro.noise_std,
-        accel_std=k * s.accel.noise_std,
-        mag_std=s.mag.noise_std,
-        gyro_bias_rw=k * rw(s.gyro.bias_drift),
-        accel_bias_rw=k * rw(s.accel.bias_drift),
-        mag_bias_rw=rw(s.mag.bias_drift),
-        gyro_bias0_std=b0(s.gyro),
-        accel_bias0_std=b0(s.accel),
-        mag_bias0_std=b0(s.mag),
-        gps_position_std_m=s.gps.position_std_m,
-        gps_velocity_std_m_s=s.gps.velocity_std_m_s,
+        mag_field_W_mG=np.asarray(cfg.sensors.mag_field_W_mG, float),
+        gyro_std=k * g_n,
+        accel_std=k * a_n,
+        mag_std=k * m_n,
+        gyro_bias_rw=k * g_rw,
+        accel_bias_rw=k * a_rw,
+        mag_bias_rw=k * m_rw,
+        gyro_bias0_std=k * g_b0 + 1e-9,
+        accel_bias0_std=k * a_b0 + 1e-9,
+        mag_bias0_std=k * m_b0 + 1e-9,
+        gps_bias_std_m=k * gps_std if correlated else 0.0,
+        gps_decay=float(np.exp(-dt / tau)) if correlated else 1.0,
+        gps_white_std_m=k * (gps_white if correlated else float(np.hypot(gps_std, gps_white))),
+        gps_velocity_std_m_s=k * gps_vel,
         vision_position_std_m=w * e.vision_position_std_m,
         vision_attitude_std_rad=w * e.vision_attitude_std_rad,
         vision_reference_rms_px=e.vision_reference_rms_px,
@@ -95,14 +149,18 @@ def ekf_model(cfg: Config, use_vision: bool, frame_width_px: int | None = None) 
         use_gps=e.use_gps or not use_vision,
         use_magnetometer=e.use_magnetometer,
         vision_latency_steps=int(round(cfg.vision.latency_ms * 1e-3 / dt)),
+        reinit_after_rejections=e.reinit_after_rejections,
+        intrinsics_std_px=tuple(float(v) for v in intrinsics_std_px),  # type: ignore[arg-type]
     )
 
 
 def process_noise(model: EkfModel) -> FloatArray:
-    """Diagonal (18,) of the discrete process noise ``Q_d`` per step, in error-state order.
+    """Diagonal (25,) of the discrete process noise ``Q_d`` per step, in error-state order.
 
-    Zero for δp, ``σ_a² Δt²`` for δv [m²/s²], ``σ_g² Δt²`` for δθ [rad²] and ``β² Δt`` for each
-    bias random walk (:mod:`pipeline.estimators.ekf`, "Propagation").
+    Zero for δp, ``σ_a² Δt²`` for δv [m²/s²], ``σ_g² Δt²`` for δθ [rad²], ``β² Δt`` for each
+    bias random walk, ``σ² (1 - a²)`` for the Gauss-Markov GPS error (``a = exp(-Δt/τ)``, which
+    keeps its variance at σ²) and zero for the intrinsics (a constant: considered, not
+    estimated) (:mod:`pipeline.estimators.ekf`, "Propagation").
     """
     dt = model.dt_s
     return np.concatenate(
@@ -113,6 +171,8 @@ def process_noise(model: EkfModel) -> FloatArray:
             np.full(3, model.gyro_bias_rw**2 * dt),
             np.full(3, model.accel_bias_rw**2 * dt),
             np.full(3, model.mag_bias_rw**2 * dt),
+            np.full(3, model.gps_bias_std_m**2 * (1.0 - model.gps_decay**2)),
+            np.zeros(4),
         ]
     )
 
@@ -120,6 +180,21 @@ def process_noise(model: EkfModel) -> FloatArray:
 def bias_std(model: EkfModel) -> FloatArray:
     """(9,) initial std of the gyro, accelerometer and magnetometer biases (P0's bias blocks)."""
     return np.repeat([model.gyro_bias0_std, model.accel_bias0_std, model.mag_bias0_std], 3)
+
+
+def initial_covariance(model: EkfModel, nav_std: FloatArray, p_from_gps: bool) -> FloatArray:
+    """P0 (25, 25) from the stds of δp, δv, δθ (``nav_std`` (9,)) and the model's biases.
+
+    The GPS error starts at its stationary σ; a position taken from a GPS fix carries that error
+    (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The intrinsics start
+    at the calibration's σ.
+    """
+    sd = np.concatenate([nav_std, bias_std(model), np.full(3, model.gps_bias_std_m)])
+    sd = np.concatenate([sd, np.asarray(model.intrinsics_std_px, float)])
+    P = np.diag(sd**2)
+    if p_from_gps:
+        P[0:3, 18:21] = P[18:21, 0:3] = -np.eye(3) * model.gps_bias_std_m**2
+    return P
 
 
 def fixed_vision_covariance(model: EkfModel, reproj_rms_px: float) -> FloatArray:

@@ -30,8 +30,12 @@ from pipeline.geometry import (
     skew,
 )
 
-N_ERR = 18
-P_, V_, TH, BG, BA, BM = (slice(3 * i, 3 * i + 3) for i in range(6))
+N_ERR = 25
+N_NAV = 18  # p, v, θ and the three IMU/compass biases: the states a navigation filter has
+P_, V_, TH, BG, BA, BM, GP = (slice(3 * i, 3 * i + 3) for i in range(7))
+KC = slice(21, 25)
+#: the consider states (Schmidt): never updated, their uncertainty carried
+CONSIDER = KC
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,7 @@ class NominalState:
     b_g: FloatArray  # (3,) gyro bias [rad/s]
     b_a: FloatArray  # (3,) accelerometer bias [m/s²]
     b_m: FloatArray  # (3,) magnetometer bias [mG]
+    b_gps_W: FloatArray  # (3,) GPS position error (Gauss-Markov) [m]
 
 
 _DIAG = np.diag_indices(N_ERR)
@@ -64,7 +69,7 @@ def propagate(
     gyro_B, accel_B : (3,)
         The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
         force [m/s²] (the sample stamped k-1), biases not yet removed.
-    q_diag : (18,)
+    q_diag : (25,)
         ``process_noise(model)``.
     """
     dt = model.dt_s
@@ -85,9 +90,11 @@ def propagate(
     F[TH, BG] = -np.eye(3)
     Fdt = F * dt
     Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
+    Phi[GP, GP] = np.eye(3) * model.gps_decay  # Gauss-Markov: exp(-Δt/τ) (1: white GPS)
     P_new = Phi @ P @ Phi.T
     P_new[_DIAG] += q_diag
-    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m), P_new
+    b_gps = x.b_gps_W * model.gps_decay
+    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m, b_gps), P_new
 
 
 def inv3(S: FloatArray) -> FloatArray:
@@ -111,13 +118,14 @@ def update(
     R_meas: FloatArray,
     gate_chi2: float,
 ) -> tuple[NominalState, FloatArray, bool]:
-    """One EKF update with Mahalanobis gating, injection and reset.
+    """One EKF update with Mahalanobis gating, injection and reset (Schmidt for the consider
+    states: their gain rows are zero, the Joseph form keeps P right for that gain).
 
     Parameters
     ----------
     residual : (m,)
         ``z - h(x)`` (the attitude part as a body-frame rotation vector).
-    H : (m, 18)
+    H : (m, 25)
         Jacobian of ``h`` with respect to the error state.
     R_meas : (m, m)
         Measurement covariance.
@@ -134,6 +142,7 @@ def update(
     if float(residual @ S_inv @ residual) > gate_chi2:
         return x, P, False
     K = PHt @ S_inv
+    K[CONSIDER] = 0.0
     dx = K @ residual
     IKH = np.eye(N_ERR) - K @ H
     P = IKH @ P @ IKH.T + K @ R_meas @ K.T
@@ -144,6 +153,7 @@ def update(
         x.b_g + dx[BG],
         x.b_a + dx[BA],
         x.b_m + dx[BM],
+        x.b_gps_W + dx[GP],
     )
     G = np.eye(N_ERR)
     G[TH, TH] -= 0.5 * skew(dx[TH])

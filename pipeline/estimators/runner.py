@@ -23,7 +23,11 @@ from pipeline.estimators.conventional import cold_start, mems_model, run_convent
 from pipeline.estimators.ekf import EkfResult, run_ekf
 from pipeline.estimators.ekf_model import ekf_model
 from pipeline.estimators.hybrid import run_hybrid
-from pipeline.estimators.vision_input import pnp_pose_covariance
+from pipeline.estimators.vision_input import (
+    intrinsics_jacobians,
+    pixel_std_from_rms,
+    pnp_pose_covariance,
+)
 from pipeline.geometry import FloatArray, quat_conj, quat_mul, quat_to_rotvec
 from pipeline.vision.poses import VisionPoses
 
@@ -44,6 +48,8 @@ class VisionPoseInput:
     source: Literal["poses.csv", "synthetic", "none"]
     poses: VisionPoses | None
     message: str
+    #: σ of the error of the intrinsics the poses were solved with (f_x, f_y, c_x, c_y) [px]
+    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -107,38 +113,86 @@ def ekf_nees(
 def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -> FloatArray:
     """Per-frame PnP covariance (F, 6, 6) of the found poses (NaN elsewhere).
 
-    σ_px = the frame's reprojection RMS × √(2N / (2N - 6)) (unbiased for 6 fitted parameters),
-    floored at ``estimators.ekf.vision_min_pixel_std_px``; exact intrinsics at the frame size;
-    plus ``vision_model_*_std`` per axis (an optional extra floor, 0 by default: nothing in the
-    covariance is tuned on ground-truth errors).
+    σ_px = the frame's reprojection RMS × √(N / (2N - 6)) (:func:`pixel_std_from_rms`; the
+    corners PnP kept), exact intrinsics at the frame size; plus ``vision_model_*_std`` per axis
+    (an optional extra term, 0 by default: nothing in the covariance is tuned on ground-truth
+    errors). The calibration's error is not in it: it is one error for the whole run, the ekf's
+    consider states (:class:`VisionNoise`).
     """
     K = intrinsics(cfg.camera, *size).K
     T_BC = T_B_C(cfg.camera)
     corners_W = board_corners_W(cfg.board)
     e = cfg.estimators.ekf
-    floor = e.vision_min_pixel_std_px
     model = np.diag(
         [e.vision_model_position_std_m**2] * 3 + [e.vision_model_attitude_std_rad**2] * 3
     )
     out = np.full((len(poses.timestamps_ns), 6, 6), np.nan)
     for j in np.flatnonzero(poses.found):
-        n = 2 * max(int(poses.n_corners[j]), 4)
         rms = float(poses.reproj_rms_px[j])
-        sigma = max(rms * np.sqrt(n / (n - 6)), floor) if np.isfinite(rms) else floor
+        if not np.isfinite(rms):
+            raise InputError(f"vision pose {j} has no reprojection RMS: no PnP covariance")
+        sigma = pixel_std_from_rms(rms, poses.n_corners[j])
         pnp = pnp_pose_covariance(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
         out[j] = pnp + model
     return out
 
 
+@dataclass(frozen=True)
+class VisionNoise:
+    """What the ekf is told about its vision poses' errors.
+
+    ``cov`` (F, 6, 6): each pose's own noise (None: the fixed σ of ``vision_covariance:
+    fixed``); ``K_jac`` (F, 6, 4): ``∂pose/∂k`` (None when the intrinsics are exact);
+    ``intrinsics_std_px``: σ of the calibration's error of (f_x, f_y, c_x, c_y) [px].
+    """
+
+    cov: FloatArray | None
+    K_jac: FloatArray | None
+    intrinsics_std_px: tuple[float, float, float, float]
+
+    def total(self) -> FloatArray | None:
+        """Each pose's whole covariance, its noise plus the calibration's ``G Σ_k Gᵀ``."""
+        if self.cov is None:
+            return None
+        if self.K_jac is None:
+            return self.cov
+        S = np.diag(np.square(self.intrinsics_std_px))
+        return self.cov + np.einsum("fij,jk,flk->fil", self.K_jac, S, self.K_jac)
+
+
+NO_CALIBRATION_ERROR = (0.0, 0.0, 0.0, 0.0)
+
+
 def ekf_vision_covariances(
-    cfg: Config, vision: VisionPoses | None, frame_size_px: tuple[int, int] | None
-) -> tuple[FloatArray | None, float]:
-    """The per-frame PnP covariances the ekf takes (``vision_covariance: pnp``, poses detected
-    in frames of ``frame_size_px``; else None) and the seconds they took (the ekf's time)."""
-    if vision is None or frame_size_px is None or cfg.estimators.ekf.vision_covariance != "pnp":
+    cfg: Config, vision: VisionPoses | None, frame_size_px: tuple[int, int] | None,
+    intrinsics_std_px: tuple[float, float, float, float] = NO_CALIBRATION_ERROR,
+) -> tuple[VisionNoise | None, float]:  # fmt: skip
+    """The vision noise the ekf takes and the seconds it took (the ekf's time).
+
+    ``frame_size_px``: the frames the poses were detected in (None: synthetic poses, whose
+    intrinsics Jacobians are taken at the render preset's size); the per-frame PnP covariance
+    with ``vision_covariance: pnp`` and frames. ``intrinsics_std_px``: σ of the error of the
+    intrinsics the poses were solved with (zero: exact K, no consider term).
+    """
+    if vision is None:
         return None, 0.0
-    vis, size = vision, frame_size_px
-    return timed(lambda: vision_covariances(cfg, vis, size))
+    vis = vision
+
+    def build() -> VisionNoise:
+        cov = None
+        if frame_size_px is not None and cfg.estimators.ekf.vision_covariance == "pnp":
+            cov = vision_covariances(cfg, vis, frame_size_px)
+        jac = None
+        if any(intrinsics_std_px):
+            p = cfg.preset()
+            size = frame_size_px or (p.width_px, p.height_px)
+            jac = intrinsics_jacobians(
+                intrinsics(cfg.camera, *size).K, T_B_C(cfg.camera), board_corners_W(cfg.board),
+                vis,
+            )  # fmt: skip
+        return VisionNoise(cov, jac, intrinsics_std_px)
+
+    return timed(build)
 
 
 def run_estimators(
@@ -147,7 +201,7 @@ def run_estimators(
     gt: GroundTruth,
     vision: VisionPoses | None,
     frame_size_px: tuple[int, int] | None = None,
-    covariances: tuple[FloatArray | None, float] | None = None,
+    covariances: tuple[VisionNoise | None, float] | None = None,
 ) -> dict[str, MethodResult]:
     """Run every applicable estimator, timed, and score it.
 
@@ -176,11 +230,16 @@ def run_estimators(
         est, s = timed(lambda: run_hybrid(mems, sensor_log, vis, *x0))
         out["hybrid"] = score("hybrid", est, s, gt, cfg)
         filters.insert(0, ("ekf", True))
-    cov, cov_s = covariances or ekf_vision_covariances(cfg, vision, frame_size_px)
+    noise, cov_s = covariances or ekf_vision_covariances(cfg, vision, frame_size_px)
+    cov = None if noise is None else noise.cov
+    jac = None if noise is None else noise.K_jac
+    k_std = NO_CALIBRATION_ERROR if noise is None else noise.intrinsics_std_px
     width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
-        model = ekf_model(cfg, use_vision, width)
-        res, s = timed(lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov))  # type: ignore[misc]
+        model = ekf_model(cfg, use_vision, width, k_std if use_vision else NO_CALIBRATION_ERROR)
+        res, s = timed(
+            lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov, vision_K_jac=jac)  # type: ignore[misc]
+        )
         r = score(name, res.estimate, s + (cov_s if use_vision else 0.0), gt, cfg)
         match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
         r.nees = ekf_nees(res, gt, match, conf)
@@ -190,6 +249,7 @@ def run_estimators(
             "gps_used": res.n_gps_used,
             "gps_rejected": res.n_gps_rejected,
             "mag_rejected": res.n_mag_rejected,
+            "vision_reinits": res.n_vision_reinits,
             "final_gyro_bias_error_rad_s": _final_bias_error(res.b_g, gt.b_gyro_B, match),
             "final_accel_bias_error_m_s2": _final_bias_error(res.b_a, gt.b_accel_B, match),
         }

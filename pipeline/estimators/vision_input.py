@@ -31,12 +31,23 @@ from pipeline.geometry import (
 )
 from pipeline.vision.poses import VisionPoses
 
-__all__ = ["VisionPoses", "pnp_pose_covariance", "synthesize_vision_poses"]
+__all__ = [
+    "VisionPoses", "intrinsics_jacobians", "pixel_std_from_rms", "pnp_pose_covariance",
+    "pnp_pose_jacobians", "synthesize_vision_poses", "synthetic_intrinsics_std_px",
+]  # fmt: skip
+
+
+def synthetic_intrinsics_std_px(cfg: Config) -> tuple[float, float, float, float]:
+    """σ (f_x, f_y, c_x, c_y) [px] of the synthetic detector's calibration error at the
+    render preset's width (``estimators.synthetic_vision.calibration_std_px`` is at 1920 px)."""
+    w = cfg.preset().width_px / 1920.0
+    return tuple(w * v for v in cfg.estimators.synthetic_vision.calibration_std_px)  # type: ignore[return-value]
 
 
 def synthesize_vision_poses(
-    cfg: Config, gt: GroundTruth, frame_timestamps_ns: np.ndarray, rng: np.random.Generator
-) -> VisionPoses:
+    cfg: Config, gt: GroundTruth, frame_timestamps_ns: np.ndarray, rng: np.random.Generator,
+    intrinsics_error_px: FloatArray | None = None,
+) -> VisionPoses:  # fmt: skip
     """Vision poses from ground truth plus Gaussian noise, for frames where the board is in view.
 
     A frame counts as found when all inner corners, projected through the true camera pose and
@@ -48,6 +59,10 @@ def synthesize_vision_poses(
     this is an idealised detector. Timings are NaN (nothing was detected). With a camera mount
     error (``camera.mount_error_*``) the true camera pose is the mounted one and the pose is the
     body pose the nominal extrinsics give for it, as a detector would report.
+
+    ``intrinsics_error_px`` (4,): the detector's intrinsics are off by this (f_x, f_y, c_x, c_y)
+    for the whole run (a calibration's error): every pose moves by ``G δk``
+    (:func:`pnp_pose_jacobians` at the true pose), the same error for every frame of the run.
 
     Parameters
     ----------
@@ -90,6 +105,10 @@ def synthesize_vision_poses(
             if mounted:  # the body pose the nominal extrinsics give for the true camera pose
                 T_WB = T_WC @ T_CB_nominal
                 p_B, q_B = T_WB[:3, 3], rotmat_to_quat(T_WB[:3, :3])
+            if intrinsics_error_px is not None and np.any(intrinsics_error_px):
+                G = pnp_pose_jacobians(K.K, T_BC, corners_W, gt.p_W[k], gt.q_WB[k], 1.0)[1]
+                d = G @ np.asarray(intrinsics_error_px, float)
+                noise_p, noise_q = noise_p + d[:3], noise_q + d[3:]
             p[j] = p_B + noise_p
             q[j] = quat_normalize(quat_mul(q_B, quat_from_rotvec(noise_q)))
     nan = np.full(n, math.nan)
@@ -99,6 +118,35 @@ def synthesize_vision_poses(
         np.asarray(frame_timestamps_ns, dtype=np.int64).copy(), found, reason, nan, nan.copy(),
         n_corners, nan.copy(), p, q,
     )  # fmt: skip
+
+
+def pixel_std_from_rms(reproj_rms_px: float, n_corners: int) -> float:
+    """Per-coordinate pixel noise σ [px] from a PnP fit's reprojection RMS over ``N`` corners.
+
+    The RMS is over the corners' 2-D distances, ``RMS² = Σ|r_i|² / N``, and a least-squares fit
+    of 6 pose parameters to 2N coordinates leaves ``E Σ|r_i|² = σ² (2N - 6)``, so the unbiased
+    estimate is ``σ² = RMS² N / (2N - 6)`` (not ``2N / (2N - 6)``: that is the factor for a
+    per-coordinate RMS, and gave a σ √2 too large). ``N`` is at least 4 (PnP's minimum).
+    """
+    n = max(int(n_corners), 4)
+    return float(reproj_rms_px) * math.sqrt(n / (2 * n - 6))
+
+
+def _pose_jacobian(
+    K: FloatArray, T_B_C: FloatArray, corners_W: FloatArray, p: FloatArray, q: FloatArray
+) -> FloatArray:
+    """``∂ uv / ∂(δp, δθ)`` (2N, 6) of the projected corners, central differences."""
+
+    def uv(dx: FloatArray) -> FloatArray:
+        qq = quat_mul(q, quat_from_rotvec(dx[3:]))
+        return project(K, camera_pose(p + dx[:3], qq, T_B_C), corners_W).ravel()
+
+    h = 1e-6
+    E = np.eye(6) * h
+    J = np.column_stack([(uv(E[i]) - uv(-E[i])) / (2 * h) for i in range(6)])
+    if not np.all(np.isfinite(J)):
+        raise InputError("a vision pose puts board corners behind the camera")
+    return J
 
 
 def pnp_pose_covariance(
@@ -125,16 +173,39 @@ def pnp_pose_covariance(
     p_WB, q_WB : (3,), (4,) measured body pose (wxyz)
     sigma_px : per-coordinate pixel noise std [px]
     """
+    return pnp_pose_jacobians(K, T_B_C, corners_W, p_WB, q_WB, sigma_px)[0]
+
+
+def pnp_pose_jacobians(
+    K: FloatArray, T_B_C: FloatArray, corners_W: FloatArray, p_WB: FloatArray,
+    q_WB: FloatArray, sigma_px: float,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """The PnP covariance (6, 6) of :func:`pnp_pose_covariance` and ``G = ∂pose / ∂k`` (6, 4).
+
+    ``k = (f_x, f_y, c_x, c_y)`` [px]: a PnP solved with intrinsics off by ``δk`` (the
+    calibration's error) returns the body pose moved by ``G δk``, to first order
+    ``G = -(JᵀJ)⁻¹ Jᵀ J_k``, ``J_k = ∂ uv / ∂k`` (``∂u/∂f_x = x/z``, ``∂u/∂c_x = 1``, the same
+    for v). The same δk for a whole run moves every pose coherently: the ekf carries it as
+    consider states (:mod:`pipeline.estimators.ekf`).
+    """
     p = np.asarray(p_WB, dtype=np.float64)
     q = np.asarray(q_WB, dtype=np.float64)
+    J = _pose_jacobian(K, T_B_C, corners_W, p, q)
+    JtJ_inv = np.linalg.inv(J.T @ J)
+    uv = project(K, camera_pose(p, q, T_B_C), corners_W)
+    Jk = np.zeros((2 * len(uv), 4))
+    Jk[0::2, 0] = (uv[:, 0] - K[0, 2]) / K[0, 0]
+    Jk[1::2, 1] = (uv[:, 1] - K[1, 2]) / K[1, 1]
+    Jk[0::2, 2] = 1.0
+    Jk[1::2, 3] = 1.0
+    return sigma_px**2 * JtJ_inv, -JtJ_inv @ J.T @ Jk
 
-    def uv(dx: FloatArray) -> FloatArray:
-        qq = quat_mul(q, quat_from_rotvec(dx[3:]))
-        return project(K, camera_pose(p + dx[:3], qq, T_B_C), corners_W).ravel()
 
-    h = 1e-6
-    E = np.eye(6) * h
-    J = np.column_stack([(uv(E[i]) - uv(-E[i])) / (2 * h) for i in range(6)])
-    if not np.all(np.isfinite(J)):
-        raise InputError("a vision pose puts board corners behind the camera")
-    return sigma_px**2 * np.linalg.inv(J.T @ J)
+def intrinsics_jacobians(
+    K: FloatArray, T_B_C: FloatArray, corners_W: FloatArray, poses: VisionPoses
+) -> FloatArray:
+    """``G`` (F, 6, 4) of :func:`pnp_pose_jacobians` for every found pose (NaN elsewhere)."""
+    out = np.full((len(poses.timestamps_ns), 6, 4), np.nan)
+    for j in np.flatnonzero(poses.found):
+        out[j] = pnp_pose_jacobians(K, T_B_C, corners_W, poses.p_WB[j], poses.q_WB[j], 1.0)[1]
+    return out

@@ -22,9 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from pipeline.errors import InputError
-from pipeline.files.atomic import write_text_atomic
+from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
 from pipeline.files.rundir import RunPaths, read_text
 from pipeline.geometry import FloatArray
 from pipeline.timestamps import check_timestamps
@@ -43,6 +44,37 @@ LEGACY_POSES_HEADER = (*POSES_HEADER[:3], "detect_ms", "pnp_ms", *POSES_HEADER[3
 def poses_path(paths: RunPaths) -> Path:
     """``RUN/vision/poses.csv``."""
     return paths.root / "vision" / "poses.csv"
+
+
+def intrinsics_path(paths: RunPaths) -> Path:
+    """``RUN/vision/intrinsics.yaml``: the intrinsics the poses were solved with."""
+    return paths.root / "vision" / "intrinsics.yaml"
+
+
+def write_intrinsics(
+    path: Path, K: FloatArray, source: str, K_std_px: tuple[float, float, float, float]
+) -> None:
+    """Write the K the detect stage used, where it came from and σ of its error (atomic)."""
+    write_yaml_atomic(path, {
+        "comment": "the intrinsics vision/poses.csv was solved with; K_std_px: sigma of the "
+        "error of fx, fy, cx, cy [px] (the calibration's; zero for the exact K)",
+        "source": source, "K": np.asarray(K).tolist(), "K_std_px": [float(v) for v in K_std_px],
+    })  # fmt: skip
+
+
+def read_intrinsics_std(path: Path) -> tuple[float, float, float, float] | None:
+    """σ of the error of the intrinsics the poses were solved with (None: no such file, a run
+    detected before it was written). InputError when it is malformed."""
+    if not path.is_file():
+        return None
+    try:
+        fx, fy, cx, cy = (float(v) for v in yaml.safe_load(path.read_text())["K_std_px"])
+    except (yaml.YAMLError, KeyError, TypeError, ValueError):
+        raise InputError(f"{path}: malformed (expected K_std_px: four numbers)") from None
+    std = (fx, fy, cx, cy)
+    if not all(math.isfinite(v) and v >= 0.0 for v in std):
+        raise InputError(f"{path}: K_std_px must be four non-negative numbers")
+    return std
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,9 @@
   the result says that vision was skipped, so estimators run MEMS-only.
 - A run without ``mav0/cam0/data.csv`` is a user error (one line, exit code 2).
 
-Beside ``poses.csv`` the stage writes ``vision/corners.csv``: the detected inner corners [px]
+Beside ``poses.csv`` the stage writes ``vision/intrinsics.yaml`` (the K it used, its source and
+the σ of its error: the calibration's, zero for an exact K; the ekf considers it) and
+``vision/corners.csv``: the detected inner corners [px]
 of each found frame (``board.squares_x - 1`` × ``board.squares_y - 1`` of them), in
 :func:`pipeline.camera.board_corners_W` order (:mod:`pipeline.files.visionfiles`).
 """
@@ -44,12 +46,21 @@ from pipeline.errors import InputError
 from pipeline.files.calibration_file import DEFAULT_CACHE, cached_calibration, read_calibration
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths, read_cam_index
-from pipeline.files.visionfiles import PoseRow, corners_path, poses_path, write_corners, write_poses
+from pipeline.files.visionfiles import (
+    PoseRow,
+    corners_path,
+    intrinsics_path,
+    poses_path,
+    write_corners,
+    write_intrinsics,
+    write_poses,
+)
 from pipeline.geometry import FloatArray
 from pipeline.vision.detect import Prior, detect_board
 from pipeline.vision.pnp import solve_board_pose
 
 log = logging.getLogger(__name__)
+Std4 = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -94,8 +105,9 @@ def _first_image_size(files: list[Path]) -> tuple[int, int] | None:
 def _intrinsics(
     paths: RunPaths, cfg: Config, size: tuple[int, int] | None, calibration: Path | None,
     cache_dir: Path,
-) -> tuple[FloatArray | None, FloatArray | None, str]:  # fmt: skip
-    """(K, distortion, source) by the rule of the module docstring."""
+) -> tuple[FloatArray | None, FloatArray | None, str, Std4]:  # fmt: skip
+    """(K, distortion, source, σ of K's error) by the rule of the module docstring."""
+    exact: Std4 = (0.0, 0.0, 0.0, 0.0)
     if calibration is None and size is not None:
         calibration = cached_calibration(cfg, size, cache_dir)
     if calibration is not None:
@@ -105,13 +117,13 @@ def _intrinsics(
                 f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "
                 f"frames are {size[0]}x{size[1]}"
             )
-        return cal.K, cal.dist, str(calibration)
+        return cal.K, cal.dist, str(calibration), cal.K_std_px
     if size is None:
-        return None, None, "none (no frames)"
+        return None, None, "none (no frames)", exact
     from_sensor = _sensor_yaml_K(paths)
     if from_sensor is not None and from_sensor[1] == size:
-        return from_sensor[0], None, str(paths.cam_sensor)
-    return intrinsics(cfg.camera, *size).K, None, "config (exact K)"
+        return from_sensor[0], None, str(paths.cam_sensor), exact
+    return intrinsics(cfg.camera, *size).K, None, "config (exact K)", exact
 
 
 def detect_run(
@@ -150,7 +162,7 @@ def detect_run(
     cam_t, names = read_cam_index(paths.cam)
     files = [paths.cam_frames / n for n in names]
     size = _first_image_size(files)
-    K, dist, source = _intrinsics(paths, cfg, size, calibration, cache_dir)
+    K, dist, source, k_std = _intrinsics(paths, cfg, size, calibration, cache_dir)
     log.info("%s: intrinsics from %s", paths.root, source)
 
     corners_W = board_corners_W(cfg.board)
@@ -207,6 +219,8 @@ def detect_run(
     out = poses_path(paths)
     write_poses(out, rows)
     write_corners(corners_path(paths), len(corners_W), corners)
+    if K is not None:
+        write_intrinsics(intrinsics_path(paths), K, source, k_std)
     times = np.array([r.detect_ms for r in rows if np.isfinite(r.detect_ms)])
     n_found = sum(r.found for r in rows)
     if n_images == 0:

@@ -35,6 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
+
 from pipeline import seeds
 from pipeline.config import Config
 from pipeline.errors import InputError
@@ -47,7 +49,7 @@ from pipeline.estimators.runner import (
     timing_table,
     vision_accuracy,
 )
-from pipeline.estimators.vision_input import synthesize_vision_poses
+from pipeline.estimators.vision_input import synthesize_vision_poses, synthetic_intrinsics_std_px
 from pipeline.files.atomic import write_text_atomic
 from pipeline.files.calibration_file import DEFAULT_CACHE
 from pipeline.files.runconfig import resolve_config
@@ -60,7 +62,13 @@ from pipeline.files.rundir import (
 )
 from pipeline.files.sensorlog import read_sensor_log
 from pipeline.files.tum import write_tum
-from pipeline.files.visionfiles import poses_path, read_poses, write_vision_poses
+from pipeline.files.visionfiles import (
+    intrinsics_path,
+    poses_path,
+    read_intrinsics_std,
+    read_poses,
+    write_vision_poses,
+)
 from pipeline.report.document import metrics_document, to_json_text
 from pipeline.report.figures import write_plots
 from pipeline.report.markdown import render_report
@@ -96,14 +104,17 @@ def load_vision(
     if source == "synthetic":
         frame_t, _ = read_cam_index(paths.cam)
         rng = seeds.rng(cfg.seed, "synthetic_vision")
-        poses = synthesize_vision_poses(cfg, gt, frame_t, rng)
+        k_std = synthetic_intrinsics_std_px(cfg)
+        dk = seeds.rng(cfg.seed, "calibration_error").standard_normal(4) * np.asarray(k_std)
+        poses = synthesize_vision_poses(cfg, gt, frame_t, rng, dk)
         sv = cfg.estimators.synthetic_vision
         msg = (
             f"SYNTHETIC vision poses (ground truth + noise: {1e3 * sv.position_std_m:g} mm, "
-            f"{1e3 * sv.attitude_std_rad:g} mrad per axis at {sv.reference_distance_m:g} m), "
+            f"{1e3 * sv.attitude_std_rad:g} mrad per axis at {sv.reference_distance_m:g} m; "
+            f"a calibration error of σ {', '.join(f'{v:.2g}' for v in k_std)} px), "
             "not detections on rendered frames"
         )
-        return VisionPoseInput("synthetic", poses, msg)
+        return VisionPoseInput("synthetic", poses, msg, k_std)
     csv = poses_path(paths)
     if source == "frames" or not csv.is_file():
         if not frames_present(paths):
@@ -120,8 +131,19 @@ def load_vision(
             "vision poses detected on the rendered frames now "
             f"(intrinsics: {res.intrinsics_source})"
         )
-        return VisionPoseInput("poses.csv", read_poses(res.poses_csv), msg)
-    return VisionPoseInput("poses.csv", read_poses(csv), f"vision poses from {csv.name}")
+        return VisionPoseInput("poses.csv", read_poses(res.poses_csv), msg, _k_std(paths))
+    return VisionPoseInput(
+        "poses.csv", read_poses(csv), f"vision poses from {csv.name}", _k_std(paths)
+    )
+
+
+def _k_std(paths: RunPaths) -> tuple[float, float, float, float]:
+    """σ of the error of the K the run's poses were solved with (zero when not recorded)."""
+    std = read_intrinsics_std(intrinsics_path(paths))
+    if std is None:
+        log.warning("%s: no vision/intrinsics.yaml: the ekf takes the K as exact", paths.root)
+        return (0.0, 0.0, 0.0, 0.0)
+    return std
 
 
 def evaluate(
@@ -172,11 +194,12 @@ def evaluate(
             "the hybrid then take the first vision pose)"
         )
     size = frame_size(paths) if vis.source == "poses.csv" else None
-    cov = ekf_vision_covariances(cfg, vis.poses, size)
+    cov = ekf_vision_covariances(cfg, vis.poses, size, vis.intrinsics_std_px)
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, size, cov)
     seed = run_info.get("seed")
     conf = cfg.estimators.evaluation.nees_confidence
-    accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt, cov[0], conf)
+    total = None if cov[0] is None else cov[0].total()
+    accuracy = None if vis.poses is None else vision_accuracy(vis.poses, gt, total, conf)
     ev = Evaluation(
         name or paths.root.name, traj, None if seed is None else int(seed), vis, methods,
         timing_table(methods, vis.poses), tuple(notes), accuracy, cfg.conditions(),

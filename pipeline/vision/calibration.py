@@ -35,6 +35,9 @@ class Fit:
     K: FloatArray  # (3, 3) [px]
     dist: FloatArray  # (5,) k1 k2 p1 p2 k3
     rms_px: float  # OpenCV's RMS reprojection error [px]
+    #: σ of f_x, f_y, c_x, c_y [px] from the fit's covariance (OpenCV's stdDeviationsIntrinsics:
+    #: the Gauss-Newton (JᵀJ)⁻¹ scaled by the residual variance)
+    K_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     def errors(self, K_true: FloatArray) -> dict[str, float]:
         """fx, fy errors [%] and cx, cy errors [px] against ``K_true``."""
@@ -74,13 +77,20 @@ def calibration_views(cfg: Config, width_px: int, height_px: int) -> list[FloatA
 def fit_intrinsics(
     corners_px: list[FloatArray], corners_W: FloatArray, size: tuple[int, int], flags: int
 ) -> Fit:
-    """``cv2.calibrateCamera`` on per-view corners (each (N, 2) [px]) of the planar board."""
+    """``cv2.calibrateCameraExtended`` on per-view corners (each (N, 2) [px]) of the planar
+    board: K, distortion, RMS and the σ of the four intrinsics."""
     obj = [np.asarray(corners_W, np.float32).reshape(-1, 1, 3)] * len(corners_px)
     img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corners_px]
-    rms, K, dist, _, _ = cv2.calibrateCamera(
+    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(
         obj, img, size, np.eye(3), np.zeros(5), flags=flags, criteria=_CRITERIA
     )
-    return Fit(np.asarray(K, np.float64), np.asarray(dist, np.float64).ravel()[:5], float(rms))
+    k_std = tuple(float(v) for v in np.asarray(std, np.float64).ravel()[:4])
+    return Fit(
+        np.asarray(K, np.float64),
+        np.asarray(dist, np.float64).ravel()[:5],
+        float(rms),
+        k_std,  # type: ignore[arg-type]
+    )
 
 
 def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult:
