@@ -73,8 +73,9 @@ error ``b_gps``, correlated with it). Every later vision pose is gated, the firs
 ``reinit_after_rejections`` rejections in a row the pose restarts from the latest vision pose
 (:func:`reinitialise`), so a wrong first pose (the planar twin) cannot lock out the right ones.
 ``truth`` (the paper profile): the true p0, v0, q0 with a 1 mm / 1 mm/s / 1 mrad std — the start
-of the paper's integrators. Biases start at zero with the tuning's power-on σ (``tuning: simulator``: the sensor
-model's initial bias, uniform in ±frac σ, std frac σ / √3, combined with the turn-on bias σ).
+of the paper's integrators. Biases start at zero with the tuning's power-on σ (``tuning:
+simulator``: the sensor model's initial bias, uniform in ±frac σ, std frac σ / √3, combined with
+the turn-on bias σ).
 No update is applied at t = 0.
 
 The same :class:`Ekf` runs offline (:func:`run_ekf`) and onboard inside the simulation loop
