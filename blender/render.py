@@ -42,7 +42,13 @@ from blender.scene import (
     open_world,
     read_build_record,
 )
-from blender.vehicle import VEHICLE_NAME, build_vehicle, pose_vehicle, remove_vehicle
+from blender.vehicle import (
+    VEHICLE_NAME,
+    build_vehicle,
+    motion_steps,
+    pose_vehicle,
+    remove_vehicle,
+)
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
@@ -226,12 +232,15 @@ def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan)
 
     Blender frame 1 is the frame's instant and one frame is one system step; the keys
     (``frame.exposure_keys``, ≤ 1 ms apart, linear in between) sit at fractional frames, so the
-    shutter (``motion_blur_shutter`` frames, centred) sweeps the flight's own sub-step motion.
+    shutter (``motion_blur_shutter`` frames, centred) sweeps the flight's own sub-step motion;
+    Cycles samples the camera at every key (:func:`blender.vehicle.motion_steps`), not only at
+    the window's start, centre and end (a vibration within the exposure would be lost).
     """
     cam.animation_data_clear()
     loc, q = blender_camera_pose(frame.T_W_C)
     fps = scene.render.fps / scene.render.fps_base
     if scene.render.use_motion_blur:
+        cam.cycles.motion_steps = motion_steps(len(frame.exposure_keys))
         for tau, T in frame.exposure_keys:
             f = 1.0 + tau * fps
             loc_f, q_f = blender_camera_pose(T)

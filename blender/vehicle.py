@@ -34,6 +34,17 @@ ROTOR_NAME = "Vehicle rotor {}"
 BLADE_PITCH_DEG = 12.0
 
 
+def motion_steps(n_keys: int) -> int:
+    """Cycles' ``motion_steps`` that samples an object at least at its ``n_keys`` exposure keys.
+
+    Cycles evaluates a moving object at ``2^steps + 1`` instants evenly spread over the shutter
+    (``steps`` 1, its default, is 3 instants: the window's start, centre and end, and a motion
+    that turns within the window is cut to two straight pieces); 7 (129 instants) is its limit.
+    """
+    need = max(int(n_keys) - 1, 2)
+    return min(7, max(1, math.ceil(math.log2(need))))
+
+
 def _material(name: str, albedo: float, roughness: float) -> bpy.types.Material:
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     tree = mat.node_tree
@@ -147,6 +158,7 @@ def pose_vehicle(scene: bpy.types.Scene, root: bpy.types.Object, frame: FramePla
             rotor.rotation_euler = (0.0, 0.0, float(angle))
 
     if scene.render.use_motion_blur and len(keys) > 1:
+        root.cycles.motion_steps = motion_steps(len(keys))
         for tau, T, angles in keys:
             place(T, angles)
             f = 1.0 + tau * fps

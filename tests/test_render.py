@@ -443,6 +443,49 @@ def test_exposure_blurs_an_edge_by_v_T_fx_over_Z(tmp_path: Path) -> None:
     assert np.median(widths) == pytest.approx(v * T * fx / Z, rel=0.1), widths
 
 
+def test_a_vibration_within_the_exposure_blurs_as_it_moves(tmp_path: Path) -> None:
+    """The camera shakes along x by A sin(2π t / P) with the exposure one period P = 40 ms:
+    at the window's start, centre and end it is at the same place, so Cycles' default three
+    motion samples see no motion at all; sampled at every exposure key (1 ms apart) the edges
+    spread as the sinusoid's arcsine distribution, variance (A fx / Z)² / 2."""
+    import dataclasses
+
+    from blender.render import render_run
+    from blender.vehicle import motion_steps
+    from pipeline.config import config_from_layers, config_to_dict
+    from pipeline.files.renderplan import write_pose_run
+
+    A, P, Z, fx = 0.016, 0.04, 1.6, 400.0
+    assert motion_steps(41) == 6 and motion_steps(3) == 1 and motion_steps(1000) == 7
+    base = config_to_dict(load_config())
+    test = base["render"]["presets"]["test"]
+    over = {"render": {"presets": {
+        "still": {**test, **MESH_4_SAMPLES},
+        "shake": {**test, **MESH_4_SAMPLES, "motion_blur": True, "shutter_s": P},
+    }}}  # fmt: skip
+    cfg = config_from_layers([(base, "default"), (over, "test")])
+    p0, q = looking_at_board(cfg, (0.0, 0.0, 0.0), Z)
+    t = (np.arange(5) - 2) * cfg.sim.dt_s  # the frame at index 2 is exposed over -P/2 … P/2
+    w = 2 * np.pi / P
+    p = p0 + np.outer(A * np.sin(w * t), [1.0, 0.0, 0.0])
+    v = np.outer(A * w * np.cos(w * t), [1.0, 0.0, 0.0])
+    moments = {}
+    for name in ("still", "shake"):
+        run = tmp_path / name
+        write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (5, 1)), cycles_seed=7, v_W=v)
+        render_run(run, name, threads=2, progress=False)
+        png = run / "mav0/cam0/data" / "20000000.png"
+        moments[name] = _edges(_edge_profiles(png, slice(70, 110)), 10)
+    e0, e1 = moments["still"], moments["shake"]
+    assert len(e0) >= 4
+    # each still edge and the shaken one at its place (the blur lowers an edge's peak, so the
+    # shaken frame's strongest third holds more edges)
+    pairs = [(m0, [m for c, m in e1 if abs(c - c0) < 3.0]) for c0, m0 in e0]
+    widths = [np.sqrt(2 * (m[0] - m0)) for m0, m in pairs if len(m) == 1]
+    assert len(widths) >= 3
+    assert np.median(widths) == pytest.approx(A * fx / Z, rel=0.15), widths
+
+
 def test_rolling_shutter_shears_a_sideways_moving_board(tmp_path: Path) -> None:
     # Top-to-bottom read-out of 20 ms while moving 2 m/s sideways at 1.6 m: each row is
     # R/H later, so the board's vertical edges lean by v R fx / (Z H) px per row.

@@ -285,7 +285,7 @@ class Ekf:
         Every pose is gated, the first of a cold start too (against the TRIAD and GPS prior,
         whose σ admit a true pose but not one metres or radians away). After
         ``reinit_after_rejections`` rejected poses in a row the filter starts its pose again
-        from the latest one (:meth:`reinitialise`): a wrong first pose (PnP's planar twin) or a
+        from the latest one (:func:`reinitialise`): a wrong first pose (PnP's planar twin) or a
         drift past the gate cannot lock out every right pose.
         """
         model = self.model
@@ -299,29 +299,39 @@ class Ekf:
         counts.vision_rejected += not ok
         counts.vision_rejected_in_a_row = 0 if ok else counts.vision_rejected_in_a_row + 1
         if counts.vision_rejected_in_a_row >= model.reinit_after_rejections:
-            x, P = reinitialise(x, P, vision)
+            x, P = reinitialise(model, x, P, vision)
             counts.vision_reinits += 1
             counts.vision_rejected_in_a_row = 0
         return x, P
 
 
+#: σ of the velocity after a re-initialisation [m/s]: a filter that followed a wrong pose has
+#: integrated its wrong tilt into v, metres per second within a second
+REINIT_VELOCITY_STD_M_S = 5.0
+
+
 def reinitialise(
-    x: NominalState, P: FloatArray, vision: VisionMeasurement
+    model: EkfModel, x: NominalState, P: FloatArray, vision: VisionMeasurement
 ) -> tuple[NominalState, FloatArray]:
-    """The filter's pose restarted from a vision pose: p, q from it, their covariance its own,
-    their correlations with every other state dropped (velocity and biases are kept)."""
+    """The filter restarted from a vision pose: p, q from it with its own covariance, the
+    velocity kept at σ :data:`REINIT_VELOCITY_STD_M_S` (GPS corrects it), the IMU and compass
+    biases kept at their power-on σ, every correlation dropped; the receiver's error and the
+    calibration's keep their covariance (the pose carries the latter through ``G``)."""
+    nav = np.concatenate([
+        np.zeros(3), np.full(3, REINIT_VELOCITY_STD_M_S), np.zeros(3),
+    ])  # fmt: skip
+    P_new = initial_covariance(model, nav, False)
+    P_new[GP, GP] = P[GP, GP]
+    P_new[KC, KC] = P[KC, KC]
     idx = np.r_[0:3, 6:9]
-    P = P.copy()
-    P[idx, :] = 0.0
-    P[:, idx] = 0.0
-    P[np.ix_(idx, idx)] = vision.cov
+    P_new[np.ix_(idx, idx)] = vision.cov
     if vision.K_jac is not None:  # the pose carries the calibration's error
         PK = vision.K_jac @ P[KC, KC]
-        P[idx, KC] = PK
-        P[KC, idx] = PK.T
-        P[np.ix_(idx, idx)] += PK @ vision.K_jac.T
+        P_new[idx, KC] = PK
+        P_new[KC, idx] = PK.T
+        P_new[np.ix_(idx, idx)] += PK @ vision.K_jac.T
     x = dataclasses.replace(x, p_W=vision.p_WB.copy(), q_WB=quat_normalize(vision.q_WB))
-    return x, P
+    return x, P_new
 
 
 def _step_delayed(
