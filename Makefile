@@ -19,10 +19,10 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate sweep gallery dataset paper train export-policy bench clean
+.PHONY: help setup test check simulate render scene calibrate evaluate sweep gallery dataset paper consistency train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | gallery | dataset | paper | train | export-policy | bench"
+	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | gallery | dataset | paper | consistency | train | export-policy | bench"
 	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) PRESET=$(PRESET) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
@@ -100,6 +100,17 @@ paper: setup
 	$(PY) -m pipeline paper --out runs/paper-$(PRESET)-$(VISION) --preset $(PRESET) \
 	  --vision $(VISION) --config $(or $(CONFIG),configs/paper.yaml)
 
+# The ekf's NEES averaged over SEEDS seeds of hover and random starts (docs/estimators.md
+# "Consistency over seeds"): VISION=synthetic (default; ≈ 4 s a run) or frames (rendered at
+# PRESET, calibrated K); CONFIG=configs/paper.yaml for the paper profile; NOISE_SCALE= scales
+# the filter's noise figures on the same flights (the tuning table). Resumes: runs are kept.
+SEEDS ?= 20
+NOISE_SCALE ?=
+consistency: VISION ?= synthetic
+consistency: setup
+	$(PY) -m pipeline consistency --out runs/consistency-$(basename $(notdir $(or $(CONFIG),default)))-$(VISION) \
+	  --seeds $(SEEDS) --vision $(VISION) --preset $(PRESET) $(CONFIG_ARG) \
+	  $(if $(NOISE_SCALE),--noise-scale $(NOISE_SCALE),)
 # One flight under a list of settings (docs/sweeps.md): every distinct render once, cached and
 # resumed; results.csv, report.md and plots/ in runs/sweeps/<file stem>.
 sweep: setup

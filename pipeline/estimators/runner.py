@@ -15,7 +15,7 @@ from typing import Any, Literal, TypeVar
 import numpy as np
 
 from pipeline import metrics as M
-from pipeline.camera import T_B_C, board_corners_W, intrinsics
+from pipeline.camera import T_B_C, board_corners_W, camera_pose, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
@@ -137,6 +137,21 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
     return out
 
 
+def synthetic_vision_covariances(cfg: Config, poses: VisionPoses) -> FloatArray:
+    """Per-frame covariance (F, 6, 6) of synthetic poses: the σ they were drawn with
+    (``estimators.synthetic_vision``, scaled by the camera's distance to the board centre over
+    ``reference_distance_m``), as a detector reports its own covariance (NaN where not found)."""
+    sv = cfg.estimators.synthetic_vision
+    T_BC = T_B_C(cfg.camera)
+    out = np.full((len(poses.timestamps_ns), 6, 6), np.nan)
+    for j in np.flatnonzero(poses.found):
+        T_WC = camera_pose(poses.p_WB[j], poses.q_WB[j], T_BC)
+        scale = float(np.linalg.norm(T_WC[:3, 3])) / sv.reference_distance_m
+        out[j] = np.diag([(sv.position_std_m * scale) ** 2] * 3
+                         + [(sv.attitude_std_rad * scale) ** 2] * 3)  # fmt: skip
+    return out
+
+
 @dataclass(frozen=True)
 class VisionNoise:
     """What the ekf is told about its vision poses' errors.
@@ -170,6 +185,7 @@ def ekf_vision_covariances(
     """The vision noise the ekf takes and the seconds it took (the ekf's time).
 
     ``frame_size_px``: the frames the poses were detected in (None: synthetic poses, whose
+    covariance is the σ they were drawn with, :func:`synthetic_vision_covariances`, and whose
     intrinsics Jacobians are taken at the render preset's size); the per-frame PnP covariance
     with ``vision_covariance: pnp`` and frames. ``intrinsics_std_px``: σ of the error of the
     intrinsics the poses were solved with (zero: exact K, no consider term).
@@ -180,7 +196,9 @@ def ekf_vision_covariances(
 
     def build() -> VisionNoise:
         cov = None
-        if frame_size_px is not None and cfg.estimators.ekf.vision_covariance == "pnp":
+        if frame_size_px is None:
+            cov = synthetic_vision_covariances(cfg, vis)
+        elif cfg.estimators.ekf.vision_covariance == "pnp":
             cov = vision_covariances(cfg, vis, frame_size_px)
         jac = None
         if any(intrinsics_std_px):
@@ -261,6 +279,36 @@ def run_estimators(
                 out[name].estimate, gt, t_seen, cfg.estimators.ekf.converged_position_m
             )
     return {k: out[k] for k in METHODS if k in out}
+
+
+def ekf_nees_series(
+    cfg: Config, sensor_log: SensorLog, gt: GroundTruth, vision: VisionPoses | None,
+    frame_size_px: tuple[int, int] | None, noise: VisionNoise | None,
+) -> dict[str, FloatArray]:  # fmt: skip
+    """The ``ekf``'s per-step NEES of position (3 dof), attitude (3) and pose (6) against the
+    truth, and the norms of its position [m] and attitude [rad] errors (the Monte Carlo
+    average of the consistency stage takes these over seeds)."""
+    k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
+    truth0 = (gt.p_W[k0], gt.v_W[k0], gt.q_WB[k0])
+    k_std = NO_CALIBRATION_ERROR if noise is None else noise.intrinsics_std_px
+    width = None if frame_size_px is None else frame_size_px[0]
+    model = ekf_model(cfg, vision is not None, width, k_std)
+    cov = None if noise is None else noise.cov
+    jac = None if noise is None else noise.K_jac
+    res = run_ekf(model, sensor_log, vision, *truth0, cov, vision_K_jac=jac)
+    match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, "ekf")
+    i_gt, i_est = match.ref_index, match.est_index
+    e_p = gt.p_W[i_gt] - res.estimate.p_W[i_est]
+    e_th = quat_to_rotvec(quat_mul(quat_conj(res.estimate.q_WB[i_est]), gt.q_WB[i_gt]))
+    P = res.P[i_est]
+    pose = [0, 1, 2, 6, 7, 8]
+    return {
+        "position": M.nees(e_p, P[:, 0:3, 0:3]),
+        "attitude": M.nees(e_th, P[:, 6:9, 6:9]),
+        "pose": M.nees(np.hstack([e_p, e_th]), P[:, pose][:, :, pose]),
+        "position_error_m": np.linalg.norm(e_p, axis=1),
+        "attitude_error_rad": np.linalg.norm(e_th, axis=1),
+    }
 
 
 def first_sighting_ns(vision: VisionPoses) -> int | None:

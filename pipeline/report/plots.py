@@ -275,3 +275,27 @@ def contact_sheet(
     """Write :func:`contact_sheet_figure` as a PNG at ``path`` (``legend``: the corner marks'
     key under the title)."""
     save_figure(contact_sheet_figure(frames, title, legend=legend), path)
+
+
+def plot_consistency(
+    path: Path,
+    curves: Mapping[str, Mapping[str, tuple[FloatArray, tuple[float, float]]]],
+    dt_s: float,
+    title: str,
+) -> None:
+    """The Monte Carlo average NEES over time, one panel per trajectory: each block's curve
+    (``curves[traj][block] = (ε̄_k, χ² interval)``) with its interval as a band (log scale)."""
+    fig, axes = plt.subplots(1, len(curves), figsize=(12, 4), squeeze=False)
+    for ax, (traj, blocks) in zip(axes[0], curves.items()):
+        for (block, (avg, (lo, hi))), colour in zip(blocks.items(), ("C0", "C1", "C2", "C3")):
+            t = np.arange(len(avg)) * dt_s
+            ax.plot(t, avg, colour, lw=1, label=block)
+            ax.axhspan(lo, hi, color=colour, alpha=0.12)
+        ax.set_yscale("log")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("NEES averaged over the runs")
+        ax.set_title(traj)
+        ax.legend(fontsize=8)
+    fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -21,6 +21,7 @@ STAGES: dict[str, tuple[str, str]] = {
         "N seeded flights rendered on Ray, with Kalibr/TUM/ROS 2 exports",
     ),
     "paper": ("pipeline.stages.paper", "reproduce the paper's Tables III-V over several episodes"),
+    "consistency": ("pipeline.stages.consistency", "the ekf's NEES averaged over many seeds"),
     "train": ("pipeline.stages.train", "train the PPO motor-force policy (stable-baselines3)"),
     "export-policy": ("pipeline.stages.export_policy", "copy a trained policy into the package"),
 }
