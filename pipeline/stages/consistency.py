@@ -34,6 +34,7 @@ from tqdm import tqdm
 
 from pipeline import metrics as M
 from pipeline.config import Config
+from pipeline.configio import to_plain
 from pipeline.errors import InputError
 from pipeline.estimators.runner import ekf_nees_series, ekf_vision_covariances
 from pipeline.files.atomic import write_text_atomic
@@ -52,6 +53,8 @@ log = logging.getLogger(__name__)
 TRAJECTORIES = ("hover", "random")
 BLOCKS = {"position": 3, "attitude": 3, "pose": 6}
 CONFIDENCE = 0.95
+#: the config sections a flight's data depend on (the filter's may change between reports)
+FLIGHT_SECTIONS = ("sim", "vehicle", "disturbances", "sensors", "controller", "trajectories")
 
 
 def run_seed(
@@ -65,7 +68,13 @@ def run_seed(
         simulate(dataclasses.replace(cfg, seed=seed), traj, run_dir, progress=False, force=True)
     if vision == "frames" and not frames_complete(paths):
         launch_renderer(run_dir, preset, progress=False)
-    run_cfg = resolve_config(run_dir=paths.root).cfg
+    stored = resolve_config(run_dir=paths.root).cfg
+    if any(to_plain(getattr(stored, k)) != to_plain(getattr(cfg, k)) for k in FLIGHT_SECTIONS):
+        raise InputError(
+            f"{run_dir}: flown under another config than this one (its "
+            f"{', '.join(FLIGHT_SECTIONS)} differ): use another --out"
+        )
+    run_cfg = dataclasses.replace(cfg, seed=seed)  # the filter is this config's
     gt = read_groundtruth(paths)
     sensor_log = read_sensor_log(paths)
     source = "frames" if vision == "frames" else "synthetic"

@@ -1,0 +1,87 @@
+"""The consistency stage: the ekf's NEES averaged over seeds, against the χ² interval."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline import metrics as M
+from pipeline.stages.consistency import consistency, summarise
+
+pytestmark = pytest.mark.slow
+
+
+def short(cfg, seconds=3.0):
+    """``cfg`` with 3 s hover and random-start flights."""
+    trajs = {
+        k: dataclasses.replace(t, duration_s=seconds) if k in ("hover", "random") else t
+        for k, t in cfg.trajectories.items()
+    }
+    return dataclasses.replace(cfg, trajectories=trajs)
+
+
+def test_the_average_is_over_runs_at_each_step_and_its_interval_narrows_with_them():
+    rng = np.random.default_rng(0)
+    runs = [
+        {b: rng.chisquare(d, 400) for b, d in (("position", 3), ("attitude", 3), ("pose", 6))}
+        | {"position_error_m": np.ones(400), "attitude_error_rad": np.ones(400)}
+        for _ in range(25)
+    ]
+    s = summarise(runs)
+    assert s["runs"] == 25 and s["steps"] == 400
+    assert s["pose"]["interval"] == pytest.approx(list(M.chi2_interval(6, 25, 0.95)))
+    assert s["pose"]["interval"][1] - s["pose"]["interval"][0] < 4.0  # one run's: 1.2-14.4
+    assert 5.5 < s["pose"]["mean"] < 6.5 and s["pose"]["frac_in_interval"] > 0.85
+    assert np.allclose(s["pose"]["average_per_step"], np.mean([r["pose"] for r in runs], axis=0))
+    over = summarise([{**r, "pose": 2 * r["pose"]} for r in runs])  # a covariance half too small
+    assert over["pose"]["frac_in_interval"] < 0.05
+    assert s["position_rms_m"] == pytest.approx(1.0)
+
+
+def test_consistency_runs_both_trajectories_writes_its_report_and_resumes(cfg, tmp_path):
+    c = short(cfg)
+    doc = consistency(tmp_path, c, 3, "synthetic", "fast", progress=False)
+    for traj in ("hover", "random"):
+        r = doc["trajectories"][traj]
+        assert r["runs"] == 3 and r["steps"] == 301
+        for block, dof in (("position", 3), ("attitude", 3), ("pose", 6)):
+            assert r[block]["dof"] == dof and np.isfinite(r[block]["mean"])
+            assert r[block]["interval"] == pytest.approx(list(M.chi2_interval(dof, 3, 0.95)))
+        assert (tmp_path / f"{traj}-seed2" / "config.yaml").is_file()
+    assert doc["conditions"] == c.conditions() and doc["noise_scale"] == 1.0
+    first = (tmp_path / "consistency.json").read_bytes()
+    assert json.loads(first)["seeds"] == [0, 1, 2]
+    assert (tmp_path / "consistency.png").read_bytes().startswith(b"\x89PNG")
+    assert "| hover (3 runs) | pose | 6 |" in (tmp_path / "consistency.md").read_text()
+    # a rerun flies nothing again and gives the same numbers; another tuning shares the flights
+    mtime = (tmp_path / "hover-seed0" / "config.yaml").stat().st_mtime_ns
+    consistency(tmp_path, c, 3, "synthetic", "fast", progress=False)
+    assert (tmp_path / "consistency.json").read_bytes() == first
+    loud = dataclasses.replace(
+        c, estimators=dataclasses.replace(
+            c.estimators, ekf=dataclasses.replace(c.estimators.ekf, noise_scale=2.0)
+        ),
+    )  # fmt: skip
+    wide = consistency(tmp_path, loud, 3, "synthetic", "fast", progress=False)
+    assert (tmp_path / "hover-seed0" / "config.yaml").stat().st_mtime_ns == mtime
+    assert (tmp_path / "consistency-noise-x2.json").is_file()
+    assert (
+        wide["trajectories"]["hover"]["attitude"]["mean"]
+        < (doc["trajectories"]["hover"]["attitude"]["mean"])
+    )  # twice the noise figures: a wider covariance
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    for args, msg in (
+        (["--seeds", "1"], "at least 2 runs"),
+        (["--noise-scale", "0"], "must be positive"),
+        (["--vision", "x"], "invalid choice"),
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "pipeline", "consistency", "--out", str(tmp_path / "c"), *args],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert r.returncode != 0 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
