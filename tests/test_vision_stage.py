@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import yaml
 
 from pipeline import cli
 from pipeline.camera import T_B_C, camera_pose, intrinsics
@@ -18,7 +19,14 @@ from pipeline.errors import InputError
 from pipeline.files.calibration_file import read_calibration
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
-from pipeline.files.visionfiles import POSES_HEADER, PoseRow, poses_path, read_poses, write_poses
+from pipeline.files.visionfiles import (
+    POSES_HEADER,
+    PoseRow,
+    poses_path,
+    read_intrinsics_std,
+    read_poses,
+    write_poses,
+)
 from pipeline.geometry import quat_angle_rad
 from pipeline.stages.calibrate import calibrate, calibration_key, write_calibration_run
 from pipeline.stages.detect import detect_run
@@ -160,6 +168,13 @@ def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path
     assert abs(data["free_distortion"]["errors"]["fx_pct"]) < 0.2
     cal = read_calibration(out)
     assert cal.K.shape == (3, 3) and (cal.width_px, cal.height_px) == (640, 360)
+    # the fit's σ of fx, fy, cx, cy: positive, and the fit's errors are within a few of them
+    std = np.array(cal.K_std_px)
+    assert std.shape == (4,) and np.all(std > 0) and np.all(std < 1.0)
+    K_true = np.array(data["truth"]["K"])
+    err = np.array([cal.K[0, 0] - K_true[0, 0], cal.K[1, 1] - K_true[1, 1],
+                    cal.K[0, 2] - K_true[0, 2], cal.K[1, 2] - K_true[1, 2]])  # fmt: skip
+    assert np.all(np.abs(err) < 5 * std), (err, std)
     # Cached: a second call reads the file instead of recomputing.
     assert calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1] == data
 
@@ -184,6 +199,13 @@ def test_detect_with_calibration_file(run: RunPaths, cfg: Config, tmp_path: Path
     out, _ = calibrate(small, "fast", cache_dir=tmp_path / "cal", synthetic=True)
     res = detect_run(run.root, calibration=out, progress=False)
     assert res.intrinsics_source == str(out) and res.n_found == res.n_frames
+    # the K it used, and the calibration's σ, beside the poses: the ekf considers them
+    used = yaml.safe_load((run.root / "vision" / "intrinsics.yaml").read_text())
+    assert used["K_std_px"] == list(read_calibration(out).K_std_px) and used["source"] == str(out)
+    assert read_intrinsics_std(run.root / "vision" / "intrinsics.yaml") == tuple(used["K_std_px"])
+    (tmp_path / "bad.yaml").write_text("K_std_px: [1, 2]\n")
+    with pytest.raises(InputError, match="malformed"):
+        read_intrinsics_std(tmp_path / "bad.yaml")
     wrong, _ = calibrate(small, "test", cache_dir=tmp_path / "cal", synthetic=True)
     with pytest.raises(InputError, match="calibrated at 320x180"):
         detect_run(run.root, calibration=wrong, progress=False)
