@@ -162,6 +162,15 @@ class Config:
         )  # fmt: skip
         calm = d.wind.turbulence == "none" and not any(d.wind.mean_W_m_s)
         v = d.vibration
+        s, g = self.sensors, self.sensors.gps
+        terms = [s.accel.scale_factor_std, s.accel.cross_axis_std, s.gyro.scale_factor_std,
+                 s.gyro.cross_axis_std, s.gyro.g_sensitivity_std, s.mag.scale_factor_std,
+                 s.mag.cross_axis_std]  # fmt: skip
+        gps = (
+            f"white {g.position_std_m:g} m" if g.correlation_time_s == 0.0
+            else f"Gauss-Markov {g.position_std_m:g} m, τ {g.correlation_time_s:g} s"
+        ) + (f" + {g.white_position_std_m:g} m white" if g.white_position_std_m else "")
+        ekf = self.estimators.ekf
         return {
             "wind": "still air" if calm else f"mean wind {list(d.wind.mean_W_m_s)} m/s, {turb}",
             "motors": f"lag {1e3 * d.motors.time_constant_s:g} ms, thrust noise "
@@ -174,6 +183,10 @@ class Config:
             "accel_sample": self.estimators.conventional.accel_sample,
             "turn_on_bias_std": {"accel_m_s2": self.sensors.accel.turn_on_bias_std,
                                  "gyro_rad_s": self.sensors.gyro.turn_on_bias_std},
+            "sensor_errors": "datasheet (scale, cross-axis, g-sensitivity, soft iron)"
+            if any(terms) else "none",
+            "gps": gps,
+            "ekf_tuning": f"{ekf.tuning} x{ekf.noise_scale:g}",
             "converged_position_m": self.estimators.ekf.converged_position_m,
             "seed": self.seed,
         }  # fmt: skip
