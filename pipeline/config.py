@@ -167,7 +167,8 @@ class Config:
                  s.gyro.cross_axis_std, s.gyro.g_sensitivity_std, s.mag.scale_factor_std,
                  s.mag.cross_axis_std]  # fmt: skip
         gps = (
-            f"white {g.position_std_m:g} m" if g.correlation_time_s == 0.0
+            f"white {g.position_std_m:g} m"
+            if g.correlation_time_s == 0.0
             else f"Gauss-Markov {g.position_std_m:g} m, τ {g.correlation_time_s:g} s"
         ) + (f" + {g.white_position_std_m:g} m white" if g.white_position_std_m else "")
         ekf = self.estimators.ekf

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -285,7 +286,7 @@ def plot_consistency(
 ) -> None:
     """The Monte Carlo average NEES over time, one panel per trajectory: each block's curve
     (``curves[traj][block] = (ε̄_k, χ² interval)``) with its interval as a band (log scale)."""
-    fig, axes = plt.subplots(1, len(curves), figsize=(12, 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(curves), figsize=(12, 4.6), squeeze=False)
     for ax, (traj, blocks) in zip(axes[0], curves.items()):
         for (block, (avg, (lo, hi))), colour in zip(blocks.items(), ("C0", "C1", "C2", "C3")):
             t = np.arange(len(avg)) * dt_s
@@ -296,6 +297,7 @@ def plot_consistency(
         ax.set_ylabel("NEES averaged over the runs")
         ax.set_title(traj)
         ax.legend(fontsize=8)
-    fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
+    lines = textwrap.wrap(title, 170)
+    fig.suptitle("\n".join(lines), fontsize=8)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.022 * len(lines)))
     save_figure(fig, path)

@@ -154,7 +154,7 @@ def consistency(
     plot_consistency(
         out / f"{stem}.png", curves, cfg.sim.dt_s,
         f"ekf ({cfg.estimators.ekf.tuning} tuning x{cfg.estimators.ekf.noise_scale:g}), {vision} "
-        f"vision, {seeds} seeds; {cfg.conditions()}",
+        f"vision, {seeds} seeds; " + "; ".join(f"{k} {v}" for k, v in cfg.conditions().items()),
     )  # fmt: skip
     return doc
 
