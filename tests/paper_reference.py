@@ -6,6 +6,11 @@ the paper profile must reproduce it: the flights' files to the byte (the IMU's t
 metrics: its last printed digit can differ between CPUs), the numbers to 1e-12 relative.
 Synthetic vision only: on rendered frames the ekf's vision covariance changed on purpose (no
 tuned model term; configs/paper.yaml says so).
+
+The ``ekf``'s own numbers moved on purpose on 2026-12-22 (the honest filter: the synthetic
+poses' covariance is the σ they were drawn with, no longer the fixed 3 mm / 2 mrad): they are
+compared with ``tests/data/paper_quick_ekf_reference.json``, written by :func:`snapshot` at
+that change (:func:`is_ekf` says which keys); every other number still with 924e0e6's.
 """
 
 from __future__ import annotations
@@ -39,6 +44,23 @@ def flatten(doc: Any, prefix: str = "") -> dict[str, float | int | str]:
     elif isinstance(doc, (int, float, str)) and not isinstance(doc, bool):
         out[prefix.rstrip(".")] = doc
     return out
+
+
+def is_ekf(key: str) -> bool:
+    """A flattened key of the ``ekf``'s own scores (an episode's ``ekf.…`` or a table's
+    ``<traj>.methods.ekf.…``; not ``gps_ekf``)."""
+    return key.startswith("ekf.") or ".methods.ekf." in key
+
+
+def only(doc: dict[str, Any], keep: Any) -> dict[str, Any]:
+    """The snapshot ``doc`` with the numbers whose key passes ``keep`` (files kept)."""
+    return {
+        "episodes": {
+            n: {"methods": {k: v for k, v in e["methods"].items() if keep(k)}, "files": e["files"]}
+            for n, e in doc["episodes"].items()
+        },
+        "tables": {k: v for k, v in doc["tables"].items() if keep(k)},
+    }
 
 
 def snapshot(paper_dir: Path) -> dict[str, Any]:

@@ -41,9 +41,10 @@ from pipeline.wind import (
     wind_series,
 )
 from tests.conftest import PAPER_CONFIG, fly, noise_free
-from tests.paper_reference import QUICK, snapshot
+from tests.paper_reference import QUICK, is_ekf, only, snapshot
 
 REFERENCE = Path(__file__).parent / "data" / "paper_quick_reference.json"
+EKF_REFERENCE = Path(__file__).parent / "data" / "paper_quick_ekf_reference.json"
 
 
 def test_dryden_parameters_follow_mil_f_8785c_low_altitude():
@@ -217,8 +218,15 @@ def test_paper_profile_reproduces_the_quick_reproduction_to_the_digit(tmp_path):
     data = deep_merge(load_yaml(PAPER_CONFIG), QUICK)
     cfg = config_from_layers([(data, "paper.yaml + quick")])
     reproduce(tmp_path / "paper", cfg, "fast", "synthetic", progress=False)
-    ref = json.loads(REFERENCE.read_text())
     new = snapshot(tmp_path / "paper")
+    for ref in (
+        only(json.loads(REFERENCE.read_text()), lambda k: not is_ekf(k)),  # 924e0e6's
+        only(json.loads(EKF_REFERENCE.read_text()), is_ekf),  # the honest filter's ekf
+    ):
+        _compare(ref, new)
+
+
+def _compare(ref: dict, new: dict) -> None:
     for name, ep in ref["episodes"].items():
         # The flights to the byte. imu0 is left to the metrics below, which integrate it: its
         # last printed digit can differ between CPUs (numpy's SIMD paths; seen on the random
