@@ -86,3 +86,20 @@ def test_a_wrong_first_pose_is_left_after_repeated_rejections(cfg):
         or np.linalg.norm(attitude_residual(stuck.estimate.q_WB[-1], LEVEL)) > 0.1
     )
     assert chi2_ppf(model.gate_probability, 6) > 0  # the gate is on
+
+
+def test_the_cold_start_gates_the_first_pose_against_the_imu_and_gps(cfg):
+    """A pose at t = 0 fifteen metres from the GPS fix is not taken (the 2 m σ of a fix admits
+    one a few metres off): the filter starts from TRIAD and the fix, and takes the right poses
+    that follow; a pose within the prior's σ is taken (with its own covariance, as above)."""
+    log, vis = stationary_log(cfg, 200, np.random.default_rng(11))
+    p = vis.p_WB.copy()
+    p[0] = P0_W + [15.0, 0.0, 0.0]
+    far = dataclasses.replace(vis, p_WB=p)
+    model = dataclasses.replace(ekf_model(cfg, True), initialisation="sensors")
+    res = run_ekf(model, log, far, P0_W, np.zeros(3), LEVEL)
+    assert np.array_equal(res.estimate.p_W[0], log.gps_p_W[0])
+    assert res.n_vision_reinits == 0 and res.n_vision_used == int(vis.found.sum()) - 1
+    assert np.linalg.norm(res.estimate.p_W[-1] - P0_W) < 0.01
+    near = run_ekf(model, log, vis, P0_W, np.zeros(3), LEVEL)
+    assert np.array_equal(near.estimate.p_W[0], vis.p_WB[0])

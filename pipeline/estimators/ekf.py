@@ -139,46 +139,49 @@ def initial_state(
     log: SensorLog,
     vision: VisionPoses | None,
     truth0: tuple[FloatArray, FloatArray, FloatArray],
-    vision_cov0: FloatArray | None = None,
+    vision0: VisionMeasurement | None = None,
 ) -> tuple[NominalState, FloatArray]:
     """Initial nominal state and covariance (see the module docstring, "Initialisation").
 
-    ``vision_cov0`` (6, 6): the covariance of the vision pose at t = 0 (its PnP covariance);
-    else the model's fixed vision σ for that pose.
+    ``vision0``: the vision pose at t = 0 as the filter takes it (its own covariance and
+    intrinsics Jacobian); else, when ``vision`` has a pose at t = 0, that pose under the model's
+    fixed σ. A cold start takes it when it passes the χ² gate against the TRIAD and GPS prior,
+    else starts from the prior.
     """
     z3 = np.zeros(3)
     sd_p, sd_v, sd_th = model.truth_init_std
-    from_gps = False
-    vis_block = None
     if model.initialisation == "truth":
         p0, v0, q0 = (np.asarray(a, float) for a in truth0)
-    else:
-        t0 = log.timestamps_ns[0]
-        vis0 = None
-        if vision is not None and len(vision.timestamps_ns) and vision.timestamps_ns[0] == t0:
-            vis0 = 0 if vision.found[0] else None
-        has_gps0 = len(log.gps_timestamps_ns) > 0 and log.gps_timestamps_ns[0] == t0
-        v0, sd_v = (log.gps_v_W[0].copy(), model.gps_velocity_std_m_s) if has_gps0 else (z3, 5.0)
-        if vis0 is not None and vision is not None:
-            p0, q0 = vision.p_WB[vis0].copy(), vision.q_WB[vis0].copy()
-            vis_block = (
-                vision_cov0 if vision_cov0 is not None
-                else fixed_vision_covariance(model, vision.reproj_rms_px[vis0])
-            )  # fmt: skip
-        else:
-            R0 = triad(
-                log.accel_B[0], log.mag_B[0], np.array([0.0, 0.0, 1.0]), model.mag_field_W_mG
-            )
-            q0, sd_th = rotmat_to_quat(R0), model.triad_attitude_std_rad
-            from_gps = has_gps0
-            p0, sd_p = (log.gps_p_W[0].copy(), model.gps_fix_std_m) if has_gps0 else (z3, 10.0)
-    nav = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th)])
-    P = initial_covariance(model, nav, from_gps)
-    if vis_block is not None:  # the pose at t = 0 with its own (correlated) covariance
-        idx = np.r_[0:3, 6:9]
-        P[np.ix_(idx, idx)] = vis_block
-    x = NominalState(p0, v0, quat_normalize(q0), z3.copy(), z3.copy(), z3.copy(), z3.copy())
-    return x, P
+        nav = np.concatenate([np.full(3, sd_p), np.full(3, sd_v), np.full(3, sd_th)])
+        return NominalState(p0, v0, quat_normalize(q0), z3, z3, z3, z3), initial_covariance(
+            model, nav, False
+        )
+    t0 = log.timestamps_ns[0]
+    has_gps0 = len(log.gps_timestamps_ns) > 0 and log.gps_timestamps_ns[0] == t0
+    v0, sd_v = (log.gps_v_W[0].copy(), model.gps_velocity_std_m_s) if has_gps0 else (z3, 5.0)
+    R0 = triad(log.accel_B[0], log.mag_B[0], np.array([0.0, 0.0, 1.0]), model.mag_field_W_mG)
+    p0, sd_p = (log.gps_p_W[0].copy(), model.gps_fix_std_m) if has_gps0 else (z3, 10.0)
+    nav = np.concatenate(
+        [np.full(3, sd_p), np.full(3, sd_v), np.full(3, model.triad_attitude_std_rad)]
+    )
+    x = NominalState(p0, v0, quat_normalize(rotmat_to_quat(R0)), z3, z3, z3, z3)
+    P = initial_covariance(model, nav, has_gps0)
+    if vision0 is None and vision is not None and len(vision.timestamps_ns):
+        if vision.timestamps_ns[0] == t0 and vision.found[0]:
+            cov = fixed_vision_covariance(model, vision.reproj_rms_px[0])
+            vision0 = VisionMeasurement(vision.p_WB[0], vision.q_WB[0], cov)
+    if vision0 is None:
+        return x, P
+    # the pose at t = 0, gated against the prior (a pose metres or radians from what the IMU,
+    # compass and GPS say is not taken); then its own covariance, as a re-initialisation
+    idx = np.r_[0:3, 6:9]
+    S = P[np.ix_(idx, idx)] + vision0.cov
+    if vision0.K_jac is not None:
+        S = S + vision0.K_jac @ P[KC, KC] @ vision0.K_jac.T
+    r = np.concatenate([vision0.p_WB - x.p_W, attitude_residual(x.q_WB, vision0.q_WB)])
+    if float(r @ np.linalg.solve(S, r)) > _gate(model, 6):
+        return x, P
+    return reinitialise(model, x, P, vision0, velocity_std_m_s=sd_v)
 
 
 def _gate(model: EkfModel, dof: int) -> float:
@@ -311,14 +314,16 @@ REINIT_VELOCITY_STD_M_S = 5.0
 
 
 def reinitialise(
-    model: EkfModel, x: NominalState, P: FloatArray, vision: VisionMeasurement
-) -> tuple[NominalState, FloatArray]:
+    model: EkfModel, x: NominalState, P: FloatArray, vision: VisionMeasurement,
+    velocity_std_m_s: float = REINIT_VELOCITY_STD_M_S,
+) -> tuple[NominalState, FloatArray]:  # fmt: skip
     """The filter restarted from a vision pose: p, q from it with its own covariance, the
-    velocity kept at σ :data:`REINIT_VELOCITY_STD_M_S` (GPS corrects it), the IMU and compass
-    biases kept at their power-on σ, every correlation dropped; the receiver's error and the
-    calibration's keep their covariance (the pose carries the latter through ``G``)."""
+    velocity kept at σ ``velocity_std_m_s`` (default :data:`REINIT_VELOCITY_STD_M_S`: GPS
+    corrects it), the IMU and compass biases kept at their power-on σ, every correlation
+    dropped; the receiver's error and the calibration's keep their covariance (the pose carries
+    the latter through ``G``). Also the cold start from the vision pose at t = 0."""
     nav = np.concatenate([
-        np.zeros(3), np.full(3, REINIT_VELOCITY_STD_M_S), np.zeros(3),
+        np.zeros(3), np.full(3, velocity_std_m_s), np.zeros(3),
     ])  # fmt: skip
     P_new = initial_covariance(model, nav, False)
     P_new[GP, GP] = P[GP, GP]
@@ -396,8 +401,17 @@ def run_ekf(
     """
     n = len(log.timestamps_ns)
     if initial is None:
-        cov0 = None if vision_cov is None or not len(vision_cov) else vision_cov[0]
-        x, P = initial_state(model, log, vision, (p0_W, v0_W, q0_WB), cov0)
+        vis0 = None
+        if model.use_vision and vision is not None and len(vision.timestamps_ns):
+            if vision.found[0] and vision.timestamps_ns[0] == log.timestamps_ns[0]:
+                cov0 = (
+                    vision_cov[0] if vision_cov is not None
+                    else fixed_vision_covariance(model, vision.reproj_rms_px[0])
+                )  # fmt: skip
+                G0 = None if vision_K_jac is None else vision_K_jac[0]
+                vis0 = VisionMeasurement(vision.p_WB[0], vision.q_WB[0], cov0, G0)
+        x, P = initial_state(model, log, vision if model.use_vision else None,
+                             (p0_W, v0_W, q0_WB), vis0)  # fmt: skip
     else:
         x, P = initial
     vis_at = np.full(n, -1, dtype=np.int64)
