@@ -32,6 +32,10 @@ ROTOR_NAME = "Vehicle rotor {}"
 
 #: the blade's pitch at the hub [deg] (the shadow's width along the blade)
 BLADE_PITCH_DEG = 12.0
+#: a blade's motion steps at least (2^4 + 1 = 17 instants: a turning blade sweeps a curve)
+PROPELLER_MOTION_STEPS = 4
+#: the custom property marking a propeller blade's mesh
+PROPELLER_KEY = "quadvision_propeller"
 
 
 def motion_steps(n_keys: int) -> int:
@@ -123,12 +127,13 @@ def build_vehicle(scene: bpy.types.Scene, cfg: Config) -> bpy.types.Object | Non
         rotor = bpy.data.objects.new(ROTOR_NAME.format(i + 1), None)
         rotor.parent, rotor.location = root, (D * ax, D * ay, motor_top + 0.005)
         rotor.rotation_mode = "XYZ"
-        rotor.cycles.motion_steps = 4  # 8 segments of the blur: the blade sweeps a curve
         parts.append(rotor)
         pitch = Matrix.Rotation(math.radians(BLADE_PITCH_DEG), 3, "X")
-        parts.append(_part(f"{VEHICLE_NAME} propeller {i + 1}",
-                           (a.propeller_diameter_m, a.propeller_chord_m, 0.003), (0.0, 0.0, 0.0),
-                           blade, rotor, rotation=pitch))  # fmt: skip
+        prop = _part(f"{VEHICLE_NAME} propeller {i + 1}",
+                     (a.propeller_diameter_m, a.propeller_chord_m, 0.003), (0.0, 0.0, 0.0),
+                     blade, rotor, rotation=pitch)  # fmt: skip
+        prop[PROPELLER_KEY] = True
+        parts.append(prop)
     hx, hy, hz = a.housing_size_m
     px, py, pz = cfg.camera.p_B_C_m
     parts.append(_part(f"{VEHICLE_NAME} camera housing", (hx, hy, hz), (px, py, pz + 0.5 * hz),
@@ -158,7 +163,13 @@ def pose_vehicle(scene: bpy.types.Scene, root: bpy.types.Object, frame: FramePla
             rotor.rotation_euler = (0.0, 0.0, float(angle))
 
     if scene.render.use_motion_blur and len(keys) > 1:
-        root.cycles.motion_steps = motion_steps(len(keys))
+        # Cycles reads the steps of each mesh itself (not of its parents, and empties are not
+        # synced): every part gets the keys' steps, a blade at least PROPELLER_MOTION_STEPS
+        steps = motion_steps(len(keys))
+        for obj in root.children_recursive:
+            if obj.type == "MESH":
+                floor = PROPELLER_MOTION_STEPS if obj.get(PROPELLER_KEY) else 1
+                obj.cycles.motion_steps = max(steps, floor)
         for tau, T, angles in keys:
             place(T, angles)
             f = 1.0 + tau * fps

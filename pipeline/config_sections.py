@@ -526,7 +526,7 @@ class GpsTuning:
 
     position_std_m: float = field(metadata=POS)  # stationary σ per axis [m]
     correlation_time_s: float = field(metadata=NONNEG)  # τ; 0: white
-    white_position_std_m: float = field(metadata=NONNEG)  # per fix [m]
+    white_position_std_m: float = field(metadata=POS)  # per fix [m] (> 0: R's position part)
     velocity_std_m_s: float = field(metadata=POS)  # per fix [m/s]
 
 

@@ -39,7 +39,7 @@ from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_
 from pipeline.errors import UserError
 from pipeline.estimators.ekf import Ekf, StepMeasurements, UpdateCounts, steady_state_covariance
 from pipeline.estimators.ekf_model import ekf_model
-from pipeline.estimators.ekf_state import N_NAV, NominalState
+from pipeline.estimators.ekf_state import GP, N_NAV, NominalState
 from pipeline.geometry import (
     FloatArray,
     quat_from_rotvec,
@@ -89,7 +89,7 @@ class OnboardEstimate:
 
     x: FloatArray  # (N, 19) p_W, q_WB (wxyz), v_W, b_g, b_a, b_m (rundir.ONBOARD_HEADER)
     std: FloatArray  # (N, 9) standard deviations of δp, δv, δθ [m, m/s, rad]
-    P0: FloatArray  # (18, 18) the covariance it started with
+    P0: FloatArray  # (25, 25) the covariance it started with
 
 
 @dataclass(frozen=True)
@@ -116,14 +116,9 @@ class Flight:
         return int(self.t_ns[-1]) / 1e9
 
 
-def onboard_start(
-    cfg: Config, truth0: State, biases0: tuple[FloatArray, FloatArray, FloatArray],
-    rng: np.random.Generator,
-) -> tuple[NominalState, FloatArray]:  # fmt: skip
-    """Initial state and covariance of the onboard filter: truth plus one draw from its P0.
-
-    ``biases0``: the true gyro, accelerometer and magnetometer biases at t = 0.
-    """
+def onboard_covariance(cfg: Config, truth0: State) -> FloatArray:
+    """P0 (25, 25) of the onboard filter: the level-hover steady state at the start's heading,
+    its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (1-4 s of CPU)."""
     model = ekf_model(cfg, use_vision=False)
     every = int(round(cfg.sim.rate_hz / cfg.sensors.gps.rate_hz))
     P0 = steady_state_covariance(model, every, float(quat_to_euler321(truth0.q_WB)[2]))
@@ -133,16 +128,37 @@ def onboard_start(
             s = np.sqrt(floor / P0[i, i])
             P0[:, i] *= s
             P0[i, :] *= s
-    # δx = truth - estimate for the navigation states; the GPS error starts at zero (its truth is
-    # the receiver's, which P0 covers) and there are no intrinsics without vision
-    d = np.linalg.cholesky(P0[:N_NAV, :N_NAV]) @ rng.standard_normal(N_NAV)
+    return P0
+
+
+def onboard_draw(
+    P0: FloatArray, truth0: State, biases0: tuple[FloatArray, FloatArray, FloatArray],
+    rng: np.random.Generator, gps_wander0: FloatArray | None = None,
+) -> NominalState:  # fmt: skip
+    """The onboard filter's initial state: truth minus one draw ``d`` (δx = truth - estimate).
+
+    ``biases0``: the true gyro, accelerometer and magnetometer biases at t = 0;
+    ``gps_wander0``: the receiver's true Gauss-Markov error at t = 0 [m]. A filter that has
+    tracked the fixes since before take-off carries that error in its position (P0 correlates
+    δp with δb_gps ≈ -1): the navigation error is drawn conditioned on it,
+    ``d ~ N(P_nb P_bb⁻¹ b, P_nn - P_nb P_bb⁻¹ P_bn)``, its estimate of b zero (what GPS alone
+    cannot tell). With a white GPS (``P_bb`` zero) it is the plain draw from P0. 18 normals
+    either way (no intrinsics without vision).
+    """
+    n, P_nn = rng.standard_normal(N_NAV), P0[:N_NAV, :N_NAV]
+    P_bb = P0[GP, GP]
+    if gps_wander0 is not None and np.all(np.diag(P_bb) > 0.0):
+        P_nb = P0[:N_NAV, GP]
+        gain = np.linalg.solve(P_bb, P_nb.T).T
+        d = gain @ np.asarray(gps_wander0, float) + np.linalg.cholesky(P_nn - gain @ P_nb.T) @ n
+    else:
+        d = np.linalg.cholesky(P_nn) @ n
     b_g, b_a, b_m = biases0
-    x0 = NominalState(
+    return NominalState(
         truth0.p_W - d[0:3], truth0.v_W - d[3:6],
         quat_normalize(quat_mul(truth0.q_WB, quat_from_rotvec(-d[6:9]))),
         b_g - d[9:12], b_a - d[12:15], b_m - d[15:18], np.zeros(3),
     )  # fmt: skip
-    return x0, P0
 
 
 def fly(
@@ -196,7 +212,9 @@ def fly(
         ekf = Ekf(ekf_model(cfg, use_vision=False))
         counts = UpdateCounts()
         bias0 = (noise.gyro.bias[0], noise.accel.bias[0], noise.mag.bias[0])
-        x_hat, P = onboard_start(cfg, state, bias0, seeds.rng(cfg.seed, "onboard_estimator"))
+        P = onboard_covariance(cfg, state)
+        rng_onboard = seeds.rng(cfg.seed, "onboard_estimator")
+        x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0])
         P0 = P.copy()
     why = divergence(state)
     if why is not None:

@@ -174,6 +174,7 @@ class SensorNoise:
     gps_v: FloatArray  # (M, 3) [m/s]
     rotor_phase0: FloatArray  # (4,) imbalance phase of each rotor at t = 0 [rad]
     axes: AxisErrors
+    gps_wander: FloatArray  # (M, 3) the Gauss-Markov part of gps_p (white GPS: all of it) [m]
 
 
 def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) -> SensorNoise:
@@ -185,13 +186,14 @@ def draw_noise(cfg: SensorsConfig, n: int, dt_s: float, streams: SensorStreams) 
     mag = axis_noise(cfg.mag, model, n, dt_s, streams.mag, turn_on[2])
     every = max(1, int(round(1.0 / (cfg.gps.rate_hz * dt_s))))
     m = len(range(0, n, every))
-    gps_p = gps_position_errors(cfg.gps, m, every * dt_s, streams.gps)
+    wander = gps_position_errors(cfg.gps, m, every * dt_s, streams.gps)
     gps_v = streams.gps.standard_normal((m, 3)) * cfg.gps.velocity_std_m_s
+    gps_p = wander
     if cfg.gps.white_position_std_m > 0.0:  # drawn after the paper's draws: they stay
-        gps_p = gps_p + streams.gps.standard_normal((m, 3)) * cfg.gps.white_position_std_m
+        gps_p = wander + streams.gps.standard_normal((m, 3)) * cfg.gps.white_position_std_m
     phase0 = streams.vibration.uniform(0.0, 2 * np.pi, 4)
     axes = draw_axis_errors(cfg, streams.sensor_errors)
-    return SensorNoise(accel, gyro, mag, every, gps_p, gps_v, phase0, axes)
+    return SensorNoise(accel, gyro, mag, every, gps_p, gps_v, phase0, axes, wander)
 
 
 @dataclass(frozen=True)

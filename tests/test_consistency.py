@@ -78,6 +78,7 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
     for args, msg in (
         (["--seeds", "1"], "at least 2 runs"),
         (["--noise-scale", "0"], "must be positive"),
+        (["--noise-scale", "inf"], "must be positive"),
         (["--vision", "x"], "invalid choice"),
     ):
         r = subprocess.run(

@@ -103,3 +103,33 @@ def test_the_cold_start_gates_the_first_pose_against_the_imu_and_gps(cfg):
     assert np.linalg.norm(res.estimate.p_W[-1] - P0_W) < 0.01
     near = run_ekf(model, log, vis, P0_W, np.zeros(3), LEVEL)
     assert np.array_equal(near.estimate.p_W[0], vis.p_WB[0])
+
+
+def test_a_restart_from_a_pose_carries_the_calibrations_error_as_an_update_would(cfg):
+    """Restarting the pose from a vision pose gives the covariance a Schmidt update of that pose
+    gives from a vague prior: the pose block G Σ_k Gᵀ + R and the cross term -G Σ_k (the pose's
+    error is -G δk - n); the GPS wander and the intrinsics keep theirs."""
+    from pipeline.estimators.ekf import VisionMeasurement, reinitialise
+    from pipeline.estimators.ekf_state import KC, N_ERR, NominalState, update
+
+    std = (0.5, 0.4, 0.3, 0.2)
+    model = ekf_model(cfg, True, None, std)
+    K = intrinsics(cfg.camera, 640, 360).K
+    G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), P0_W, LEVEL, 1.0)[1]
+    R = np.diag([4e-6] * 3 + [1e-6] * 3)
+    z3 = np.zeros(3)
+    x = NominalState(P0_W, z3, LEVEL, z3, z3, z3, z3)
+    P = np.eye(N_ERR) * 1e-2
+    P[KC, KC] = np.diag(np.square(std))
+    pose = np.r_[0:3, 6:9]
+    P[np.ix_(pose, pose)] = np.eye(6) * 1e4  # no idea of the pose
+    H = np.zeros((6, N_ERR))
+    H[0:3, 0:3] = H[3:6, 6:9] = np.eye(3)
+    H[:, KC] = G
+    _, P_upd, ok = update(x, P, np.zeros(6), H, R, float("inf"))
+    vis = VisionMeasurement(P0_W, LEVEL, R, G)
+    _, P_re = reinitialise(model, x, P, vis)
+    assert ok
+    assert np.allclose(P_re[np.ix_(pose, pose)], P_upd[np.ix_(pose, pose)], rtol=1e-3, atol=1e-12)
+    assert np.allclose(P_re[pose][:, KC], P_upd[pose][:, KC], rtol=1e-3, atol=1e-12)
+    assert np.allclose(P_re[KC, KC], P[KC, KC])

@@ -276,3 +276,31 @@ def test_vibration_adds_the_rotor_frequency_aliased_into_the_imu(paper_cfg):
     spectrum = np.abs(np.fft.rfft(dx * np.hanning(len(dx))))
     f = np.fft.rfftfreq(len(dx), 1 / fs)
     assert abs(f[np.argmax(spectrum)] - alias) < 0.1, (f[np.argmax(spectrum)], alias)
+
+
+def test_the_onboard_start_carries_the_receivers_wander(cfg):
+    """The onboard filter starts as one that has tracked the fixes: its position error is drawn
+    with the receiver's true wander at t = 0, so the first fix's residual has the covariance
+    the filter expects (position NEES 3 over 400 starts); drawn without it, 30 × too large."""
+    from pipeline.dynamics import State
+    from pipeline.estimators.ekf_model import ekf_model
+    from pipeline.flight import onboard_covariance, onboard_draw
+
+    model = ekf_model(cfg, use_vision=False)
+    truth = State(np.array([0.0, 0.0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    z3 = np.zeros(3)
+    rng = np.random.default_rng(7)
+    P0 = onboard_covariance(cfg, truth)
+    H = np.zeros((3, P0.shape[0]))
+    H[:, 0:3] = H[:, 18:21] = np.eye(3)
+    S = H @ P0 @ H.T + np.eye(3) * model.gps_white_std_m**2
+    nees, plain = [], []
+    for i in range(400):
+        b = rng.standard_normal(3) * cfg.sensors.gps.position_std_m
+        fix = truth.p_W + b + rng.standard_normal(3) * cfg.sensors.gps.white_position_std_m
+        for wander, out in ((b, nees), (None, plain)):
+            x0 = onboard_draw(P0, truth, (z3, z3, z3), np.random.default_rng(i), wander)
+            r = fix - x0.p_W - x0.b_gps_W
+            out.append(r @ np.linalg.solve(S, r))
+    assert abs(np.mean(nees) - 3.0) < 4 * np.sqrt(6 / 400), np.mean(nees)
+    assert np.mean(plain) > 30 * 3.0

@@ -330,10 +330,11 @@ def reinitialise(
     P_new[KC, KC] = P[KC, KC]
     idx = np.r_[0:3, 6:9]
     P_new[np.ix_(idx, idx)] = vision.cov
-    if vision.K_jac is not None:  # the pose carries the calibration's error
+    if vision.K_jac is not None:  # the pose carries the calibration's error: z = x + G δk + n,
+        # so the restarted pose's error is -G δk - n (δk = K used - K true, the consider state)
         PK = vision.K_jac @ P[KC, KC]
-        P_new[idx, KC] = PK
-        P_new[KC, idx] = PK.T
+        P_new[idx, KC] = -PK
+        P_new[KC, idx] = -PK.T
         P_new[np.ix_(idx, idx)] += PK @ vision.K_jac.T
     x = dataclasses.replace(x, p_W=vision.p_WB.copy(), q_WB=quat_normalize(vision.q_WB))
     return x, P_new
@@ -492,4 +493,5 @@ def steady_state_covariance(
     T = np.eye(N_ERR)
     T[P_, P_] = Rz
     T[V_, V_] = Rz
+    T[GP, GP] = Rz  # the receiver's error is a world-frame vector too
     return T @ P @ T.T

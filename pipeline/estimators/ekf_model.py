@@ -137,7 +137,10 @@ def ekf_model(
         mag_bias0_std=k * m_b0 + 1e-9,
         gps_bias_std_m=k * gps_std if correlated else 0.0,
         gps_decay=float(np.exp(-dt / tau)) if correlated else 1.0,
-        gps_white_std_m=k * (gps_white if correlated else float(np.hypot(gps_std, gps_white))),
+        # a correlated receiver's white part, at least 1 mm (a simulator without jitter would
+        # leave R's position block zero); a white receiver's whole error
+        gps_white_std_m=k
+        * (max(gps_white, 1e-3) if correlated else float(np.hypot(gps_std, gps_white))),
         gps_velocity_std_m_s=k * gps_vel,
         vision_position_std_m=w * e.vision_position_std_m,
         vision_attitude_std_rad=w * e.vision_attitude_std_rad,

@@ -225,7 +225,8 @@ def run_estimators(
 
     ``frame_size_px``: (width, height) of the frames the vision poses were detected in (None for
     synthetic poses); it sets the EKF's vision covariance (:func:`ekf_model`). ``covariances``: that
-    covariance already computed (:func:`ekf_vision_covariances`), else it is computed here.
+    covariance already computed (:func:`ekf_vision_covariances`, with the σ of the K's error the
+    poses were solved with), else it is computed here with that K taken as exact.
 
     Raises
     ------

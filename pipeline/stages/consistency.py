@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -202,7 +203,7 @@ def run_cli(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"{args.out}: exists and is not a directory")
     if args.noise_scale is not None:
-        if not args.noise_scale > 0.0:
+        if not (math.isfinite(args.noise_scale) and args.noise_scale > 0.0):
             raise InputError(f"--noise-scale {args.noise_scale}: must be positive")
         ekf = dataclasses.replace(cfg.estimators.ekf, noise_scale=args.noise_scale)
         cfg = dataclasses.replace(cfg, estimators=dataclasses.replace(cfg.estimators, ekf=ekf))
