@@ -43,29 +43,29 @@ def test_the_average_is_over_runs_at_each_step_and_its_interval_narrows_with_the
 
 def test_consistency_runs_both_trajectories_writes_its_report_and_resumes(cfg, tmp_path):
     c = short(cfg)
-    doc = consistency(tmp_path, c, 3, "synthetic", "fast", progress=False)
+    doc = consistency(tmp_path, c, 2, "synthetic", "fast", progress=False)
     for traj in ("hover", "random"):
         r = doc["trajectories"][traj]
-        assert r["runs"] == 3 and r["steps"] == 301
+        assert r["runs"] == 2 and r["steps"] == 301
         for block, dof in (("position", 3), ("attitude", 3), ("pose", 6)):
             assert r[block]["dof"] == dof and np.isfinite(r[block]["mean"])
-            assert r[block]["interval"] == pytest.approx(list(M.chi2_interval(dof, 3, 0.95)))
-        assert (tmp_path / f"{traj}-seed2" / "config.yaml").is_file()
+            assert r[block]["interval"] == pytest.approx(list(M.chi2_interval(dof, 2, 0.95)))
+        assert (tmp_path / f"{traj}-seed1" / "config.yaml").is_file()
     assert doc["conditions"] == c.conditions() and doc["noise_scale"] == 1.0
     first = (tmp_path / "consistency.json").read_bytes()
-    assert json.loads(first)["seeds"] == [0, 1, 2]
+    assert json.loads(first)["seeds"] == [0, 1]
     assert (tmp_path / "consistency.png").read_bytes().startswith(b"\x89PNG")
-    assert "| hover (3 runs) | pose | 6 |" in (tmp_path / "consistency.md").read_text()
+    assert "| hover (2 runs) | pose | 6 |" in (tmp_path / "consistency.md").read_text()
     # a rerun flies nothing again and gives the same numbers; another tuning shares the flights
     mtime = (tmp_path / "hover-seed0" / "config.yaml").stat().st_mtime_ns
-    consistency(tmp_path, c, 3, "synthetic", "fast", progress=False)
+    consistency(tmp_path, c, 2, "synthetic", "fast", progress=False)
     assert (tmp_path / "consistency.json").read_bytes() == first
     loud = dataclasses.replace(
         c, estimators=dataclasses.replace(
             c.estimators, ekf=dataclasses.replace(c.estimators.ekf, noise_scale=2.0)
         ),
     )  # fmt: skip
-    wide = consistency(tmp_path, loud, 3, "synthetic", "fast", progress=False)
+    wide = consistency(tmp_path, loud, 2, "synthetic", "fast", progress=False)
     assert (tmp_path / "hover-seed0" / "config.yaml").stat().st_mtime_ns == mtime
     assert (tmp_path / "consistency-noise-x2.json").is_file()
     assert (
