@@ -10,6 +10,7 @@ Best of three runs each.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
 import time
@@ -62,7 +63,8 @@ def main(out_dir: Path) -> str:
     t_ekf = _best_s(lambda: run_ekf(ekf, log, vis, *x0, noise.cov, vision_K_jac=noise.K_jac))
     t_gps = _best_s(lambda: run_ekf(gps, log, None, *x0))
     found = int(vis.found.sum())
-    vis_frames = vis  # the PnP covariance path of detected frames (640 x 360), per found frame
+    # the PnP covariance path of detected frames (640 x 360): the poses with a 0.05 px RMS
+    vis_frames = dataclasses.replace(vis, reproj_rms_px=np.full(len(vis.timestamps_ns), 0.05))
     t_cov = _best_s(lambda: vision_covariances(cfg, vis_frames, (640, 360)))
     t_noise = _best_s(lambda: ekf_vision_covariances(cfg, vis_frames, (640, 360), k_std))
     res = {
