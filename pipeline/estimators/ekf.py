@@ -104,6 +104,7 @@ from pipeline.estimators.ekf_state import (
     KC,
     N_ERR,
     P_,
+    POSE,
     TH,
     V_,
     NominalState,
@@ -137,16 +138,14 @@ class EkfResult:
 def initial_state(
     model: EkfModel,
     log: SensorLog,
-    vision: VisionPoses | None,
     truth0: tuple[FloatArray, FloatArray, FloatArray],
     vision0: VisionMeasurement | None = None,
 ) -> tuple[NominalState, FloatArray]:
     """Initial nominal state and covariance (see the module docstring, "Initialisation").
 
     ``vision0``: the vision pose at t = 0 as the filter takes it (its own covariance and
-    intrinsics Jacobian); else, when ``vision`` has a pose at t = 0, that pose under the model's
-    fixed σ. A cold start takes it when it passes the χ² gate against the TRIAD and GPS prior,
-    else starts from the prior.
+    intrinsics Jacobian), if any. A cold start takes it when it passes the χ² gate against the
+    TRIAD and GPS prior, else starts from the prior.
     """
     z3 = np.zeros(3)
     sd_p, sd_v, sd_th = model.truth_init_std
@@ -166,16 +165,11 @@ def initial_state(
     )
     x = NominalState(p0, v0, quat_normalize(rotmat_to_quat(R0)), z3, z3, z3, z3)
     P = initial_covariance(model, nav, has_gps0)
-    if vision0 is None and vision is not None and len(vision.timestamps_ns):
-        if vision.timestamps_ns[0] == t0 and vision.found[0]:
-            cov = fixed_vision_covariance(model, vision.reproj_rms_px[0])
-            vision0 = VisionMeasurement(vision.p_WB[0], vision.q_WB[0], cov)
     if vision0 is None:
         return x, P
     # the pose at t = 0, gated against the prior (a pose metres or radians from what the IMU,
     # compass and GPS say is not taken); then its own covariance, as a re-initialisation
-    idx = np.r_[0:3, 6:9]
-    S = P[np.ix_(idx, idx)] + vision0.cov
+    S = P[np.ix_(POSE, POSE)] + vision0.cov
     if vision0.K_jac is not None:
         S = S + vision0.K_jac @ P[KC, KC] @ vision0.K_jac.T
     r = np.concatenate([vision0.p_WB - x.p_W, attitude_residual(x.q_WB, vision0.q_WB)])
@@ -328,7 +322,7 @@ def reinitialise(
     P_new = initial_covariance(model, nav, False)
     P_new[GP, GP] = P[GP, GP]
     P_new[KC, KC] = P[KC, KC]
-    idx = np.r_[0:3, 6:9]
+    idx = POSE  # δp, δθ
     P_new[np.ix_(idx, idx)] = vision.cov
     if vision.K_jac is not None:  # the pose carries the calibration's error: z = x + G δk + n,
         # so the restarted pose's error is -G δk - n (δk = K used - K true, the consider state)
@@ -338,6 +332,20 @@ def reinitialise(
         P_new[np.ix_(idx, idx)] += PK @ vision.K_jac.T
     x = dataclasses.replace(x, p_W=vision.p_WB.copy(), q_WB=quat_normalize(vision.q_WB))
     return x, P_new
+
+
+def vision_measurement(
+    model: EkfModel, vision: VisionPoses, i: int, vision_cov: FloatArray | None,
+    vision_K_jac: FloatArray | None,
+) -> VisionMeasurement:  # fmt: skip
+    """Frame ``i``'s pose as the filter takes it: its covariance (else the model's fixed σ) and
+    its intrinsics Jacobian (else none)."""
+    cov = (
+        vision_cov[i] if vision_cov is not None
+        else fixed_vision_covariance(model, vision.reproj_rms_px[i])
+    )  # fmt: skip
+    G = None if vision_K_jac is None else vision_K_jac[i]
+    return VisionMeasurement(vision.p_WB[i], vision.q_WB[i], cov, G)
 
 
 def _step_delayed(
@@ -405,14 +413,8 @@ def run_ekf(
         vis0 = None
         if model.use_vision and vision is not None and len(vision.timestamps_ns):
             if vision.found[0] and vision.timestamps_ns[0] == log.timestamps_ns[0]:
-                cov0 = (
-                    vision_cov[0] if vision_cov is not None
-                    else fixed_vision_covariance(model, vision.reproj_rms_px[0])
-                )  # fmt: skip
-                G0 = None if vision_K_jac is None else vision_K_jac[0]
-                vis0 = VisionMeasurement(vision.p_WB[0], vision.q_WB[0], cov0, G0)
-        x, P = initial_state(model, log, vision if model.use_vision else None,
-                             (p0_W, v0_W, q0_WB), vis0)  # fmt: skip
+                vis0 = vision_measurement(model, vision, 0, vision_cov, vision_K_jac)
+        x, P = initial_state(model, log, (p0_W, v0_W, q0_WB), vis0)
     else:
         x, P = initial
     vis_at = np.full(n, -1, dtype=np.int64)
@@ -438,12 +440,7 @@ def run_ekf(
             j, i = gps_at[k], vis_at[k]
             vis = None
             if i >= 0 and vision is not None:
-                cov = (
-                    vision_cov[i] if vision_cov is not None
-                    else fixed_vision_covariance(model, vision.reproj_rms_px[i])
-                )  # fmt: skip
-                G = None if vision_K_jac is None else vision_K_jac[i]
-                vis = VisionMeasurement(vision.p_WB[i], vision.q_WB[i], cov, G)
+                vis = vision_measurement(model, vision, int(i), vision_cov, vision_K_jac)
             z = StepMeasurements(
                 log.gyro_B[k - 1], log.gyro_B[k], log.accel_B[k - 1], log.mag_B[k],
                 (log.gps_p_W[j], log.gps_v_W[j]) if j >= 0 else None, vis,

@@ -34,6 +34,8 @@ N_ERR = 25
 N_NAV = 18  # p, v, θ and the three IMU/compass biases: the states a navigation filter has
 P_, V_, TH, BG, BA, BM, GP = (slice(3 * i, 3 * i + 3) for i in range(7))
 KC = slice(21, 25)
+#: the pose's rows (δp, δθ) in the error state: what a vision pose measures
+POSE = np.r_[0:3, 6:9]
 #: the consider states (Schmidt): never updated, their uncertainty carried
 CONSIDER = KC
 

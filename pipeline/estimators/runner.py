@@ -26,7 +26,7 @@ from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.vision_input import (
     intrinsics_jacobians,
     pixel_std_from_rms,
-    pnp_pose_covariance,
+    pnp_pose_jacobians,
 )
 from pipeline.geometry import FloatArray, quat_conj, quat_mul, quat_to_rotvec
 from pipeline.vision.poses import VisionPoses
@@ -119,6 +119,13 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
     errors). The calibration's error is not in it: it is one error for the whole run, the ekf's
     consider states (:class:`VisionNoise`).
     """
+    return _pnp_noise(cfg, poses, size)[0]
+
+
+def _pnp_noise(
+    cfg: Config, poses: VisionPoses, size: tuple[int, int]
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`vision_covariances` and each found pose's ``G`` (F, 6, 4) in one pass."""
     K = intrinsics(cfg.camera, *size).K
     T_BC = T_B_C(cfg.camera)
     corners_W = board_corners_W(cfg.board)
@@ -126,15 +133,16 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
     model = np.diag(
         [e.vision_model_position_std_m**2] * 3 + [e.vision_model_attitude_std_rad**2] * 3
     )
-    out = np.full((len(poses.timestamps_ns), 6, 6), np.nan)
+    F = len(poses.timestamps_ns)
+    cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, 4), np.nan)
     for j in np.flatnonzero(poses.found):
         rms = float(poses.reproj_rms_px[j])
         if not np.isfinite(rms):
             raise InputError(f"vision pose {j} has no reprojection RMS: no PnP covariance")
         sigma = pixel_std_from_rms(rms, poses.n_corners[j])
-        pnp = pnp_pose_covariance(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
-        out[j] = pnp + model
-    return out
+        pnp, jac[j] = pnp_pose_jacobians(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
+        cov[j] = pnp + model
+    return cov, jac
 
 
 def synthetic_vision_covariances(cfg: Config, poses: VisionPoses) -> FloatArray:
@@ -195,13 +203,14 @@ def ekf_vision_covariances(
     vis = vision
 
     def build() -> VisionNoise:
-        cov = None
+        considered = any(intrinsics_std_px)
+        cov = jac = None
         if frame_size_px is None:
             cov = synthetic_vision_covariances(cfg, vis)
         elif cfg.estimators.ekf.vision_covariance == "pnp":
-            cov = vision_covariances(cfg, vis, frame_size_px)
-        jac = None
-        if any(intrinsics_std_px):
+            cov, jac = _pnp_noise(cfg, vis, frame_size_px)
+            jac = jac if considered else None
+        if considered and jac is None:
             p = cfg.preset()
             size = frame_size_px or (p.width_px, p.height_px)
             jac = intrinsics_jacobians(
