@@ -19,16 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import seeds
 from pipeline.config import load_config
 from pipeline.estimators.conventional import mems_model, run_conventional
 from pipeline.estimators.ekf import run_ekf
 from pipeline.estimators.ekf_model import ekf_model
 from pipeline.estimators.runner import ekf_vision_covariances, vision_covariances
-from pipeline.estimators.vision_input import synthesize_vision_poses, synthetic_intrinsics_std_px
 from pipeline.files.atomic import write_text_atomic
-from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth
+from pipeline.files.rundir import RunPaths, read_groundtruth
 from pipeline.files.sensorlog import read_sensor_log
+from pipeline.stages.evaluate import load_vision
 from pipeline.stages.simulate import simulate
 
 
@@ -48,10 +47,9 @@ def main(out_dir: Path) -> str:
         simulate(cfg, "hover", run, progress=False, force=True)
         paths = RunPaths(run)
         gt, log = read_groundtruth(paths), read_sensor_log(paths)
-        frame_t, _ = read_cam_index(paths.cam)
-    k_std = synthetic_intrinsics_std_px(cfg)
-    dk = seeds.rng(cfg.seed, "calibration_error").standard_normal(4) * np.asarray(k_std)
-    vis = synthesize_vision_poses(cfg, gt, frame_t, seeds.rng(cfg.seed, "synthetic_vision"), dk)
+        vin = load_vision(paths, cfg, gt, "synthetic", False)  # as evaluate --vision synthetic
+    vis, k_std = vin.poses, vin.intrinsics_std_px
+    assert vis is not None
     noise, _ = ekf_vision_covariances(cfg, vis, None, k_std)
     assert noise is not None
     x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])

@@ -273,10 +273,10 @@ def trajectory_metrics(
     )
 
 
-def navigation_nees(
-    e_p_W: FloatArray, e_v_W: FloatArray, e_theta_B: FloatArray, P: FloatArray, confidence: float
-) -> dict[str, NeesSummary]:
-    """NEES of position, attitude, pose (p, θ) and navigation (p, v, θ) error blocks.
+def navigation_nees_values(
+    e_p_W: FloatArray, e_v_W: FloatArray, e_theta_B: FloatArray, P: FloatArray
+) -> dict[str, FloatArray]:
+    """Per-sample NEES of the position, attitude, pose (p, θ) and navigation (p, v, θ) blocks.
 
     ``P`` is (N, ≥9, ≥9) with the error-state order ``δp, δv, δθ`` in rows 0-8 (the EKF's);
     the errors are truth minus estimate, ``e_theta_B`` the body-frame rotation vector
@@ -288,11 +288,16 @@ def navigation_nees(
         "pose": (np.hstack([e_p_W, e_theta_B]), [0, 1, 2, 6, 7, 8]),
         "navigation": (np.hstack([e_p_W, e_v_W, e_theta_B]), list(range(9))),
     }
-    out = {}
-    for name, (e, idx) in blocks.items():
-        values = nees(e, P[:, idx][:, :, idx])
-        out[name] = nees_summary(values, len(idx), confidence)
-    return out
+    return {name: nees(e, P[:, idx][:, :, idx]) for name, (e, idx) in blocks.items()}
+
+
+def navigation_nees(
+    e_p_W: FloatArray, e_v_W: FloatArray, e_theta_B: FloatArray, P: FloatArray, confidence: float
+) -> dict[str, NeesSummary]:
+    """:func:`navigation_nees_values` summarised (:func:`nees_summary`) per block."""
+    values = navigation_nees_values(e_p_W, e_v_W, e_theta_B, P)
+    dof = {"position": 3, "attitude": 3, "pose": 6, "navigation": 9}
+    return {name: nees_summary(v, dof[name], confidence) for name, v in values.items()}
 
 
 def time_to_converge(t_ns: np.ndarray, err: FloatArray, t_start_ns: int, threshold: float) -> float:

@@ -99,15 +99,23 @@ def score(name: str, est: Estimate, seconds: float, gt: GroundTruth, cfg: Config
     return MethodResult(name, est, seconds, m)
 
 
-def ekf_nees(
-    res: EkfResult, gt: GroundTruth, match: M.Match, confidence: float
-) -> dict[str, M.NeesSummary]:
-    """NEES of the filter's position, attitude, pose and navigation errors against the truth."""
+def ekf_errors(
+    res: EkfResult, gt: GroundTruth, match: M.Match
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The filter's errors (truth minus estimate) at the matched samples: position [m],
+    velocity [m/s], body-frame attitude [rad], and its covariance (M, 25, 25) there."""
     i_gt, i_est = match.ref_index, match.est_index
     e_p = gt.p_W[i_gt] - res.estimate.p_W[i_est]
     e_th = quat_to_rotvec(quat_mul(quat_conj(res.estimate.q_WB[i_est]), gt.q_WB[i_gt]))
     e_v = gt.v_W[i_gt] - res.estimate.v_W[i_est]
-    return M.navigation_nees(e_p, e_v, e_th, res.P[i_est], confidence)
+    return e_p, e_v, e_th, res.P[i_est]
+
+
+def ekf_nees(
+    res: EkfResult, gt: GroundTruth, match: M.Match, confidence: float
+) -> dict[str, M.NeesSummary]:
+    """NEES of the filter's position, attitude, pose and navigation errors against the truth."""
+    return M.navigation_nees(*ekf_errors(res, gt, match), confidence)
 
 
 def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -> FloatArray:
@@ -307,15 +315,10 @@ def ekf_nees_series(
     jac = None if noise is None else noise.K_jac
     res = run_ekf(model, sensor_log, vision, *truth0, cov, vision_K_jac=jac)
     match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, "ekf")
-    i_gt, i_est = match.ref_index, match.est_index
-    e_p = gt.p_W[i_gt] - res.estimate.p_W[i_est]
-    e_th = quat_to_rotvec(quat_mul(quat_conj(res.estimate.q_WB[i_est]), gt.q_WB[i_gt]))
-    P = res.P[i_est]
-    pose = [0, 1, 2, 6, 7, 8]
+    e_p, e_v, e_th, P = ekf_errors(res, gt, match)
+    values = M.navigation_nees_values(e_p, e_v, e_th, P)
     return {
-        "position": M.nees(e_p, P[:, 0:3, 0:3]),
-        "attitude": M.nees(e_th, P[:, 6:9, 6:9]),
-        "pose": M.nees(np.hstack([e_p, e_th]), P[:, pose][:, :, pose]),
+        **{b: values[b] for b in ("position", "attitude", "pose")},
         "position_error_m": np.linalg.norm(e_p, axis=1),
         "attitude_error_rad": np.linalg.norm(e_th, axis=1),
     }
