@@ -292,6 +292,27 @@ def develop(
     return code.astype(np.uint8 if cfg.output_bits == 8 else np.uint16), e
 
 
+@lru_cache(maxsize=4)
+def _undistortion_map(
+    K: tuple[float, ...], dist: tuple[float, ...], W: int, H: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's undistorted position (x, y maps, float32, read-only) for :func:`distort_image`.
+
+    The iterative inverse of OpenCV's distortion (to 1e-10 px) costs ~60 ms at 640 x 360, the
+    remap itself ~1 ms: a run's frames share one camera, so the map is computed once per
+    ``(K, dist, W, H)``.
+    """
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    pts = np.stack([u, v], axis=-1).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    Km = np.array(K, float).reshape(3, 3)
+    und = np.asarray(cv2.undistortPointsIter(pts, Km, np.array(dist, float), np.eye(3), Km, crit))
+    und = und.reshape(H, W, 2)
+    mx, my = und[..., 0].astype(np.float32), und[..., 1].astype(np.float32)
+    mx.flags.writeable = my.flags.writeable = False
+    return mx, my
+
+
 def distort_image(image: np.ndarray, K: FloatArray, dist: FloatArray) -> np.ndarray:
     """``image`` as a lens with radial-tangential ``dist`` (OpenCV k1 k2 p1 p2 k3) sees it.
 
@@ -299,12 +320,8 @@ def distort_image(image: np.ndarray, K: FloatArray, dist: FloatArray) -> np.ndar
     inverse of OpenCV's distortion, to 1e-10 px), bilinear; outside the pinhole frame it is 0.
     """
     H, W = image.shape[:2]
-    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-    pts = np.stack([u, v], axis=-1).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-    und = cv2.undistortPointsIter(pts, K, np.asarray(dist, float), np.eye(3), K, crit)
-    und = np.asarray(und).reshape(H, W, 2)
-    mx, my = und[..., 0].astype(np.float32), und[..., 1].astype(np.float32)
+    key = tuple(float(x) for x in np.asarray(K, float).ravel())
+    mx, my = _undistortion_map(key, tuple(float(x) for x in np.asarray(dist, float).ravel()), W, H)
     out = cv2.remap(
         image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(0,)
     )

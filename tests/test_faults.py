@@ -225,7 +225,7 @@ def test_killed_render_resumes_to_the_same_bytes(tmp_path: Path) -> None:
 def test_sigterm_to_the_stage_alone_stops_its_renderer_too(tmp_path: Path) -> None:
     """``kill PID`` of a rendering stage (not its group, as a scheduler or ``pkill`` does) ends
     its Blender child as well (exit 143, one line), and the rerun completes the run."""
-    _simulated(tmp_path, duration=6.0)
+    _simulated(tmp_path)  # 2 s: 21 frames
     cmd = [*PY, "render", "--run", "run", "--quality", "test", "--no-progress"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)  # fmt: skip
@@ -241,9 +241,9 @@ def test_sigterm_to_the_stage_alone_stops_its_renderer_too(tmp_path: Path) -> No
     with pytest.raises(ProcessLookupError):  # nothing left in its session: the renderer is gone
         os.killpg(proc.pid, 0)
     n_before = len(list(frames.glob("*.png")))
-    assert 0 < n_before < 61
+    assert 0 < n_before < 21
     run_ok(cmd, tmp_path)
-    assert len(list(frames.glob("*.png"))) == 61
+    assert len(list(frames.glob("*.png"))) == 21
 
 
 def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:

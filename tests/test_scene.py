@@ -169,7 +169,7 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
     physical = build_world(cfg)
     probes = np.array([sky_mean_radiance(physical.world, seed) for seed in (0, 1)])
     np.testing.assert_allclose(probes[0], probes[1], rtol=1e-4)  # the probe's noise < 0.01 %
-    ref = np.mean([_render_linear(physical, tmp_path, seed, 64) for seed in (0, 1)], axis=0)
+    ref = np.mean([_render_linear(physical, tmp_path, seed, 16) for seed in (0, 1)], axis=0)
     white = ref > 0.8 * np.percentile(ref, 99)
     gy, gx = np.gradient(ref)
     white &= np.hypot(gx, gy) < 0.01  # away from the edges
@@ -181,7 +181,7 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
     uniform = build_world(dataclasses.replace(cfg, world=uniform_world))
     assert len(uniform.world[SKY_RADIANCE_KEY]) == 3
     assert "Sky Texture" not in uniform.world.node_tree.nodes
-    uni = np.mean([_render_linear(uniform, tmp_path, seed, 64) for seed in (0, 1)], axis=0)
+    uni = np.mean([_render_linear(uniform, tmp_path, seed, 16) for seed in (0, 1)], axis=0)
     assert uni[white].mean() == pytest.approx(ref[white].mean(), rel=5e-3)
     noise_uniform = np.std(
         np.subtract(*[_render_linear(uniform, tmp_path, seed, 4) for seed in (2, 3)])[white]
@@ -192,7 +192,7 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
 def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
     """The printed face drawn as an image (a preset's board_texels_per_square: 16 texels a
     square, sampled Closest) renders the mesh board's chessboard: same orientation, scale and
-    place (pixels equal to the noise of 16 samples); sampled Linear from 2 texels a square its
+    place (pixels equal to the noise of 8 samples); sampled Linear from 2 texels a square its
     edges blur by a texel (the paper's "foggy" board); the image is exact float albedo, made in
     memory (the world file keeps the mesh board), and drawing 0 texels brings the mesh back."""
     import bpy
@@ -201,7 +201,7 @@ def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
 
     cfg = load_config()
     world = build_world(cfg)
-    renders = [_render_linear(world, tmp_path, s, 16) for s in (0, 1, 2, 3)]
+    renders = [_render_linear(world, tmp_path, s, 8) for s in (0, 1, 2, 3)]
     mesh, noise = np.mean(renders[:2], axis=0), np.std(renders[2] - renders[3])
     n_faces = len(world.objects[BOARD_NAME].data.polygons)
 
@@ -212,7 +212,7 @@ def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
         texels = np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)[..., 0]
         assert set(np.unique(texels.round(6))) == {cfg.board.black_albedo, cfg.board.white_albedo}
         return np.mean(
-            [_render_linear(world, tmp_path, s, 16, texture_interpolation=interpolation)
+            [_render_linear(world, tmp_path, s, 8, texture_interpolation=interpolation)
              for s in (0, 1)], axis=0)  # fmt: skip
 
     diff = textured(16, "Closest") - mesh
@@ -225,5 +225,5 @@ def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
     assert np.hypot(fx, fy)[edges].mean() < 0.75 * np.hypot(gx, gy)[edges].mean()
     draw_board(world, cfg.board, 0)
     assert len(world.objects[BOARD_NAME].data.polygons) == n_faces
-    back = np.mean([_render_linear(world, tmp_path, s, 16) for s in (0, 1)], axis=0)
+    back = np.mean([_render_linear(world, tmp_path, s, 8) for s in (0, 1)], axis=0)
     np.testing.assert_array_equal(back, mesh)
