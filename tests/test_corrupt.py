@@ -26,7 +26,8 @@ from pipeline.flight import divergence
 from pipeline.geometry import euler321_to_quat
 from tests.test_faults import PY, digest, run_ok
 
-pytestmark = pytest.mark.slow
+# one worker runs the file under pytest-xdist: the rendered run is made once, not once a worker
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("corrupt")]
 
 SMALL = {"sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180: the board is found
          "render": {"presets": {"test": {"samples": 2}}}}  # fmt: skip
