@@ -161,6 +161,25 @@ def onboard_draw(
     )  # fmt: skip
 
 
+def flight_sensors(
+    cfg: Config, n: int, rng: dict[str, np.random.Generator] | None = None
+) -> SensorModel:
+    """The sensors of an ``n``-step flight of ``cfg``, their noise drawn from the run seed's
+    streams (``rng``: :func:`pipeline.seeds.spawn_streams` generators already made, else new)."""
+    if rng is None:
+        rng = {k: np.random.default_rng(s) for k, s in seeds.spawn_streams(cfg.seed).items()}
+    streams = SensorStreams(
+        rng["accel"], rng["gyro"], rng["mag"], rng["gps"],
+        seeds.rng(cfg.seed, "turn_on_bias"), seeds.rng(cfg.seed, "vibration"),
+        seeds.rng(cfg.seed, "sensor_errors"),
+    )  # fmt: skip
+    dt = cfg.sim.dt_s
+    noise = draw_noise(cfg.sensors, n, dt, streams)
+    return SensorModel(
+        cfg.sensors, cfg.disturbances.vibration, noise, n, dt, cfg.vehicle.gravity_m_s2
+    )
+
+
 def fly(
     cfg: Config, traj_name: str, *, policy: NumpyPolicy | None = None, progress: bool = True
 ) -> Flight:
@@ -186,13 +205,8 @@ def fly(
     controller = make_controller(cfg.controller, vehicle, dt, policy)
     flight = make_flight(traj, cfg.sim.altitude_m, n, dt, rng["initial_state"])
     dist = cfg.disturbances
-    streams = SensorStreams(
-        rng["accel"], rng["gyro"], rng["mag"], rng["gps"],
-        seeds.rng(cfg.seed, "turn_on_bias"), seeds.rng(cfg.seed, "vibration"),
-        seeds.rng(cfg.seed, "sensor_errors"),
-    )  # fmt: skip
-    noise = draw_noise(cfg.sensors, n, dt, streams)
-    sensors = SensorModel(cfg.sensors, dist.vibration, noise, n, dt, cfg.vehicle.gravity_m_s2)
+    sensors = flight_sensors(cfg, n, rng)
+    noise = sensors.noise
     wind = wind_series(dist.wind, cfg.sim.altitude_m, n, dt, seeds.rng(cfg.seed, "wind"))
     still_air = dist.wind.turbulence == "none" and not np.any(dist.wind.mean_W_m_s)
     motor_noise = seeds.rng(cfg.seed, "motors").standard_normal((n, 4))

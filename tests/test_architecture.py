@@ -40,6 +40,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.clutter",
             "pipeline.metrics",
             "pipeline.timestamps",
+            "pipeline.pose_spline",
         ),
     ),  # fmt: skip
     (
@@ -57,7 +58,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
     ),  # fmt: skip
     ("vision", 2, ("pipeline.vision",)),
     ("estimators", 2, ("pipeline.estimators",)),
-    ("closed_loop", 3, ("pipeline.flight",)),  # the flight: simulation + the onboard filter
+    ("closed_loop", 3, ("pipeline.flight", "pipeline.replay")),  # flights: simulation + filter
     ("files", 4, ("pipeline.files",)),
     ("report", 5, ("pipeline.report",)),
     (

@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipeline.cli import main as cli_main
@@ -83,11 +84,40 @@ def corpus_dir(tmp_path_factory, hover_run) -> Path:
     (d / "garbage.npz").write_bytes(b"PK\x03\x04 not really a zip")
     (d / "garbage_calibration.yaml").write_text("fit: {K: [[1, 2], [3]]}\nresolution: [1]\n")
     (d / "a_file").write_text("not a directory\n")
+    _bad_trajectories(d)
     return d
+
+
+def _bad_trajectories(d: Path) -> None:
+    """TUM and EuRoC pose files, each wrong in one way, from the run's ground truth."""
+    from pipeline.files import rundir
+    from pipeline.files.tum import format_tum
+
+    gt = rundir.read_groundtruth(rundir.RunPaths(d / "run"))
+    t, p, q = gt.timestamps_ns, gt.p_W, gt.q_WB
+
+    def tum(name: str, t=t, p=p, q=q) -> None:
+        (d / f"{name}.tum").write_text(format_tum(t, p, q))
+
+    tum("good")
+    tum("unsorted", t=t[[0, 1, 3, 2, *range(4, len(t))]])
+    tum("duplicate", t=np.r_[t[:5], t[4], t[6:]])
+    tum("gap", t=np.r_[t[:20], t[20:] + 2_000_000_000])
+    tum("nan", p=np.where(np.arange(len(t))[:, None] == 7, np.nan, p))
+    tum("not_unit", q=q * np.where(np.arange(len(t))[:, None] == 9, 1.5, 1.0))
+    tum("five_poses", t=t[:5], p=p[:5], q=q[:5])
+    tum("underground", p=p - [0.0, 0.0, 10.0])
+    (d / "seven_columns.tum").write_text("0.0 1 2 3 0 0 0\n0.1 1 2 3 0 0 0\n")
+    (d / "binary.tum").write_bytes(bytes(range(256)) * 4)
+    (d / "euroc_columns").mkdir()
+    mocap = d / "euroc_columns" / "mav0" / "mocap0"
+    mocap.mkdir(parents=True)
+    (mocap / "data.csv").write_text("#timestamp,x,y,z\n0,1,2,3\n10000000,1,2,3\n")
 
 
 def _cases() -> list[tuple[str, list[str]]]:
     sim = ["-m", "pipeline", "simulate", "--traj", "hover", "--run", "new"]
+    imp = ["-m", "pipeline", "import", "--tum"]
     cases: list[tuple[str, list[str]]] = [
         ("simulate: no arguments", ["-m", "pipeline", "simulate"]),
         ("simulate: unknown option", [*sim, "--fast"]),
@@ -233,6 +263,21 @@ def _cases() -> list[tuple[str, list[str]]]:
             ["-m", "pipeline", "paper", "--out", "a_file", "--vision", "none"],
         ),  # fmt: skip
         ("develop: missing run", ["-m", "pipeline", "develop", "--run", "nowhere"]),
+        ("import: no source", ["-m", "pipeline", "import", "--run", "new"]),
+        ("import: two sources", [*imp, "good.tum", "--euroc", "run", "--run", "new"]),
+        ("import: missing file", [*imp, "missing.tum", "--run", "new"]),
+        ("import: existing run", [*imp, "good.tum", "--run", "run"]),
+        ("import: run under a file", [*imp, "good.tum", "--run", "a_file/run"]),
+        ("import: bad offset", [*imp, "good.tum", "--run", "new", "--offset", "1", "2"]),
+        (
+            "import: not a EuRoC sequence",
+            ["-m", "pipeline", "import", "--euroc", "yaml_config_run", "--run", "new"],
+        ),  # fmt: skip
+        (
+            "import: EuRoC columns",
+            ["-m", "pipeline", "import", "--euroc", "euroc_columns", "--run", "new"],
+        ),  # fmt: skip
+        ("import: binary EuRoC", ["-m", "pipeline", "import", "--euroc", "bin_gt", "--run", "new"]),
         ("develop: imaging off", ["-m", "pipeline", "develop", "--run", "run"]),
         (
             "develop: no linear frames",
@@ -243,6 +288,9 @@ def _cases() -> list[tuple[str, list[str]]]:
             ["-m", "pipeline", "develop", "--run", "run", "--config", "unknown_turbulence.yaml"],
         ),  # fmt: skip
     ]
+    cases += [(f"import: {n}", [*imp, f"{n}.tum", "--run", "new"]) for n in (
+        "unsorted", "duplicate", "gap", "nan", "not_unit", "five_poses", "underground",
+        "seven_columns", "binary")]  # fmt: skip
     return cases
 
 

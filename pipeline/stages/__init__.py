@@ -14,6 +14,10 @@ STAGES: dict[str, tuple[str, str]] = {
     "calibrate": ("pipeline.stages.calibrate", "render calibration views and estimate K"),
     "detect": ("pipeline.stages.detect", "board detection + PnP per frame: vision/poses.csv"),
     "evaluate": ("pipeline.stages.evaluate", "run the estimators on a run and score them"),
+    "import": (
+        "pipeline.stages.import_run",
+        "a recorded trajectory (TUM, EuRoC) as a run: sensors simulated along it",
+    ),
     "sweep": ("pipeline.stages.sweep", "one flight under a list of render/camera settings"),
     "gallery": ("pipeline.stages.gallery", "one contact sheet of the world's variety"),
     "dataset": (
