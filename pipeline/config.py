@@ -49,7 +49,7 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     WindConfig,
     WorldConfig,
 )
-from pipeline.configio import build, deep_merge, load_yaml, to_plain
+from pipeline.configio import build, deep_merge, load_yaml, to_plain, type_hints
 from pipeline.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -255,7 +255,7 @@ def _check_keys(data: Mapping[str, Any], cls: type, where: str, prefix: str = ""
     """Raise ConfigError for the first key of ``data`` that ``cls`` does not define."""
     import typing
 
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     for key, value in data.items():
         dotted = f"{prefix}{key}"

@@ -8,7 +8,9 @@ name the dotted key and the file, e.g. ``configs/x.yaml: vehicle.mass_kg: must b
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -32,8 +34,18 @@ def parse_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_YAML_LOADER)  # noqa: S506 - a safe loader
 
 
+@functools.cache
+def type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints(cls)``, once per class (every config load asks for each section's;
+    resolving them was a third of a load)."""
+    return get_type_hints(cls)
+
+
 def load_yaml(path: Path) -> dict[str, Any]:
-    """Read a YAML mapping from ``path``.
+    """Read a YAML mapping from ``path`` (a copy: the caller may change it).
+
+    Text parsed before is not parsed again (:func:`_parse_mapping`): every stage and test loads
+    ``configs/default.yaml``.
 
     Raises ConfigError on a missing file, invalid YAML or a top level that is not a mapping.
     """
@@ -46,16 +58,22 @@ def load_yaml(path: Path) -> dict[str, Any]:
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text (UTF-8) YAML file") from None
     try:
-        data = parse_yaml(text)
+        data = _parse_mapping(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
         raise ConfigError(f"{path}: invalid YAML{where}") from None
-    if data is None:
-        return {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
-    return data
+    return copy.deepcopy(data)
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_mapping(text: str) -> Any:
+    """The YAML document ``text`` ({} if empty), remembered by its text (the same text, the
+    same data; a default.yaml parse is 2.5 ms, its copy 0.2)."""
+    data = parse_yaml(text)
+    return {} if data is None else data
 
 
 def deep_merge(base: Mapping[str, Any], overlay: Mapping[str, Any]) -> dict[str, Any]:
@@ -174,7 +192,7 @@ def build(cls: type[T], data: Mapping[str, Any], where: str, prefix: str = "") -
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: {prefix or 'config'}: must be a mapping")
-    hints = get_type_hints(cls)
+    hints = type_hints(cls)  # type: ignore[arg-type]
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     dotted = (prefix + ".") if prefix else ""
     unknown = [k for k in data if k not in fields]

@@ -16,6 +16,7 @@ this process through :func:`pipeline.cli.main` (the real parser and stages; a fe
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import os
 import shutil
@@ -236,12 +237,17 @@ def corpus(tmp_path_factory: pytest.TempPathFactory, hover_run) -> Path:
     return d
 
 
+@functools.cache
+def _folders(root: Path) -> tuple[Path, ...]:
+    """The corpus's folders, listed once (a case that adds one changes the root's mtime)."""
+    with os.scandir(root) as entries:  # the entries' types without a stat each (3,900 of them)
+        return tuple(Path(e.path) for e in entries if e.is_dir(follow_symlinks=False))
+
+
 def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
     """(size, mtime) of the corpus folder (a file added, removed or renamed in it changes its
     mtime), of every folder in it and of the run's files."""
-    with os.scandir(root) as entries:  # the entries' types without a stat each (3,900 of them)
-        folders = [Path(e.path) for e in entries if e.is_dir(follow_symlinks=False)]
-    paths = [root, *folders, *(root / "run").rglob("*")]
+    paths = [root, *_folders(root), *(root / "run").rglob("*")]
     out = {}
     for p in paths:
         st = p.stat()
