@@ -32,6 +32,8 @@ from pipeline.cli import main as cli_main
 from pipeline.config import config_from_layers, config_to_dict, load_config
 from pipeline.configio import load_yaml
 from pipeline.errors import ConfigError
+from pipeline.files import rundir
+from pipeline.files.tum import format_tum
 from pipeline.stages import STAGES
 
 pytestmark = pytest.mark.slow
@@ -107,6 +109,7 @@ ENTRIES: dict[str, list[str]] = {
     "simulate": ["simulate", "--traj", "hover", "--run", "new", "--config", "{cfg}"],
     "calibrate": ["calibrate", "--config", "{cfg}", "--out", "calib.yaml", "--synthetic"],
     "train": ["train", "--config", "{cfg}", "--run", "t"],
+    "import": ["import", "--tum", "good.tum", "--run", "new", "--config", "{cfg}"],
     "detect": ["detect", "--run", "run", "--config", "{cfg}"],
     "evaluate": ["evaluate", "--run", "run", "--config", "{cfg}", "--vision", "none"],
     "develop": ["develop", "--run", "run", "--config", "{cfg}"],
@@ -161,6 +164,7 @@ VALID = {
     "dataset": ["--config", "dataset-ok.yaml", "--out", "d", "--flights", "1", "--serial"],
     "paper": ["--out", "p", "--vision", "none"],
     "train": ["--run", "t"],
+    "import": ["--tum", "good.tum", "--run", "new"],
     "export-policy": ["--from", "missing.npz", "--to", "p.npz"],
 }
 #: values that are wrong for any option of the type, and for options whose range we know
@@ -217,6 +221,8 @@ CASES = _config_cases() + _cli_cases()
 def corpus(tmp_path_factory: pytest.TempPathFactory, hover_run) -> Path:
     d = tmp_path_factory.mktemp("fuzz")
     shutil.copytree(hover_run(0.3), d / "run")
+    gt = rundir.read_groundtruth(rundir.RunPaths(d / "run"))
+    (d / "good.tum").write_text(format_tum(gt.timestamps_ns, gt.p_W, gt.q_WB))
     for i, text in enumerate(CONFIGS.values()):
         (d / f"c{i:04d}.yaml").write_text(text)  # (inputs: snapshotted by their folder)
         try:

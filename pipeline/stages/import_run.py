@@ -76,6 +76,8 @@ def import_run(
     """
     if (tum is None) == (euroc is None):
         raise InputError("give one source: --tum FILE or --euroc DIR")
+    if not np.all(np.isfinite(offset_m)):
+        raise InputError(f"--offset {' '.join(map(str, offset_m))}: not a finite offset [m]")
     source, kind, t_ns, p_W, q_WB = read_poses(tum, euroc)
     check_poses(t_ns, p_W, q_WB, source)
     p_W = p_W + np.asarray(offset_m, float)
