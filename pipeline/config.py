@@ -16,14 +16,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline.config_sections import (  # noqa: F401 - the sections are part of this API
+from pipeline.config_render import (  # noqa: F401 - the sections are part of this API
     CURB_SIZE_M,
-    NONNEG,
-    POS,
     AirframeConfig,
     BoardConfig,
-    CalibrationConfig,
     CameraConfig,
+    ImagingConfig,
+    RenderConfig,
+    RenderPreset,
+    WorldConfig,
+)
+from pipeline.config_sections import (  # noqa: F401 - the sections are part of this API
+    NONNEG,
+    POS,
+    CalibrationConfig,
     ControllerConfig,
     ConventionalConfig,
     DisturbancesConfig,
@@ -32,13 +38,10 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     EvaluationConfig,
     GpsConfig,
     GyroNoiseConfig,
-    ImagingConfig,
     LqrConfig,
     MotorConfig,
     NoiseConfig,
     PpoConfig,
-    RenderConfig,
-    RenderPreset,
     SensorsConfig,
     SimConfig,
     SyntheticVisionConfig,
@@ -47,7 +50,6 @@ from pipeline.config_sections import (  # noqa: F401 - the sections are part of 
     VibrationConfig,
     VisionConfig,
     WindConfig,
-    WorldConfig,
 )
 from pipeline.configio import build, deep_merge, load_yaml, to_plain, type_hints
 from pipeline.errors import ConfigError

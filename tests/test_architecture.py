@@ -26,6 +26,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.entry",
             "pipeline.config",
             "pipeline.config_sections",
+            "pipeline.config_render",
             "pipeline.configio",
             "pipeline.seeds",
             "pipeline.specs",
@@ -242,3 +243,13 @@ def test_blender_code_lives_only_in_blender():
         and any(m.split(".")[0] in FORBIDDEN_EVERYWHERE for _, m in imports(p))
     }
     assert users and all(u.startswith("blender.") or u.startswith("tests.") for u in users), users
+
+
+#: the longest a module of ``pipeline/`` may be [lines]: past it, it holds more than one job
+MAX_MODULE_LINES = 500
+
+
+def test_no_module_of_the_pipeline_is_over_500_lines() -> None:
+    long = {str(p.relative_to(ROOT)): n for p in PIPELINE.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}  # fmt: skip
+    assert not long, long

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.config import CONFIG_DIR, load_config
-from pipeline.config_sections import RenderPreset
+from pipeline.config_render import RenderPreset
 
 ROOT = Path(__file__).resolve().parents[1]
 RENDERING = ROOT / "docs" / "rendering.md"

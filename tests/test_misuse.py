@@ -269,8 +269,10 @@ def _cases() -> list[tuple[str, list[str]]]:
         ("import: existing run", [*imp, "good.tum", "--run", "run"]),
         ("import: run under a file", [*imp, "good.tum", "--run", "a_file/run"]),
         ("import: bad offset", [*imp, "good.tum", "--run", "new", "--offset", "1", "2"]),
-        ("import: infinite offset", [*imp, "good.tum", "--run", "new", "--offset", "inf", "0",
-                                     "0"]),  # fmt: skip
+        (
+            "import: infinite offset",
+            [*imp, "good.tum", "--run", "new", "--offset", "inf", "0", "0"],
+        ),  # fmt: skip
         (
             "import: not a EuRoC sequence",
             ["-m", "pipeline", "import", "--euroc", "yaml_config_run", "--run", "new"],
