@@ -34,6 +34,7 @@ from pipeline.camera import board_surface_z_m, cloud_mask, sheet_half_extent_m, 
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
 from pipeline.files.world import world_inputs
+from pipeline.sun import sun_lamp
 
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
@@ -384,7 +385,8 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
         build_indoor_lights(world)
         return None
     light = bpy.data.lights.new(SUN_NAME, type="SUN")
-    light.energy = world.sun_strength_W_m2
+    energy, colour = sun_lamp(world.sun_strength_W_m2, world.sun_elevation_deg, world.sun_colour)
+    light.energy, light.color = energy, colour
     light.angle = math.radians(world.sun_angle_deg)
     light.use_shadow = True
     sun = bpy.data.objects.new(SUN_NAME, light)

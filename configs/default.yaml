@@ -188,7 +188,14 @@ world:
   indoor_ambient: 0.2         # the hall's walls and ceiling: a fifth of the panels' light again
   sun_elevation_deg: 55.0
   sun_azimuth_deg: 30.0
+  sun_position: angles        # or clock: the sun's angles from the site, date and local time below
+  site_latitude_deg: -23.64   # UFABC, Santo André (the paper's university)
+  site_longitude_deg: -46.53
+  date: "2026-12-22"
+  local_time: "10:00"
+  utc_offset_h: -3.0
   sun_strength_W_m2: 3.0
+  sun_colour: white           # or air_mass: a lower sun weaker and warmer (docs/rendering.md)
   sun_angle_deg: 0.53
   sky_strength: 0.03            # the physical sky is bright: keep the print's white below 1.0
   sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)

@@ -2,7 +2,8 @@
 the airframe the renderer draws, the board, the world and the render presets.
 
 Like :mod:`pipeline.config_sections` (the flight's, the estimators' and vision's sections) they
-carry no defaults and keep their ranges in each field's metadata.
+carry no defaults and keep their ranges in each field's metadata; the world resolves the sun's
+place from a clock (:mod:`pipeline.sun`, part of the base layer for that).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from pipeline.config_sections import NONNEG, POS
+from pipeline.errors import ConfigError
+from pipeline.sun import parse_local_time, solar_position
 
 
 @dataclass(frozen=True)
@@ -187,9 +190,21 @@ class WorldConfig:
     indoor_irradiance_W_m2: float = field(metadata=POS)
     # the walls' and ceiling's bounce light: a uniform radiance of this fraction of the panels'
     indoor_ambient: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the sun's elevation and azimuth (from +x_W, north, towards +y_W) [deg]: as given
+    # (sun_position: angles) or computed from the site and the local time (clock: pipeline/sun.py;
+    # the run's config.yaml then records the computed angles)
     sun_elevation_deg: float = field(metadata={"min": 0.0, "max": 90.0})
     sun_azimuth_deg: float
+    sun_position: Literal["angles", "clock"]
+    site_latitude_deg: float = field(metadata={"min": -90.0, "max": 90.0})  # north positive
+    site_longitude_deg: float = field(metadata={"min": -180.0, "max": 180.0})  # east positive
+    date: str  # YYYY-MM-DD, local
+    local_time: str  # HH:MM or HH:MM:SS
+    utc_offset_h: float = field(metadata={"min": -12.0, "max": 14.0})  # the zone, east positive
     sun_strength_W_m2: float = field(metadata=NONNEG)
+    # white: the sun lamp gives sun_strength_W_m2, white; air_mass: that is the zenith sun's,
+    # and a lower sun's light crosses more air, weaker and warmer (pipeline/sun.py)
+    sun_colour: Literal["white", "air_mass"]
     sun_angle_deg: float = field(metadata=NONNEG)  # angular diameter: shadow softness
     sky_strength: float = field(metadata=NONNEG)
     # physical: Blender's multiple-scattering sky texture; uniform: a sky of the same
@@ -203,6 +218,28 @@ class WorldConfig:
     cloud_scale_m: float = field(metadata=POS)
     cloud_velocity_m_s: tuple[float, float]
     cloud_seed: int = field(metadata={"min": 0})
+
+    def __post_init__(self) -> None:
+        """With ``sun_position: clock``, the sun's angles from the site and the local time."""
+        if self.sun_position != "clock":
+            return
+        try:
+            when = parse_local_time(self.date, self.local_time, self.utc_offset_h)
+        except ValueError:
+            raise ConfigError(
+                f"world.date, world.local_time: {self.date!r} {self.local_time!r} is not a "
+                "date YYYY-MM-DD and a time HH:MM[:SS]"
+            ) from None
+        pos = solar_position(self.site_latitude_deg, self.site_longitude_deg, when)
+        if pos.elevation_deg <= 0.0 and self.lighting == "daylight":
+            raise ConfigError(
+                f"world: the sun is below the horizon ({pos.elevation_deg:.1f}°) on {self.date} "
+                f"at {self.local_time} (UTC{self.utc_offset_h:+g} h) at latitude "
+                f"{self.site_latitude_deg:g}°, longitude {self.site_longitude_deg:g}°: choose "
+                "a daytime, or world.lighting: indoor"
+            )
+        object.__setattr__(self, "sun_elevation_deg", round(max(pos.elevation_deg, 0.0), 6))
+        object.__setattr__(self, "sun_azimuth_deg", round(pos.world_azimuth_deg, 6))
 
 
 @dataclass(frozen=True)

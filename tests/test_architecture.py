@@ -27,6 +27,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.config",
             "pipeline.config_sections",
             "pipeline.config_render",
+            "pipeline.sun",  # the sun's place and light: the world config resolves them
             "pipeline.configio",
             "pipeline.seeds",
             "pipeline.specs",

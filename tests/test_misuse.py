@@ -47,6 +47,8 @@ BAD_CONFIGS = {
     "negative_turn_on_bias": "sensors: {accel: {turn_on_bias_std: -0.1}}\n",
     "unknown_preset_default": "render: {preset: ultra}\n",
     "literal_choice": "controller: {kind: pid}\n",
+    "sun_below_horizon": "world: {sun_position: clock, local_time: '23:30'}\n",
+    "clock_not_a_date": "world: {sun_position: clock, date: '2026-02-30'}\n",
 }
 
 

@@ -10,7 +10,8 @@ differs from a Cycles
 frame only by what path tracing adds: sampling noise, shading, the textured ground, shadows.
 Only the board's footprint (plus the filter's reach) is sampled; the rest is ground.
 
-Irradiance ``E`` (horizontal plane): the sun lamp's ``sun_strength_W_m2 · sin(elevation)`` plus
+Irradiance ``E`` (horizontal plane): the sun lamp's strength (its luminance:
+:func:`pipeline.sun.sun_lamp`) times ``sin(elevation)``, plus
 ``π · sky_strength`` (a uniform sky of unit radiance: an approximation of the physical sky,
 which is dim next to the sun). Ground albedo: the mean of the world's ground palette
 (:data:`GROUND_MEAN_ALBEDO`). Motion blur: the mean of the images at the exposure keys.
@@ -26,6 +27,7 @@ from pipeline.camera import board_outline_W
 from pipeline.config import BoardConfig, RenderPreset, WorldConfig
 from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray
+from pipeline.sun import sun_lamp
 from pipeline.vision.synthetic import plane_homography
 
 #: the mean linear albedo of each ground of the world, as rendered (a view of 6.4 x 3.6 m
@@ -67,7 +69,8 @@ def scene_radiance(board: BoardConfig, world: WorldConfig) -> tuple[float, float
     if world.lighting == "indoor":  # the panels, and their bounce as a uniform radiance
         E = world.indoor_irradiance_W_m2 * (1.0 + world.indoor_ambient)
     else:
-        E = world.sun_strength_W_m2 * np.sin(np.deg2rad(world.sun_elevation_deg))
+        strength, _ = sun_lamp(world.sun_strength_W_m2, world.sun_elevation_deg, world.sun_colour)
+        E = strength * np.sin(np.deg2rad(world.sun_elevation_deg))  # its luminance
         E += np.pi * world.sky_strength
     to_L = E / np.pi
     return (board.black_albedo * to_L, board.white_albedo * to_L,
