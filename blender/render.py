@@ -252,7 +252,7 @@ def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan)
     scene.frame_set(1)
 
 
-def _save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
+def save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     """Save the current Render Result: 8-bit sRGB PNG, or a float multilayer EXR of all passes."""
     s = scene.render.image_settings
     if exr:
@@ -342,7 +342,7 @@ def render_frame(
     seconds = time.perf_counter() - t0
     if frame.exr is not None or frame.linear is not None:
         layers = work / "passes.exr"
-        _save_render(scene, layers, exr=True)
+        save_render(scene, layers, exr=True)
     if frame.exr is not None:
         with atomic.atomic_path(frame.exr) as tmp:
             write_depth_exr(tmp, read_depth_pass(layers))
@@ -350,7 +350,7 @@ def render_frame(
         with atomic.atomic_path(frame.linear) as tmp:
             write_linear_exr(tmp, read_combined_pass(layers))
     with atomic.atomic_path(frame.png) as tmp:
-        _save_render(scene, tmp, exr=False)
+        save_render(scene, tmp, exr=False)
         strip_png_text(tmp)
     return seconds
 

@@ -38,3 +38,8 @@ def test_every_relative_link_resolves(page: Path) -> None:
             if frag not in {anchor(h) for h in HEADING.findall(target.read_text())}:
                 broken.append(url)
     assert not broken, broken
+
+
+def test_the_readme_is_an_entry_point_not_a_manual() -> None:
+    """The README stays within 12 kB; reference and dated results go to docs/."""
+    assert (ROOT / "README.md").stat().st_size <= 12_000

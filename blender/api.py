@@ -1,0 +1,145 @@
+"""Scripting the world from your own code: open it, place the camera, add objects, render.
+
+Runs in any Python that imports ``bpy`` (this project's venv: ``import blender.api``), headless.
+Conventions are the README's: the world W is z up with the board's inner-corner grid centred on
+the origin, x_W along its long side; camera poses are ``T_W_C`` (4 x 4, the OpenCV camera: x
+right, y down, z along the optical axis), body poses ``p_W`` [m] and ``q_WB`` (w, x, y, z); the
+camera sits on the body as ``camera.*`` mounts it; metres, seconds. ``docs/scripting.md``
+walks through it; every example there is run by ``tests/test_scripting.py``.
+
+One :class:`World` holds Blender's one open file: opening another replaces it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import bpy
+import cv2
+import numpy as np
+
+from blender.nodes import bsdf_material
+from blender.render import (
+    apply_camera,
+    apply_preset,
+    blender_camera_pose,
+    read_combined_pass,
+    read_depth_pass,
+    save_render,
+    select_device,
+)
+from blender.scene import CAMERA_NAME, CLOUDS_NAME, build_world, draw_board
+from blender.vehicle import remove_vehicle
+from pipeline.camera import T_B_C_mounted, intrinsics
+from pipeline.config import Config, load_config
+from pipeline.errors import InputError
+from pipeline.geometry import FloatArray, quat_to_rotmat, transform
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered frame and the camera that saw it."""
+
+    image: np.ndarray  # (H, W, 3) uint8 RGB: Blender's sRGB 8-bit output, before the sensor model
+    linear_rgb: np.ndarray  # (H, W, 3) float32 scene-linear radiance
+    depth_m: np.ndarray | None  # (H, W) float32 depth along the optical axis [m] (preset depth)
+    K: FloatArray  # (3, 3) OpenCV intrinsics at the preset's resolution [px]
+    T_W_C: FloatArray  # (4, 4) the camera's pose
+
+
+class World:
+    """The world of a config, built in this process (:func:`blender.scene.build_world`)."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.scene = build_world(cfg)
+        self.camera = self.scene.objects[CAMERA_NAME]
+        self.scene.camera = self.camera
+        apply_camera(self.camera, cfg.camera)
+        remove_vehicle()
+        self.T_W_C: FloatArray = np.eye(4)
+        self.set_camera_pose(transform(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 3.0]))
+
+    @classmethod
+    def open(cls, config: Config | str | Path | None = None) -> World:
+        """The world of ``config``: a Config, a YAML file over ``configs/default.yaml``, or
+        None (the defaults). The camera starts 3 m above the board, looking straight down."""
+        cfg = config if isinstance(config, Config) else load_config(config)
+        return cls(cfg)
+
+    def set_camera_pose(self, T_W_C: FloatArray) -> None:
+        """Put the camera at ``T_W_C`` (4 x 4, OpenCV camera in W)."""
+        T = np.asarray(T_W_C, float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise InputError(f"T_W_C: expected a finite 4 x 4 transform, got shape {T.shape}")
+        self.T_W_C = T
+        self.camera.animation_data_clear()
+        self.camera.location, self.camera.rotation_quaternion = blender_camera_pose(T)
+
+    def set_body_pose(self, p_W: FloatArray, q_WB: FloatArray) -> FloatArray:
+        """Put the vehicle's body at ``p_W`` [m], ``q_WB`` (wxyz): the camera goes where the
+        config mounts it (``T_W_B @ T_B_C``, with any mount error); returns that ``T_W_C``."""
+        T_W_B = transform(quat_to_rotmat(np.asarray(q_WB, float)), np.asarray(p_W, float))
+        T_W_C = T_W_B @ T_B_C_mounted(self.cfg.camera)
+        self.set_camera_pose(T_W_C)
+        return T_W_C
+
+    def add_mesh(self, name: str, vertices_W: FloatArray, faces: list[tuple[int, ...]],
+                 albedo: float | tuple[float, float, float] = 0.5) -> bpy.types.Object:  # fmt: skip
+        """A mesh of ``vertices_W`` (N, 3) [m, in W] and ``faces`` (vertex indices, outward by
+        the right-hand rule), a rough diffuse of ``albedo`` (grey, or linear RGB); it casts
+        shadows and shows in the depth pass."""
+        rgb = (albedo,) * 3 if np.isscalar(albedo) else tuple(albedo)  # type: ignore[arg-type]
+        mat, bsdf = bsdf_material(f"{name} material", 1.0, "ShaderNodeBsdfDiffuse")
+        bsdf.inputs["Color"].default_value = (*(float(c) for c in rgb), 1.0)
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata([tuple(map(float, v)) for v in np.asarray(vertices_W)], [], faces)
+        mesh.materials.append(mat)
+        mesh.update()
+        obj = bpy.data.objects.new(name, mesh)
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def add_box(self, name: str, size_m: tuple[float, float, float],
+                centre_W: tuple[float, float, float],
+                albedo: float | tuple[float, float, float] = 0.5) -> bpy.types.Object:  # fmt: skip
+        """An axis-aligned box of ``size_m`` (x, y, z) [m] centred on ``centre_W`` [m]."""
+        h = np.asarray(size_m, float) / 2.0
+        c = np.asarray(centre_W, float)
+        corners = [c + h * np.array([sx, sy, sz]) for sz in (-1, 1) for sy in (-1, 1)
+                   for sx in (-1, 1)]  # fmt: skip
+        faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2),
+                 (1, 3, 7, 5)]  # fmt: skip
+        return self.add_mesh(name, np.array(corners), faces, albedo)
+
+    def intrinsics(self, preset: str = "test") -> FloatArray:
+        """K (3 x 3) of the camera at preset ``preset``'s resolution."""
+        p = self.cfg.preset(preset)
+        return intrinsics(self.cfg.camera, p.width_px, p.height_px).K
+
+    def render(self, preset: str = "test", *, seed: int = 0, time_s: float = 0.0) -> Frame:
+        """Render one still frame (no motion blur) at preset ``preset``: the image, its linear
+        radiance, its depth (if the preset has ``depth``), K and the pose. ``seed``: Cycles'
+        sampling seed; ``time_s``: where the clouds have drifted to."""
+        p = self.cfg.preset(preset)
+        scene = self.scene
+        draw_board(scene, self.cfg.board, p.board_texels_per_square)
+        apply_preset(scene, p, threads=len(os.sched_getaffinity(0)), fps=100.0)
+        select_device(scene, self.cfg.render.device)
+        clouds = bpy.data.objects.get(CLOUDS_NAME)
+        if clouds is not None:
+            vx, vy = clouds["velocity_m_s"]
+            clouds.location = (vx * time_s, vy * time_s, clouds.location.z)
+        scene.cycles.seed = int(seed)
+        bpy.ops.render.render(write_still=False)
+        with tempfile.TemporaryDirectory(prefix="quadvision-api-") as tmp:
+            layers, png = Path(tmp) / "passes.exr", Path(tmp) / "frame.png"
+            save_render(scene, layers, exr=True)
+            save_render(scene, png, exr=False)
+            linear = read_combined_pass(layers)
+            depth = read_depth_pass(layers) if p.depth else None
+            image = cv2.imread(str(png), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        return Frame(image, linear, depth, self.intrinsics(preset), self.T_W_C.copy())
