@@ -34,6 +34,15 @@ FILTERS = {"box": "box", "gaussian": "Gaussian", "blackman_harris": "Blackman-Ha
 DENOISERS = {"none": "none", "openimagedenoise": "OpenImageDenoise"}
 
 
+def denoiser_cell(p: RenderPreset) -> str:
+    """The denoiser as the table gives it: its quality and prefilter where not high/accurate."""
+    if p.denoiser == "none":
+        return "none"
+    if (p.denoiser_quality, p.denoiser_prefilter) == ("high", "accurate"):
+        return DENOISERS[p.denoiser]
+    return f"{DENOISERS[p.denoiser]} ({p.denoiser_quality}, {p.denoiser_prefilter} prefilter)"
+
+
 def ms(seconds: float) -> str:
     return f"{round(seconds * 1000.0, 6):g} ms"
 
@@ -46,7 +55,7 @@ COLUMNS: dict[str, tuple[Callable[[RenderPreset], str], tuple[str, ...]]] = {
         lambda p: "off" if p.adaptive_threshold == 0 else f"{p.adaptive_threshold:g}",
         ("adaptive_threshold",),
     ),
-    "denoiser": (lambda p: DENOISERS[p.denoiser], ("denoiser",)),
+    "denoiser": (denoiser_cell, ("denoiser", "denoiser_quality", "denoiser_prefilter")),
     "pixel filter": (
         lambda p: f"{FILTERS[p.pixel_filter]} {p.pixel_filter_width_px:g} px",
         ("pixel_filter", "pixel_filter_width_px"),
@@ -72,10 +81,6 @@ SHARED: dict[str, tuple[Callable[[RenderPreset], str], tuple[str, ...]]] = {
     "view transform": (lambda p: p.view_transform, ("view_transform",)),
     "exposure compensation": (lambda p: f"{p.exposure_ev:g} EV", ("exposure_ev",)),
     "depth EXR": (lambda p: "on" if p.depth else "off", ("depth",)),
-    "denoiser prefilter / quality": (
-        lambda p: f"{p.denoiser_prefilter} / {p.denoiser_quality}",
-        ("denoiser_prefilter", "denoiser_quality"),
-    ),
 }
 
 
@@ -155,10 +160,14 @@ def test_the_tables_show_every_setting_of_a_preset() -> None:
 
 def test_a_changed_cell_or_config_value_fails() -> None:
     text = RENDERING.read_text()
-    fast = "| `fast` | default | 640 × 360 | 1 |"
+    fast = "| `fast` | default | 640 × 360 | 4 |"
     assert fast in text
     assert mismatches(text.replace(fast, "| `fast` | default | 640 × 360 | 8 |"))
-    changes = [(("paper", "paper"), {"samples": 8}), (("high", "default"), {"depth": False})]
+    changes = [
+        (("paper", "paper"), {"samples": 8}),
+        (("high", "default"), {"depth": False}),
+        (("fast", "default"), {"denoiser_quality": "high"}),
+    ]
     for key, change in changes:
         known = dict(presets())
         known[key] = dataclasses.replace(known[key], **change)

@@ -175,13 +175,14 @@ def test_same_seed_identical_other_seed_differs(two_frame_run: Path, tmp_path: P
 
 @pytest.mark.slow
 def test_denoised_fast_identical_on_one_or_two_threads(tmp_path: Path) -> None:
-    """``fast``'s drawing (one sample of the board image, OpenImageDenoise) at a quarter of its
-    size gives the same bytes on 1 and 2 threads: the denoiser keeps the seed's determinism."""
+    """``fast``'s drawing (four samples of the board image, OpenImageDenoise at balanced) at a
+    quarter of its size gives the same bytes on 1 and 2 threads: the denoiser keeps the seed's
+    determinism."""
     from blender.render import render_run
 
     base = load_config()
     fast = dataclasses.replace(base.preset("fast"), width_px=160, height_px=90)
-    assert fast.denoiser == "openimagedenoise" and fast.samples == 1
+    assert fast.denoiser == "openimagedenoise" and fast.samples == 4
     cfg = dataclasses.replace(
         base, render=dataclasses.replace(base.render, presets={**base.render.presets, "fast": fast})
     )
