@@ -13,8 +13,9 @@ tiles:
     set: {world: {ground_texture: concrete}}
   - name: "a lawn of 3-D tufts, 3 m"
     set: {world: {ground_texture: grass}}
-  - name: "gravel, 3 m"
-    set: {world: {ground_texture: gravel}}
+  - name: "gravel at 06:45, UFABC, 22 Dec (a clock's sun at 18°, through the air)"
+    set: {world: {ground_texture: gravel, sun_position: clock, local_time: "06:45",
+                  sun_colour: air_mass}, imaging: {white_balance: none}}
   - name: "an indoor floor of tiles, 3 m"
     set: {world: {ground_texture: floor}}
   - name: "the vehicle's shadow: sun 84°, 3 m"
