@@ -61,6 +61,7 @@ class World:
         apply_camera(self.camera, cfg.camera)
         remove_vehicle()
         self.T_W_C: FloatArray = np.eye(4)
+        self._texels = -1  # the board's drawing (texels a square) last applied
         self.set_camera_pose(transform(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 3.0]))
 
     @classmethod
@@ -126,7 +127,9 @@ class World:
         sampling seed; ``time_s``: where the clouds have drifted to."""
         p = self.cfg.preset(preset)
         scene = self.scene
-        draw_board(scene, self.cfg.board, p.board_texels_per_square)
+        if p.board_texels_per_square != self._texels:  # the print as this preset draws it
+            draw_board(scene, self.cfg.board, p.board_texels_per_square)
+            self._texels = p.board_texels_per_square
         apply_preset(scene, p, threads=len(os.sched_getaffinity(0)), fps=100.0)
         select_device(scene, self.cfg.render.device)
         clouds = bpy.data.objects.get(CLOUDS_NAME)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.config import Config
-from pipeline.dynamics import make_vehicle, rotor_speeds
+from pipeline.dynamics import Vehicle, make_vehicle, rotor_speeds
 from pipeline.flight import Flight, flight_sensors
 from pipeline.geometry import FloatArray, quat_to_rotmat
 from pipeline.pose_spline import PoseSpline
@@ -46,26 +46,25 @@ class Replay:
 
 
 def inverse_dynamics_forces(
-    cfg: Config, v_W: FloatArray, R_WB: FloatArray, omega_B: FloatArray,
-    omega_dot_B: FloatArray, f_B: FloatArray,
+    vehicle: Vehicle, v_B: FloatArray, omega_B: FloatArray, omega_dot_B: FloatArray,
+    f_B: FloatArray,
 ) -> FloatArray:  # fmt: skip
     """Motor forces (N, 4) [N] that give specific force ``f_B`` (its z_B part) and angular
-    acceleration ``omega_dot_B`` at velocity ``v_W``, attitude ``R_WB`` (N, 3, 3) and rate
-    ``omega_B`` in still air: eq. 5 solved for the torques, eq. 2's z drag added to the thrust,
-    the mixer (eq. 1) inverted; with the gyroscopic term on, its torque is taken from the rotor
-    speeds of that first solution and the mixer inverted again (one fixed-point step)."""
-    vehicle = make_vehicle(cfg.vehicle)
+    acceleration ``omega_dot_B`` at body velocity ``v_B`` and rate ``omega_B`` in still air:
+    eq. 5 solved for the torques, eq. 2's z drag added to the thrust, the mixer (eq. 1)
+    inverted; with the gyroscopic term on, its torque is taken from the rotor speeds of that
+    first solution and the mixer inverted again (one fixed-point step)."""
+    cfg = vehicle.config
     J = vehicle.J
-    v_B = np.einsum("nji,nj->ni", R_WB, v_W)
     cz = vehicle.trans_drag[2]
-    thrust = cfg.vehicle.mass_kg * f_B[:, 2] + cz * np.abs(v_B[:, 2]) * v_B[:, 2]
+    thrust = cfg.mass_kg * f_B[:, 2] + cz * np.abs(v_B[:, 2]) * v_B[:, 2]
     J_omega = omega_B @ J.T
     torque = omega_dot_B @ J.T + np.cross(omega_B, J_omega)
     torque += vehicle.rot_drag * np.abs(omega_B) * omega_B
     U = np.column_stack([thrust, torque]) @ vehicle.mixer_inv.T
-    if cfg.vehicle.gyroscopic:  # τ_mixer = τ + ω × H_R, H_R = (0, 0, -I_r w_r)
+    if cfg.gyroscopic:  # τ_mixer = τ + ω × H_R, H_R = (0, 0, -I_r w_r)
         w = rotor_speeds(vehicle, U)
-        h = -cfg.vehicle.rotor_inertia_kg_m2 * (-w[:, 0] + w[:, 1] - w[:, 2] + w[:, 3])
+        h = -cfg.rotor_inertia_kg_m2 * (-w[:, 0] + w[:, 1] - w[:, 2] + w[:, 3])
         torque = torque + np.column_stack([omega_B[:, 1] * h, -omega_B[:, 0] * h, 0.0 * h])
         U = np.column_stack([thrust, torque]) @ vehicle.mixer_inv.T
     return np.asarray(U)
@@ -84,17 +83,18 @@ def replay(cfg: Config, spline: PoseSpline) -> Replay:
     R_WB = quat_to_rotmat(m.q_WB)
     g = np.array([0.0, 0.0, cfg.vehicle.gravity_m_s2])
     f_B = np.einsum("nji,nj->ni", R_WB, m.a_W + g)
-    U = inverse_dynamics_forces(cfg, m.v_W, R_WB, m.omega_B, m.omega_dot_B, f_B)
-    lo, hi = cfg.vehicle.motor_force_min_N, cfg.vehicle.motor_force_max_N
-    vehicle = make_vehicle(cfg.vehicle)
     v_B = np.einsum("nji,nj->ni", R_WB, m.v_W)
+    vehicle = make_vehicle(cfg.vehicle)
+    U = inverse_dynamics_forces(vehicle, v_B, m.omega_B, m.omega_dot_B, f_B)
+    lo, hi = cfg.vehicle.motor_force_min_N, cfg.vehicle.motor_force_max_N
     drag_B = -vehicle.trans_drag[:2] * np.abs(v_B[:, :2]) * v_B[:, :2] / cfg.vehicle.mass_kg
     sideways = np.linalg.norm(f_B[:, :2] - drag_B, axis=1) > SIDEWAYS_TOLERANCE_M_S2
     infeasible = float(np.mean(np.any((U < lo) | (U > hi), axis=1) | sideways))
     sensors = flight_sensors(cfg, n)
+    w_rotors = rotor_speeds(vehicle, U)
     for k in range(n):
         sensors.sample_motion(k, m.omega_B[k], R_WB[k], m.p_W[k], m.v_W[k])
-        sensors.sample_accel(k, f_B[k], rotor_speeds(vehicle, U[k]))
+        sensors.sample_accel(k, f_B[k], w_rotors[k])
     X = np.hstack([m.p_W, m.v_W, m.q_WB, m.omega_B])
     flight = Flight(
         IMPORTED, t_ns, X, U, U.copy(), m.a_W, np.zeros((n, 3)), sensors.measurements(),

@@ -134,10 +134,12 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
     # 2026-12-22, where the reference work below took REFERENCE_MS; a slower or shared core
     # (pytest-xdist on 2 logical CPUs: up to 1.8 x) slows both alike. A detector twice as slow
     # fails it.
-    speed = max(1.0, float(np.median([_reference_ms(img) for _, img, _ in frames])) / REFERENCE_MS)
     slow_names = {name for name, _ in slow}
     retimed = {name: min(_detect(img, cfg)[1] for _ in range(5))
                for name, img, _ in frames if name in slow_names}  # fmt: skip
-    backstop_ms = BACKSTOP_X_BUDGET * cfg.vision.budget_ms * speed
+    backstop_ms = BACKSTOP_X_BUDGET * cfg.vision.budget_ms
+    if any(ms > backstop_ms for ms in retimed.values()):  # the machine's speed, when it matters
+        median_ms = float(np.median([_reference_ms(img) for _, img, _ in frames]))
+        backstop_ms *= max(1.0, median_ms / REFERENCE_MS)
     slow = [(name, round(ms, 1)) for name, ms in retimed.items() if ms > backstop_ms]
     assert len(slow) <= len(frames) // 100, slow
