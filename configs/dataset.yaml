@@ -27,8 +27,10 @@ vary:
   - {key: world.curb_distance_m, choice: [0.0, 2.2, 3.0]}
   - {key: disturbances.wind.mean_W_m_s, uniform: [[-3.0, -3.0, 0.0], [3.0, 3.0, 0.0]]}
   # the camera's look (docs/rendering.md "Image sensor"): colour or mono, a camera unit of its
-  # own, its PRNU, a housing's vignetting, and 0-2 stops less light (the gain, the noise)
+  # own, its PRNU, a housing's vignetting, with or without an optical low-pass filter, and
+  # 0-2 stops less light (the gain, the noise)
   - {key: imaging.color_filter, choice: [rggb, mono]}
+  - {key: imaging.olpf_px, choice: [0.0, 1.0]}
   - {key: imaging.sensor_seed, choice: [1, 2, 3, 4, 5, 6, 7, 8]}
   - {key: imaging.prnu_pct, uniform: [0.3, 1.0]}
   - {key: imaging.vignetting_mechanical_depth, uniform: [0.0, 0.3]}

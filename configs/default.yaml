@@ -128,6 +128,8 @@ imaging:                      # the image sensor on the linear render (pipeline/
   vignetting_cos4: true       # natural fall-off: 0.68 in the corners of the 36 mm / 45 mm view
   vignetting_mechanical_start: 0.8   # a housing's window would cut the corners from 0.8 of the
   vignetting_mechanical_depth: 0.0   # half-diagonal by this much; 0: the lens is not vignetted
+  olpf_px: 1.0                # the optical low-pass filter: four spots one pixel apart (a
+                              # photographic Bayer camera's; many machine-vision cameras: 0)
   prnu_pct: 0.6               # IMX264 class: photo-response non-uniformity ≈ 0.5-1 %
   dsnu_e: 1.5                 # dark-signal non-uniformity ≈ 1-2 e-
   dark_current_e_s: 5.0       # at 25-30 °C

@@ -17,7 +17,7 @@ base:
     survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
   imaging: {enabled: true, color_filter: rgb, vignetting_cos4: false, white_balance: none,
             vignetting_mechanical_depth: 0.0, prnu_pct: 0.0, dsnu_e: 0.0, dark_current_e_s: 0.0,
-            hot_pixel_fraction: 0.0}
+            hot_pixel_fraction: 0.0, olpf_px: 0.0}
 settings:
   - {name: the sensor without its look, set: {}}
   - name: vignetting cos^4
@@ -29,6 +29,10 @@ settings:
     set: {imaging: {color_filter: rggb, demosaic: bilinear}}
   - name: RGGB, edge-aware demosaic
     set: {imaging: {color_filter: rggb, demosaic: edge_aware}}
+  - name: RGGB, edge-aware demosaic, optical low-pass filter 1 px
+    set: {imaging: {color_filter: rggb, demosaic: edge_aware, olpf_px: 1.0}}
+  - name: optical low-pass filter 1 px (three values a pixel)
+    set: {imaging: {olpf_px: 1.0}}
   - name: mono sensor, the colour camera's aperture   # 3x the light at base gain: clipped
     set: {imaging: {color_filter: mono}}
   - name: mono sensor, a third of the light (1.6 stops down)
@@ -41,7 +45,7 @@ settings:
   - name: the whole look (configs/default.yaml)
     set: {imaging: {color_filter: rggb, demosaic: edge_aware, vignetting_cos4: true,
                     white_balance: white_patch, prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,
-                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
+                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5, olpf_px: 1.0}}
   - name: 1/16 light, 2 ms
     set: {imaging: {electrons_per_radiance_s: 3.0e+5}}
   - name: 1/16 light, 0.5 ms

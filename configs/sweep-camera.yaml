@@ -41,6 +41,7 @@ base:                         # the realistic flight of configs/default.yaml, mo
     dsnu_e: 0.0
     dark_current_e_s: 0.0
     hot_pixel_fraction: 0.0
+    olpf_px: 0.0
 settings:
   - {name: ideal camera, set: {}}
   - name: exposure 2 ms
@@ -59,7 +60,7 @@ settings:
   - name: the camera's look         # configs/default.yaml's: RGGB demosaiced, cos^4 vignetting,
     set: {imaging: {color_filter: rggb, demosaic: edge_aware, vignetting_cos4: true,  # the
                     prnu_pct: 0.6, dsnu_e: 1.5, dark_current_e_s: 5.0,       # fixed pattern
-                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5}}
+                    hot_pixel_fraction: 5.0e-5, hot_pixel_e_s: 2.0e+5, olpf_px: 1.0}}
   - name: JPEG 75
     set: {imaging: {jpeg_quality: 75}}
   - name: time offset 5 ms

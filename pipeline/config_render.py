@@ -83,6 +83,11 @@ class ImagingConfig:
     # of the half-diagonal to the corner, where it takes away vignetting_mechanical_depth
     vignetting_mechanical_start: float = field(metadata={"min": 0.0, "max": 1.0})
     vignetting_mechanical_depth: float = field(metadata={"min": 0.0, "max": 1.0})
+    # the optical low-pass filter in front of the sensor: a birefringent plate pair that splits
+    # each point into four, this many pixels apart along x and y (0: none; 1: the usual one,
+    # which takes out the pixel grid's Nyquist frequency); the radiance is spread before the
+    # colour filter array samples it (no aliased false colour from pixel-sized detail)
+    olpf_px: float = field(metadata={"min": 0.0, "max": 2.0})
     prnu_pct: float = field(metadata=NONNEG)  # gain non-uniformity, 1 σ [%]
     dsnu_e: float = field(metadata=NONNEG)  # dark-signal non-uniformity, 1 σ [e-]
     dark_current_e_s: float = field(metadata=NONNEG)  # mean dark current [e-/s]

@@ -31,7 +31,8 @@ sensor); ``rggb`` a Bayer mosaic (R at row 0, column 0), each pixel the electron
 channel, demosaiced by OpenCV (``demosaic``); ``mono`` no filter: each pixel collects the light
 of all three channels (about three times a colour pixel's) and the image is grey. Vignetting
 (:func:`vignetting`) multiplies the radiance first: the natural cos⁴ fall-off of the pixel's
-ray and a mechanical one towards the corners.
+ray and a mechanical one towards the corners; the optical low-pass filter (``olpf_px``,
+:func:`olpf_kernel`) then spreads it before the colour filter samples it.
 
 The digital numbers are brought back to radiance units (the target level shown as
 ``reference_radiance``, so auto exposure normalises the brightness) and encoded like Blender's
@@ -116,6 +117,38 @@ def vignetting(cfg: ImagingConfig, K: FloatArray, width: int, height: int) -> Fl
     return out
 
 
+def olpf_kernel(separation_px: float) -> FloatArray:
+    """The optical low-pass filter's 1-D kernel on the pixel grid (odd length, sum 1).
+
+    A birefringent plate pair splits each point into four spots, ``separation_px`` apart along
+    x and along y, centred on the point (a real filter's half-pixel offset is the principal
+    point's, which calibration absorbs: here the truth's K stays the image's). Along each axis
+    that is two half-weight spots at ±d/2, each spread linearly over its two nearest pixels. At
+    d = 1 px the kernel is [1/4, 1/2, 1/4]: its MTF cos²(π f) is zero at the pixel grid's
+    Nyquist frequency, like the plate's |cos(π f d)|, and a little lower below it.
+    """
+    half = 0.5 * float(separation_px)
+    n = int(np.floor(half)) + 1
+    taps = np.zeros(2 * n + 1)
+    for pos in (-half, half):
+        lo = int(np.floor(pos))
+        w = pos - lo
+        taps[lo + n] += 0.5 * (1.0 - w)
+        taps[lo + n + 1] += 0.5 * w
+    return taps
+
+
+def optical_lowpass(cfg: ImagingConfig, rgb: FloatArray) -> FloatArray:
+    """The radiance (H, W, C) through the optical low-pass filter (``olpf_px``; 0: as it is);
+    the image's edges are mirrored."""
+    if cfg.olpf_px <= 0.0:
+        return rgb
+    k = olpf_kernel(cfg.olpf_px)
+    out = cv2.sepFilter2D(np.ascontiguousarray(rgb, np.float64), cv2.CV_64F, k, k,
+                          borderType=cv2.BORDER_REFLECT_101)  # fmt: skip
+    return out.reshape(rgb.shape)
+
+
 @lru_cache(maxsize=4)
 def _pattern_draws(sensor_seed: int, height: int, width: int, channels: int) -> tuple:
     rng = np.random.default_rng(np.random.SeedSequence([sensor_seed, _SENSOR_KEY, height, width]))
@@ -139,11 +172,11 @@ def fixed_pattern(
 
 def sensor_signal(cfg: ImagingConfig, linear_rgb: FloatArray, K: FloatArray) -> FloatArray:
     """The signal radiance each pixel collects, (H, W, 3) for ``rgb``, else (H, W, 1): the
-    vignetted radiance through the colour filter (``rggb``: its own channel; ``mono``: all
-    three)."""
+    vignetted radiance through the optical low-pass filter and the colour filter (``rggb``: its
+    own channel; ``mono``: all three)."""
     rgb = np.clip(np.asarray(linear_rgb, float)[..., :3], 0.0, None)
     H, W = rgb.shape[:2]
-    rgb = rgb * vignetting(cfg, K, W, H)[..., None]
+    rgb = optical_lowpass(cfg, rgb * vignetting(cfg, K, W, H)[..., None])
     if cfg.color_filter == "rgb":
         return rgb
     if cfg.color_filter == "mono":

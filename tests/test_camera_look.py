@@ -11,7 +11,16 @@ import pytest
 
 from pipeline.camera import intrinsics
 from pipeline.config import load_config
-from pipeline.imaging import demosaic, develop, digitise, fixed_pattern, srgb_encode, vignetting
+from pipeline.imaging import (
+    demosaic,
+    develop,
+    digitise,
+    fixed_pattern,
+    olpf_kernel,
+    optical_lowpass,
+    srgb_encode,
+    vignetting,
+)
 
 W, H = 320, 180
 
@@ -30,7 +39,7 @@ def plain(cfg, **kw):
     """The sensor model with the look and the noise off (each test turns on what it studies)."""
     off = dict(enabled=True, color_filter="rgb", white_balance="none", vignetting_cos4=False,
                vignetting_mechanical_depth=0.0, prnu_pct=0.0, dsnu_e=0.0, dark_current_e_s=0.0,
-               hot_pixel_fraction=0.0, shot_noise=False, read_noise_e=0.0)  # fmt: skip
+               hot_pixel_fraction=0.0, shot_noise=False, read_noise_e=0.0, olpf_px=0.0)  # fmt: skip
     return dataclasses.replace(cfg.imaging, **{**off, **kw})
 
 
@@ -83,6 +92,47 @@ def test_the_bayer_mosaic_keeps_each_colour_and_its_edges(cfg, K, method):
     assert np.abs(row[: W // 2 - 2]).max() < 0.01 and np.abs(row[W // 2 + 2 :] - 0.8).max() < 0.01
     chroma = np.abs(img[..., 0] - img[..., 2])
     assert chroma[:, : W // 2 - 2].max() < 0.01 and chroma[:, W // 2 + 2 :].max() < 0.01
+
+
+@pytest.mark.parametrize("d", [0.3, 0.75, 1.0, 1.6, 2.0])
+def test_the_optical_lowpass_filter_spreads_a_point_over_four_spots_without_moving_it(d):
+    k = olpf_kernel(d)
+    x = np.arange(len(k)) - len(k) // 2
+    assert len(k) % 2 == 1 and k.sum() == pytest.approx(1.0, abs=1e-15) and np.all(k >= 0)
+    assert np.allclose(k, k[::-1]) and (k * x).sum() == pytest.approx(0.0, abs=1e-15)
+    # each axis: two half spots at ±d/2, linearly spread: its variance is (d/2)² + the spread's
+    half = d / 2
+    frac = half - np.floor(half)
+    assert (k * x**2).sum() == pytest.approx(half**2 + frac * (1 - frac), abs=1e-12)
+    # a point (a hot pixel of radiance) keeps its total and its centroid in 2-D
+    im = dataclasses.replace(load_config().imaging, olpf_px=d)
+    point = np.zeros((21, 21, 1))
+    point[10, 10] = 1.0
+    out = optical_lowpass(im, point)[..., 0]
+    yy, xx = np.mgrid[:21, :21]
+    assert out.sum() == pytest.approx(1.0) and (out * xx).sum() == pytest.approx(10.0)
+    assert (out * yy).sum() == pytest.approx(10.0)
+
+
+def test_the_optical_lowpass_filter_takes_out_the_false_colour_of_pixel_sized_detail(cfg, K):
+    # grey speckle at the pixel's scale (the asphalt's aggregate at 3 m): the Bayer mosaic
+    # aliases it into colour; the one-pixel OLPF removes the grid's Nyquist frequency first
+    grey = np.random.default_rng(3).uniform(0.05, 0.6, (H, W, 1)).repeat(3, axis=2)
+    chroma = {}
+    for d in (0.0, 1.0):
+        im = plain(cfg, color_filter="rggb", exposure="fixed", adc_bits=16, output_bits=16,
+                   olpf_px=d)  # fmt: skip
+        img = to_linear(develop(im, grey, np.random.default_rng(0), exposure_s=0.002, K=K)[0], 16)
+        inner = img[4:-4, 4:-4]
+        chroma[d] = np.sqrt(((inner - inner.mean(axis=2, keepdims=True)) ** 2).mean())
+    assert chroma[1.0] < 0.35 * chroma[0.0]
+    # ...and keeps a sharp edge where it was: a step's 50 % crossing stays between its pixels
+    im = plain(cfg, olpf_px=1.0)
+    step = np.zeros((H, W, 3))
+    step[:, W // 2 :] = 0.8
+    row = optical_lowpass(im, step)[H // 2, :, 1]
+    assert row[W // 2 - 1] == pytest.approx(0.2) and row[W // 2] == pytest.approx(0.6)
+    assert row[W // 2 - 2] == 0.0 and row[W // 2 + 1] == pytest.approx(0.8)
 
 
 def test_a_mono_sensor_collects_all_the_light_and_is_grey(cfg, K):
@@ -167,7 +217,7 @@ def test_the_default_camera_has_its_look_on(cfg, K):
     # configs/default.yaml: an RGGB colour camera, cos^4 vignetting, the IMX264's fixed pattern
     im = cfg.imaging
     assert im.enabled and im.color_filter == "rggb" and im.vignetting_cos4
-    assert im.prnu_pct > 0 and im.dsnu_e > 0 and im.hot_pixel_fraction > 0
+    assert im.prnu_pct > 0 and im.dsnu_e > 0 and im.hot_pixel_fraction > 0 and im.olpf_px == 1.0
     raw = np.zeros((H, W, 1))
     raw[0::2, 0::2] = 1000.0  # only the red sites lit
     rgb = demosaic(im, raw)

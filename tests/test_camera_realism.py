@@ -131,6 +131,7 @@ PLAIN_SENSOR = dict(
     dsnu_e=0.0,
     dark_current_e_s=0.0,
     hot_pixel_fraction=0.0,
+    olpf_px=0.0,
 )
 K_TEST = np.array([[250.0, 0.0, 99.5], [0.0, 250.0, 99.5], [0.0, 0.0, 1.0]])  # 200 x 200
 

@@ -356,7 +356,7 @@ def test_sensor_model_on_the_linear_render_photon_transfer_and_redevelop(tmp_pat
     luma = linear @ [0.2126, 0.7152, 0.0722]
     im = dataclasses.replace(cfg.imaging, exposure="fixed", target_fraction=1.0, iso=800.0,
                              read_noise_e=5.0, color_filter="rgb", prnu_pct=0.0, dsnu_e=0.0,
-                             white_balance="none",
+                             white_balance="none", olpf_px=0.0,
                              hot_pixel_fraction=0.0, vignetting_cos4=False)  # fmt: skip
     K = intrinsics(cfg.camera, 320, 180).K
     rng = np.random.default_rng(0)
