@@ -28,7 +28,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from blender.nodes import RGB, Shader, Socket, bsdf_material
-from pipeline.camera import board_surface_z_m, sheet_half_sides_m
+from pipeline.camera import board_surface_z_m, footprint_half_sides_m
 from pipeline.clutter import STONE_VARIANTS, ClutterItem, clutter_layout
 from pipeline.config import CURB_SIZE_M, BoardConfig, WorldConfig
 
@@ -264,9 +264,9 @@ def _grass_blade_material() -> bpy.types.Material:
 
 
 def _grass_emitter(world: WorldConfig, board: BoardConfig) -> bpy.types.Mesh:
-    """Cells of ``GRASS_CELL_M`` within ``detail_radius_m``, the sheet's rectangle cut out
-    exactly (its edges are cell edges), at the ground's top."""
-    hx, hy = sheet_half_sides_m(board)
+    """Cells of ``GRASS_CELL_M`` within ``detail_radius_m``, the board's rectangle (the sheet
+    or its backing) cut out exactly (its edges are cell edges), at the ground's top."""
+    hx, hy = footprint_half_sides_m(board)
     r = world.detail_radius_m
     grid = np.arange(-r, r + GRASS_CELL_M / 2, GRASS_CELL_M)
     xs = np.unique(np.concatenate([grid, [-hx, hx]]))

@@ -10,8 +10,9 @@ object it holds is a placeholder the renderer re-poses and re-configures for eve
 Geometry (world frame W of the README): the print's top surface lies exactly at z = 0,
 the inner-corner grid is centred on the origin and x_W runs along the long side (``squares_x``).
 Each square is its own quad carrying the print's black or white material, so the edges are
-exact (no texture filtering is involved). The ground plane sits ``world.ground_offset_m`` below
-z = 0.
+exact (no texture filtering is involved). The sheet lies on its backing (``board.backing``:
+a foam board or cardboard slab a little larger, :func:`build_backing`) or on the ground, whose
+plane sits ``world.ground_offset_m`` below z = 0.
 """
 
 from __future__ import annotations
@@ -30,7 +31,13 @@ import numpy as np
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.ground import build_ground
 from blender.nodes import Shader, Socket, bsdf_material, rgba_input, rgba_output
-from pipeline.camera import board_surface_z_m, cloud_mask, sheet_half_extent_m, sheet_texture
+from pipeline.camera import (
+    board_surface_z_m,
+    cloud_mask,
+    footprint_half_sides_m,
+    sheet_half_extent_m,
+    sheet_texture,
+)
 from pipeline.config import REPO_ROOT, BoardConfig, CameraConfig, Config, WorldConfig, load_config
 from pipeline.errors import InputError, OutputError
 from pipeline.files.world import world_inputs
@@ -39,6 +46,7 @@ from pipeline.sun import sun_lamp
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "world.blend"
 BUILD_KEY = "quadvision_build"
 BOARD_NAME = "board"
+BACKING_NAME = "backing"
 SHEET_IMAGE_NAME = "board_sheet"
 PRINT_MATERIAL_NAME = "print"  # the print drawn as one image (board_texels_per_square > 0)
 TEXELS_KEY = "texels_per_square"  # on the board's mesh: how it draws the printed face (0: squares)
@@ -299,6 +307,56 @@ def _curved_board_mesh(
 def build_board(board: BoardConfig) -> bpy.types.Object:
     """The board object (the mesh board of :func:`board_mesh`), linked to the scene."""
     obj = bpy.data.objects.new(BOARD_NAME, board_mesh(board))
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+#: the backings' looks: the face's and the edge's linear albedo (RGB), the face's fibre or
+#: grain contrast; foam board: white paper liners on a polystyrene core (the edge whiter); kraft
+#: cardboard: brown liners, its corrugated edge darker (the flutes' shade)
+BACKING_LOOKS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], float]] = {
+    "foam_board": ((0.78, 0.78, 0.76), (0.88, 0.88, 0.87), 0.02),
+    "cardboard": ((0.36, 0.22, 0.11), (0.24, 0.15, 0.07), 0.10),
+}
+#: the backing's top lies this far under the sheet's bottom (no coincident faces) [m]
+BACKING_GAP_M = 1.0e-5
+
+
+def _backing_material(name: str, albedo: tuple[float, float, float], grain: float,
+                      roughness: float) -> bpy.types.Material:  # fmt: skip
+    """A matte material of ``albedo`` whose brightness varies by ``grain`` (RMS-like, a
+    fibre noise of 1-5 mm) over the surface."""
+    mat, bsdf = bsdf_material(name, roughness)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.3
+    s = Shader(mat)
+    n = s.noise(s.coords("Object"), 250.0, 3.0, 0.6, "3D")
+    factor = s.math("ADD", s.math("MULTIPLY", s.math("SUBTRACT", n, 0.5), 4.0 * grain), 1.0)
+    s.links.new(s.mix(albedo, factor, 1.0, "MULTIPLY"), bsdf.inputs["Base Color"])
+    return mat
+
+
+def build_backing(board: BoardConfig) -> bpy.types.Object | None:
+    """The board the sheet lies on (``board.backing``; None for ``none``): a flat slab of
+    :func:`pipeline.camera.footprint_half_sides_m`, its top just under the sheet's bottom
+    (``-thickness_m``), ``backing_thickness_m`` thick; its faces one material, its edge
+    another (:data:`BACKING_LOOKS`)."""
+    if board.backing == "none":
+        return None
+    face, edge, grain = BACKING_LOOKS[board.backing]
+    hx, hy = footprint_half_sides_m(board)
+    top, bottom = -board.thickness_m - BACKING_GAP_M, -board.stack_m
+    corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
+    verts = [(x, y, top) for x, y in corners] + [(x, y, bottom) for x, y in corners]
+    faces = [(0, 1, 2, 3), (4, 7, 6, 5)] + [(k, 4 + k, 4 + (k + 1) % 4, (k + 1) % 4)
+                                            for k in range(4)]  # fmt: skip
+    mesh = bpy.data.meshes.new(BACKING_NAME)
+    mesh.from_pydata(verts, [], faces)
+    mesh.materials.append(_backing_material(f"{board.backing}_face", face, grain, 0.85))
+    mesh.materials.append(_backing_material(f"{board.backing}_edge", edge, 0.5 * grain, 0.9))
+    for poly in mesh.polygons:
+        poly.material_index = 0 if poly.index < 2 else 1
+    mesh.update()
+    obj = bpy.data.objects.new(BACKING_NAME, mesh)
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
@@ -565,6 +623,7 @@ def build_world(cfg: Config) -> bpy.types.Scene:
     scene.cycles.device = "CPU"
     scene.view_settings.view_transform = "Standard"
     build_board(cfg.board)
+    build_backing(cfg.board)
     build_ground(cfg.world, cfg.board)
     build_lights(cfg.world)
     build_clouds(cfg.world)

@@ -167,13 +167,17 @@ board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈
   waviness_m: 0.0005          # board_surface_z_m); configs/paper.yaml: a perfect plane
   waviness_wavelength_m: 0.15
   shape_seed: 0
+  backing: foam_board         # the sheet lies on a 5 mm foam board (white liners, foam core edge)
+  backing_thickness_m: 0.005  # 2 cm wider than the sheet each side; cardboard: brown, corrugated;
+  backing_border_m: 0.02      # none: on the ground (then world.ground_offset_m 0.002 will do)
 
 world:
   ground_size_m: 60.0
   ground_texture: asphalt
   ground_texture_scale: 1.0
   ground_roughness: 0.9
-  ground_offset_m: 0.002      # ground top below z = 0 (under the 1 mm sheet: no coincident faces)
+  ground_offset_m: 0.0062     # ground top below z = 0: under the 1 mm sheet on its 5 mm backing
+                              # and clear of it (0.002 without a backing: no coincident faces)
   ground_seed: 0
   ground_wear: 0.5            # stains, repairs and cracks of a car park's asphalt (0: new)
   ground_marking_offset_m: 1.6   # a painted line 1.6 m off the board's centre, along x_W

@@ -39,11 +39,12 @@ vision: {latency_ms: 0.0}
 # the paper's game engine (Panda3D) drew the board as a texture lit evenly: the uniform sky of
 # the same irradiance and a Lambertian print, whose light the one sample of `paper` gets without
 # the noise of sampling a gloss (docs/rendering.md "One sample, as a game engine draws")
-# and a flat world: a clean ground with nothing on it (no wear, line, clutter or kerb)
+# and a flat world: a clean ground with nothing on it (no wear, line, clutter or kerb), the
+# sheet lying on it with no backing
 world: {sky_model: uniform, ground_wear: 0.0, ground_marking_offset_m: 0.0,
-        clutter_density_m2: 0.0, curb_distance_m: 0.0}
+        clutter_density_m2: 0.0, curb_distance_m: 0.0, ground_offset_m: 0.002}
 board: {specular_level: 0.0, toner_specular_level: 0.0, fibre_pct: 0.0,   # a perfect plane
-        curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}
+        curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0, backing: none}
 # `fast` draws as `paper` does at its 640 x 360: one sample, the board an image of 16 texels a
 # square, and no denoiser (the one sample of this scene has no noise to remove; within 10 % of
 # `high`'s settings there at 3 m and 5 m; docs/rendering.md "Choosing the presets")

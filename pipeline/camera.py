@@ -108,6 +108,14 @@ def sheet_half_sides_m(board: BoardConfig) -> tuple[float, float]:
             board.squares_y * board.square_m / 2.0 + board.margin_m)  # fmt: skip
 
 
+def footprint_half_sides_m(board: BoardConfig) -> tuple[float, float]:
+    """Half sides (x_W, y_W) [m] of what lies on the ground: the sheet, or its backing
+    (``backing_border_m`` wider each side) where it has one."""
+    hx, hy = sheet_half_sides_m(board)
+    border = board.backing_border_m if board.backing != "none" else 0.0
+    return hx + border, hy + border
+
+
 def board_surface_z_m(board: BoardConfig, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
     """Height [m] above z = 0 of the print's top at the printed position (x, y) [m].
 

@@ -7,7 +7,8 @@ board's centre, ``world.clutter_density_m2`` of them a square metre on average (
 count), their kind drawn by :data:`CLUTTER_KINDS`' weights and their size log-uniformly in the
 kind's range, all from ``world.clutter_seed``.
 
-Off the board: every object keeps its kind's clearance from the sheet's edge, its footprint
+Off the board: every object keeps its kind's clearance from the board's edge (the sheet's, or
+its backing's where it has one), its footprint
 plus the length of its shadow at the configured sun (``height / tan(elevation)``, the
 elevation at least :data:`MIN_SHADOW_ELEVATION_DEG`), so neither it nor its shadow is on the
 print. ``world.clutter_on_board`` more objects (leaves and twigs, what the wind puts on a
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import sheet_half_sides_m
+from pipeline.camera import footprint_half_sides_m
 from pipeline.config import BoardConfig, WorldConfig
 
 #: the sun elevation [deg] below which a tall object's shadow is taken at this one (a long
@@ -88,15 +89,16 @@ class ClutterItem:
 
 
 def clearance_m(item: ClutterItem, world: WorldConfig) -> float:
-    """How far [m] ``item``'s centre stays from the sheet's edge: half its size (its
+    """How far [m] ``item``'s centre stays from the board's edge: half its size (its
     footprint, any heading) plus its shadow's length at the sun of ``world``."""
     elevation = math.radians(max(world.sun_elevation_deg, MIN_SHADOW_ELEVATION_DEG))
     return item.size_m / 2.0 + item.height_m / math.tan(elevation)
 
 
-def distance_to_sheet_m(board: BoardConfig, x_m: float, y_m: float) -> float:
-    """Distance [m] from (x, y) to the sheet's rectangle (0 on or inside it)."""
-    hx, hy = sheet_half_sides_m(board)
+def distance_to_board_m(board: BoardConfig, x_m: float, y_m: float) -> float:
+    """Distance [m] from (x, y) to the board's rectangle on the ground, the sheet or its backing
+    (:func:`pipeline.camera.footprint_half_sides_m`; 0 on or inside it)."""
+    hx, hy = footprint_half_sides_m(board)
     return math.hypot(max(abs(x_m) - hx, 0.0), max(abs(y_m) - hy, 0.0))
 
 
@@ -130,7 +132,7 @@ def clutter_layout(world: WorldConfig, board: BoardConfig) -> list[ClutterItem]:
         for _attempt in range(100):
             r, phi = radius * math.sqrt(rng.uniform()), rng.uniform(0.0, 2.0 * math.pi)
             item = _draw(rng, kind, r * math.cos(phi), r * math.sin(phi), False)
-            clear = distance_to_sheet_m(board, item.x_m, item.y_m) >= clearance_m(item, world)
+            clear = distance_to_board_m(board, item.x_m, item.y_m) >= clearance_m(item, world)
             if clear and not _on_curb(world, item):
                 items.append(item)
                 break

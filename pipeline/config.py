@@ -117,10 +117,12 @@ class Config:
                     f"sensor ({cam.sensor_width_mm:g}x{cam.sensor_height_mm:g} mm, fitted "
                     "horizontally)"
                 )
-        if self.world.ground_offset_m <= self.board.thickness_m:
+        if self.world.ground_offset_m <= self.board.stack_m:
+            what = "board.thickness_m" if self.board.backing == "none" else (
+                "board.thickness_m + board.backing_thickness_m")  # fmt: skip
             raise ValueError(
-                f"world.ground_offset_m ({self.world.ground_offset_m:g} m) must exceed "
-                f"board.thickness_m ({self.board.thickness_m:g} m): the ground lies under the sheet"
+                f"world.ground_offset_m ({self.world.ground_offset_m:g} m) must exceed {what} "
+                f"({self.board.stack_m:g} m): the ground lies under the sheet"
             )
         world, board = self.world, self.board
         half_y = board.squares_y * board.square_m / 2.0 + board.margin_m

@@ -143,6 +143,18 @@ class BoardConfig:
     waviness_m: float = field(metadata={"min": 0.0, "max": 0.05})
     waviness_wavelength_m: float = field(metadata=POS)
     shape_seed: int = field(metadata={"min": 0})
+    # what the sheet lies on: none (the ground itself), foam_board (a foam core between white
+    # paper liners) or cardboard (brown corrugated board); it reaches backing_border_m past the
+    # sheet on every side, backing_thickness_m thick, flat under the sheet (a curled sheet's
+    # edges lift off it); world.ground_offset_m must exceed it and the sheet together
+    backing: Literal["none", "foam_board", "cardboard"]
+    backing_thickness_m: float = field(metadata=NONNEG)
+    backing_border_m: float = field(metadata=NONNEG)
+
+    @property
+    def stack_m(self) -> float:
+        """The print's top above the ground it lies on [m]: the sheet and its backing."""
+        return self.thickness_m + (self.backing_thickness_m if self.backing != "none" else 0.0)
 
     @property
     def flat(self) -> bool:

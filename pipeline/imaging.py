@@ -146,7 +146,7 @@ def optical_lowpass(cfg: ImagingConfig, rgb: FloatArray) -> FloatArray:
     k = olpf_kernel(cfg.olpf_px)
     out = cv2.sepFilter2D(np.ascontiguousarray(rgb, np.float64), cv2.CV_64F, k, k,
                           borderType=cv2.BORDER_REFLECT_101)  # fmt: skip
-    return out.reshape(rgb.shape)
+    return np.asarray(out, np.float64).reshape(rgb.shape)
 
 
 @lru_cache(maxsize=4)

@@ -13,7 +13,7 @@ from pipeline.clutter import (
     CLUTTER_KINDS,
     clearance_m,
     clutter_layout,
-    distance_to_sheet_m,
+    distance_to_board_m,
 )
 from pipeline.config import load_config
 from pipeline.errors import ConfigError
@@ -43,12 +43,12 @@ def test_nothing_nor_its_shadow_lies_on_the_print(elevation: float) -> None:
     el, az = math.radians(max(elevation, 20.0)), math.radians(w.sun_azimuth_deg)
     away = -np.array([math.cos(az), math.sin(az)])  # the shadow's direction on the ground
     for item in items:
-        assert distance_to_sheet_m(board, item.x_m, item.y_m) >= clearance_m(item, w) - 1e-12
+        assert distance_to_board_m(board, item.x_m, item.y_m) >= clearance_m(item, w) - 1e-12
         tip = np.array([item.x_m, item.y_m]) + away * item.height_m / math.tan(el)
         on_sheet = abs(tip[0]) < hx - item.size_m / 2 and abs(tip[1]) < hy - item.size_m / 2
         assert not on_sheet, item
     # and the cleared ring is not wider than that
-    slack = min(distance_to_sheet_m(board, i.x_m, i.y_m) - clearance_m(i, w) for i in items)
+    slack = min(distance_to_board_m(board, i.x_m, i.y_m) - clearance_m(i, w) for i in items)
     assert slack < 0.1
 
 

@@ -38,6 +38,8 @@ BAD_CONFIGS = {
     "gps_rate_not_dividing": "sensors: {gps: {rate_hz: 30.0}}\n",
     "preset_taller_than_sensor": "render: {presets: {fast: {height_px: 2000}}}\n",
     "ground_above_board": "world: {ground_offset_m: 0.0005}\n",
+    "ground_in_the_backing": "world: {ground_offset_m: 0.004}\n",  # the 5 mm foam board's
+    "unknown_backing": "board: {backing: plywood}\n",
     "huge_duration": "trajectories: {hover: {duration_s: 1.0e+9}}\n",
     "tuple_length": "camera: {p_B_C_m: [0.0, 0.0]}\n",
     "unknown_turbulence": "disturbances: {wind: {turbulence: hurricane}}\n",

@@ -91,3 +91,39 @@ def test_the_papers_fibres_vary_its_white_by_fibre_pct(tmp_path):
 
     plain, fibred = white_rms(0.0), white_rms(1.5)
     assert np.sqrt(max(fibred - plain, 0.0)) == pytest.approx(0.015, rel=0.35), (plain, fibred)
+
+
+@pytest.mark.bpy
+@pytest.mark.parametrize("backing", ["foam_board", "cardboard"])
+def test_the_sheet_lies_on_its_backing(tmp_path, backing):
+    # Looking straight down at the sheet's +x edge from 0.6 m: the print, then the backing's
+    # border (a sheet's thickness deeper, in the backing's colour), then the ground (the
+    # backing's thickness deeper again), each where the depth pass says
+    from blender.api import World
+    from pipeline.camera import footprint_half_sides_m, sheet_half_sides_m
+    from pipeline.geometry import transform
+
+    overlay = tmp_path / "backing.yaml"
+    overlay.write_text(f"board: {{backing: {backing}, curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}}\n")
+    world = World.open(overlay)
+    board, ground_m = world.cfg.board, world.cfg.world.ground_offset_m
+    hx, fx = sheet_half_sides_m(board)[0], footprint_half_sides_m(board)[0]
+    assert fx == pytest.approx(hx + board.backing_border_m) and ground_m > board.stack_m
+    h = 0.6
+    world.set_camera_pose(transform(np.diag([1.0, -1.0, -1.0]), [fx, 0.0, h]))
+    frame = world.render("test", seed=1)
+
+    def at(x_W):  # the pixel over (x_W, 0) on the image's centre row
+        u = frame.K[0, 2] + frame.K[0, 0] * (x_W - fx) / h
+        return int(round(frame.K[1, 2])), int(round(u))
+
+    sheet, border, ground = at(hx - 0.01), at(hx + board.backing_border_m / 2), at(fx + 0.015)
+    assert frame.depth_m[sheet] == pytest.approx(h, abs=5e-4)
+    assert frame.depth_m[border] == pytest.approx(h + board.thickness_m, abs=5e-4)
+    assert frame.depth_m[ground] == pytest.approx(h + ground_m, abs=5e-4)
+    rgb = frame.linear_rgb[border[0], border[1], :3]
+    if backing == "foam_board":  # white liners: as bright as the print's white, and grey
+        assert rgb.mean() > 0.8 * frame.linear_rgb[sheet[0], sheet[1], :3].mean()
+        assert rgb[0] / rgb[2] == pytest.approx(1.0, abs=0.15)
+    else:  # kraft: brown
+        assert rgb[0] / rgb[2] > 2.0
