@@ -12,6 +12,7 @@ One :class:`World` holds Blender's one open file: opening another replaces it.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 from dataclasses import dataclass
@@ -22,6 +23,13 @@ import cv2
 import numpy as np
 
 from blender.nodes import bsdf_material
+from blender.passes import (
+    assign_instances,
+    camera_normals,
+    enable_passes,
+    instance_table,
+    segmentation,
+)
 from blender.render import (
     apply_camera,
     apply_preset,
@@ -36,6 +44,7 @@ from blender.vehicle import remove_vehicle
 from pipeline.camera import T_B_C_mounted, intrinsics
 from pipeline.config import Config, load_config
 from pipeline.errors import InputError
+from pipeline.files.exr import read_exr_channels
 from pipeline.geometry import FloatArray, quat_to_rotmat, transform
 
 
@@ -48,6 +57,12 @@ class Frame:
     depth_m: np.ndarray | None  # (H, W) float32 depth along the optical axis [m] (preset depth)
     K: FloatArray  # (3, 3) OpenCV intrinsics at the preset's resolution [px]
     T_W_C: FloatArray  # (4, 4) the camera's pose
+    # with render(passes=True): the class (pipeline.passes.CLASSES) and the instance id
+    # (World.instances) of each pixel, (H, W) uint8 / uint16, and its unit normal in the
+    # camera frame (H, W, 3); None otherwise
+    class_ids: np.ndarray | None = None
+    instance_ids: np.ndarray | None = None
+    normals_C: np.ndarray | None = None
 
 
 class World:
@@ -121,16 +136,28 @@ class World:
         p = self.cfg.preset(preset)
         return intrinsics(self.cfg.camera, p.width_px, p.height_px).K
 
-    def render(self, preset: str = "test", *, seed: int = 0, time_s: float = 0.0) -> Frame:
+    def instances(self) -> list[dict[str, object]]:
+        """``[{id, name, class}]``: the instance ids of :meth:`render`'s passes (every mesh
+        object, your own included, numbered in name order)."""
+        assign_instances(self.scene)
+        return instance_table(self.scene)
+
+    def render(self, preset: str = "test", *, seed: int = 0, time_s: float = 0.0,
+               passes: bool = False) -> Frame:  # fmt: skip
         """Render one still frame (no motion blur) at preset ``preset``: the image, its linear
         radiance, its depth (if the preset has ``depth``), K and the pose. ``seed``: Cycles'
-        sampling seed; ``time_s``: where the clouds have drifted to."""
+        sampling seed; ``time_s``: where the clouds have drifted to; ``passes``: the
+        segmentation and the normals too (the preset needs ``depth``)."""
         p = self.cfg.preset(preset)
+        if passes and not p.depth:
+            raise InputError(f"render passes: preset {preset!r} writes no depth")
         scene = self.scene
         if p.board_texels_per_square != self._texels:  # the print as this preset draws it
             draw_board(scene, self.cfg.board, p.board_texels_per_square)
             self._texels = p.board_texels_per_square
         apply_preset(scene, p, threads=len(os.sched_getaffinity(0)), fps=100.0)
+        enable_passes(scene, dataclasses.replace(p, segmentation=passes, normals=passes))
+        table = self.instances() if passes else []
         select_device(scene, self.cfg.render.device)
         clouds = bpy.data.objects.get(CLOUDS_NAME)
         if clouds is not None:
@@ -145,4 +172,10 @@ class World:
             linear = read_combined_pass(layers)
             depth = read_depth_pass(layers) if p.depth else None
             image = cv2.imread(str(png), cv2.IMREAD_COLOR)[..., ::-1].copy()
-        return Frame(image, linear, depth, self.intrinsics(preset), self.T_W_C.copy())
+            ch = read_exr_channels(layers) if passes else {}
+        K = self.intrinsics(preset)
+        if not passes or depth is None:
+            return Frame(image, linear, depth, K, self.T_W_C.copy())
+        classes, ids = segmentation(ch, table, depth, K, self.T_W_C, self.cfg.board)
+        return Frame(image, linear, depth, K, self.T_W_C.copy(), classes, ids,
+                     camera_normals(ch, self.T_W_C))  # fmt: skip

@@ -34,6 +34,15 @@ from mathutils import Matrix, Quaternion, Vector
 from tqdm import tqdm
 
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
+from blender.passes import (
+    DEPTH_PASS,
+    assign_instances,
+    enable_passes,
+    instance_table,
+    pass_yamls,
+    wants_passes,
+    write_passes,
+)
 from blender.scene import (
     CAMERA_NAME,
     CLOUDS_NAME,
@@ -67,7 +76,6 @@ log = logging.getLogger(__name__)
 
 PIXEL_FILTERS = {"box": "BOX", "gaussian": "GAUSSIAN", "blackman_harris": "BLACKMAN_HARRIS"}
 SAMPLING_PATTERNS = {"sobol": "TABULATED_SOBOL", "blue_noise": "BLUE_NOISE"}
-DEPTH_PASS = "ViewLayer.Depth.Z"
 COMBINED_PASS = "ViewLayer.Combined"
 
 
@@ -323,9 +331,10 @@ def rss_mib() -> float:
 
 
 def render_frame(
-    scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan, work: Path
+    scene: bpy.types.Scene, cam: bpy.types.Object, plan: RenderPlan, frame: FramePlan, work: Path
 ) -> float:
-    """Render one frame to its PNG (and depth EXR) atomically; returns the render time [s]."""
+    """Render one frame of ``plan`` to its PNG (and depth EXR, linear radiance and
+    ground-truth passes) atomically, the PNG last; returns the render time [s]."""
     pose_camera(scene, cam, frame)
     vehicle = bpy.data.objects.get(VEHICLE_NAME)
     if vehicle is not None and frame.vehicle_keys:
@@ -340,9 +349,12 @@ def render_frame(
     with native_output_silenced():
         bpy.ops.render.render(write_still=False)
     seconds = time.perf_counter() - t0
-    if frame.exr is not None or frame.linear is not None:
+    passes = wants_passes(plan.preset)
+    if frame.exr is not None or frame.linear is not None or passes:
         layers = work / "passes.exr"
         save_render(scene, layers, exr=True)
+    if passes:
+        write_passes(scene, plan, frame, layers)
     if frame.exr is not None:
         with atomic.atomic_path(frame.exr) as tmp:
             write_depth_exr(tmp, read_depth_pass(layers))
@@ -382,6 +394,8 @@ def prepare_scene(
     apply_preset(
         scene, plan.preset, plan.threads, fps, plan.blur_window_s, plan.row_exposure_fraction
     )
+    enable_passes(scene, plan.preset)
+    assign_instances(scene)
     choice = plan.cfg.render.device if device_choice is None else device_choice
     device = select_device(scene, choice)
     log.info("rendering on %s", device)
@@ -389,10 +403,13 @@ def prepare_scene(
     return cam, device
 
 
-def write_render_records(plan: RenderPlan) -> None:
-    """``cam0/render.yaml`` (preset, seed, scene record) and ``cam0/sensor.yaml``, atomically."""
+def write_render_records(plan: RenderPlan, scene: bpy.types.Scene) -> None:
+    """``cam0/render.yaml`` (preset, seed, scene record), ``cam0/sensor.yaml`` and the
+    ground-truth passes' ``sensor.yaml`` (of a scene :func:`prepare_scene` set up), atomically."""
     atomic.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
     atomic.write_yaml_atomic(plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics))
+    for path, doc in pass_yamls(plan, instance_table(scene)).items():
+        atomic.write_yaml_atomic(path, doc)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -408,6 +425,11 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
             plan.paths.depth_frames.mkdir(parents=True, exist_ok=True)
         if plan.cfg.imaging.enabled:
             plan.paths.linear_frames.mkdir(parents=True, exist_ok=True)
+        p = plan.preset
+        wanted = (p.segmentation, p.segmentation, p.normals, p.flow)
+        for folder, on in zip(plan.paths.pass_folders, wanted):
+            if on:
+                folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None
     busy = f"{plan.paths.root}: another render of this run is running"
@@ -418,7 +440,7 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
 def _remove_stale_temporaries(plan: RenderPlan) -> None:
     """Delete ``.tmp-*`` files a killed render left (we hold the run's lock)."""
     folders = (plan.paths.cam_frames, plan.paths.depth_frames, plan.paths.linear_frames,
-               plan.paths.render_log.parent)  # fmt: skip
+               plan.paths.render_log.parent, *plan.paths.pass_folders)  # fmt: skip
     for folder in folders:
         if folder.is_dir():
             for p in folder.glob(".tmp-*"):
@@ -463,7 +485,7 @@ def render_run(
 
     with _run_lock(plan):
         _remove_stale_temporaries(plan)
-        write_render_records(plan)
+        write_render_records(plan, scene)
         rows = dict(plan.done)
         atomic.write_text_atomic(plan.paths.render_log, format_render_log(rows))
         todo = plan.todo
@@ -478,7 +500,7 @@ def render_run(
                 disable=not progress,
             )
             for frame in todo:
-                seconds = render_frame(scene, cam, frame, work)
+                seconds = render_frame(scene, cam, plan, frame, work)
                 times.append(seconds)
                 rows[frame.timestamp_ns] = (
                     f"{frame.timestamp_ns},{seconds:.4f},{plan.preset.samples},"

@@ -65,7 +65,7 @@ class Server:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
         if self.prepared != (run, preset):
             self.cam, _ = prepare_scene(self.scene, plan, scene_path)
-            write_render_records(plan)
+            write_render_records(plan, self.scene)
             self.prepared = (run, preset)
         assert self.cam is not None
         wanted = {int(t) for t in request["timestamps"]}
@@ -75,7 +75,7 @@ class Server:
         rows: list[list[float]] = []
         for frame in plan.frames:
             if frame.timestamp_ns in wanted and not frame.png.is_file():
-                seconds = render_frame(self.scene, self.cam, frame, self.work)
+                seconds = render_frame(self.scene, self.cam, plan, frame, self.work)
                 rows.append([frame.timestamp_ns, round(seconds, 4), plan.preset.samples,
                              frame.cycles_seed, plan.threads, round(rss_mib(), 1)])  # fmt: skip
         return rows

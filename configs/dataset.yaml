@@ -10,7 +10,10 @@ dataset:
   threads_per_worker: 1       # Cycles threads = CPUs each worker reserves
   gps_origin_lat_lon_alt: [-23.6437, -46.5277, 760.0]   # the board on the Earth (UFABC)
   rosbag: true
-base: {}
+# every frame's ground truth beside cam0 (docs/rendering.md "Ground-truth passes"): class and
+# instance segmentation, normals in the camera frame, the motion field to the neighbours
+base:
+  render: {presets: {fast: {segmentation: true, normals: true, flow: true}}}
 vary:
   - {key: world.sun_elevation_deg, uniform: [25.0, 80.0]}
   - {key: world.sun_azimuth_deg, uniform: [0.0, 360.0]}

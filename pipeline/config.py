@@ -109,6 +109,17 @@ class Config:
         if cam.clip_end_m <= cam.clip_start_m:
             raise ValueError("camera.clip_end_m must exceed camera.clip_start_m")
         for name, pr in self.render.presets.items():
+            if (pr.segmentation or pr.normals or pr.flow) and any(cam.distortion_k1_k2_p1_p2_k3):
+                raise ValueError(
+                    f"render.presets.{name}: the ground-truth passes are in the pinhole geometry "
+                    "the renderer draws; with camera.distortion_k1_k2_p1_p2_k3 set they would not "
+                    "match the distorted frames (switch the passes or the distortion off)"
+                )
+            if (pr.segmentation or pr.flow) and not pr.depth:
+                raise ValueError(
+                    f"render.presets.{name}: segmentation and flow need depth: true (the margin "
+                    "and the motion field are found from each pixel's depth)"
+                )
             if pr.height_px * cam.sensor_width_mm > pr.width_px * cam.sensor_height_mm * (
                 1 + 1e-12
             ):

@@ -291,6 +291,12 @@ class RenderPreset:
     # the network's size for time
     denoiser_prefilter: Literal["accurate", "fast", "none"] = "accurate"
     denoiser_quality: Literal["high", "balanced", "fast"] = "high"
+    # ground-truth passes (docs/rendering.md "Ground-truth passes"): class and instance
+    # segmentation (seg0, inst0), normals in the camera frame (normal0), the motion field to the
+    # previous and the next frame (flow0); segmentation and flow need depth
+    segmentation: bool = False
+    normals: bool = False
+    flow: bool = False
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.metrics",
             "pipeline.timestamps",
             "pipeline.pose_spline",
+            "pipeline.passes",  # ground-truth passes: segmentation, normals, motion field
         ),
     ),  # fmt: skip
     (

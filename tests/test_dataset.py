@@ -35,7 +35,10 @@ TINY = {
     "dataset": {"preset": "test", "seed": 7, "trajectories": ["hover", "aggressive"],
                 "duration_s": 1.5, "shard_frames": 4, "recycle_frames": 32},  # one server a worker
     # a sparse lawn in a small disc: its 3-D tufts would cost more than these tiny frames
-    "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1}}},
+    # every ground-truth pass on, as configs/dataset.yaml has them
+    "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1,
+                                             "segmentation": True, "normals": True,
+                                             "flow": True}}},
              "world": {"detail_radius_m": 4.0, "grass_tufts_m2": 100.0}},
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
              {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},
@@ -76,6 +79,9 @@ def check_manifest(out: Path) -> dict[str, str]:
         pngs = sorted(p.name for p in paths.cam_frames.glob("*"))
         assert pngs == sorted(names)  # nothing missing, nothing extra, no temporaries
         assert len(list(paths.depth_frames.glob("*"))) == N_FRAMES
+        for folder in paths.pass_folders:  # each pass: a file a frame, hashed in the manifest
+            assert len(list(folder.glob("*"))) == N_FRAMES, folder
+            assert (folder.parent / "sensor.yaml").relative_to(out).as_posix() in files
     assert not list(out.rglob(".tmp-*"))
     return files
 

@@ -40,6 +40,11 @@ BAD_CONFIGS = {
     "ground_above_board": "world: {ground_offset_m: 0.0005}\n",
     "ground_in_the_backing": "world: {ground_offset_m: 0.004}\n",  # the 5 mm foam board's
     "unknown_backing": "board: {backing: plywood}\n",
+    "flow_without_depth": "render: {presets: {fast: {flow: true, depth: false}}}\n",
+    "passes_with_distortion": (
+        "render: {presets: {fast: {normals: true}}}\n"
+        "camera: {distortion_k1_k2_p1_p2_k3: [-0.1, 0.0, 0.0, 0.0, 0.0]}\n"
+    ),
     "huge_duration": "trajectories: {hover: {duration_s: 1.0e+9}}\n",
     "tuple_length": "camera: {p_B_C_m: [0.0, 0.0]}\n",
     "unknown_turbulence": "disturbances: {wind: {turbulence: hurricane}}\n",

@@ -436,11 +436,14 @@ def test_exposure_blurs_an_edge_by_v_T_fx_over_Z(tmp_path: Path) -> None:
     rows = slice(70, 110)
     e0 = _edges(_edge_profiles(still / "mav0/cam0/data" / name, rows), 10)
     e1 = _edges(_edge_profiles(blur / "mav0/cam0/data" / name, rows), 10)
-    assert len(e0) >= 4 and len(e1) == len(e0)
-    # the squares' edges: sharp in the still frame (the sheet's edges against the textured
-    # ground carry the ground's own gradients in their window)
-    widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(e0, e1) if m0 < 4.0]
-    assert len(widths) >= 2
+    assert len(e0) >= 4 and len(e1) >= 4
+    # the squares' edges: sharp in the still frame (the sheet's and its backing's edges against
+    # the textured ground carry the ground's own gradients in their window), each paired with
+    # the blurred edge at its place (the exposure is centred on the frame: edges stay put)
+    sharp = [(c0, m0) for c0, m0 in e0 if m0 < 4.0]
+    nearest = [min(e1, key=lambda e: abs(e[0] - c0)) for c0, _ in sharp]
+    assert len(sharp) >= 2 and all(abs(c1 - c0) < 2.0 for (c0, _), (c1, _) in zip(sharp, nearest))
+    widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(sharp, nearest)]
     assert np.median(widths) == pytest.approx(v * T * fx / Z, rel=0.1), widths
 
 

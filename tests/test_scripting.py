@@ -15,7 +15,7 @@ pytestmark = pytest.mark.bpy
 
 def test_the_scripting_examples_run_and_give_what_they_say() -> None:
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
-    assert len(blocks) == 4
+    assert len(blocks) == 5
     ns: dict = {}
     for block in blocks:
         exec(compile(block, str(DOC), "exec"), ns)  # noqa: S102 - the documentation's own code
@@ -29,6 +29,11 @@ def test_the_scripting_examples_run_and_give_what_they_say() -> None:
     assert ns["crate_depth_m"] == pytest.approx(2.0 - 0.4, abs=0.01)
     crate = ns["with_crate"].image.astype(float)
     assert np.abs(crate - ns["frame"].image).max() > 50  # the crate is in the picture
+    assert ns["crate_px"] > 5000 and ns["crate_class"] == "other"  # its top alone: 75 x 75 px
+    # the default sheet's 3 mm curl tilts its normals by 0.7° at the edge (measured: 0.37°
+    # median, 0.85° at most with its sag and waves)
+    assert ns["squares"].sum() > 10_000 and np.median(ns["board_tilt_deg"]) < 0.5
+    assert ns["board_tilt_deg"].max() < 1.0, ns["board_tilt_deg"].max()
 
 
 def test_a_bad_pose_is_a_one_line_error() -> None:

@@ -1,4 +1,5 @@
-"""Linear radiance frames as EXR files (``mav0/cam0/linear/<ns>.exr``, channels R, G, B)."""
+"""EXR files: linear radiance frames (``mav0/cam0/linear/<ns>.exr``, channels R, G, B), and any
+EXR's channels by name (the ground-truth passes)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,19 @@ def read_linear_exr(path: Path) -> FloatArray:
     if not np.all(np.isfinite(rgb)):
         raise InputError(f"{path}: non-finite radiance")
     return rgb
+
+
+def read_exr_channels(path: Path) -> dict[str, np.ndarray]:
+    """Every channel of an EXR by name, over all its parts (a Blender multilayer file's
+    ``ViewLayer.Normal.X``, a pass file's ``forward_dx``, ...; RGB and RGBA come grouped)."""
+    channels: dict[str, np.ndarray] = {}
+    try:
+        with OpenEXR.File(str(path)) as f:
+            for part in f.parts:
+                channels.update({k: np.asarray(v.pixels) for k, v in part.channels.items()})
+    except (OSError, RuntimeError, ValueError) as e:
+        raise InputError(f"{path}: not a readable EXR ({e})") from None
+    return channels
 
 
 def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:

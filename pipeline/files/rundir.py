@@ -143,6 +143,42 @@ class RunPaths:
         return self.depth_frames / f"{timestamp_ns}.exr"
 
     @property
+    def seg_frames(self) -> Path:
+        """Class segmentation (8-bit PNG, ids of :data:`pipeline.passes.CLASSES`)."""
+        return self.mav0 / "seg0" / "data"
+
+    @property
+    def inst_frames(self) -> Path:
+        """Instance segmentation (16-bit PNG, ids in ``inst0/sensor.yaml``)."""
+        return self.mav0 / "inst0" / "data"
+
+    @property
+    def normal_frames(self) -> Path:
+        """Unit normals in the camera frame (EXR X, Y, Z)."""
+        return self.mav0 / "normal0" / "data"
+
+    @property
+    def flow_frames(self) -> Path:
+        """The motion field to the previous and the next frame [px] (EXR)."""
+        return self.mav0 / "flow0" / "data"
+
+    @property
+    def pass_folders(self) -> tuple[Path, ...]:
+        """The ground-truth passes' frame folders (:mod:`pipeline.passes`)."""
+        return (self.seg_frames, self.inst_frames, self.normal_frames, self.flow_frames)
+
+    @property
+    def pass_records(self) -> tuple[Path, ...]:
+        """The ground-truth passes' ``sensor.yaml`` (present for the passes a preset writes)."""
+        return tuple(folder.parent / "sensor.yaml" for folder in self.pass_folders)
+
+    def pass_files(self, timestamp_ns: int) -> tuple[Path, ...]:
+        """One frame's ground-truth pass files, in :attr:`pass_folders` order."""
+        t = int(timestamp_ns)
+        return (self.seg_frames / f"{t}.png", self.inst_frames / f"{t}.png",
+                self.normal_frames / f"{t}.exr", self.flow_frames / f"{t}.exr")  # fmt: skip
+
+    @property
     def linear_frames(self) -> Path:
         """Linear radiance of every frame (``imaging.enabled``): RGB float32 EXRs."""
         return self.mav0 / "cam0" / "linear"

@@ -224,13 +224,16 @@ class RenderWorker:
         files: list[tuple[str, bytes]] = []
         for rel in RUN_RECORDS:
             files.append((rel, (root / rel).read_bytes()))
+        for record in paths.pass_records:  # the passes the preset writes
+            if record.is_file():
+                files.append((record.relative_to(root).as_posix(), record.read_bytes()))
         exposure_s = exposure_time_s(paths, resolved.cfg) if develop else 0.0
         for t in shard.timestamps:
             if develop:
                 png, _ = develop_frame(resolved.cfg, seed, t, paths.linear(t), exposure_s)
                 paths.frame(t).write_bytes(png)
-            for p in (paths.depth(t), paths.linear(t), paths.frame(t)):  # the PNG last
-                if p.is_file():
+            for p in (paths.depth(t), paths.linear(t), *paths.pass_files(t), paths.frame(t)):
+                if p.is_file():  # the PNG last
                     files.append((p.relative_to(root).as_posix(), p.read_bytes()))
                     p.unlink()
         rows = reply.get("rows", [])
