@@ -212,6 +212,7 @@ def test_exports_kalibr_annotations(serial: Path) -> None:
 def test_rosbag_reads_back(serial: Path) -> None:
     from rosbags.highlevel import AnyReader
 
+    from pipeline.files.exr import read_exr_channels
     from pipeline.files.rosbag import world_to_geodetic
 
     root = serial / "flights" / "flight-0000"
@@ -223,7 +224,9 @@ def test_rosbag_reads_back(serial: Path) -> None:
         "/mag0": read_csv(paths.mag, 3)[0],
         "/gps0/fix": read_csv(paths.gps, 6)[0],
         "/groundtruth/pose": read_csv(paths.groundtruth, 16)[0],
-    }
+        **{topic: read_cam_index(paths.cam)[0] for topic in
+           ("/cam0/segmentation", "/cam0/instances", "/cam0/normals", "/cam0/flow")},
+    }  # fmt: skip
     got: dict[str, list[int]] = {k: [] for k in want}
     gps = read_csv(paths.gps, 6)[1]
     with AnyReader([root / "rosbag"]) as reader:
@@ -236,6 +239,18 @@ def test_rosbag_reads_back(serial: Path) -> None:
                 png = cv2.imread(str(paths.frame(t)), cv2.IMREAD_COLOR)[..., ::-1]
                 img = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, 3)
                 assert msg.encoding == "rgb8" and np.array_equal(img, png)
+            if conn.topic in ("/cam0/instances", "/cam0/flow") and len(got[conn.topic]) == 2:
+                # the passes' images are their files' pixels (a frame with both neighbours)
+                if conn.topic == "/cam0/instances":
+                    want_px = cv2.imread(str(paths.pass_files(t)[1]), cv2.IMREAD_UNCHANGED)
+                    got_px = np.frombuffer(bytes(msg.data), "<u2").reshape(want_px.shape)
+                else:
+                    ch = read_exr_channels(paths.pass_files(t)[3])
+                    want_px = np.stack([ch["forward_dx"], ch["forward_dy"], ch["backward_dx"],
+                                        ch["backward_dy"]], -1)  # fmt: skip
+                    got_px = np.frombuffer(bytes(msg.data), "<f4").reshape(want_px.shape)
+                    assert msg.encoding == "32FC4" and np.isfinite(got_px).all()
+                assert msg.step * msg.height == len(msg.data) and np.array_equal(got_px, want_px)
             if conn.topic == "/gps0/fix" and len(got[conn.topic]) == 1:
                 lla = world_to_geodetic(gps[:1, :3], tuple(TINY_ORIGIN))[0]
                 assert (msg.latitude, msg.longitude, msg.altitude) == pytest.approx(tuple(lla))

@@ -18,6 +18,11 @@ topic                  type                         content
 ``/groundtruth/pose``  geometry_msgs/msg/PoseStamped  body pose in ``world`` (every step)
 =====================  ===========================  ==========================================
 
+With the preset's ground-truth passes (``pipeline.passes``), frame ``cam0``, at the frames'
+stamps, as ``sensor_msgs/msg/Image``: ``/cam0/segmentation`` (``mono8`` class ids) and
+``/cam0/instances`` (``mono16`` instance ids), ``/cam0/normals`` (``32FC3``, camera frame),
+``/cam0/flow`` (``32FC4``: forward dx, dy, backward dx, dy [px]).
+
 World to geodetic (:func:`world_to_geodetic`): W's x axis points to magnetic north, y west and
 z up (the config's field ``mag_field_W_mG`` has no y component); a local tangent plane about
 the origin with WGS-84 radii of curvature: exact to millimetres over the few metres flown.
@@ -41,6 +46,7 @@ from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.atomic import swap_directory, temporary_dir_beside
 from pipeline.files.exports import CAM_TOPIC, IMU_TOPIC
+from pipeline.files.exr import read_exr_channels
 from pipeline.files.renderplan import RenderPlan
 from pipeline.geometry import FloatArray
 
@@ -56,7 +62,53 @@ TOPICS = {  # topic -> message type, in the order connections are made
     GPS_TOPIC: "sensor_msgs/msg/NavSatFix",
     GT_TOPIC: "geometry_msgs/msg/PoseStamped",
 }
+SEG_TOPIC, INST_TOPIC = "/cam0/segmentation", "/cam0/instances"
+NORMAL_TOPIC, FLOW_TOPIC = "/cam0/normals", "/cam0/flow"
 WGS84_A_M, WGS84_E2 = 6378137.0, 6.69437999014e-3
+
+
+def bag_topics(plan: RenderPlan) -> dict[str, str]:
+    """The bag's topics and their types: :data:`TOPICS` and the passes ``plan``'s preset writes."""
+    p, image = plan.preset, "sensor_msgs/msg/Image"
+    extra = {SEG_TOPIC: p.segmentation, INST_TOPIC: p.segmentation, NORMAL_TOPIC: p.normals,
+             FLOW_TOPIC: p.flow}  # fmt: skip
+    return {**TOPICS, **{topic: image for topic, on in extra.items() if on}}
+
+
+def _image(t_ns: int, pixels: np.ndarray, encoding: str) -> Any:
+    """An Image message of ``pixels`` (H, W[, C]) in ``encoding``, little-endian, frame cam0."""
+    a = np.ascontiguousarray(pixels)
+    h, w = a.shape[:2]
+    data = a.reshape(-1).view(np.uint8)
+    return T["sensor_msgs/msg/Image"](_header(t_ns, "cam0"), h, w, encoding, 0, data.size // h,
+                                      data)  # fmt: skip
+
+
+def _pass_messages(plan: RenderPlan, t_ns: int) -> Iterator[tuple[int, str, Any]]:
+    """The ground-truth pass images of the frame at ``t_ns`` (those the preset writes)."""
+    p = plan.preset
+    seg, inst, normal, flow = plan.paths.pass_files(t_ns)
+    if p.segmentation:
+        for path, topic, enc, dtype in ((seg, SEG_TOPIC, "mono8", "<u1"),
+                                        (inst, INST_TOPIC, "mono16", "<u2")):  # fmt: skip
+            img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                raise InputError(f"{path}: missing or unreadable segmentation")
+            yield t_ns, topic, _image(t_ns, img.astype(dtype), enc)
+    if p.normals:
+        ch = read_exr_channels(normal)
+        yield (
+            t_ns,
+            NORMAL_TOPIC,
+            _image(t_ns, np.stack([ch[a] for a in "XYZ"], -1).astype("<f4"), "32FC3"),
+        )
+    if p.flow:
+        ch = read_exr_channels(flow)
+        keys = ("forward_dx", "forward_dy", "backward_dx", "backward_dy")
+        yield t_ns, FLOW_TOPIC, _image(t_ns, np.stack([ch[k] for k in keys], -1).astype("<f4"),
+                                       "32FC4")  # fmt: skip
+
+
 MILLIGAUSS_T = 1e-7
 
 
@@ -117,6 +169,7 @@ def _messages(
             _header(f.timestamp_ns, "cam0"), K.height_px, K.width_px, "plumb_bob", dist,
             Kmat.ravel(), np.eye(3).ravel(), P.ravel(), 0, 0, roi,
         )  # fmt: skip
+        yield from _pass_messages(plan, f.timestamp_ns)
     t, imu = rundir.read_csv(paths.imu, 6)
     no_orientation = np.r_[-1.0, np.zeros(8)]
     q0 = T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0)
@@ -151,18 +204,19 @@ def _messages(
 def write_rosbag(plan: RenderPlan, out: Path, origin: tuple[float, float, float]) -> dict[str, int]:
     """Write the ROS 2 bag of the rendered run of ``plan`` into the new directory ``out``.
 
-    Messages go in time order (ties in :data:`TOPICS` order). ``out`` must not exist (rosbags
+    Messages go in time order (ties in :func:`bag_topics` order). ``out`` must not exist (rosbags
     refuses to overwrite): :func:`write_rosbag_atomic` writes one in place of another.
     Returns the message count per topic.
     """
-    order = {topic: i for i, topic in enumerate(TOPICS)}
+    topics = bag_topics(plan)
+    order = {topic: i for i, topic in enumerate(topics)}
     messages = sorted(_messages(plan, origin), key=lambda m: (m[0], order[m[1]]))
-    counts = dict.fromkeys(TOPICS, 0)
+    counts = dict.fromkeys(topics, 0)
     with Writer(out, version=8) as writer:
         conns = {topic: writer.add_connection(topic, kind, typestore=TYPESTORE)
-                 for topic, kind in TOPICS.items()}  # fmt: skip
+                 for topic, kind in topics.items()}  # fmt: skip
         for t_ns, topic, msg in messages:
-            writer.write(conns[topic], t_ns, TYPESTORE.serialize_cdr(msg, TOPICS[topic]))
+            writer.write(conns[topic], t_ns, TYPESTORE.serialize_cdr(msg, topics[topic]))
             counts[topic] += 1
     return counts
 
