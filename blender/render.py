@@ -58,6 +58,7 @@ from blender.vehicle import (
     pose_vehicle,
     remove_vehicle,
 )
+from pipeline.camera import rig_T_B_C
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
@@ -70,6 +71,7 @@ from pipeline.files.renderplan import (
     format_render_log,
     plan_render,
 )
+from pipeline.files.rundir import write_cam_index
 from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
 
 log = logging.getLogger(__name__)
@@ -406,8 +408,12 @@ def prepare_scene(
 def write_render_records(plan: RenderPlan, scene: bpy.types.Scene) -> None:
     """``cam0/render.yaml`` (preset, seed, scene record), ``cam0/sensor.yaml`` and the
     ground-truth passes' ``sensor.yaml`` (of a scene :func:`prepare_scene` set up), atomically."""
-    atomic.write_yaml_atomic(plan.paths.render_log.with_name("render.yaml"), plan.record)
-    atomic.write_yaml_atomic(plan.paths.cam_sensor, camera_sensor_yaml(plan.cfg, plan.intrinsics))
+    paths = plan.paths
+    if paths.camera:  # cam0's frame timestamps: the rig is triggered together
+        write_cam_index(paths.cam, np.array([f.timestamp_ns for f in plan.frames], np.int64))
+    atomic.write_yaml_atomic(paths.render_log.with_name("render.yaml"), plan.record)
+    sensor = camera_sensor_yaml(plan.cfg, plan.intrinsics, paths.camera)
+    atomic.write_yaml_atomic(paths.cam_sensor, sensor)
     for path, doc in pass_yamls(plan, instance_table(scene)).items():
         atomic.write_yaml_atomic(path, doc)
 
@@ -481,8 +487,28 @@ def render_run(
     """
     plan = plan_render(Path(run_dir), preset_name, threads=threads)
     scene = open_world(Path(scene_path))
-    cam, device = prepare_scene(scene, plan, scene_path, device_choice)
+    n_cameras = len(rig_T_B_C(plan.cfg.camera))
+    n_todo, n_frames, times, device = 0, 0, [], "CPU"
+    for k in range(n_cameras):  # cam0, then the rest of the rig
+        if k:
+            plan = plan_render(Path(run_dir), preset_name, threads=threads, camera=k)
+        todo = len(plan.todo)
+        seconds, device = _render_camera(scene, plan, scene_path, device_choice, progress)
+        n_todo, n_frames, times = n_todo + todo, n_frames + len(plan.frames), times + seconds
+    log.info("rendered %d frames, %d were complete", n_todo, n_frames - n_todo)
+    return RenderResult(
+        plan.paths.root, plan.preset_name, n_frames, n_todo, n_frames - n_todo,
+        float(np.mean(times)) if times else float("nan"), device,
+    )  # fmt: skip
 
+
+def _render_camera(
+    scene: bpy.types.Scene, plan: RenderPlan, scene_path: Path, device_choice: str | None,
+    progress: bool,
+) -> tuple[list[float], str]:  # fmt: skip
+    """Render the frames of ``plan`` (one camera of the rig) not complete yet: their render
+    times [s] and the device."""
+    cam, device = prepare_scene(scene, plan, scene_path, device_choice)
     with _run_lock(plan):
         _remove_stale_temporaries(plan)
         write_render_records(plan, scene)
@@ -491,11 +517,12 @@ def render_run(
         todo = plan.todo
         times: list[float] = []
         work = Path(tempfile.mkdtemp(prefix="quadvision-render-"))
+        camera = f" cam{plan.paths.camera}" if plan.paths.camera else ""
         try:
             bar = tqdm(
                 total=len(plan.frames),
                 initial=len(plan.frames) - len(todo),
-                desc=f"render {plan.preset_name}",
+                desc=f"render {plan.preset_name}{camera}",
                 unit="frame",
                 disable=not progress,
             )
@@ -511,12 +538,7 @@ def render_run(
             bar.close()
         finally:
             shutil.rmtree(work, ignore_errors=True)
-    n_done = len(plan.frames) - len(todo)
-    log.info("rendered %d frames, %d were complete", len(todo), n_done)
-    return RenderResult(
-        plan.paths.root, plan.preset_name, len(plan.frames), len(todo), n_done,
-        float(np.mean(times)) if times else float("nan"), device,
-    )  # fmt: skip
+    return times, device
 
 
 def main(argv: Sequence[str] | None = None) -> int:

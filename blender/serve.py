@@ -12,8 +12,9 @@ JSON per request and reply:
   stderr): ``{"ok": true, "rows": [[ns, seconds, samples, seed, threads, rss_mib], ...],
   "rss_mib": R}`` or ``{"ok": false, "error": "one line"}``.
 
-Every requested frame whose PNG is not on disk is rendered with :func:`blender.render
-.render_frame` (each file written atomically, the PNG last), with the seed an uninterrupted
+Every requested frame whose PNG is not on disk is rendered, for every camera of the run's rig
+(cam0 last), with :func:`blender.render.render_frame` (each file written atomically, the PNG
+last), with the seed an uninterrupted
 ``blender.render`` would give it, so a shard rendered here is byte-identical to the same frames
 rendered by ``python -m blender.render``. The server exits at the end of its input.
 """
@@ -35,6 +36,7 @@ import bpy
 from blender._cli import OneLineParser
 from blender.render import prepare_scene, render_frame, rss_mib, write_render_records
 from blender.scene import open_world
+from pipeline.camera import rig_T_B_C
 from pipeline.errors import InputError, UserError
 from pipeline.files.renderplan import RenderPlan, plan_render
 
@@ -46,39 +48,48 @@ class Server:
         self.work = work
         self.scene_path: Path | None = None
         self.scene: bpy.types.Scene | None = None
-        self.prepared: tuple[str, str] | None = None  # (run, preset) the scene is set up for
-        self.plans: dict[tuple[str, str], RenderPlan] = {}
+        # (run, preset, camera) the scene is set up for
+        self.prepared: tuple[str, str, int] | None = None
+        self.run: tuple[str, str] | None = None  # the run whose plans are kept
+        self.plans: dict[tuple[str, str, int], RenderPlan] = {}
         self.cam: bpy.types.Object | None = None
 
-    def plan(self, run: str, preset: str, threads: int) -> RenderPlan:
-        key = (run, preset)
+    def plan(self, run: str, preset: str, threads: int, camera: int = 0) -> RenderPlan:
+        key = (run, preset, camera)
         if key not in self.plans:
-            self.plans = {key: plan_render(Path(run), preset, threads=threads)}  # one run kept
+            if (run, preset) != self.run:  # one run kept, every camera of its rig
+                self.plans, self.run = {}, (run, preset)
+            self.plans[key] = plan_render(Path(run), preset, threads=threads, camera=camera)
         return self.plans[key]
 
     def render(self, request: dict[str, Any]) -> list[list[float]]:
-        """Render the requested frames not on disk yet; their render.csv-style rows."""
+        """Render the requested frames not on disk yet, for every camera of the run's rig (cam0
+        last); their render.csv-style rows, each frame's seconds those of all its cameras."""
         run, preset = str(request["run"]), str(request["preset"])
         scene_path = Path(str(request["scene"]))
-        plan = self.plan(run, preset, int(request.get("threads", 0)))
+        threads = int(request.get("threads", 0))
+        first = self.plan(run, preset, threads)
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
-        if self.prepared != (run, preset):
-            self.cam, _ = prepare_scene(self.scene, plan, scene_path)
-            write_render_records(plan, self.scene)
-            self.prepared = (run, preset)
-        assert self.cam is not None
         wanted = {int(t) for t in request["timestamps"]}
-        unknown = wanted - {f.timestamp_ns for f in plan.frames}
+        unknown = wanted - {f.timestamp_ns for f in first.frames}
         if unknown:
             raise InputError(f"{run}: timestamp {min(unknown)} is not a frame of the run")
-        rows: list[list[float]] = []
-        for frame in plan.frames:
-            if frame.timestamp_ns in wanted and not frame.png.is_file():
-                seconds = render_frame(self.scene, self.cam, plan, frame, self.work)
-                rows.append([frame.timestamp_ns, round(seconds, 4), plan.preset.samples,
-                             frame.cycles_seed, plan.threads, round(rss_mib(), 1)])  # fmt: skip
-        return rows
+        seconds: dict[int, float] = {}
+        for k in reversed(range(len(rig_T_B_C(first.cfg.camera)))):
+            plan = self.plan(run, preset, threads, k)
+            if self.prepared != (run, preset, k):
+                self.cam, _ = prepare_scene(self.scene, plan, scene_path)
+                write_render_records(plan, self.scene)
+                self.prepared = (run, preset, k)
+            assert self.cam is not None
+            for frame in plan.frames:
+                if frame.timestamp_ns in wanted and not frame.png.is_file():
+                    s = render_frame(self.scene, self.cam, plan, frame, self.work)
+                    seconds[frame.timestamp_ns] = seconds.get(frame.timestamp_ns, 0.0) + s
+        return [[f.timestamp_ns, round(seconds[f.timestamp_ns], 4), first.preset.samples,
+                 f.cycles_seed, first.threads, round(rss_mib(), 1)]
+                for f in first.frames if f.timestamp_ns in seconds]  # fmt: skip
 
 
 def serve(requests: IO[str], replies: IO[str]) -> int:

@@ -99,6 +99,12 @@ camera:                       # paper §4
                               # is a global-shutter sensor (Sony Pregius); CMOS phone-class: 10-30
   distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]   # radtan lens (needs imaging.enabled);
                               # 0 until the renderer overscans (a barrel lens shows black corners)
+  # more cameras of cam0's lens, sensor, shutter and clock, rendered beside it (mav0/cam1, ...;
+  # docs/rendering.md "More cameras"): a stereo partner on cam0's right (+x_C), this far; 0: none
+  stereo_baseline_m: 0.0
+  forward_camera: false       # a forward-looking camera, the next camN: its axis along the body's
+  forward_tilt_deg: 20.0      # +x pitched down by this, at forward_p_B_C_m (in front of the body,
+  forward_p_B_C_m: [0.10, 0.0, -0.045]   # under the front arm: it sees none of the vehicle)
 
 imaging:                      # the image sensor on the linear render (pipeline/imaging.py)
   enabled: true               # the frames go through this sensor model (and the linear radiance

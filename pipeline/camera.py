@@ -65,6 +65,26 @@ def T_B_C_mounted(camera: CameraConfig) -> FloatArray:
     return T @ transform(quat_to_rotmat(euler321_to_quat(roll, pitch, yaw)), camera.mount_error_m)
 
 
+def rig_T_B_C(camera: CameraConfig, *, mounted: bool = True) -> list[FloatArray]:
+    """The body-frame poses (4 x 4, OpenCV camera to body) of the rig's cameras, cam0 first:
+    cam0 (:func:`T_B_C_mounted`, or the nominal :func:`T_B_C` with ``mounted=False``); with
+    ``stereo_baseline_m`` its partner, ``T_B_C0 @ [I | (b, 0, 0)]`` (on cam0's right, the same
+    orientation: a rectified pair); with ``forward_camera`` a forward-looking one at
+    ``forward_p_B_C_m``, x_C to the body's right (-y_B), its optical axis along +x_B pitched
+    down by ``forward_tilt_deg``. Every camera has cam0's lens and sensor."""
+    T0 = T_B_C_mounted(camera) if mounted else T_B_C(camera)
+    out = [T0]
+    if camera.stereo_baseline_m > 0.0:
+        out.append(T0 @ transform(np.eye(3), [camera.stereo_baseline_m, 0.0, 0.0]))
+    if camera.forward_camera:
+        level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # x, y, z_C in B
+        t = np.deg2rad(camera.forward_tilt_deg)
+        pitch_down = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(t), np.sin(t)],
+                               [0.0, -np.sin(t), np.cos(t)]])  # about x_C  # fmt: skip
+        out.append(transform(level @ pitch_down, camera.forward_p_B_C_m))
+    return out
+
+
 def camera_pose(p_W: FloatArray, q_WB: FloatArray, T_BC: FloatArray) -> FloatArray:
     """Camera pose ``T_W_C = T_W_B @ T_B_C`` (4, 4) of the body pose ``p_W`` [m], ``q_WB`` (wxyz).
 

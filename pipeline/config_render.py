@@ -36,6 +36,14 @@ class CameraConfig:
     readout_ms: float = field(metadata=NONNEG)  # rolling shutter: top to bottom row; 0: global
     # radial-tangential lens distortion (OpenCV k1 k2 p1 p2 k3) applied to the images
     distortion_k1_k2_p1_p2_k3: tuple[float, float, float, float, float]
+    # more cameras of the same lens and sensor on the body, rendered beside cam0 (mav0/cam1,
+    # ...; pipeline.camera.rig_T_B_C): a stereo partner this far along cam0's +x_C (its right;
+    # 0: none), and a forward-looking camera at forward_p_B_C_m, its optical axis along the
+    # body's +x pitched down by forward_tilt_deg (cam0's intrinsics, shutter and clock)
+    stereo_baseline_m: float = field(metadata=NONNEG)
+    forward_camera: bool
+    forward_tilt_deg: float = field(metadata={"min": -90.0, "max": 90.0})
+    forward_p_B_C_m: tuple[float, float, float]
 
 
 @dataclass(frozen=True)

@@ -51,11 +51,11 @@ def rng(seed: int, name: str) -> np.random.Generator:
     return np.random.default_rng(stream(seed, name))
 
 
-def frame_rng(seed: int, name: str, timestamp_ns: int) -> np.random.Generator:
-    """A generator for one frame of keyed stream ``name`` (independent of the other frames)."""
-    return np.random.default_rng(
-        np.random.SeedSequence([int(seed), KEYED[name], int(timestamp_ns)])
-    )
+def frame_rng(seed: int, name: str, timestamp_ns: int, camera: int = 0) -> np.random.Generator:
+    """A generator for one frame of keyed stream ``name`` (independent of the other frames and,
+    for ``camera`` > 0, of the rig's other cameras; cam0's as before there were more)."""
+    key = [int(seed), KEYED[name], int(timestamp_ns)] + ([int(camera)] if camera else [])
+    return np.random.default_rng(np.random.SeedSequence(key))
 
 
 def cycles_seed(seed: int) -> int:

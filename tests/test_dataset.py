@@ -39,7 +39,8 @@ TINY = {
     "base": {"render": {"presets": {"test": {"width_px": 96, "height_px": 54, "samples": 1,
                                              "segmentation": True, "normals": True,
                                              "flow": True}}},
-             "world": {"detail_radius_m": 4.0, "grass_tufts_m2": 100.0}},
+             "world": {"detail_radius_m": 4.0, "grass_tufts_m2": 100.0},
+             "camera": {"stereo_baseline_m": 0.1}},  # a stereo pair: cam1 beside cam0
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
              {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},
              {"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
@@ -79,9 +80,13 @@ def check_manifest(out: Path) -> dict[str, str]:
         pngs = sorted(p.name for p in paths.cam_frames.glob("*"))
         assert pngs == sorted(names)  # nothing missing, nothing extra, no temporaries
         assert len(list(paths.depth_frames.glob("*"))) == N_FRAMES
-        for folder in paths.pass_folders:  # each pass: a file a frame, hashed in the manifest
-            assert len(list(folder.glob("*"))) == N_FRAMES, folder
-            assert (folder.parent / "sensor.yaml").relative_to(out).as_posix() in files
+        for cam in (paths, paths.for_camera(1)):  # cam0 and its stereo partner
+            assert sorted(p.name for p in cam.cam_frames.glob("*")) == sorted(names)
+            assert read_cam_index(cam.cam)[0].tolist() == t.tolist()
+            assert cam.cam_sensor.relative_to(out).as_posix() in files
+            for folder in cam.pass_folders:  # each pass: a file a frame, hashed in the manifest
+                assert len(list(folder.glob("*"))) == N_FRAMES, folder
+                assert (folder.parent / "sensor.yaml").relative_to(out).as_posix() in files
     assert not list(out.rglob(".tmp-*"))
     return files
 
@@ -173,11 +178,18 @@ def test_frames_developed_by_the_workers_equal_the_develop_stage(serial, tmp_pat
 def test_exports_kalibr_annotations(serial: Path) -> None:
     root = serial / "flights" / "flight-0001"
     cam = yaml.safe_load((root / "mav0" / "cam0" / "sensor.yaml").read_text())
-    chain = yaml.safe_load((root / "kalibr" / "camchain.yaml").read_text())["cam0"]
+    camchain = yaml.safe_load((root / "kalibr" / "camchain.yaml").read_text())
+    chain = camchain["cam0"]
     assert chain["camera_model"] == "pinhole" and chain["distortion_model"] == "radtan"
     assert chain["intrinsics"] == cam["intrinsics"] and chain["resolution"] == [96, 54]
     T_BS = np.array(cam["T_BS"]["data"]).reshape(4, 4)
     np.testing.assert_allclose(np.array(chain["T_cam_imu"]) @ T_BS, np.eye(4), atol=1e-12)
+    # the stereo partner: its T_cn_cnm1 is the true baseline, and agrees with both sensor.yaml
+    cam1 = yaml.safe_load((root / "mav0" / "cam1" / "sensor.yaml").read_text())
+    T_BS1 = np.array(cam1["T_BS"]["data"]).reshape(4, 4)
+    T10 = np.array(camchain["cam1"]["T_cn_cnm1"])
+    assert np.linalg.norm(T10[:3, 3]) == pytest.approx(0.1, abs=1e-12)
+    np.testing.assert_allclose(T10, np.linalg.inv(T_BS1) @ T_BS, atol=1e-12)
     imu = yaml.safe_load((root / "kalibr" / "imu.yaml").read_text())
     euroc = yaml.safe_load((root / "mav0" / "imu0" / "sensor.yaml").read_text())
     for key in ("accelerometer_noise_density", "accelerometer_random_walk",
@@ -224,8 +236,10 @@ def test_rosbag_reads_back(serial: Path) -> None:
         "/mag0": read_csv(paths.mag, 3)[0],
         "/gps0/fix": read_csv(paths.gps, 6)[0],
         "/groundtruth/pose": read_csv(paths.groundtruth, 16)[0],
-        **{topic: read_cam_index(paths.cam)[0] for topic in
-           ("/cam0/segmentation", "/cam0/instances", "/cam0/normals", "/cam0/flow")},
+        **{f"/cam{k}/{topic}": read_cam_index(paths.cam)[0] for k in (0, 1) for topic in
+           ("segmentation", "instances", "normals", "flow")},
+        "/cam1/image_raw": read_cam_index(paths.cam)[0],
+        "/cam1/camera_info": read_cam_index(paths.cam)[0],
     }  # fmt: skip
     got: dict[str, list[int]] = {k: [] for k in want}
     gps = read_csv(paths.gps, 6)[1]

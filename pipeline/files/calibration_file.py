@@ -64,7 +64,16 @@ def read_calibration(path: Path, which: str = "fixed_zero") -> CameraCalibration
 
 
 #: camera keys that do not change the calibration images (where the camera sits, and when)
-NOT_INTRINSIC = ("mount_error_euler321_deg", "mount_error_m", "time_offset_ms", "readout_ms")
+NOT_INTRINSIC = (
+    "mount_error_euler321_deg",
+    "mount_error_m",
+    "time_offset_ms",
+    "readout_ms",
+    "stereo_baseline_m",
+    "forward_camera",
+    "forward_tilt_deg",
+    "forward_p_B_C_m",
+)
 
 
 def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:

@@ -2,7 +2,8 @@
 
 Written beside the EuRoC folders of a dataset flight (docs/datasets.md "Exports"):
 
-- ``kalibr/camchain.yaml``: ``cam0`` with ``camera_model`` (pinhole), ``intrinsics`` ``[fu, fv,
+- ``kalibr/camchain.yaml``: ``cam0`` (and each further camera of the rig, with ``T_cn_cnm1``)
+  with ``camera_model`` (pinhole), ``intrinsics`` ``[fu, fv,
   pu, pv]`` [px], ``distortion_model`` (radtan), ``distortion_coeffs`` ``[k1, k2, r1, r2]``,
   ``resolution``, ``T_cam_imu`` (IMU → camera, the camera as mounted: the truth),
   ``timeshift_cam_imu`` [s] (``t_imu = t_cam + shift``, Kalibr's sign) and ``rostopic``;
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.camera import T_B_C_mounted, board_corners_true_W
+from pipeline.camera import board_corners_true_W, rig_T_B_C
 from pipeline.config import Config
 from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
 from pipeline.files.renderplan import RenderPlan, camera_sensor_yaml
@@ -34,31 +35,44 @@ from pipeline.files.tum import format_tum
 from pipeline.geometry import FloatArray, rotmat_to_quat, transform_inv
 from pipeline.vision.corner_error import project_corners
 
-CAM_TOPIC, IMU_TOPIC = "/cam0/image_raw", "/imu0"
+IMU_TOPIC = "/imu0"
 CORNERS_HEADER = ("#timestamp [ns]", "corner_id []", "u [px]", "v [px]", "in_front []",
                   "visible []")  # fmt: skip
 CAMERA_POSE_HEADER = ("#timestamp [ns]", "p_W_C_x [m]", "p_W_C_y [m]", "p_W_C_z [m]",
                       "q_W_C_w []", "q_W_C_x []", "q_W_C_y []", "q_W_C_z []")  # fmt: skip
 
 
+def cam_topic(camera: int) -> str:
+    """The ROS topic of camera ``camera`` of the rig's images (``/cam0/image_raw``, ...)."""
+    return f"/cam{int(camera)}/image_raw"
+
+
 def kalibr_camchain(plan: RenderPlan) -> dict[str, Any]:
-    """Kalibr ``camchain.yaml`` of a rendered run (the true camera: what it was rendered with)."""
-    cam = camera_sensor_yaml(plan.cfg, plan.intrinsics)
-    k3 = float(cam["distortion_k3"])
-    return {
-        "cam0": {
+    """Kalibr ``camchain.yaml`` of a rendered run (the true cameras: what they were rendered
+    with): ``cam0`` and each further camera of the rig (``cam1``, ...), which also carries
+    ``T_cn_cnm1``, the transform from the previous camera's frame to its own (a stereo pair's
+    baseline is its translation's length)."""
+    rig = rig_T_B_C(plan.cfg.camera)
+    chain: dict[str, Any] = {}
+    for k, T_B_Ck in enumerate(rig):
+        cam = camera_sensor_yaml(plan.cfg, plan.intrinsics, k)
+        k3 = float(cam["distortion_k3"])
+        entry = {
             "camera_model": "pinhole",
             "intrinsics": [float(v) for v in cam["intrinsics"]],
             "distortion_model": "radtan",
             "distortion_coeffs": [float(v) for v in cam["distortion_coefficients"]],
             "resolution": [int(v) for v in cam["resolution"]],
-            "T_cam_imu": transform_inv(T_B_C_mounted(plan.cfg.camera)).tolist(),
+            "T_cam_imu": transform_inv(T_B_Ck).tolist(),
             "timeshift_cam_imu": float(cam["timeshift_cam_imu"]),
-            "rostopic": CAM_TOPIC,
+            "rostopic": cam_topic(k),
             "cam_overlaps": [],
             **({"comment": f"radtan has no k3; the lens has k3 = {k3!r}"} if k3 else {}),
         }
-    }
+        if k:
+            entry["T_cn_cnm1"] = (transform_inv(T_B_Ck) @ rig[k - 1]).tolist()
+        chain[f"cam{k}"] = entry
+    return chain
 
 
 def kalibr_imu(cfg: Config) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.camera import T_B_C, Intrinsics, T_B_C_mounted, intrinsics
+from pipeline.camera import Intrinsics, intrinsics, rig_T_B_C
 from pipeline.config import Config, RenderPreset, with_renamed_keys
 from pipeline.configio import to_plain
 from pipeline.dynamics import ROTOR_SPIN, rotor_speeds_rad_s
@@ -85,13 +85,15 @@ class RenderPlan:
         return [f for f in self.frames if f.timestamp_ns not in self.done]
 
 
-def frame_seed(cycles_seed: int, timestamp_ns: int) -> int:
-    """Cycles seed of one frame: a function of the run's seed and the timestamp only.
+def frame_seed(cycles_seed: int, timestamp_ns: int, camera: int = 0) -> int:
+    """Cycles seed of one frame: a function of the run's seed, the timestamp and the camera of
+    the rig only (cam0's as before there were more).
 
     Frames get independent noise, and a resumed render gives every frame the seed an
     uninterrupted one would have.
     """
-    state = np.random.SeedSequence([int(cycles_seed), int(timestamp_ns)]).generate_state(1)
+    key = [int(cycles_seed), int(timestamp_ns)] + ([int(camera)] if camera else [])
+    state = np.random.SeedSequence(key).generate_state(1)
     return int(state[0] % (2**31 - 1))
 
 
@@ -105,10 +107,12 @@ def resolve_threads(threads: int | None) -> int:
         return os.cpu_count() or 1
 
 
-def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
-    """EuRoC/Kalibr ``cam0/sensor.yaml``: pinhole intrinsics, the lens distortion, ``T_BS`` (the
-    camera as mounted, the frames' ground truth) and ``T_BS_nominal`` (what the estimators use)."""
-    T_BS = T_B_C_mounted(cfg.camera)
+def camera_sensor_yaml(cfg: Config, K: Intrinsics, camera: int = 0) -> dict[str, Any]:
+    """EuRoC/Kalibr ``camN/sensor.yaml`` of camera ``camera`` of the rig: pinhole intrinsics,
+    the lens distortion, ``T_BS`` (the camera as mounted, the frames' ground truth) and
+    ``T_BS_nominal`` (what the estimators use)."""
+    T_BS = rig_T_B_C(cfg.camera)[camera]
+    T_nominal = rig_T_B_C(cfg.camera, mounted=False)[camera]
     return {
         "timeshift_cam_imu": cfg.camera.time_offset_ms * 1e-3,  # [s] t_imu = t_cam + shift
         "shutter": "rolling" if cfg.camera.readout_ms > 0 else "global",
@@ -116,7 +120,7 @@ def camera_sensor_yaml(cfg: Config, K: Intrinsics) -> dict[str, Any]:
         "T_BS_nominal": {
             "cols": 4,
             "rows": 4,
-            "data": [float(v) for v in T_B_C(cfg.camera).ravel()],
+            "data": [float(v) for v in T_nominal.ravel()],
         },
         "sensor_type": "camera",
         "comment": "rendered with Blender Cycles; intrinsics in OpenCV pixel convention "
@@ -202,8 +206,10 @@ def plan_render(
     preset_name: str | None = None,
     *,
     threads: int | None = None,
+    camera: int = 0,
 ) -> RenderPlan:
-    """Check run directory ``run_dir`` and plan its render with preset ``preset_name``.
+    """Check run directory ``run_dir`` and plan the render of camera ``camera`` of its rig
+    (:func:`pipeline.camera.rig_T_B_C`; cam0's frame timestamps) with preset ``preset_name``.
 
     Parameters
     ----------
@@ -223,9 +229,12 @@ def plan_render(
     ConfigError
         Unknown preset.
     """
-    paths = rundir.RunPaths(Path(run_dir))
+    paths = rundir.RunPaths(Path(run_dir), camera)
     resolved = resolve_config(run_dir=paths.root)
     cfg = resolved.cfg
+    rig = rig_T_B_C(cfg.camera)  # the cameras as mounted render the frames
+    if not 0 <= camera < len(rig):
+        raise InputError(f"{paths.config}: the rig has no camera {camera} ({len(rig)} cameras)")
     try:
         run_seed = int(resolved.run["cycles_seed"])
     except (KeyError, TypeError, ValueError):
@@ -238,20 +247,21 @@ def plan_render(
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)  # aspect: Config.validate
 
     gt = rundir.read_groundtruth(paths)
-    cam_t, names = rundir.read_cam_index(paths.cam)
+    cam0 = paths.for_camera(0).cam  # every camera of the rig is triggered with cam0
+    cam_t, names = rundir.read_cam_index(cam0)
     if len(cam_t) == 0:
-        raise InputError(f"{paths.cam}: no frame timestamps")
+        raise InputError(f"{cam0}: no frame timestamps")
     index = np.searchsorted(gt.timestamps_ns, cam_t)
     index_c = np.clip(index, 0, len(gt.timestamps_ns) - 1)
     missing = gt.timestamps_ns[index_c] != cam_t
     if np.any(missing):
         t_bad = int(cam_t[np.argmax(missing)])
-        raise InputError(f"{paths.cam}: frame timestamp {t_bad} is not in {paths.groundtruth}")
+        raise InputError(f"{cam0}: frame timestamp {t_bad} is not in {paths.groundtruth}")
     for t, n in zip(cam_t, names):
         if n != f"{int(t)}.png":
-            raise InputError(f"{paths.cam}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
+            raise InputError(f"{cam0}: filename {n!r} of timestamp {int(t)} is not '<ns>.png'")
 
-    T_B_C_ = T_B_C_mounted(cfg.camera)  # the camera as mounted renders the frames
+    T_B_C_ = rig[camera]
     offset_ns = int(round(cfg.camera.time_offset_ms * 1e6))
     exposure_s = preset.shutter_s if preset.motion_blur else 0.0
     readout_s = cfg.camera.readout_ms * 1e-3
@@ -285,7 +295,7 @@ def plan_render(
             timestamp_ns=int(t),
             T_W_C=centre[j],
             exposure_keys=keys[j],
-            cycles_seed=frame_seed(run_seed, int(t)),
+            cycles_seed=frame_seed(run_seed, int(t), camera),
             png=paths.frame(int(t)),
             exr=paths.depth(int(t)) if preset.depth else None,
             linear=paths.linear(int(t)) if cfg.imaging.enabled else None,
@@ -299,6 +309,7 @@ def plan_render(
         "preset_name": name,
         "preset": to_plain(preset),
         "cycles_seed": run_seed,
+        **({"camera": camera} if camera else {}),
     }
     done = _completed_frames(paths, frames, record)
     row_fraction = exposure_s / window_s if readout_s > 0 else 1.0

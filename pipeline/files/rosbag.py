@@ -18,10 +18,12 @@ topic                  type                         content
 ``/groundtruth/pose``  geometry_msgs/msg/PoseStamped  body pose in ``world`` (every step)
 =====================  ===========================  ==========================================
 
-With the preset's ground-truth passes (``pipeline.passes``), frame ``cam0``, at the frames'
-stamps, as ``sensor_msgs/msg/Image``: ``/cam0/segmentation`` (``mono8`` class ids) and
-``/cam0/instances`` (``mono16`` instance ids), ``/cam0/normals`` (``32FC3``, camera frame),
-``/cam0/flow`` (``32FC4``: forward dx, dy, backward dx, dy [px]).
+Each further camera of the rig (``camera.stereo_baseline_m``, ``camera.forward_camera``) has
+``/camN/image_raw`` and ``/camN/camera_info`` too, frame ``camN``. With the preset's
+ground-truth passes (``pipeline.passes``), per camera at the frames' stamps, as
+``sensor_msgs/msg/Image``: ``/camN/segmentation`` (``mono8`` class ids) and ``/camN/instances``
+(``mono16`` instance ids), ``/camN/normals`` (``32FC3``, camera frame), ``/camN/flow``
+(``32FC4``: forward dx, dy, backward dx, dy [px]).
 
 World to geodetic (:func:`world_to_geodetic`): W's x axis points to magnetic north, y west and
 z up (the config's field ``mag_field_W_mG`` has no y component); a local tangent plane about
@@ -41,72 +43,91 @@ import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
+from pipeline.camera import rig_T_B_C
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.atomic import swap_directory, temporary_dir_beside
-from pipeline.files.exports import CAM_TOPIC, IMU_TOPIC
+from pipeline.files.exports import IMU_TOPIC, cam_topic
 from pipeline.files.exr import read_exr_channels
 from pipeline.files.renderplan import RenderPlan
 from pipeline.geometry import FloatArray
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types
-MAG_TOPIC, GPS_TOPIC = "/mag0", "/gps0/fix"
-INFO_TOPIC, GT_TOPIC = "/cam0/camera_info", "/groundtruth/pose"
-TOPICS = {  # topic -> message type, in the order connections are made
-    CAM_TOPIC: "sensor_msgs/msg/Image",
-    INFO_TOPIC: "sensor_msgs/msg/CameraInfo",
+MAG_TOPIC, GPS_TOPIC, GT_TOPIC = "/mag0", "/gps0/fix", "/groundtruth/pose"
+IMAGE, INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
+TOPICS = {  # topic -> message type, in the order connections are made (cam0's, then the rest)
+    cam_topic(0): IMAGE,
+    "/cam0/camera_info": INFO,
     IMU_TOPIC: "sensor_msgs/msg/Imu",
     MAG_TOPIC: "sensor_msgs/msg/MagneticField",
     GPS_TOPIC: "sensor_msgs/msg/NavSatFix",
     GT_TOPIC: "geometry_msgs/msg/PoseStamped",
 }
-SEG_TOPIC, INST_TOPIC = "/cam0/segmentation", "/cam0/instances"
-NORMAL_TOPIC, FLOW_TOPIC = "/cam0/normals", "/cam0/flow"
+#: the ground-truth passes' topics of camera N: (suffix, the preset's flag)
+PASS_TOPICS = (("segmentation", "segmentation"), ("instances", "segmentation"),
+               ("normals", "normals"), ("flow", "flow"))  # fmt: skip
 WGS84_A_M, WGS84_E2 = 6378137.0, 6.69437999014e-3
 
 
 def bag_topics(plan: RenderPlan) -> dict[str, str]:
-    """The bag's topics and their types: :data:`TOPICS` and the passes ``plan``'s preset writes."""
-    p, image = plan.preset, "sensor_msgs/msg/Image"
-    extra = {SEG_TOPIC: p.segmentation, INST_TOPIC: p.segmentation, NORMAL_TOPIC: p.normals,
-             FLOW_TOPIC: p.flow}  # fmt: skip
-    return {**TOPICS, **{topic: image for topic, on in extra.items() if on}}
+    """The bag's topics and their types: :data:`TOPICS`, each further camera's image and
+    camera info, and every camera's passes that ``plan``'s preset writes."""
+    topics = dict(TOPICS)
+    n = len(rig_T_B_C(plan.cfg.camera))
+    for k in range(1, n):
+        topics.update({cam_topic(k): IMAGE, f"/cam{k}/camera_info": INFO})
+    for k in range(n):
+        for suffix, flag in PASS_TOPICS:
+            if getattr(plan.preset, flag):
+                topics[f"/cam{k}/{suffix}"] = IMAGE
+    return topics
 
 
-def _image(t_ns: int, pixels: np.ndarray, encoding: str) -> Any:
-    """An Image message of ``pixels`` (H, W[, C]) in ``encoding``, little-endian, frame cam0."""
+def _image(t_ns: int, pixels: np.ndarray, encoding: str, frame_id: str) -> Any:
+    """An Image message of ``pixels`` (H, W[, C]) in ``encoding``, little-endian."""
     a = np.ascontiguousarray(pixels)
     h, w = a.shape[:2]
     data = a.reshape(-1).view(np.uint8)
-    return T["sensor_msgs/msg/Image"](_header(t_ns, "cam0"), h, w, encoding, 0, data.size // h,
-                                      data)  # fmt: skip
+    return T[IMAGE](_header(t_ns, frame_id), h, w, encoding, 0, data.size // h, data)
 
 
-def _pass_messages(plan: RenderPlan, t_ns: int) -> Iterator[tuple[int, str, Any]]:
-    """The ground-truth pass images of the frame at ``t_ns`` (those the preset writes)."""
+def _camera_messages(
+    plan: RenderPlan, paths: rundir.RunPaths, t_ns: int
+) -> Iterator[tuple[int, str, Any]]:
+    """Camera ``paths.camera``'s image, camera info and passes of the frame at ``t_ns``."""
+    k, K = paths.camera, plan.intrinsics
+    name, frame = f"cam{k}", paths.frame(t_ns)
+    img = cv2.imread(str(frame), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"{frame}: missing or unreadable frame")
+    yield t_ns, cam_topic(k), _image(t_ns, cv2.cvtColor(img, cv2.COLOR_BGR2RGB), "rgb8", name)
+    Kmat = np.asarray(K.K, float)
+    dist = np.asarray(plan.cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    roi = T["sensor_msgs/msg/RegionOfInterest"](0, 0, 0, 0, False)
+    yield t_ns, f"/cam{k}/camera_info", T[INFO](
+        _header(t_ns, name), K.height_px, K.width_px, "plumb_bob", dist, Kmat.ravel(),
+        np.eye(3).ravel(), np.c_[Kmat, np.zeros(3)].ravel(), 0, 0, roi,
+    )  # fmt: skip
     p = plan.preset
-    seg, inst, normal, flow = plan.paths.pass_files(t_ns)
+    seg, inst, normal, flow = paths.pass_files(t_ns)
     if p.segmentation:
-        for path, topic, enc, dtype in ((seg, SEG_TOPIC, "mono8", "<u1"),
-                                        (inst, INST_TOPIC, "mono16", "<u2")):  # fmt: skip
-            img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-            if img is None:
+        for path, suffix, enc, dtype in ((seg, "segmentation", "mono8", "<u1"),
+                                         (inst, "instances", "mono16", "<u2")):  # fmt: skip
+            ids = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if ids is None:
                 raise InputError(f"{path}: missing or unreadable segmentation")
-            yield t_ns, topic, _image(t_ns, img.astype(dtype), enc)
+            yield t_ns, f"/cam{k}/{suffix}", _image(t_ns, ids.astype(dtype), enc, name)
     if p.normals:
         ch = read_exr_channels(normal)
-        yield (
-            t_ns,
-            NORMAL_TOPIC,
-            _image(t_ns, np.stack([ch[a] for a in "XYZ"], -1).astype("<f4"), "32FC3"),
-        )
+        n_C = np.stack([ch[a] for a in "XYZ"], -1).astype("<f4")
+        yield t_ns, f"/cam{k}/normals", _image(t_ns, n_C, "32FC3", name)
     if p.flow:
         ch = read_exr_channels(flow)
         keys = ("forward_dx", "forward_dy", "backward_dx", "backward_dy")
-        yield t_ns, FLOW_TOPIC, _image(t_ns, np.stack([ch[k] for k in keys], -1).astype("<f4"),
-                                       "32FC4")  # fmt: skip
+        f4 = np.stack([ch[key] for key in keys], -1).astype("<f4")
+        yield t_ns, f"/cam{k}/flow", _image(t_ns, f4, "32FC4", name)
 
 
 MILLIGAUSS_T = 1e-7
@@ -146,30 +167,12 @@ def _messages(
 ) -> Iterator[tuple[int, str, Any]]:
     """Every message of the bag as (timestamp [ns], topic, message), per topic in time order."""
     cfg: Config = plan.cfg
-    paths, K = plan.paths, plan.intrinsics
+    paths = plan.paths
     s = cfg.sensors
-    dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
-    Kmat = np.asarray(K.K, float)
-    P = np.c_[Kmat, np.zeros(3)]
-    roi = T["sensor_msgs/msg/RegionOfInterest"](0, 0, 0, 0, False)
+    rig = [paths.for_camera(k) for k in range(len(rig_T_B_C(cfg.camera)))]
     for f in plan.frames:
-        img = cv2.imread(str(f.png), cv2.IMREAD_COLOR)
-        if img is None:
-            raise InputError(f"{f.png}: missing or unreadable frame")
-        rgb = np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
-        h, w = rgb.shape[:2]
-        yield (
-            f.timestamp_ns,
-            CAM_TOPIC,
-            T["sensor_msgs/msg/Image"](
-                _header(f.timestamp_ns, "cam0"), h, w, "rgb8", 0, 3 * w, rgb.reshape(-1)
-            ),
-        )
-        yield f.timestamp_ns, INFO_TOPIC, T["sensor_msgs/msg/CameraInfo"](
-            _header(f.timestamp_ns, "cam0"), K.height_px, K.width_px, "plumb_bob", dist,
-            Kmat.ravel(), np.eye(3).ravel(), P.ravel(), 0, 0, roi,
-        )  # fmt: skip
-        yield from _pass_messages(plan, f.timestamp_ns)
+        for cam in rig:
+            yield from _camera_messages(plan, cam, f.timestamp_ns)
     t, imu = rundir.read_csv(paths.imu, 6)
     no_orientation = np.r_[-1.0, np.zeros(8)]
     q0 = T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0)

@@ -68,9 +68,15 @@ CAM_HEADER = ("#timestamp [ns]", "filename")
 
 @dataclass(frozen=True)
 class RunPaths:
-    """Paths inside one run directory."""
+    """Paths inside one run directory; the camera's (``camN``, ``depthN``, ``segN``, ...) of
+    camera ``camera`` of the rig (0: the downward cam0 everything is estimated from)."""
 
     root: Path
+    camera: int = 0
+
+    def for_camera(self, camera: int) -> RunPaths:
+        """The same run's paths for camera ``camera`` of the rig."""
+        return RunPaths(self.root, camera)
 
     @property
     def config(self) -> Path:
@@ -117,24 +123,24 @@ class RunPaths:
 
     @property
     def cam(self) -> Path:
-        return self.mav0 / "cam0" / "data.csv"
+        return self.mav0 / f"cam{self.camera}" / "data.csv"
 
     @property
     def cam_sensor(self) -> Path:
-        return self.mav0 / "cam0" / "sensor.yaml"
+        return self.mav0 / f"cam{self.camera}" / "sensor.yaml"
 
     @property
     def cam_frames(self) -> Path:
-        return self.mav0 / "cam0" / "data"
+        return self.mav0 / f"cam{self.camera}" / "data"
 
     @property
     def depth_frames(self) -> Path:
-        return self.mav0 / "depth0" / "data"
+        return self.mav0 / f"depth{self.camera}" / "data"
 
     @property
     def render_log(self) -> Path:
         """Per-frame render metadata (render time, samples, seed)."""
-        return self.mav0 / "cam0" / "render.csv"
+        return self.mav0 / f"cam{self.camera}" / "render.csv"
 
     def frame(self, timestamp_ns: int) -> Path:
         return self.cam_frames / f"{timestamp_ns}.png"
@@ -145,22 +151,22 @@ class RunPaths:
     @property
     def seg_frames(self) -> Path:
         """Class segmentation (8-bit PNG, ids of :data:`pipeline.passes.CLASSES`)."""
-        return self.mav0 / "seg0" / "data"
+        return self.mav0 / f"seg{self.camera}" / "data"
 
     @property
     def inst_frames(self) -> Path:
         """Instance segmentation (16-bit PNG, ids in ``inst0/sensor.yaml``)."""
-        return self.mav0 / "inst0" / "data"
+        return self.mav0 / f"inst{self.camera}" / "data"
 
     @property
     def normal_frames(self) -> Path:
         """Unit normals in the camera frame (EXR X, Y, Z)."""
-        return self.mav0 / "normal0" / "data"
+        return self.mav0 / f"normal{self.camera}" / "data"
 
     @property
     def flow_frames(self) -> Path:
         """The motion field to the previous and the next frame [px] (EXR)."""
-        return self.mav0 / "flow0" / "data"
+        return self.mav0 / f"flow{self.camera}" / "data"
 
     @property
     def pass_folders(self) -> tuple[Path, ...]:
@@ -181,7 +187,7 @@ class RunPaths:
     @property
     def linear_frames(self) -> Path:
         """Linear radiance of every frame (``imaging.enabled``): RGB float32 EXRs."""
-        return self.mav0 / "cam0" / "linear"
+        return self.mav0 / f"cam{self.camera}" / "linear"
 
     def linear(self, timestamp_ns: int) -> Path:
         return self.linear_frames / f"{timestamp_ns}.exr"
@@ -189,7 +195,7 @@ class RunPaths:
     @property
     def develop_record(self) -> Path:
         """What ``develop`` applied to the linear frames (imaging config, frame hashes)."""
-        return self.mav0 / "cam0" / "develop.yaml"
+        return self.mav0 / f"cam{self.camera}" / "develop.yaml"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline import seeds
-from pipeline.camera import intrinsics
+from pipeline.camera import intrinsics, rig_T_B_C
 from pipeline.config import Config
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError
@@ -54,30 +54,36 @@ def develop_run(
     UserError
         Not a run, ``imaging.enabled`` false, a linear frame missing or unreadable.
     """
-    paths = RunPaths(Path(run_dir))
-    resolved = resolve_config(run_dir=paths.root, config_file=config_file)
+    root = Path(run_dir)
+    resolved = resolve_config(run_dir=root, config_file=config_file)
     cfg = resolved.cfg
     im = cfg.imaging
     if not im.enabled:
         raise ConfigError("imaging.enabled is false: there is no sensor model to apply")
     if im.jpeg_quality and im.output_bits != 8:
         raise ConfigError("imaging.jpeg_quality needs imaging.output_bits 8")
-    cam_t, _ = read_cam_index(paths.cam)
-    missing = [int(t) for t in cam_t if not paths.linear(int(t)).is_file()]
-    if missing:
-        raise InputError(
-            f"{paths.linear(missing[0])}: missing ({len(missing)} linear frames): render the run "
-            "with imaging.enabled first"
-        )
     seed = int(resolved.run.get("seed", cfg.seed))
-    exposure_s = exposure_time_s(paths, cfg)
-    hashes, isos = {}, {}
-    for t in tqdm(cam_t, desc="develop", unit="frame", disable=not progress):
-        data, isos[int(t)] = develop_frame(cfg, seed, int(t), paths.linear(int(t)), exposure_s)
-        write_bytes_atomic(paths.frame(int(t)), data)
-        hashes[int(t)] = hashlib.sha256(data).hexdigest()
-    write_yaml_atomic(paths.develop_record, develop_record(cfg, seed, exposure_s, isos, hashes))
-    return DevelopResult(paths.root, len(cam_t))
+    rig = [RunPaths(root, k) for k in range(len(rig_T_B_C(cfg.camera)))]
+    cam_t, _ = read_cam_index(rig[0].cam)
+    for paths in rig:  # every camera rendered before anything is developed
+        missing = [int(t) for t in cam_t if not paths.linear(int(t)).is_file()]
+        if missing:
+            raise InputError(
+                f"{paths.linear(missing[0])}: missing ({len(missing)} linear frames): render the "
+                "run with imaging.enabled first"
+            )
+    for paths in rig:
+        exposure_s = exposure_time_s(paths, cfg)
+        hashes, isos = {}, {}
+        name = f"develop cam{paths.camera}" if paths.camera else "develop"
+        for t in tqdm(cam_t, desc=name, unit="frame", disable=not progress):
+            data, isos[int(t)] = develop_frame(cfg, seed, int(t), paths.linear(int(t)),
+                                               exposure_s, camera=paths.camera)  # fmt: skip
+            write_bytes_atomic(paths.frame(int(t)), data)
+            hashes[int(t)] = hashlib.sha256(data).hexdigest()
+        write_yaml_atomic(paths.develop_record,
+                          develop_record(cfg, seed, exposure_s, isos, hashes))  # fmt: skip
+    return DevelopResult(root, len(cam_t) * len(rig))
 
 
 def exposure_time_s(paths: RunPaths, cfg: Config) -> float:
@@ -101,17 +107,22 @@ def exposure_time_s(paths: RunPaths, cfg: Config) -> float:
 
 
 def develop_frame(
-    cfg: Config, seed: int, timestamp_ns: int, linear: Path, exposure_s: float
-) -> tuple[bytes, float]:
-    """The PNG bytes of one frame developed from its linear EXR ``linear`` (run seed ``seed``,
-    exposed for ``exposure_s`` [s]) and the ISO its exposure took.
+    cfg: Config, seed: int, timestamp_ns: int, linear: Path, exposure_s: float,
+    *, camera: int = 0,
+) -> tuple[bytes, float]:  # fmt: skip
+    """The PNG bytes of one frame of camera ``camera`` of the rig developed from its linear
+    EXR ``linear`` (run seed ``seed``, exposed for ``exposure_s`` [s]) and the ISO its exposure
+    took.
 
     The lens distortion first (if any), then the sensor model on the frame's own ``imaging``
-    stream, then the JPEG round trip (if ``imaging.jpeg_quality``).
+    stream, then the JPEG round trip (if ``imaging.jpeg_quality``). Each camera of the rig is a
+    unit of its own: its own temporal noise and fixed pattern (``sensor_seed + camera``).
     """
     im = cfg.imaging
+    if camera:
+        im = replace(im, sensor_seed=im.sensor_seed + camera)
     rgb, K = _on_the_sensor(cfg, linear)
-    rng = seeds.frame_rng(seed, "imaging", timestamp_ns)
+    rng = seeds.frame_rng(seed, "imaging", timestamp_ns, camera)
     img, exposed = develop(im, rgb, rng, exposure_s=exposure_s, K=K)
     if im.jpeg_quality:
         img = jpeg_roundtrip(img, im.jpeg_quality)

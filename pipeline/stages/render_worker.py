@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from pipeline.camera import rig_T_B_C
 from pipeline.files.provenance import provenance
 from pipeline.files.runconfig import ResolvedConfig, resolve_config
 from pipeline.files.rundir import RunPaths
@@ -39,8 +40,6 @@ from pipeline.stages.develop import develop_frame, exposure_time_s
 
 #: the run files a render needs, relative to the run directory
 RUN_INPUTS = ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/cam0/data.csv")
-#: the files the renderer writes once per run, relative to the run directory
-RUN_RECORDS = ("mav0/cam0/render.yaml", "mav0/cam0/sensor.yaml")
 
 
 @dataclass(frozen=True)
@@ -222,20 +221,24 @@ class RenderWorker:
         develop = resolved.cfg.imaging.enabled  # the sensor model, here rather than on the driver
         seed = int(resolved.run.get("seed", resolved.cfg.seed))
         files: list[tuple[str, bytes]] = []
-        for rel in RUN_RECORDS:
-            files.append((rel, (root / rel).read_bytes()))
-        for record in paths.pass_records:  # the passes the preset writes
-            if record.is_file():
-                files.append((record.relative_to(root).as_posix(), record.read_bytes()))
+        rig = [paths.for_camera(k) for k in reversed(range(len(rig_T_B_C(resolved.cfg.camera))))]
+        for cam in rig:  # each camera's records: render.yaml, sensor.yaml (and its data.csv)
+            records = [cam.render_log.with_name("render.yaml"), cam.cam_sensor,
+                       *cam.pass_records, *([cam.cam] if cam.camera else [])]  # fmt: skip
+            for record in records:
+                if record.is_file():
+                    files.append((record.relative_to(root).as_posix(), record.read_bytes()))
         exposure_s = exposure_time_s(paths, resolved.cfg) if develop else 0.0
         for t in shard.timestamps:
-            if develop:
-                png, _ = develop_frame(resolved.cfg, seed, t, paths.linear(t), exposure_s)
-                paths.frame(t).write_bytes(png)
-            for p in (paths.depth(t), paths.linear(t), *paths.pass_files(t), paths.frame(t)):
-                if p.is_file():  # the PNG last
-                    files.append((p.relative_to(root).as_posix(), p.read_bytes()))
-                    p.unlink()
+            for cam in rig:  # cam0's PNG last: a frame whose cam0 PNG exists is complete
+                if develop:
+                    png, _ = develop_frame(resolved.cfg, seed, t, cam.linear(t), exposure_s,
+                                           camera=cam.camera)  # fmt: skip
+                    cam.frame(t).write_bytes(png)
+                for p in (cam.depth(t), cam.linear(t), *cam.pass_files(t), cam.frame(t)):
+                    if p.is_file():  # the PNG last
+                        files.append((p.relative_to(root).as_posix(), p.read_bytes()))
+                        p.unlink()
         rows = reply.get("rows", [])
         self.frames_since_start += len(rows)
         result = ShardResult(shard, files, rows, self.info()["worker"],
