@@ -81,6 +81,12 @@ SHARED: dict[str, tuple[Callable[[RenderPreset], str], tuple[str, ...]]] = {
     "view transform": (lambda p: p.view_transform, ("view_transform",)),
     "exposure compensation": (lambda p: f"{p.exposure_ev:g} EV", ("exposure_ev",)),
     "depth EXR": (lambda p: "on" if p.depth else "off", ("depth",)),
+    "ground-truth passes": (
+        lambda p: (
+            ", ".join(n for n in ("segmentation", "normals", "flow") if getattr(p, n)) or "off"
+        ),
+        ("segmentation", "normals", "flow"),
+    ),
 }
 
 
