@@ -58,7 +58,7 @@ from blender.vehicle import (
     pose_vehicle,
     remove_vehicle,
 )
-from pipeline.camera import rig_T_B_C
+from pipeline.camera import rig_size
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
@@ -439,7 +439,7 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
     except OSError as e:
         raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None
     busy = f"{plan.paths.root}: another render of this run is running"
-    with atomic.exclusive_lock(plan.paths.cam_frames.parent / ".render.lock", busy):
+    with atomic.exclusive_lock(plan.paths.mav0 / ".render.lock", busy):  # the whole rig's
         yield
 
 
@@ -487,7 +487,11 @@ def render_run(
     """
     plan = plan_render(Path(run_dir), preset_name, threads=threads)
     scene = open_world(Path(scene_path))
-    n_cameras = len(rig_T_B_C(plan.cfg.camera))
+    n_cameras = rig_size(plan.cfg.camera)
+    t_ns = np.array([f.timestamp_ns for f in plan.frames], np.int64)
+    for cam in plan.paths.rig(n_cameras)[1:]:  # before any frame: the run's rig is known
+        if not cam.cam.is_file():  # (rundir.frames_complete checks every camN/data.csv)
+            write_cam_index(cam.cam, t_ns)
     n_todo, n_frames, times, device = 0, 0, [], "CPU"
     for k in range(n_cameras):  # cam0, then the rest of the rig
         if k:

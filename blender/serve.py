@@ -36,7 +36,7 @@ import bpy
 from blender._cli import OneLineParser
 from blender.render import prepare_scene, render_frame, rss_mib, write_render_records
 from blender.scene import open_world
-from pipeline.camera import rig_T_B_C
+from pipeline.camera import rig_size
 from pipeline.errors import InputError, UserError
 from pipeline.files.renderplan import RenderPlan, plan_render
 
@@ -48,8 +48,8 @@ class Server:
         self.work = work
         self.scene_path: Path | None = None
         self.scene: bpy.types.Scene | None = None
-        # (run, preset, camera) the scene is set up for
-        self.prepared: tuple[str, str, int] | None = None
+        self.prepared: tuple[str, str] | None = None  # (run, preset) the scene is set up for
+        self.recorded: set[int] = set()  # the cameras whose records are written for it
         self.run: tuple[str, str] | None = None  # the run whose plans are kept
         self.plans: dict[tuple[str, str, int], RenderPlan] = {}
         self.cam: bpy.types.Object | None = None
@@ -75,14 +75,16 @@ class Server:
         unknown = wanted - {f.timestamp_ns for f in first.frames}
         if unknown:
             raise InputError(f"{run}: timestamp {min(unknown)} is not a frame of the run")
+        if self.prepared != (run, preset):  # the rig's cameras share the lens and the preset
+            self.cam, _ = prepare_scene(self.scene, first, scene_path)
+            self.prepared, self.recorded = (run, preset), set()
+        assert self.cam is not None
         seconds: dict[int, float] = {}
-        for k in reversed(range(len(rig_T_B_C(first.cfg.camera)))):
+        for k in reversed(range(rig_size(first.cfg.camera))):
             plan = self.plan(run, preset, threads, k)
-            if self.prepared != (run, preset, k):
-                self.cam, _ = prepare_scene(self.scene, plan, scene_path)
+            if k not in self.recorded:
                 write_render_records(plan, self.scene)
-                self.prepared = (run, preset, k)
-            assert self.cam is not None
+                self.recorded.add(k)
             for frame in plan.frames:
                 if frame.timestamp_ns in wanted and not frame.png.is_file():
                     s = render_frame(self.scene, self.cam, plan, frame, self.work)

@@ -65,13 +65,20 @@ def T_B_C_mounted(camera: CameraConfig) -> FloatArray:
     return T @ transform(quat_to_rotmat(euler321_to_quat(roll, pitch, yaw)), camera.mount_error_m)
 
 
+def rig_size(camera: CameraConfig) -> int:
+    """How many cameras the rig has: cam0, a stereo partner, a forward camera
+    (:func:`rig_T_B_C`)."""
+    return 1 + int(camera.stereo_baseline_m > 0.0) + int(camera.forward_camera)
+
+
 def rig_T_B_C(camera: CameraConfig, *, mounted: bool = True) -> list[FloatArray]:
     """The body-frame poses (4 x 4, OpenCV camera to body) of the rig's cameras, cam0 first:
     cam0 (:func:`T_B_C_mounted`, or the nominal :func:`T_B_C` with ``mounted=False``); with
     ``stereo_baseline_m`` its partner, ``T_B_C0 @ [I | (b, 0, 0)]`` (on cam0's right, the same
     orientation: a rectified pair); with ``forward_camera`` a forward-looking one at
     ``forward_p_B_C_m``, x_C to the body's right (-y_B), its optical axis along +x_B pitched
-    down by ``forward_tilt_deg``. Every camera has cam0's lens and sensor."""
+    down by ``forward_tilt_deg``, mounted exactly (cam0's mount error is its own and its
+    partner's, which shares its bracket). Every camera has cam0's lens and sensor."""
     T0 = T_B_C_mounted(camera) if mounted else T_B_C(camera)
     out = [T0]
     if camera.stereo_baseline_m > 0.0:
@@ -124,16 +131,13 @@ def board_corners_W(board: BoardConfig) -> FloatArray:
 
 def sheet_half_sides_m(board: BoardConfig) -> tuple[float, float]:
     """Half sides (x_W, y_W) [m] of the printed sheet (squares and margin)."""
-    return (board.squares_x * board.square_m / 2.0 + board.margin_m,
-            board.squares_y * board.square_m / 2.0 + board.margin_m)  # fmt: skip
+    return board.sheet_half_sides_m
 
 
 def footprint_half_sides_m(board: BoardConfig) -> tuple[float, float]:
     """Half sides (x_W, y_W) [m] of what lies on the ground: the sheet, or its backing
     (``backing_border_m`` wider each side) where it has one."""
-    hx, hy = sheet_half_sides_m(board)
-    border = board.backing_border_m if board.backing != "none" else 0.0
-    return hx + border, hy + border
+    return board.footprint_half_sides_m
 
 
 def board_surface_z_m(board: BoardConfig, x_m: FloatArray, y_m: FloatArray) -> FloatArray:

@@ -136,12 +136,17 @@ class Config:
                 f"({self.board.stack_m:g} m): the ground lies under the sheet"
             )
         world, board = self.world, self.board
-        half_y = board.squares_y * board.square_m / 2.0 + board.margin_m
+        if board.backing != "none" and board.backing_thickness_m < 1e-4:
+            raise ValueError(
+                f"board.backing_thickness_m ({board.backing_thickness_m:g} m) must be at least "
+                "0.1 mm for a backing (or board.backing: none)"
+            )
+        half_y = board.footprint_half_sides_m[1]  # the sheet's, or its backing's
         if 0.0 < world.curb_distance_m < half_y + CURB_SIZE_M[1]:
             raise ValueError(
                 f"world.curb_distance_m ({world.curb_distance_m:g} m) must be 0 (no kerb) or at "
-                f"least the sheet's half side plus the kerb's height ({half_y + CURB_SIZE_M[1]:g}"
-                " m): the kerb and its shadow stay off the print"
+                f"least the board's half side plus the kerb's height ({half_y + CURB_SIZE_M[1]:g}"
+                " m): the kerb and its shadow stay off the print and its backing"
             )
         if world.lighting == "indoor" and world.cloud_cover > 0.0:
             raise ValueError("world.cloud_cover must be 0 under world.lighting: indoor")
@@ -153,8 +158,8 @@ class Config:
         if 0.0 < world.ground_marking_offset_m < half_y:
             raise ValueError(
                 f"world.ground_marking_offset_m ({world.ground_marking_offset_m:g} m) must be 0 "
-                f"(no line) or at least the sheet's half side ({half_y:g} m): the line is "
-                "painted on the ground, not on the print"
+                f"(no line) or at least the board's half side ({half_y:g} m): the line is "
+                "painted on the ground, not on the print or its backing"
             )
         if any(cam.distortion_k1_k2_p1_p2_k3) and not self.imaging.enabled:
             raise ValueError(

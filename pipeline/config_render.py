@@ -165,6 +165,20 @@ class BoardConfig:
         return self.thickness_m + (self.backing_thickness_m if self.backing != "none" else 0.0)
 
     @property
+    def sheet_half_sides_m(self) -> tuple[float, float]:
+        """Half sides (x_W, y_W) [m] of the printed sheet (squares and margin)."""
+        return (self.squares_x * self.square_m / 2.0 + self.margin_m,
+                self.squares_y * self.square_m / 2.0 + self.margin_m)  # fmt: skip
+
+    @property
+    def footprint_half_sides_m(self) -> tuple[float, float]:
+        """Half sides (x_W, y_W) [m] of what lies on the ground: the sheet, or its backing
+        (``backing_border_m`` wider each side) where it has one."""
+        hx, hy = self.sheet_half_sides_m
+        border = self.backing_border_m if self.backing != "none" else 0.0
+        return hx + border, hy + border
+
+    @property
     def flat(self) -> bool:
         """The sheet is a plane (no curl, sag or waviness)."""
         return self.curl_m == 0.0 and self.sag_m == 0.0 and self.waviness_m == 0.0

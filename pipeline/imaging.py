@@ -45,7 +45,7 @@ Pure: the random draws come from the generator passed in (the fixed pattern from
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -147,6 +147,16 @@ def optical_lowpass(cfg: ImagingConfig, rgb: FloatArray) -> FloatArray:
     out = cv2.sepFilter2D(np.ascontiguousarray(rgb, np.float64), cv2.CV_64F, k, k,
                           borderType=cv2.BORDER_REFLECT_101)  # fmt: skip
     return np.asarray(out, np.float64).reshape(rgb.shape)
+
+
+def camera_unit(cfg: ImagingConfig, camera: int) -> ImagingConfig:
+    """The sensor of camera ``camera`` of a rig: ``cfg`` itself for cam0, else the same model
+    with a fixed pattern of its own (a ``sensor_seed`` drawn from cam0's and the camera's
+    index, so no camera of one rig shares another flight's cam0 pattern)."""
+    if camera == 0:
+        return cfg
+    state = np.random.SeedSequence([cfg.sensor_seed, _SENSOR_KEY, camera]).generate_state(1)
+    return replace(cfg, sensor_seed=int(state[0] % (2**31 - 1)))
 
 
 @lru_cache(maxsize=4)

@@ -213,6 +213,17 @@ def test_the_fixed_pattern_is_the_camera_units_and_measures_as_configured(cfg, K
     assert (hot & other).sum() < 0.1 * hot.sum()
 
 
+def test_each_camera_of_a_rig_is_a_unit_of_its_own(cfg):
+    from pipeline.imaging import camera_unit
+
+    assert camera_unit(cfg.imaging, 0) is cfg.imaging  # cam0 as before there were more
+    seeds = {camera_unit(cfg.imaging, k).sensor_seed for k in range(1, 4)}
+    assert len(seeds) == 3 and not seeds & set(range(0, 100))  # not another flight's cam0
+    a = fixed_pattern(camera_unit(cfg.imaging, 1), H, W, 3)[0]
+    b = fixed_pattern(cfg.imaging, H, W, 3)[0]
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.02  # independent PRNU
+
+
 def test_the_default_camera_has_its_look_on(cfg, K):
     # configs/default.yaml: an RGGB colour camera, cos^4 vignetting, the IMX264's fixed pattern
     im = cfg.imaging

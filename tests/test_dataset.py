@@ -189,6 +189,7 @@ def test_exports_kalibr_annotations(serial: Path) -> None:
     T_BS1 = np.array(cam1["T_BS"]["data"]).reshape(4, 4)
     T10 = np.array(camchain["cam1"]["T_cn_cnm1"])
     assert np.linalg.norm(T10[:3, 3]) == pytest.approx(0.1, abs=1e-12)
+    assert camchain["cam0"]["cam_overlaps"] == [1] and camchain["cam1"]["cam_overlaps"] == [0]
     np.testing.assert_allclose(T10, np.linalg.inv(T_BS1) @ T_BS, atol=1e-12)
     imu = yaml.safe_load((root / "kalibr" / "imu.yaml").read_text())
     euroc = yaml.safe_load((root / "mav0" / "imu0" / "sensor.yaml").read_text())
@@ -265,6 +266,8 @@ def test_rosbag_reads_back(serial: Path) -> None:
                     got_px = np.frombuffer(bytes(msg.data), "<f4").reshape(want_px.shape)
                     assert msg.encoding == "32FC4" and np.isfinite(got_px).all()
                 assert msg.step * msg.height == len(msg.data) and np.array_equal(got_px, want_px)
+            if conn.topic == "/cam1/camera_info" and len(got[conn.topic]) == 1:
+                assert msg.p[3] == pytest.approx(-msg.k[0] * 0.1)  # Tx = -fx B: the right camera
             if conn.topic == "/gps0/fix" and len(got[conn.topic]) == 1:
                 lla = world_to_geodetic(gps[:1, :3], tuple(TINY_ORIGIN))[0]
                 assert (msg.latitude, msg.longitude, msg.altitude) == pytest.approx(tuple(lla))

@@ -112,6 +112,7 @@ def test_the_rigs_frames_see_what_their_exports_say(rig_run):
     # 1.6 / sin 20° along the axis
     depth = read_exr_channels(RunPaths(rig_run, 2).depth(t))["Z"]
     H, W = depth.shape
+    assert depth.min() > 0.3  # nothing of the (drawn) vehicle in its view
     z_cam = (T_W_C0 @ transform_inv(rig_T_B_C(plan.cfg.camera)[0]) @
              rig_T_B_C(plan.cfg.camera)[2])[2, 3]  # fmt: skip
     want = (z_cam + plan.cfg.world.ground_offset_m) / np.sin(np.radians(20.0))

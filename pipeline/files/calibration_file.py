@@ -76,6 +76,10 @@ NOT_INTRINSIC = (
 )
 
 
+#: preset keys that do not change the calibration images (the ground-truth passes)
+PASS_KEYS = ("segmentation", "normals", "flow")
+
+
 def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
     """Hash of what the calibration images depend on: the world's inputs
     (:func:`pipeline.files.world.world_inputs`: board, world and the builder's hash), the
@@ -83,7 +87,7 @@ def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
     what = {
         **world_inputs(cfg),
         "camera": {k: v for k, v in to_plain(cfg.camera).items() if k not in NOT_INTRINSIC},
-        "preset": to_plain(cfg.preset(preset)),
+        "preset": {k: v for k, v in to_plain(cfg.preset(preset)).items() if k not in PASS_KEYS},
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
         "format": 2,  # 2: the fit's K_std_px (older caches lack it)
     }  # fmt: skip

@@ -53,6 +53,7 @@ def kalibr_camchain(plan: RenderPlan) -> dict[str, Any]:
     ``T_cn_cnm1``, the transform from the previous camera's frame to its own (a stereo pair's
     baseline is its translation's length)."""
     rig = rig_T_B_C(plan.cfg.camera)
+    overlaps = {0: [1], 1: [0]} if plan.cfg.camera.stereo_baseline_m > 0.0 else {}  # a pair
     chain: dict[str, Any] = {}
     for k, T_B_Ck in enumerate(rig):
         cam = camera_sensor_yaml(plan.cfg, plan.intrinsics, k)
@@ -66,7 +67,7 @@ def kalibr_camchain(plan: RenderPlan) -> dict[str, Any]:
             "T_cam_imu": transform_inv(T_B_Ck).tolist(),
             "timeshift_cam_imu": float(cam["timeshift_cam_imu"]),
             "rostopic": cam_topic(k),
-            "cam_overlaps": [],
+            "cam_overlaps": overlaps.get(k, []),
             **({"comment": f"radtan has no k3; the lens has k3 = {k3!r}"} if k3 else {}),
         }
         if k:

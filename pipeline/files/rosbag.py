@@ -43,7 +43,7 @@ import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from pipeline.camera import rig_T_B_C
+from pipeline.camera import rig_size
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
@@ -75,7 +75,7 @@ def bag_topics(plan: RenderPlan) -> dict[str, str]:
     """The bag's topics and their types: :data:`TOPICS`, each further camera's image and
     camera info, and every camera's passes that ``plan``'s preset writes."""
     topics = dict(TOPICS)
-    n = len(rig_T_B_C(plan.cfg.camera))
+    n = rig_size(plan.cfg.camera)
     for k in range(1, n):
         topics.update({cam_topic(k): IMAGE, f"/cam{k}/camera_info": INFO})
     for k in range(n):
@@ -106,9 +106,12 @@ def _camera_messages(
     Kmat = np.asarray(K.K, float)
     dist = np.asarray(plan.cfg.camera.distortion_k1_k2_p1_p2_k3, float)
     roi = T["sensor_msgs/msg/RegionOfInterest"](0, 0, 0, 0, False)
+    P = np.c_[Kmat, np.zeros(3)]
+    if k == 1 and plan.cfg.camera.stereo_baseline_m > 0.0:  # the right camera of a rectified
+        P[0, 3] = -K.fx * plan.cfg.camera.stereo_baseline_m  # pair: Tx = -fx B (ROS's rule)
     yield t_ns, f"/cam{k}/camera_info", T[INFO](
         _header(t_ns, name), K.height_px, K.width_px, "plumb_bob", dist, Kmat.ravel(),
-        np.eye(3).ravel(), np.c_[Kmat, np.zeros(3)].ravel(), 0, 0, roi,
+        np.eye(3).ravel(), P.ravel(), 0, 0, roi,
     )  # fmt: skip
     p = plan.preset
     seg, inst, normal, flow = paths.pass_files(t_ns)
@@ -169,7 +172,7 @@ def _messages(
     cfg: Config = plan.cfg
     paths = plan.paths
     s = cfg.sensors
-    rig = [paths.for_camera(k) for k in range(len(rig_T_B_C(cfg.camera)))]
+    rig = paths.rig(rig_size(cfg.camera))
     for f in plan.frames:
         for cam in rig:
             yield from _camera_messages(plan, cam, f.timestamp_ns)

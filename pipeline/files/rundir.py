@@ -78,6 +78,10 @@ class RunPaths:
         """The same run's paths for camera ``camera`` of the rig."""
         return RunPaths(self.root, camera)
 
+    def rig(self, n_cameras: int) -> list[RunPaths]:
+        """The paths of each of the rig's ``n_cameras`` cameras, cam0 first."""
+        return [RunPaths(self.root, k) for k in range(n_cameras)]
+
     @property
     def config(self) -> Path:
         return self.root / "config.yaml"
@@ -379,11 +383,17 @@ def frames_present(paths: RunPaths) -> bool:
 
 
 def frames_complete(paths: RunPaths) -> bool:
-    """Every timestamp of ``cam0/data.csv`` has its PNG."""
+    """Every timestamp of ``cam0/data.csv`` has its PNG, in cam0 and in every further camera of
+    the rig (each ``camN/data.csv`` the renderer wrote before it rendered anything)."""
     if not frames_present(paths):
         return False
     _, names = read_cam_index(paths.cam)
-    return all((paths.cam_frames / n).is_file() for n in names)
+    cam = paths.for_camera(0)
+    while cam.cam.is_file():
+        if not all((cam.cam_frames / n).is_file() for n in names):
+            return False
+        cam = cam.for_camera(cam.camera + 1)
+    return True
 
 
 def frame_size(paths: RunPaths) -> tuple[int, int] | None:

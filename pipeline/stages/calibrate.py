@@ -56,9 +56,15 @@ def write_calibration_run(cfg: Config, preset_name: str, run_dir: Path) -> list[
     """Write the views as a renderable run directory; returns their ``T_W_C``.
 
     The target is the board's pattern on a rigid, flat print (a calibration is made with a
-    rigid target, not the sheet lying on the ground: its curl is not the camera's)."""
+    rigid target, not the sheet lying on the ground: its curl is not the camera's). The views
+    are cam0's alone and carry no ground-truth passes: the rig's cameras share its lens, and
+    the passes are not what a calibration needs."""
     board = dataclasses.replace(cfg.board, curl_m=0.0, sag_m=0.0, waviness_m=0.0)
-    cfg = dataclasses.replace(cfg, board=board)
+    camera = dataclasses.replace(cfg.camera, stereo_baseline_m=0.0, forward_camera=False)
+    presets = {name: dataclasses.replace(p, segmentation=False, normals=False, flow=False)
+               for name, p in cfg.render.presets.items()}  # fmt: skip
+    render = dataclasses.replace(cfg.render, presets=presets)
+    cfg = dataclasses.replace(cfg, board=board, camera=camera, render=render)
     preset = cfg.preset(preset_name)
     views = calibration_views(cfg, preset.width_px, preset.height_px)
     paths = rundir.RunPaths(run_dir)

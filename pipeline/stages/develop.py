@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline import seeds
-from pipeline.camera import intrinsics, rig_T_B_C
+from pipeline.camera import intrinsics, rig_size
 from pipeline.config import Config
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError
@@ -35,7 +35,14 @@ from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
 from pipeline.files.exr import read_linear_exr
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths, read_cam_index, read_record
-from pipeline.imaging import develop, distort_image, exposure, jpeg_roundtrip, sensor_signal
+from pipeline.imaging import (
+    camera_unit,
+    develop,
+    distort_image,
+    exposure,
+    jpeg_roundtrip,
+    sensor_signal,
+)
 
 
 @dataclass(frozen=True)
@@ -63,7 +70,7 @@ def develop_run(
     if im.jpeg_quality and im.output_bits != 8:
         raise ConfigError("imaging.jpeg_quality needs imaging.output_bits 8")
     seed = int(resolved.run.get("seed", cfg.seed))
-    rig = [RunPaths(root, k) for k in range(len(rig_T_B_C(cfg.camera)))]
+    rig = RunPaths(root).rig(rig_size(cfg.camera))
     cam_t, _ = read_cam_index(rig[0].cam)
     for paths in rig:  # every camera rendered before anything is developed
         missing = [int(t) for t in cam_t if not paths.linear(int(t)).is_file()]
@@ -81,8 +88,9 @@ def develop_run(
                                                exposure_s, camera=paths.camera)  # fmt: skip
             write_bytes_atomic(paths.frame(int(t)), data)
             hashes[int(t)] = hashlib.sha256(data).hexdigest()
+        unit = replace(cfg, imaging=camera_unit(cfg.imaging, paths.camera))  # its own seed
         write_yaml_atomic(paths.develop_record,
-                          develop_record(cfg, seed, exposure_s, isos, hashes))  # fmt: skip
+                          develop_record(unit, seed, exposure_s, isos, hashes))  # fmt: skip
     return DevelopResult(root, len(cam_t) * len(rig))
 
 
@@ -116,11 +124,10 @@ def develop_frame(
 
     The lens distortion first (if any), then the sensor model on the frame's own ``imaging``
     stream, then the JPEG round trip (if ``imaging.jpeg_quality``). Each camera of the rig is a
-    unit of its own: its own temporal noise and fixed pattern (``sensor_seed + camera``).
+    unit of its own: its own temporal noise and fixed pattern
+    (:func:`pipeline.imaging.camera_unit`).
     """
-    im = cfg.imaging
-    if camera:
-        im = replace(im, sensor_seed=im.sensor_seed + camera)
+    im = camera_unit(cfg.imaging, camera)
     rgb, K = _on_the_sensor(cfg, linear)
     rng = seeds.frame_rng(seed, "imaging", timestamp_ns, camera)
     img, exposed = develop(im, rgb, rng, exposure_s=exposure_s, K=K)

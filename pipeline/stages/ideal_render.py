@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from pipeline.camera import rig_size
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import (
     atomic_path,
@@ -48,6 +49,9 @@ def render_ideal(run_dir: Path, preset: str, samples: int, *, progress: bool = T
     if not plan.cfg.board.flat:
         raise ConfigError("the ideal renderer draws a flat print: set board.curl_m, sag_m and "
                           "waviness_m to 0")  # fmt: skip
+    if rig_size(plan.cfg.camera) > 1:
+        raise ConfigError("the ideal renderer draws cam0 alone: set camera.stereo_baseline_m "
+                          "to 0 and camera.forward_camera to false")  # fmt: skip
     if plan.cfg.world.clutter_on_board > 0:
         raise ConfigError("the ideal renderer draws the print unoccluded: set "
                           "world.clutter_on_board to 0")  # fmt: skip

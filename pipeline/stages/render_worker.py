@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from pipeline.camera import rig_T_B_C
+from pipeline.camera import rig_size
 from pipeline.files.provenance import provenance
 from pipeline.files.runconfig import ResolvedConfig, resolve_config
 from pipeline.files.rundir import RunPaths
@@ -221,7 +221,7 @@ class RenderWorker:
         develop = resolved.cfg.imaging.enabled  # the sensor model, here rather than on the driver
         seed = int(resolved.run.get("seed", resolved.cfg.seed))
         files: list[tuple[str, bytes]] = []
-        rig = [paths.for_camera(k) for k in reversed(range(len(rig_T_B_C(resolved.cfg.camera))))]
+        rig = paths.rig(rig_size(resolved.cfg.camera))[::-1]  # cam0 last
         for cam in rig:  # each camera's records: render.yaml, sensor.yaml (and its data.csv)
             records = [cam.render_log.with_name("render.yaml"), cam.cam_sensor,
                        *cam.pass_records, *([cam.cam] if cam.camera else [])]  # fmt: skip
