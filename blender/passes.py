@@ -25,7 +25,7 @@ import numpy as np
 
 from pipeline.config import BoardConfig, RenderPreset
 from pipeline.files import atomic
-from pipeline.files.exr import read_exr_channels, write_exr
+from pipeline.files.exr import write_exr
 from pipeline.files.renderplan import FramePlan, RenderPlan
 from pipeline.geometry import FloatArray
 from pipeline.passes import CLASS_ID, CLASSES, motion_field_px, normals_in_camera, object_class
@@ -144,12 +144,13 @@ def neighbours(plan: RenderPlan, frame: FramePlan) -> tuple[FloatArray | None, F
     return prev, nxt
 
 
-def write_passes(scene: bpy.types.Scene, plan: RenderPlan, frame: FramePlan, layers: Path) -> None:
-    """Write ``frame``'s passes from its multilayer EXR ``layers`` (the flow to its
-    :func:`neighbours` in ``plan``)."""
+def write_passes(
+    scene: bpy.types.Scene, plan: RenderPlan, frame: FramePlan, ch: dict[str, np.ndarray]
+) -> None:
+    """Write ``frame``'s passes from the channels ``ch`` of its multilayer EXR
+    (:func:`pipeline.files.exr.read_exr_channels`; the flow to its :func:`neighbours` in
+    ``plan``)."""
     p, paths, t = plan.preset, plan.paths, frame.timestamp_ns
-
-    ch = read_exr_channels(layers)
     K = plan.intrinsics.K
     depth = ch[DEPTH_PASS].astype(np.float64) if p.depth else None
     if p.segmentation and depth is not None:

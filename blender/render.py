@@ -62,7 +62,7 @@ from pipeline.camera import rig_size
 from pipeline.config import CameraConfig, RenderPreset
 from pipeline.errors import InputError, OutputError
 from pipeline.files import atomic
-from pipeline.files.exr import write_exr, write_linear_exr
+from pipeline.files.exr import read_exr_channels, write_exr, write_linear_exr
 from pipeline.files.renderplan import (
     FramePlan,
     RenderPlan,
@@ -355,14 +355,15 @@ def render_frame(
     if frame.exr is not None or frame.linear is not None or passes:
         layers = work / "passes.exr"
         save_render(scene, layers, exr=True)
+        ch = read_exr_channels(layers)  # every pass, read once
     if passes:
-        write_passes(scene, plan, frame, layers)
+        write_passes(scene, plan, frame, ch)
     if frame.exr is not None:
         with atomic.atomic_path(frame.exr) as tmp:
-            write_depth_exr(tmp, read_depth_pass(layers))
+            write_depth_exr(tmp, np.asarray(ch[DEPTH_PASS], np.float32))
     if frame.linear is not None:  # the sensor model (pipeline develop) starts from it
         with atomic.atomic_path(frame.linear) as tmp:
-            write_linear_exr(tmp, read_combined_pass(layers))
+            write_linear_exr(tmp, np.asarray(ch[COMBINED_PASS], np.float32)[..., :3])
     with atomic.atomic_path(frame.png) as tmp:
         save_render(scene, tmp, exr=False)
         strip_png_text(tmp)
