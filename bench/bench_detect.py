@@ -25,7 +25,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config, load_config
 from pipeline.files.atomic import write_text_atomic
 from pipeline.files.rundir import RunPaths, read_cam_index, read_groundtruth

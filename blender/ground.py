@@ -28,7 +28,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from blender.nodes import RGB, Shader, Socket, bsdf_material
-from pipeline.camera import board_surface_z_m, footprint_half_sides_m
+from pipeline.board import board_surface_z_m, footprint_half_sides_m
 from pipeline.clutter import STONE_VARIANTS, ClutterItem, clutter_layout
 from pipeline.config import CURB_SIZE_M, BoardConfig, WorldConfig
 

@@ -31,7 +31,7 @@ import numpy as np
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.ground import build_ground
 from blender.nodes import Shader, Socket, bsdf_material, rgba_input, rgba_output
-from pipeline.camera import (
+from pipeline.board import (
     board_surface_z_m,
     cloud_mask,
     footprint_half_sides_m,
@@ -130,7 +130,7 @@ def _edges(n: int, square_m: float, margin_m: float) -> list[float]:
 
 
 def sheet_image_material(board: BoardConfig, texels_per_square: int) -> bpy.types.Material:
-    """The printed face as one image: :func:`pipeline.camera.sheet_texture`, packed.
+    """The printed face as one image: :func:`pipeline.board.sheet_texture`, packed.
 
     Float texels of linear albedo (non-colour data: no transfer curve), mapped from the object
     coordinates in metres so that every square is ``texels_per_square`` texels and texel
@@ -258,7 +258,7 @@ def _curved_board_mesh(
     board: BoardConfig, texels_per_square: int, xs: list[float], ys: list[float]
 ) -> bpy.types.Mesh:
     """:func:`board_mesh` of a sheet that is not flat: its top a grid of facets of at most
-    :data:`CURVED_STEP_M` on :func:`pipeline.camera.board_surface_z_m` (each square's facets
+    :data:`CURVED_STEP_M` on :func:`pipeline.board.board_surface_z_m` (each square's facets
     carry its material; shaded smooth), its bottom ``thickness_m`` below, sides along the edge."""
     fx, px = _refined(xs)
     fy, py = _refined(ys)
@@ -337,7 +337,7 @@ def _backing_material(name: str, albedo: tuple[float, float, float], grain: floa
 
 def build_backing(board: BoardConfig) -> bpy.types.Object | None:
     """The board the sheet lies on (``board.backing``; None for ``none``): a flat slab of
-    :func:`pipeline.camera.footprint_half_sides_m`, its top just under the sheet's bottom
+    :func:`pipeline.board.footprint_half_sides_m`, its top just under the sheet's bottom
     (``-thickness_m``), ``backing_thickness_m`` thick; its faces one material, its edge
     another (:data:`BACKING_LOOKS`)."""
     if board.backing == "none":
@@ -494,7 +494,7 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
 def build_clouds(world: WorldConfig) -> bpy.types.Object | None:
     """The clouds' shadows (``world.cloud_cover`` > 0): a plane ``CLOUD_HEIGHT_M`` up that only
     shadow rays see, stopping ``cloud_opacity`` of the light under each cloud of
-    :func:`pipeline.camera.cloud_mask` (a mix of a transparent and an opaque BSDF). The sky
+    :func:`pipeline.board.cloud_mask` (a mix of a transparent and an opaque BSDF). The sky
     lights the ground through diffuse rays, which do not see it: a cloud's shadow is the sun's.
     The renderer moves it by ``cloud_velocity_m_s`` × the frame's time (``velocity_m_s``)."""
     if world.cloud_cover <= 0.0:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import footprint_half_sides_m
+from pipeline.board import footprint_half_sides_m
 from pipeline.config import BoardConfig, WorldConfig
 
 #: the sun elevation [deg] below which a tall object's shadow is taken at this one (a long
@@ -97,7 +97,7 @@ def clearance_m(item: ClutterItem, world: WorldConfig) -> float:
 
 def distance_to_board_m(board: BoardConfig, x_m: float, y_m: float) -> float:
     """Distance [m] from (x, y) to the board's rectangle on the ground, the sheet or its backing
-    (:func:`pipeline.camera.footprint_half_sides_m`; 0 on or inside it)."""
+    (:func:`pipeline.board.footprint_half_sides_m`; 0 on or inside it)."""
     hx, hy = footprint_half_sides_m(board)
     return math.hypot(max(abs(x_m) - hx, 0.0), max(abs(y_m) - hy, 0.0))
 

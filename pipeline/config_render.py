@@ -143,7 +143,7 @@ class BoardConfig:
     toner_roughness: float = field(metadata={"min": 0.0, "max": 1.0})
     # the paper's fibres and flocs: its albedo varies by about this RMS [%] over millimetres
     fibre_pct: float = field(metadata={"min": 0.0, "max": 20.0})
-    # the sheet's shape (pipeline.camera.board_surface_z_m): its short edges rise by curl_m (a
+    # the sheet's shape (pipeline.board.board_surface_z_m): its short edges rise by curl_m (a
     # roll's memory, along x), its long edges by sag_m (cupped across, along y), plus seeded
     # bumps of up to waviness_m at waviness_wavelength_m; all 0: a perfect plane
     curl_m: float = field(metadata={"min": 0.0, "max": 0.1})
@@ -249,7 +249,7 @@ class WorldConfig:
     # physical: Blender's multiple-scattering sky texture; uniform: a sky of the same
     # irradiance on open horizontal ground, one radiance everywhere (docs/rendering.md "Sky")
     sky_model: Literal["physical", "uniform"]
-    # clouds (pipeline.camera.cloud_mask): the fraction of the ground in their shadow, the
+    # clouds (pipeline.board.cloud_mask): the fraction of the ground in their shadow, the
     # fraction of the sun a cloud stops, the size of their pattern on the ground, their
     # shadow's drift over the ground, the pattern's seed; 0 cover: a clear sky
     cloud_cover: float = field(metadata={"min": 0.0, "max": 1.0})

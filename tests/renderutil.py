@@ -9,7 +9,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_true_W
+from pipeline.board import board_corners_true_W
+from pipeline.camera import T_B_C
 from pipeline.config import Config
 from pipeline.files.renderplan import write_pose_run
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat

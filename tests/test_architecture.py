@@ -39,6 +39,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
         (
             "pipeline.geometry",
             "pipeline.camera",
+            "pipeline.board",  # the board's and the world's shapes (a world-builder module)
             "pipeline.clutter",
             "pipeline.metrics",
             "pipeline.timestamps",

@@ -196,7 +196,8 @@ def distorted(cfg, dist=(-0.08, 0.02, 0.0006, -0.0004, 0.0)):
 def test_distorted_image_puts_the_corners_where_opencv_projects_them(cfg):
     import cv2
 
-    from pipeline.camera import board_corners_W, intrinsics
+    from pipeline.board import board_corners_W
+    from pipeline.camera import intrinsics
     from pipeline.imaging import distort_image
     from pipeline.vision import synthetic as syn
     from tests.renderutil import looking_at_board

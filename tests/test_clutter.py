@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.camera import sheet_half_sides_m
+from pipeline.board import sheet_half_sides_m
 from pipeline.clutter import (
     CLUTTER_KINDS,
     clearance_m,

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_W, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import intrinsics, project
 from pipeline.vision.corner_error import corner_errors, pattern_scale, project_corners
 from pipeline.vision.synthetic import look_at_T_W_C
 

@@ -204,7 +204,7 @@ def test_exports_kalibr_annotations(serial: Path) -> None:
     poses = np.loadtxt(root / "annotations" / "camera_poses.csv", delimiter=",")
     corners = np.loadtxt(root / "annotations" / "corners.csv", delimiter=",")
     assert len(corners) == len(poses) * 35
-    from pipeline.camera import board_corners_true_W
+    from pipeline.board import board_corners_true_W
     from pipeline.config import load_config
     from pipeline.geometry import quat_to_rotmat
 

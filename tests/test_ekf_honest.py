@@ -4,7 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from pipeline.camera import T_B_C, board_corners_W, intrinsics
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, intrinsics
 from pipeline.estimators.ekf import run_ekf
 from pipeline.estimators.ekf_model import ekf_model
 from pipeline.estimators.ekf_state import attitude_residual

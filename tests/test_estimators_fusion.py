@@ -215,7 +215,8 @@ def test_pnp_covariance_matches_monte_carlo_pnp(cfg):
     """σ_px² (JᵀJ)⁻¹ predicts the scatter of cv2.solvePnP body poses under pixel noise."""
     import cv2
 
-    from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+    from pipeline.board import board_corners_W
+    from pipeline.camera import T_B_C, intrinsics, project
     from pipeline.estimators.vision_input import pnp_pose_covariance
     from pipeline.geometry import rotmat_to_quat, transform, transform_inv
 
@@ -342,7 +343,8 @@ def test_ekf_covariance_grows_through_a_vision_gap_and_nees_holds_when_it_return
 def test_pixel_std_from_the_reprojection_rms_is_unbiased(cfg):
     """Monte Carlo: corners with per-coordinate noise σ = 0.2 px through the detector's PnP; the
     σ recovered from each fit's RMS averages to 0.2 px (the former √(2N / (2N-6)) gave 0.283)."""
-    from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+    from pipeline.board import board_corners_W
+    from pipeline.camera import T_B_C, intrinsics, project
     from pipeline.estimators.vision_input import pixel_std_from_rms
     from pipeline.geometry import transform
     from pipeline.vision.pnp import solve_board_pose

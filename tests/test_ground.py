@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.camera import sheet_half_sides_m
+from pipeline.board import sheet_half_sides_m
 from pipeline.clutter import clutter_layout
 from pipeline.config import load_config
 from tests.renderutil import render_down

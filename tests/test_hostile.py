@@ -16,7 +16,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_W, intrinsics
+from pipeline.board import board_corners_W
+from pipeline.camera import intrinsics
 from pipeline.config import Config
 from pipeline.vision import synthetic as syn
 from pipeline.vision.detect import detect_board

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_W, intrinsics
+from pipeline.board import board_corners_W
+from pipeline.camera import intrinsics
 from pipeline.imaging import srgb_encode
 from pipeline.vision.corner_error import pattern_scale, project_corners
 from pipeline.vision.detect import detect_board

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from pipeline.camera import intrinsics, sheet_half_sides_m
+from pipeline.board import sheet_half_sides_m
+from pipeline.camera import intrinsics
 from pipeline.config import load_config
 from pipeline.geometry import transform
 from pipeline.passes import (

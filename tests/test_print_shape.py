@@ -1,4 +1,4 @@
-"""The print as an object: the sheet curls, sags and waves (pipeline.camera.board_surface_z_m),
+"""The print as an object: the sheet curls, sags and waves (pipeline.board.board_surface_z_m),
 the renderer draws that surface, and the ground truth follows it while PnP keeps its plane."""
 
 from __future__ import annotations
@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_true_W, board_corners_W, board_surface_z_m, project
+from pipeline.board import board_corners_true_W, board_corners_W, board_surface_z_m
+from pipeline.camera import project
 from pipeline.config import load_config
 from pipeline.files.exports import board_corners_csv
 from tests.conftest import PAPER_CONFIG
@@ -100,7 +101,7 @@ def test_the_sheet_lies_on_its_backing(tmp_path, backing):
     # border (a sheet's thickness deeper, in the backing's colour), then the ground (the
     # backing's thickness deeper again), each where the depth pass says
     from blender.api import World
-    from pipeline.camera import footprint_half_sides_m, sheet_half_sides_m
+    from pipeline.board import footprint_half_sides_m, sheet_half_sides_m
     from pipeline.geometry import transform
 
     overlay = tmp_path / "backing.yaml"

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from pipeline.camera import board_corners_W, rig_T_B_C
+from pipeline.board import board_corners_W
+from pipeline.camera import rig_T_B_C
 from pipeline.config import load_config
 from pipeline.geometry import transform_inv
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_true_W, board_surface_z_m
+from pipeline.board import board_corners_true_W, board_surface_z_m
 from pipeline.config import load_config
 from pipeline.vision.synthetic import look_at_T_W_C
 
@@ -39,7 +39,7 @@ def _world_vertices(obj) -> np.ndarray:
 
 def test_board_dimensions(world) -> None:
     """The sheet = squares + margin, inner corners centred on 0; its top on the print's surface
-    (the default sheet curls: pipeline.camera.board_surface_z_m), its bottom thickness_m below,
+    (the default sheet curls: pipeline.board.board_surface_z_m), its bottom thickness_m below,
     every inner corner a vertex of the top at its true height."""
     from blender.scene import BOARD_NAME
 

@@ -8,7 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from pipeline.camera import board_corners_W, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import intrinsics, project
 from pipeline.config import Config
 from pipeline.geometry import transform
 from pipeline.vision import synthetic as syn

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config
 from pipeline.geometry import (
     euler321_to_quat,

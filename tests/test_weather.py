@@ -1,4 +1,4 @@
-"""Clouds: their shadow pattern (pipeline.camera.cloud_mask), and the renderer's cloud layer,
+"""Clouds: their shadow pattern (pipeline.board.cloud_mask), and the renderer's cloud layer,
 which stops the sun where a cloud is and drifts with the frame's time."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.camera import cloud_mask
+from pipeline.board import cloud_mask
 from pipeline.config import load_config
 
 

@@ -15,7 +15,8 @@ from typing import Any, Literal, TypeVar
 import numpy as np
 
 from pipeline import metrics as M
-from pipeline.camera import T_B_C, board_corners_W, camera_pose, intrinsics
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, camera_pose, intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog

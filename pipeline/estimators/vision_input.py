@@ -17,7 +17,8 @@ import math
 
 import numpy as np
 
-from pipeline.camera import T_B_C, T_B_C_mounted, board_corners_W, camera_pose, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, T_B_C_mounted, camera_pose, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth

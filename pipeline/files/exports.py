@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.camera import board_corners_true_W, rig_T_B_C
+from pipeline.board import board_corners_true_W
+from pipeline.camera import rig_T_B_C
 from pipeline.config import Config
 from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
 from pipeline.files.renderplan import RenderPlan, camera_sensor_yaml

@@ -11,7 +11,7 @@ pure function of the frames and the config, so the same run detected twice gives
 ``poses_timing.csv`` (``#timestamp [ns],detect_ms,pnp_ms``; NaN where not run). A ``poses.csv``
 of the earlier layout, with the two timing columns after ``reason``, is still read.
 ``corners.csv`` holds, for each found frame, ``timestamp, u_0, v_0, u_1, v_1, ...``: the detected
-inner corners [px] in :func:`pipeline.camera.board_corners_W` order.
+inner corners [px] in :func:`pipeline.board.board_corners_W` order.
 """
 
 from __future__ import annotations

@@ -26,10 +26,10 @@ from pipeline.configio import to_plain
 
 #: the script that builds a world from the config
 SCENE_SCRIPT = REPO_ROOT / "blender" / "scene.py"
-#: the modules it builds the ground, its clutter, their materials and the sheet's shape with
+#: the modules it builds the ground, its clutter, their materials and the board's shape with
 BUILDER_MODULES = tuple(
     REPO_ROOT / p
-    for p in ("blender/ground.py", "blender/nodes.py", "pipeline/clutter.py", "pipeline/camera.py")
+    for p in ("blender/ground.py", "blender/nodes.py", "pipeline/clutter.py", "pipeline/board.py")
 )
 #: the config sections a world is built from
 WORLD_SECTIONS = ("board", "world")

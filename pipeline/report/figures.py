@@ -12,15 +12,8 @@ import cv2
 import numpy as np
 
 from pipeline import metrics as M
-from pipeline.camera import (
-    T_B_C,
-    board_corners_true_W,
-    board_corners_W,
-    board_outline_W,
-    camera_pose,
-    intrinsics,
-    project,
-)
+from pipeline.board import board_corners_true_W, board_corners_W, board_outline_W
+from pipeline.camera import T_B_C, camera_pose, intrinsics, project
 from pipeline.config import Config
 from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.runner import Evaluation

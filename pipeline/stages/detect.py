@@ -24,7 +24,7 @@ Beside ``poses.csv`` the stage writes ``vision/intrinsics.yaml`` (the K it used,
 the σ of its error: the calibration's, zero for an exact K; the ekf considers it) and
 ``vision/corners.csv``: the detected inner corners [px]
 of each found frame (``board.squares_x - 1`` × ``board.squares_y - 1`` of them), in
-:func:`pipeline.camera.board_corners_W` order (:mod:`pipeline.files.visionfiles`).
+:func:`pipeline.board.board_corners_W` order (:mod:`pipeline.files.visionfiles`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from pipeline.camera import T_B_C, board_corners_W, intrinsics, project
+from pipeline.board import board_corners_W
+from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files.calibration_file import DEFAULT_CACHE, cached_calibration, read_calibration

@@ -47,7 +47,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from pipeline.camera import board_corners_true_W
+from pipeline.board import board_corners_true_W
 from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pipeline.camera import board_corners_W, intrinsics
+from pipeline.board import board_corners_W
+from pipeline.camera import intrinsics
 from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.geometry import FloatArray

@@ -43,7 +43,7 @@ refined by :mod:`pipeline.vision.grid`. Per frame:
    with the budget as a backstop.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
-``i`` and column index ``j`` running like :func:`pipeline.camera.board_corners_W` (seen from
+``i`` and column index ``j`` running like :func:`pipeline.board.board_corners_W` (seen from
 the front of the board). The board is symmetric under a 180° rotation, so a detection cannot
 tell ``k`` from ``34 - k``; :mod:`pipeline.vision.pnp` resolves that with the prior or a rule.
 """
@@ -255,7 +255,7 @@ def detect_board(
     pattern : (nx, ny)
         Inner corners per row and per column (OpenCV's ``patternSize``), e.g. (7, 5).
     corners_W : (nx * ny, 3) [m]
-        World coordinates of the inner corners (:func:`pipeline.camera.board_corners_W`), used
+        World coordinates of the inner corners (:func:`pipeline.board.board_corners_W`), used
         to predict the footprint from ``prior``.
     cfg : VisionConfig
         Budget, scales, margins and thresholds.

@@ -58,7 +58,7 @@ def _apply_homography(H: FloatArray, p: FloatArray) -> FloatArray:
 def canonical_chirality(corners_px: FloatArray, pattern: tuple[int, int]) -> FloatArray:
     """Reorder grid corners so that they have the board's handedness seen from the front.
 
-    In :func:`pipeline.camera.board_corners_W` order, seen from above the board (the only side
+    In :func:`pipeline.board.board_corners_W` order, seen from above the board (the only side
     the camera can see it from), the row direction (+i, +x_W) turned to the column direction
     (+j, +y_W) is a counter-clockwise turn on the board, i.e. a negative cross product in image
     coordinates (y down). A grid assembled from the image may come out mirrored; then its rows

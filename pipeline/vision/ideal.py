@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pipeline.camera import board_outline_W
+from pipeline.board import board_outline_W
 from pipeline.config import BoardConfig, RenderPreset, WorldConfig
 from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray
@@ -133,7 +133,7 @@ def ideal_frame(
         b = np.floor((y + hy) / board.square_m)
         in_squares = (a >= 0) & (a < board.squares_x) & (b >= 0) & (b < board.squares_y)
         on_sheet = (np.abs(x) <= ox) & (np.abs(y) <= oy) & (p[2] > 0)
-        black = in_squares & ((a + b) % 2 == 0)  # as the world's sheet (camera.sheet_texture)
+        black = in_squares & ((a + b) % 2 == 0)  # as the world's sheet (board.sheet_texture)
         L = np.where(on_sheet, np.where(black, L_black, L_white), L_ground).reshape(U.shape)
         # pixel u gets sample cell u + t (t in taps) with weight f(t + dx) f(t + dy)
         wx = filter_weights(kind, width, taps + dx)

@@ -169,7 +169,7 @@ def solve_board_pose(
     Parameters
     ----------
     corners_px : (N, 2) [px]
-        Detected corners in :func:`pipeline.camera.board_corners_W` order up to the 180°
+        Detected corners in :func:`pipeline.board.board_corners_W` order up to the 180°
         symmetry (``k`` or ``N-1-k``), as :func:`pipeline.vision.detect.detect_board` gives them.
     corners_W : (N, 3) [m]
         World coordinates of the corners.

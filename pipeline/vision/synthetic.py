@@ -16,7 +16,8 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.camera import board_corners_W, project, sheet_texture
+from pipeline.board import board_corners_W, sheet_texture
+from pipeline.camera import project
 from pipeline.config import BoardConfig
 from pipeline.errors import ConfigError
 from pipeline.geometry import FloatArray, transform, transform_inv
