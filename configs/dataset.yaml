@@ -42,3 +42,4 @@ vary:
   - {key: world.cloud_cover, choice: [0.0, 0.0, 0.3, 0.6]}
   - {key: world.cloud_seed, choice: [0, 1, 2, 3, 4, 5, 6, 7]}
   - {key: board.curl_m, uniform: [0.0, 0.008]}
+  - {key: board.backing, choice: [foam_board, cardboard]}   # what the sheet lies on
