@@ -27,8 +27,8 @@ tiles:
   - name: "overcast: a full cover stops the sun"
     set: {world: {cloud_cover: 1.0, cloud_opacity: 1.0, sky_strength: 0.1},
           imaging: {electrons_per_radiance_s: 1.2e+6}}
-  - name: "near: 1.5 m"
-    set: {sim: {altitude_m: 1.5}}
+  - name: "near: 1.5 m, the print on cardboard"
+    set: {sim: {altitude_m: 1.5}, board: {backing: cardboard}}
   - name: "far: 6 m (the clutter, the line)"
     set: {sim: {altitude_m: 6.0}}
   - name: "a kerb (top) and a painted line (bottom) beside the board"
