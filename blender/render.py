@@ -73,6 +73,7 @@ from pipeline.files.renderplan import (
 )
 from pipeline.files.rundir import write_cam_index
 from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
+from pipeline.passes import PASSES
 
 log = logging.getLogger(__name__)
 
@@ -432,10 +433,8 @@ def _run_lock(plan: RenderPlan) -> Iterator[None]:
             plan.paths.depth_frames.mkdir(parents=True, exist_ok=True)
         if plan.cfg.imaging.enabled:
             plan.paths.linear_frames.mkdir(parents=True, exist_ok=True)
-        p = plan.preset
-        wanted = (p.segmentation, p.segmentation, p.normals, p.flow)
-        for folder, on in zip(plan.paths.pass_folders, wanted):
-            if on:
+        for folder, (_, _, flag) in zip(plan.paths.pass_folders, PASSES):
+            if getattr(plan.preset, flag):
                 folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(f"{plan.paths.mav0}: cannot write: {e.strerror}") from None

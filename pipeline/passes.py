@@ -29,6 +29,11 @@ import numpy as np
 from pipeline.config import BoardConfig
 from pipeline.geometry import FloatArray
 
+#: the ground-truth passes, in the order of a run's folders: (folder stem, ``segN``...; ROS topic
+#: suffix, ``/camN/...``; the preset's flag that writes it)
+PASSES = (("seg", "segmentation", "segmentation"), ("inst", "instances", "segmentation"),
+          ("normal", "normals", "normals"), ("flow", "flow", "flow"))  # fmt: skip
+
 #: the segmentation's classes, by id (the PNG's value)
 CLASSES = ("background", "board", "margin", "backing", "ground", "grass", "kerb", "stone",
            "leaf", "twig", "box", "cone", "vehicle", "other")  # fmt: skip

@@ -52,6 +52,7 @@ from pipeline.files.exports import IMU_TOPIC, cam_topic
 from pipeline.files.exr import read_exr_channels
 from pipeline.files.renderplan import RenderPlan
 from pipeline.geometry import FloatArray
+from pipeline.passes import PASSES
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types
@@ -65,9 +66,6 @@ TOPICS = {  # topic -> message type, in the order connections are made (cam0's, 
     GPS_TOPIC: "sensor_msgs/msg/NavSatFix",
     GT_TOPIC: "geometry_msgs/msg/PoseStamped",
 }
-#: the ground-truth passes' topics of camera N: (suffix, the preset's flag)
-PASS_TOPICS = (("segmentation", "segmentation"), ("instances", "segmentation"),
-               ("normals", "normals"), ("flow", "flow"))  # fmt: skip
 WGS84_A_M, WGS84_E2 = 6378137.0, 6.69437999014e-3
 
 
@@ -79,7 +77,7 @@ def bag_topics(plan: RenderPlan) -> dict[str, str]:
     for k in range(1, n):
         topics.update({cam_topic(k): IMAGE, f"/cam{k}/camera_info": INFO})
     for k in range(n):
-        for suffix, flag in PASS_TOPICS:
+        for _, suffix, flag in PASSES:
             if getattr(plan.preset, flag):
                 topics[f"/cam{k}/{suffix}"] = IMAGE
     return topics

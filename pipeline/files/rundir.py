@@ -20,6 +20,7 @@ from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.files.atomic import write_text_atomic
 from pipeline.geometry import FloatArray
+from pipeline.passes import PASSES
 from pipeline.timestamps import check_timestamps
 
 GROUNDTRUTH_HEADER = (
@@ -175,7 +176,7 @@ class RunPaths:
     @property
     def pass_folders(self) -> tuple[Path, ...]:
         """The ground-truth passes' frame folders (:mod:`pipeline.passes`)."""
-        return (self.seg_frames, self.inst_frames, self.normal_frames, self.flow_frames)
+        return tuple(self.mav0 / f"{stem}{self.camera}" / "data" for stem, _, _ in PASSES)
 
     @property
     def pass_records(self) -> tuple[Path, ...]:
