@@ -19,10 +19,10 @@ SIM_RUN ?= runs/$(TRAJ)-seed$(SEED)
 RUN ?= $(if $(wildcard runs/LATEST),runs/$(shell cat runs/LATEST),$(SIM_RUN))
 CONFIG_ARG := $(if $(CONFIG),--config $(CONFIG),)
 
-.PHONY: help setup test check simulate render scene calibrate evaluate sweep gallery dataset paper consistency train export-policy bench clean
+.PHONY: help setup test check simulate render fly scene calibrate evaluate sweep gallery dataset paper consistency train export-policy bench clean
 
 help:
-	@echo "make setup | test | check | simulate | render | scene | calibrate | evaluate | sweep | gallery | dataset | paper | consistency | train | export-policy | bench"
+	@echo "make setup | test | check | simulate | render | fly | scene | calibrate | evaluate | sweep | gallery | dataset | paper | consistency | train | export-policy | bench"
 	@echo "variables: TRAJ=$(TRAJ) SEED=$(SEED) PRESET=$(PRESET) RUN=$(RUN) CONFIG=$(CONFIG) VISION=auto|frames|synthetic|none"
 
 $(VENV)/.installed: pyproject.toml
@@ -59,6 +59,15 @@ scene: setup
 
 render: $(RENDER_RUN)/config.yaml | setup
 	$(PY) -m pipeline render --run $(RENDER_RUN) --preset $(PRESET) --scene $(SCENE)
+
+# Fly and render in one (docs/flight.md "Vision in the loop"): FEEDBACK=vision closes the loop
+# (every frame rendered, developed and detected as the vehicle flies, and the onboard ekf, which
+# the controller flies on, takes its pose); truth or estimate simulate, then render. The run is
+# $(SIM_RUN)-$(FEEDBACK); an interrupted flight resumes.
+FEEDBACK ?= vision
+fly: setup
+	$(PY) -m pipeline fly --traj $(TRAJ) --run $(SIM_RUN)-$(FEEDBACK) --seed $(SEED) \
+	  --preset $(PRESET) --feedback $(FEEDBACK) $(CONFIG_ARG) --force
 
 # Camera calibration (docs/vision.md): render the 70 calibration views with preset PRESET
 # (cached in runs/calib/<key>/, reused by every run with the same camera and preset) and fit K.

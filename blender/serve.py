@@ -6,8 +6,11 @@ data) instead of paying a Blender start per shard. It talks only through files a
 JSON per request and reply:
 
 - request on stdin: ``{"run": DIR, "preset": NAME, "scene": FILE.blend, "timestamps": [ns, ...],
-  "threads": N}``; the run directory holds what :func:`pipeline.files.renderplan.plan_render`
-  reads (``config.yaml``, the ground truth, ``cam0/data.csv``);
+  "threads": N, "revision": TEXT}``; the run directory holds what
+  :func:`pipeline.files.renderplan.plan_render` reads (``config.yaml``, the ground truth,
+  ``cam0/data.csv``, the motor forces where there are some); the optional ``revision`` names
+  its content: a run restaged with other content (the closed loop's growing flight,
+  :mod:`pipeline.stages.fly`) is planned again;
 - reply on the file descriptor given by ``--reply-fd`` (stdout is Blender's log, sent to
   stderr): ``{"ok": true, "rows": [[ns, seconds, samples, seed, threads, rss_mib], ...],
   "rss_mib": R}`` or ``{"ok": false, "error": "one line"}``.
@@ -50,15 +53,18 @@ class Server:
         self.scene: bpy.types.Scene | None = None
         self.prepared: tuple[str, str] | None = None  # (run, preset) the scene is set up for
         self.recorded: set[int] = set()  # the cameras whose records are written for it
-        self.run: tuple[str, str] | None = None  # the run whose plans are kept
-        self.plans: dict[tuple[str, str, int], RenderPlan] = {}
+        self.run: tuple[str, str, str] | None = None  # the run whose plans are kept
+        self.plans: dict[tuple[str, str, str, int], RenderPlan] = {}
         self.cam: bpy.types.Object | None = None
 
-    def plan(self, run: str, preset: str, threads: int, camera: int = 0) -> RenderPlan:
-        key = (run, preset, camera)
+    def plan(
+        self, run: str, preset: str, threads: int, camera: int = 0, revision: str = ""
+    ) -> RenderPlan:
+        key = (run, preset, revision, camera)
         if key not in self.plans:
-            if (run, preset) != self.run:  # one run kept, every camera of its rig
-                self.plans, self.run = {}, (run, preset)
+            if (run, preset, revision) != self.run:  # one run kept, every camera of its rig
+                # (restaged: its records are written again into the new copy)
+                self.plans, self.run, self.recorded = {}, (run, preset, revision), set()
             self.plans[key] = plan_render(Path(run), preset, threads=threads, camera=camera)
         return self.plans[key]
 
@@ -68,7 +74,8 @@ class Server:
         run, preset = str(request["run"]), str(request["preset"])
         scene_path = Path(str(request["scene"]))
         threads = int(request.get("threads", 0))
-        first = self.plan(run, preset, threads)
+        revision = str(request.get("revision", ""))
+        first = self.plan(run, preset, threads, 0, revision)
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
         wanted = {int(t) for t in request["timestamps"]}
@@ -81,7 +88,7 @@ class Server:
         assert self.cam is not None
         seconds: dict[int, float] = {}
         for k in reversed(range(rig_size(first.cfg.camera))):
-            plan = self.plan(run, preset, threads, k)
+            plan = self.plan(run, preset, threads, k, revision)
             if k not in self.recorded:
                 write_render_records(plan, self.scene)
                 self.recorded.add(k)

@@ -149,15 +149,16 @@ class LqrConfig:
 class ControllerConfig:
     """Which controller flies, and on what.
 
-    ``feedback``: ``truth`` (the exact state, the paper's simulation) or ``estimate``: the
+    ``feedback``: ``truth`` (the exact state, the paper's simulation), ``estimate``: the
     ``gps_ekf`` (IMU + GPS + magnetometer) runs online in the loop and the controller acts on its
-    estimate, as on a flight computer (pipeline/flight.py).
+    estimate, as on a flight computer (pipeline/flight.py), or ``vision``: the onboard ``ekf``
+    also takes the poses of the frames Cycles renders as it flies (``python -m pipeline fly``).
     """
 
     kind: Literal["classical", "ppo"]
     lqr: LqrConfig
     ppo_policy: str  # path of the exported NumPy policy, relative to the repository root
-    feedback: Literal["truth", "estimate"]
+    feedback: Literal["truth", "estimate", "vision"]
     estimate_init_attitude_std_rad: float = field(metadata=NONNEG)  # online filter's start error
 
 

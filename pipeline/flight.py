@@ -3,8 +3,9 @@
 Every step k: the wind and the sensors' noise are drawn for the whole flight beforehand (each on
 its own stream, :mod:`pipeline.seeds`); the gyroscope, magnetometer and GPS sample the true state
 at t_k; with ``controller.feedback: estimate`` the onboard ``gps_ekf`` takes those samples (and
-the accelerometer sample of step k-1) and the controller acts on its estimate, otherwise on the
-true state; the commanded forces pass the motor model (:mod:`pipeline.motors`); the
+the accelerometer sample of step k-1) and the controller acts on its estimate, with ``vision``
+the onboard ``ekf`` takes the camera's poses as well (below), otherwise it acts on the true
+state; the commanded forces pass the motor model (:mod:`pipeline.motors`); the
 accelerometer samples the specific force of the forces applied from t_k; the dynamics advance
 under those forces and the wind (:mod:`pipeline.wind`).
 
@@ -20,13 +21,29 @@ position, velocity and attitude and the gyro rate minus the estimated bias. Repl
 start through :func:`~pipeline.estimators.ekf.run_ekf` on the run's files gives the same
 estimate (a test says so).
 
+Vision in the loop (``controller.feedback: vision``): the onboard filter is the ``ekf`` with
+vision, started as above (its calibration's consider states at the calibration's σ), and its
+poses arrive through a :class:`VisionLink` the caller provides (the ``fly`` stage,
+:mod:`pipeline.stages.fly`, renders, develops and detects each frame). Frame j, stamped at step
+s_j, is exposed until ``s_j + ready_steps - 1`` (its exposure and read-out keys,
+:func:`frame_ready_steps`); at the start of step ``s_j + ready_steps`` every row of the flight
+before it is final, the link measures the frame from :meth:`Flight.head` of those rows, and the
+pose joins the filter's buffer at its stamp: it is applied at step ``s_j + L`` (``L =
+vision_latency_steps`` ≥ ``ready_steps``, a config rule) by the delayed update
+(:func:`~pipeline.estimators.ekf.step_delayed`), so the controller flies on what the filter
+could know. A frame without a board is no update: the filter goes on with the IMU, compass
+and GPS.
+
 Nothing here touches a file: :func:`fly` returns arrays, and the ``simulate`` stage
 (:mod:`pipeline.stages.simulate`) writes them as a run directory.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 from tqdm import tqdm
@@ -36,10 +53,17 @@ from pipeline.config import Config
 from pipeline.controllers import make_controller
 from pipeline.controllers.ppo import NumpyPolicy
 from pipeline.dynamics import State, make_vehicle, rotor_speeds, specific_force_B, step
-from pipeline.errors import UserError
-from pipeline.estimators.ekf import Ekf, StepMeasurements, UpdateCounts, steady_state_covariance
-from pipeline.estimators.ekf_model import ekf_model
-from pipeline.estimators.ekf_state import GP, N_NAV, NominalState
+from pipeline.errors import ConfigError, UserError
+from pipeline.estimators.ekf import (
+    Ekf,
+    StepMeasurements,
+    UpdateCounts,
+    VisionMeasurement,
+    steady_state_covariance,
+    step_delayed,
+)
+from pipeline.estimators.ekf_model import EkfModel, ekf_model
+from pipeline.estimators.ekf_state import GP, KC, N_NAV, NominalState
 from pipeline.geometry import (
     FloatArray,
     quat_from_rotvec,
@@ -49,7 +73,7 @@ from pipeline.geometry import (
     quat_to_rotmat,
 )
 from pipeline.motors import motor_step
-from pipeline.sensors import Measurements, SensorModel, SensorStreams, draw_noise
+from pipeline.sensors import Measurements, SensorErrors, SensorModel, SensorStreams, draw_noise
 from pipeline.trajectories import make_flight
 from pipeline.wind import wind_series
 
@@ -85,11 +109,35 @@ def divergence(state: State) -> str | None:
 
 @dataclass(frozen=True)
 class OnboardEstimate:
-    """The onboard filter's estimate at every step (``controller.feedback: estimate``)."""
+    """The onboard filter's estimate at every step (``controller.feedback: estimate|vision``)."""
 
     x: FloatArray  # (N, 19) p_W, q_WB (wxyz), v_W, b_g, b_a, b_m (rundir.ONBOARD_HEADER)
     std: FloatArray  # (N, 9) standard deviations of δp, δv, δθ [m, m/s, rad]
     P0: FloatArray  # (25, 25) the covariance it started with
+    counts: UpdateCounts | None = None  # its updates (vision feedback)
+
+
+@dataclass(frozen=True)
+class VisionLink:
+    """The camera of ``controller.feedback: vision``, as the pure loop sees it.
+
+    ``model``: the onboard ``ekf`` (with vision; its latency and its calibration's σ);
+    ``ready_steps``: :func:`frame_ready_steps`; ``measure(j, head)``: frame j's pose from the
+    flight so far (``head``: :meth:`Flight.head`, every row the frame's exposure needs), or None
+    (no board).
+    """
+
+    model: EkfModel
+    ready_steps: int
+    measure: Callable[[int, Flight], VisionMeasurement | None]
+
+
+def frame_ready_steps(exposure_end_s: float, dt_s: float) -> int:
+    """Steps from a frame's stamp to the first step at which it can be rendered: its last
+    exposure key ``exposure_end_s`` [s] after the stamp (offset + half the blur window) lies
+    within the flight's final rows, i.e. ``ceil(exposure_end_s / dt) + 1`` (the sample at or
+    after the key, and the motor forces of that step, which turn the propellers)."""
+    return max(0, int(np.ceil(exposure_end_s / dt_s - 1e-9))) + 1
 
 
 @dataclass(frozen=True)
@@ -110,6 +158,23 @@ class Flight:
     @property
     def n_steps(self) -> int:
         return len(self.t_ns)
+
+    def head(self, n: int) -> Flight:
+        """The flight's first ``n`` steps (the frames stamped within them; no onboard record):
+        what a file writer needs to write the flight so far."""
+        s = self.sensors
+        gps = s.gps_index < n
+
+        def cut(e: SensorErrors) -> SensorErrors:
+            return SensorErrors(e.bias[:n], e.measured[:n])
+
+        return Flight(
+            self.trajectory, self.t_ns[:n], self.X[:n], self.U[:n], self.U_cmd[:n],
+            self.A_W[:n], self.wind_W[:n],
+            Measurements(cut(s.accel), cut(s.gyro), cut(s.mag), s.gps_index[gps],
+                         s.gps_p_W[gps], s.gps_v_W[gps]),
+            self.camera_t_ns[self.camera_t_ns <= self.t_ns[n - 1]], None,
+        )  # fmt: skip
 
     @property
     def duration_s(self) -> float:
@@ -181,12 +246,16 @@ def flight_sensors(
 
 
 def fly(
-    cfg: Config, traj_name: str, *, policy: NumpyPolicy | None = None, progress: bool = True
-) -> Flight:
+    cfg: Config, traj_name: str, *, policy: NumpyPolicy | None = None, progress: bool = True,
+    vision: VisionLink | None = None, clock: dict[str, float] | None = None,
+) -> Flight:  # fmt: skip
     """Fly trajectory ``traj_name`` of ``cfg`` for its ``duration_s`` and sample the sensors.
 
     ``policy`` is the PPO policy a ``controller.kind: ppo`` flight needs (the caller reads it:
-    :func:`pipeline.files.policy.flight_policy`); a classical flight needs none.
+    :func:`pipeline.files.policy.flight_policy`); a classical flight needs none. ``vision``: the
+    camera a ``controller.feedback: vision`` flight needs (module docstring). ``clock``, if
+    given, receives the seconds the onboard filter (``filter_s``) and the controller
+    (``controller_s``) took.
 
     Every random draw comes from the run seed's streams (:mod:`pipeline.seeds`).
 
@@ -196,6 +265,9 @@ def fly(
         Unknown trajectory name.
     PolicyError
         A ``ppo`` flight without ``policy``, or one trained for another vehicle.
+    ConfigError
+        A ``vision`` flight without ``vision``, or one whose latency is shorter than its frames
+        need.
     """
     traj = cfg.trajectory(traj_name)
     dt = cfg.sim.dt_s
@@ -210,7 +282,10 @@ def fly(
     wind = wind_series(dist.wind, cfg.sim.altitude_m, n, dt, seeds.rng(cfg.seed, "wind"))
     still_air = dist.wind.turbulence == "none" and not np.any(dist.wind.mean_W_m_s)
     motor_noise = seeds.rng(cfg.seed, "motors").standard_normal((n, 4))
-    onboard = cfg.controller.feedback == "estimate"
+    feedback = cfg.controller.feedback
+    onboard = feedback in ("estimate", "vision")
+    if feedback == "vision":
+        vision = check_vision_link(vision)
 
     X = np.empty((n, 13))
     U = np.empty((n, 4))
@@ -222,14 +297,34 @@ def fly(
     g = np.array([0.0, 0.0, cfg.vehicle.gravity_m_s2])
     f_motor = np.full(4, vehicle.hover_force_N)  # the motors were holding hover before t = 0
     lo, hi = cfg.vehicle.motor_force_min_N, cfg.vehicle.motor_force_max_N
+    t_all = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
+    cam_all = t_all[:: cfg.sim.camera_every_n_steps]
+
+    def partial(k: int) -> Flight:  # rows 0 … k-1 are final
+        whole = Flight(traj_name, t_all, X, U, U_cmd, A_W, wind, sensors.measurements(),
+                       cam_all, None)  # fmt: skip
+        return whole.head(k)
+
     if onboard:
-        ekf = Ekf(ekf_model(cfg, use_vision=False))
+        ekf = Ekf(ekf_model(cfg, use_vision=False) if vision is None else vision.model)
         counts = UpdateCounts()
         bias0 = (noise.gyro.bias[0], noise.accel.bias[0], noise.mag.bias[0])
         P = onboard_covariance(cfg, state)
         rng_onboard = seeds.rng(cfg.seed, "onboard_estimator")
         x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0])
+        if vision is not None:  # the calibration's error, considered
+            P[KC, KC] = np.diag(np.square(vision.model.intrinsics_std_px))
         P0 = P.copy()
+    # vision feedback: the filter's buffer of the last L + 1 steps (step 0 too: frame 0's pose
+    # is applied there), and the frames' stamps
+    history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]] = deque()
+    frame_step: dict[int, int] = {}  # the step at which each frame is measured -> the frame
+    if vision is not None:
+        every = cfg.sim.camera_every_n_steps
+        history = deque(maxlen=vision.model.vision_latency_steps + 1)
+        z0 = StepMeasurements(np.zeros(3), np.zeros(3), np.zeros(3), None)
+        history.append((0, x_hat, P, z0))
+        frame_step = {j * every + vision.ready_steps: j for j in range(len(range(0, n, every)))}
     why = divergence(state)
     if why is not None:
         raise FlightDiverged(
@@ -240,16 +335,31 @@ def fly(
         R_WB = quat_to_rotmat(state.q_WB)
         gyro, mag, fix = sensors.sample_motion(k, state.omega_B, R_WB, state.p_W, state.v_W)
         seen = state
+        if vision is not None and k in frame_step:  # a frame's exposure is over: its pose
+            j = frame_step[k]
+            head = partial(k)
+            meas = vision.measure(j, head)
+            if meas is not None:
+                _stamp_vision(history, j * cfg.sim.camera_every_n_steps, meas)
+        t0 = time.perf_counter()
         if onboard:
             if k > 0:
                 z = StepMeasurements(sensors.gyro[k - 1], gyro, sensors.accel[k - 1], mag, fix)
-                x_hat, P = ekf.step(x_hat, P, z, counts)
+                if vision is None:
+                    x_hat, P = ekf.step(x_hat, P, z, counts)
+                else:
+                    x_hat, P = step_delayed(ekf, history, k, x_hat, P, z, counts)
             est_x[k] = np.concatenate(
                 [x_hat.p_W, x_hat.q_WB, x_hat.v_W, x_hat.b_g, x_hat.b_a, x_hat.b_m]
             )
             est_sd[k] = np.sqrt(np.diag(P)[:9])
             seen = State(x_hat.p_W, x_hat.v_W, x_hat.q_WB, gyro - x_hat.b_g)
+        t1 = time.perf_counter()
         u_cmd = np.clip(controller(seen, flight.p_ref_W[k]), lo, hi)
+        if clock is not None:
+            t2 = time.perf_counter()
+            clock["filter_s"] = clock.get("filter_s", 0.0) + t1 - t0
+            clock["controller_s"] = clock.get("controller_s", 0.0) + t2 - t1
         u_mean, f_motor = motor_step(dist.motors, f_motor, u_cmd, dt, motor_noise[k])
         u = np.clip(u_mean, lo, hi)
         w = None if still_air else wind[k]
@@ -265,9 +375,41 @@ def fly(
                     f"the {traj_name} flight diverged at t = {(k + 1) * dt:.2f} s: {why} "
                     f"(controller {cfg.controller.kind}, seed {cfg.seed}); nothing was written"
                 )
-    t_ns = np.arange(n, dtype=np.int64) * cfg.sim.dt_ns
-    ob = OnboardEstimate(est_x, est_sd, P0) if onboard else None
-    return Flight(
-        traj_name, t_ns, X, U, U_cmd, A_W, wind, sensors.measurements(),
-        t_ns[:: cfg.sim.camera_every_n_steps], ob,
-    )  # fmt: skip
+    ob = OnboardEstimate(est_x, est_sd, P0, counts if vision else None) if onboard else None
+    return Flight(traj_name, t_all, X, U, U_cmd, A_W, wind, sensors.measurements(), cam_all, ob)
+
+
+def check_vision_link(vision: VisionLink | None) -> VisionLink:
+    """``vision`` if a vision-feedback flight can fly on it (ConfigError otherwise)."""
+    if vision is None:
+        raise ConfigError(
+            "controller.feedback: vision renders the frames as it flies: fly it with "
+            "`python -m pipeline fly` (make fly)"
+        )
+    check_latency(vision.model, vision.ready_steps)
+    return vision
+
+
+def check_latency(model: EkfModel, ready_steps: int) -> None:
+    """ConfigError unless a pose ``ready_steps`` after its stamp can reach the filter: the
+    vision latency (``model.vision_latency_steps``) is at least that."""
+    L = model.vision_latency_steps
+    if ready_steps > L:
+        dt_ms = 1e3 * model.dt_s
+        raise ConfigError(
+            f"vision.latency_ms {L * dt_ms:g} is shorter than a frame needs with vision "
+            f"feedback: its exposure and read-out end, plus the step that closes it, take "
+            f"{ready_steps} steps ({ready_steps * dt_ms:g} ms)"
+        )
+
+
+def _stamp_vision(
+    history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]], step: int,
+    meas: VisionMeasurement,
+) -> None:  # fmt: skip
+    """Put frame pose ``meas`` into the filter's buffer at its stamp ``step``."""
+    for i, (ki, xi, Pi, zi) in enumerate(history):
+        if ki == step:
+            history[i] = (ki, xi, Pi, replace(zi, vision=meas))
+            return
+    raise AssertionError(f"step {step} is no longer in the filter's buffer")  # config rule

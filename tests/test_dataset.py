@@ -430,3 +430,22 @@ def test_a_ray_cluster_renders_the_serial_bytes_though_a_worker_is_killed(
     assert "retrying" in stderr or len({ln.rsplit(",", 1)[1] for ln in rows}) >= 3, stderr
     frames = {tuple(ln.split(",")[:2]) for ln in rows}  # (flight, timestamp)
     assert len(frames) == len(rows) == N_FLIGHTS * N_FRAMES  # the killed shard's frames: once
+
+
+def test_a_workers_render_inputs_draw_the_vehicle_as_the_run_does(hover_run, tmp_path) -> None:
+    """A render worker gets the run's motor forces too: its plan draws the vehicle with the
+    propellers the run's own plan turns (without them a dataset's frames had no vehicle)."""
+    from pipeline.files.renderplan import plan_render
+    from pipeline.stages.render_worker import RunInputs
+
+    run = hover_run(1.0)
+    inputs = RunInputs.read("h", run)
+    assert "mav0/truth0/data.csv" in inputs.files
+    staged = tmp_path / "h"
+    for rel, data in inputs.files.items():
+        (staged / rel).parent.mkdir(parents=True, exist_ok=True)
+        (staged / rel).write_bytes(data)
+    mine, theirs = plan_render(staged, "test"), plan_render(run, "test")
+    assert all(f.vehicle_keys for f in mine.frames)
+    for a, b in zip(mine.frames, theirs.frames):
+        assert all(np.array_equal(x[2], y[2]) for x, y in zip(a.vehicle_keys, b.vehicle_keys))

@@ -348,7 +348,7 @@ def vision_measurement(
     return VisionMeasurement(vision.p_WB[i], vision.q_WB[i], cov, G)
 
 
-def _step_delayed(
+def step_delayed(
     ekf: Ekf,
     history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]],
     k: int, x: NominalState, P: FloatArray, z: StepMeasurements, counts: UpdateCounts,
@@ -401,7 +401,9 @@ def run_ekf(
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
     initial : (NominalState, (25, 25)), optional
-        Start from this state and covariance instead (the onboard filter's start, to replay it).
+        Start from this state and covariance instead (the onboard filter's start, to replay it);
+        a pose stamped at the first step is then applied as an update (otherwise the start is
+        taken from it).
 
     Returns
     -------
@@ -430,6 +432,13 @@ def run_ekf(
     counts = UpdateCounts()
     lag = model.vision_latency_steps
     history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]] = deque(maxlen=lag + 1)
+    if initial is not None and vis_at[0] >= 0 and vision is not None:  # a pose at the start
+        z3 = np.zeros(3)
+        first = vision_measurement(model, vision, int(vis_at[0]), vision_cov, vision_K_jac)
+        if lag == 0:
+            x, P = ekf.update_vision(x, P, first, counts)
+        else:  # applied L steps later, at its stamp, as every other pose
+            history.append((0, x, P, StepMeasurements(z3, z3, z3, None, None, first)))
     out_p = np.empty((n, 3))
     out_v = np.empty((n, 3))
     out_q = np.empty((n, 4))
@@ -448,7 +457,7 @@ def run_ekf(
             if lag == 0:
                 x, P = ekf.step(x, P, z, counts)
             else:
-                x, P = _step_delayed(ekf, history, k, x, P, z, counts)
+                x, P = step_delayed(ekf, history, k, x, P, z, counts)
         out_p[k], out_v[k], out_q[k] = x.p_W, x.v_W, x.q_WB
         out_b[k] = np.concatenate([x.b_g, x.b_a, x.b_m])
         out_P[k] = P

@@ -135,23 +135,33 @@ def _pnp_noise(
     cfg: Config, poses: VisionPoses, size: tuple[int, int]
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`vision_covariances` and each found pose's ``G`` (F, 6, 4) in one pass."""
-    K = intrinsics(cfg.camera, *size).K
-    T_BC = T_B_C(cfg.camera)
-    corners_W = board_corners_W(cfg.board)
+    F = len(poses.timestamps_ns)
+    cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, 4), np.nan)
+    for j in np.flatnonzero(poses.found):
+        cov[j], jac[j] = pose_noise(
+            cfg, size, poses.p_WB[j], poses.q_WB[j], float(poses.reproj_rms_px[j]),
+            int(poses.n_corners[j]),
+        )  # fmt: skip
+    return cov, jac
+
+
+def pose_noise(
+    cfg: Config, size: tuple[int, int], p_WB: FloatArray, q_WB: FloatArray,
+    reproj_rms_px: float, n_corners: int,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """One found pose's covariance (6, 6) as :func:`vision_covariances` gives it, and its ``G``
+    (6, 4): the offline ekf's and the closed loop's (:mod:`pipeline.stages.fly`) one rule."""
+    if not np.isfinite(reproj_rms_px):
+        raise InputError("a vision pose has no reprojection RMS: no PnP covariance")
     e = cfg.estimators.ekf
     model = np.diag(
         [e.vision_model_position_std_m**2] * 3 + [e.vision_model_attitude_std_rad**2] * 3
     )
-    F = len(poses.timestamps_ns)
-    cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, 4), np.nan)
-    for j in np.flatnonzero(poses.found):
-        rms = float(poses.reproj_rms_px[j])
-        if not np.isfinite(rms):
-            raise InputError(f"vision pose {j} has no reprojection RMS: no PnP covariance")
-        sigma = pixel_std_from_rms(rms, poses.n_corners[j])
-        pnp, jac[j] = pnp_pose_jacobians(K, T_BC, corners_W, poses.p_WB[j], poses.q_WB[j], sigma)
-        cov[j] = pnp + model
-    return cov, jac
+    sigma = pixel_std_from_rms(reproj_rms_px, n_corners)
+    K = intrinsics(cfg.camera, *size).K
+    pnp, G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), p_WB, q_WB,
+                                sigma)  # fmt: skip
+    return pnp + model, G
 
 
 def synthetic_vision_covariances(cfg: Config, poses: VisionPoses) -> FloatArray:

@@ -201,6 +201,37 @@ def write_pose_run(
     return paths
 
 
+def render_preset(cfg: Config, preset_name: str | None = None) -> tuple[str, RenderPreset]:
+    """The name and settings of the preset a run renders with (default ``render.preset``), its
+    ``shutter_s`` the camera's own choice under ``imaging.exposure_time: auto``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset.
+    """
+    name = cfg.render.preset if preset_name is None else preset_name
+    preset = cfg.preset(name)
+    if cfg.imaging.enabled and cfg.imaging.exposure_time == "auto":  # the camera's own time
+        white = scene_radiance(cfg.board, cfg.world)[1]
+        preset = replace(preset, shutter_s=auto_exposure_time_s(cfg.imaging, white))
+    return name, preset
+
+
+def blur_window_s(cfg: Config, preset: RenderPreset) -> tuple[float, float]:
+    """(exposure, rolling read-out) [s] a frame's keys span: the exposure only where the preset
+    blurs."""
+    return (preset.shutter_s if preset.motion_blur else 0.0), cfg.camera.readout_ms * 1e-3
+
+
+def exposure_end_s(cfg: Config, preset: RenderPreset) -> float:
+    """How long after its stamp a frame's last key is [s]: the camera's time offset plus half
+    its blur window (what a frame rendered as the flight goes needs of it)."""
+    offset_ns = int(round(cfg.camera.time_offset_ms * 1e6))
+    half_ns = int(round(0.5 * sum(blur_window_s(cfg, preset)) * 1e9))
+    return (offset_ns + half_ns) * 1e-9
+
+
 def plan_render(
     run_dir: Path,
     preset_name: str | None = None,
@@ -239,11 +270,7 @@ def plan_render(
         run_seed = int(resolved.run["cycles_seed"])
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{paths.config}: run.cycles_seed is missing") from None
-    name = cfg.render.preset if preset_name is None else preset_name
-    preset = cfg.preset(name)
-    if cfg.imaging.enabled and cfg.imaging.exposure_time == "auto":  # the camera's own time
-        white = scene_radiance(cfg.board, cfg.world)[1]
-        preset = replace(preset, shutter_s=auto_exposure_time_s(cfg.imaging, white))
+    name, preset = render_preset(cfg, preset_name)
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)  # aspect: Config.validate
 
     gt = rundir.read_groundtruth(paths)
@@ -263,8 +290,7 @@ def plan_render(
 
     T_B_C_ = rig[camera]
     offset_ns = int(round(cfg.camera.time_offset_ms * 1e6))
-    exposure_s = preset.shutter_s if preset.motion_blur else 0.0
-    readout_s = cfg.camera.readout_ms * 1e-3
+    exposure_s, readout_s = blur_window_s(cfg, preset)
     window_s = exposure_s + readout_s
     n_keys = max(3, int(np.ceil(window_s / 1e-3)) + 1) if window_s > 0 else 0
 

@@ -26,6 +26,8 @@ from pipeline.configio import to_plain
 
 #: the script that builds a world from the config
 SCENE_SCRIPT = REPO_ROOT / "blender" / "scene.py"
+#: the default config's world (tracked; ``python -m blender.scene`` rebuilds it)
+DEFAULT_WORLD = REPO_ROOT / "scenes" / "world.blend"
 #: the modules it builds the ground, its clutter, their materials and the board's shape with
 BUILDER_MODULES = tuple(
     REPO_ROOT / p

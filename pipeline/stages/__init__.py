@@ -10,6 +10,10 @@ block), :mod:`pipeline.files.atomic` (atomic files, directory swaps), :mod:`pipe
 STAGES: dict[str, tuple[str, str]] = {
     "simulate": ("pipeline.stages.simulate", "fly a trajectory and write a run directory"),
     "render": ("pipeline.stages.render", "render a run's frames with Blender Cycles"),
+    "fly": (
+        "pipeline.stages.fly",
+        "fly and render in one; with vision feedback each frame is rendered as it flies",
+    ),
     "develop": ("pipeline.stages.develop", "apply the image sensor model to the linear frames"),
     "calibrate": ("pipeline.stages.calibrate", "render calibration views and estimate K"),
     "detect": ("pipeline.stages.detect", "board detection + PnP per frame: vision/poses.csv"),

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import hashlib
 import json
 import logging
@@ -50,7 +49,6 @@ from typing import Any
 from tqdm import tqdm
 
 from pipeline import seeds
-from pipeline.camera import rig_size
 from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import load_yaml
 from pipeline.errors import ConfigError, InputError, OutputError
@@ -61,15 +59,14 @@ from pipeline.files.atomic import (
     write_yaml_atomic,
 )
 from pipeline.files.exports import write_exports
-from pipeline.files.manifest import sha256_file, write_manifest
+from pipeline.files.manifest import write_manifest
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rosbag import write_rosbag_atomic
 from pipeline.files.rundir import RunPaths, read_cam_index, read_record
 from pipeline.files.world import world_key
-from pipeline.imaging import camera_unit
 from pipeline.specs import DatasetBlock, DatasetSpec, load_dataset_spec
 from pipeline.stages.common import RenderFailed, world_scene
-from pipeline.stages.develop import develop_record, exposure_time_s, frame_iso
+from pipeline.stages.develop import record_developed
 from pipeline.stages.render_pool import RayPool, SerialPool
 from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
 from pipeline.stages.simulate import simulate, with_duration
@@ -297,14 +294,7 @@ def _finish_flight(f: FlightJob, root: Path, preset: str, b: DatasetBlock, state
         raise RenderFailed(f"{root}: the render ended with frames missing; rerun to resume")
     plan = plan_render(root, preset)
     if f.cfg.imaging.enabled:  # the workers developed the frames: the record of it, per camera
-        t_ns = [fr.timestamp_ns for fr in plan.frames]
-        for cam in paths.rig(rig_size(f.cfg.camera)):
-            unit = dataclasses.replace(f.cfg, imaging=camera_unit(f.cfg.imaging, cam.camera))
-            hashes = {t: sha256_file(cam.frame(t)) for t in t_ns}
-            exposure_s = exposure_time_s(cam, f.cfg)
-            isos = {t: frame_iso(unit, cam.linear(t), exposure_s) for t in t_ns}
-            write_yaml_atomic(cam.develop_record,
-                              develop_record(unit, f.seed, exposure_s, isos, hashes))  # fmt: skip
+        record_developed(paths, f.cfg, f.seed, [fr.timestamp_ns for fr in plan.frames])
     write_exports(plan, root)
     if b.rosbag:
         write_rosbag_atomic(plan, root / "rosbag", b.gps_origin_lat_lon_alt)

@@ -159,19 +159,14 @@ def detect_run(
         cfg = resolve_config(run_dir=paths.root).cfg
     if not paths.cam.is_file():
         raise InputError(f"{paths.root}: no mav0/cam0/data.csv: not a run with camera frames")
-    vision = cfg.vision
     cam_t, names = read_cam_index(paths.cam)
     files = [paths.cam_frames / n for n in names]
     size = _first_image_size(files)
     K, dist, source, k_std = _intrinsics(paths, cfg, size, calibration, cache_dir)
     log.info("%s: intrinsics from %s", paths.root, source)
-
-    corners_W = board_corners_W(cfg.board)
-    pattern = cfg.board.inner_corners
-    T_BC = T_B_C(cfg.camera)
+    tracker = None if K is None else BoardTracker(cfg, K, dist)
     rows: list[PoseRow] = []
     corners: dict[int, FloatArray] = {}
-    last: tuple[int, FloatArray] | None = None  # (timestamp, T_W_C) of the last success
     n_images = 0
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
@@ -185,41 +180,20 @@ def detect_run(
                 continue
             n_images += 1
             img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
-            if img is None or size is None or (img.shape[1], img.shape[0]) != size or K is None:
+            shape = None if img is None else (img.shape[1], img.shape[0])
+            if shape is None or shape != size or tracker is None:
                 rows.append(PoseRow(t, False, "corrupt_frame"))
                 continue
-            prior = None
-            if last is not None and (t - last[0]) * 1e-9 <= vision.prior_max_age_s:
-                prior = Prior(last[1], K)
-            det = detect_board(img, pattern, corners_W, vision, prior)
-            if not det.found or det.corners_px is None:
-                rows.append(PoseRow(t, False, det.reason, det.detect_ms))
-                continue
-            t0 = time.perf_counter()
-            pose = solve_board_pose(
-                det.corners_px, corners_W, K, T_BC, dist=dist, method=vision.pnp_method,
-                prior_T_W_C=None if prior is None else prior.T_W_C,
-                ambiguity_ratio=vision.ambiguity_ratio, outlier_min_px=vision.outlier_min_px,
-                outlier_ratio=vision.outlier_ratio,
-            )  # fmt: skip
-            pnp_ms = (time.perf_counter() - t0) * 1e3
-            n = len(det.corners_px) if pose.inliers is None else int(pose.inliers.sum())
-            if not pose.reproj_rms_px <= vision.reproj_max_px:
-                rows.append(
-                    PoseRow(t, False, "reproj", det.detect_ms, pnp_ms, n, pose.reproj_rms_px)
-                )
-                continue
-            p, q = pose.p_WB, pose.q_WB
-            rows.append(PoseRow(t, True, "ok", det.detect_ms, pnp_ms, n, pose.reproj_rms_px,
-                                (p[0], p[1], p[2]), (q[0], q[1], q[2], q[3])))  # fmt: skip
-            last = (t, pose.T_W_C)
-            corners[t] = _board_order(det.corners_px, pose.T_W_C, corners_W, K)
+            row, found = tracker(t, img)
+            rows.append(row)
+            if found is not None:
+                corners[t] = found
     finally:
         cv2.setNumThreads(threads)
 
     out = poses_path(paths)
     write_poses(out, rows)
-    write_corners(corners_path(paths), len(corners_W), corners)
+    write_corners(corners_path(paths), len(board_corners_W(cfg.board)), corners)
     if K is not None:
         write_intrinsics(intrinsics_path(paths), K, source, k_std)
     times = np.array([r.detect_ms for r in rows if np.isfinite(r.detect_ms)])
@@ -231,6 +205,50 @@ def detect_run(
         float(np.percentile(times, 50)) if len(times) else float("nan"),
         float(np.percentile(times, 99)) if len(times) else float("nan"),
     )  # fmt: skip
+
+
+class BoardTracker:
+    """Board detection and PnP on a camera's frames in timestamp order: the detect stage's
+    per-frame step, and the closed loop's (:mod:`pipeline.stages.fly`), so both give the same
+    pose of the same image.
+
+    The search is seeded by the pose of the last success younger than
+    ``vision.prior_max_age_s`` (module docstring); OpenCV's thread count is the caller's.
+    """
+
+    def __init__(self, cfg: Config, K: FloatArray, dist: FloatArray | None) -> None:
+        self.vision, self.K, self.dist = cfg.vision, K, dist
+        self.corners_W = board_corners_W(cfg.board)
+        self.pattern = cfg.board.inner_corners
+        self.T_BC = T_B_C(cfg.camera)
+        self.last: tuple[int, FloatArray] | None = None  # (timestamp, T_W_C) of the last success
+
+    def __call__(self, t: int, img: np.ndarray) -> tuple[PoseRow, FloatArray | None]:
+        """Frame ``t`` [ns] (a grayscale image of the calibrated size): its row of
+        ``poses.csv`` and, when found, its corners in board order [px]."""
+        vision, K = self.vision, self.K
+        prior = None
+        if self.last is not None and (t - self.last[0]) * 1e-9 <= vision.prior_max_age_s:
+            prior = Prior(self.last[1], K)
+        det = detect_board(img, self.pattern, self.corners_W, vision, prior)
+        if not det.found or det.corners_px is None:
+            return PoseRow(t, False, det.reason, det.detect_ms), None
+        t0 = time.perf_counter()
+        pose = solve_board_pose(
+            det.corners_px, self.corners_W, K, self.T_BC, dist=self.dist,
+            method=vision.pnp_method, prior_T_W_C=None if prior is None else prior.T_W_C,
+            ambiguity_ratio=vision.ambiguity_ratio, outlier_min_px=vision.outlier_min_px,
+            outlier_ratio=vision.outlier_ratio,
+        )  # fmt: skip
+        pnp_ms = (time.perf_counter() - t0) * 1e3
+        n = len(det.corners_px) if pose.inliers is None else int(pose.inliers.sum())
+        if not pose.reproj_rms_px <= vision.reproj_max_px:
+            return PoseRow(t, False, "reproj", det.detect_ms, pnp_ms, n, pose.reproj_rms_px), None
+        p, q = pose.p_WB, pose.q_WB
+        row = PoseRow(t, True, "ok", det.detect_ms, pnp_ms, n, pose.reproj_rms_px,
+                      (p[0], p[1], p[2]), (q[0], q[1], q[2], q[3]))  # fmt: skip
+        self.last = (t, pose.T_W_C)
+        return row, _board_order(det.corners_px, pose.T_W_C, self.corners_W, K)
 
 
 def _board_order(

@@ -171,6 +171,17 @@ def develop_record(
             "frames_sha256": {str(t): frames_sha256[t] for t in order}}  # fmt: skip
 
 
+def record_developed(paths: RunPaths, cfg: Config, seed: int, t_ns: list[int]) -> None:
+    """Write each camera's ``develop.yaml`` for frames developed elsewhere (a render worker's:
+    the dataset's, the closed loop's), from the PNGs and linear frames on disk."""
+    for cam in paths.rig(rig_size(cfg.camera)):
+        unit = replace(cfg, imaging=camera_unit(cfg.imaging, cam.camera))
+        hashes = {t: hashlib.sha256(cam.frame(t).read_bytes()).hexdigest() for t in t_ns}
+        exposure_s = exposure_time_s(cam, cfg)
+        isos = {t: frame_iso(unit, cam.linear(t), exposure_s) for t in t_ns}
+        write_yaml_atomic(cam.develop_record, develop_record(unit, seed, exposure_s, isos, hashes))
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", required=True, type=Path, help="run directory (rendered)")
     p.add_argument("--config", type=Path, help="YAML overlaying the run's imaging settings")

@@ -40,6 +40,9 @@ from pipeline.stages.develop import develop_frame, exposure_time_s
 
 #: the run files a render needs, relative to the run directory
 RUN_INPUTS = ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/cam0/data.csv")
+#: and those it uses where the run has them: a flown run's motor forces turn the vehicle's
+#: propellers (without them no vehicle is drawn, :func:`pipeline.files.renderplan.rotor_angles`)
+RUN_INPUTS_IF_PRESENT = ("mav0/truth0/data.csv",)
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,11 @@ class RunInputs:
 
     @classmethod
     def read(cls, name: str, run_dir: Path) -> RunInputs:
-        return cls(name, {rel: (run_dir / rel).read_bytes() for rel in RUN_INPUTS})
+        files = {rel: (run_dir / rel).read_bytes() for rel in RUN_INPUTS}
+        for rel in RUN_INPUTS_IF_PRESENT:
+            if (run_dir / rel).is_file():
+                files[rel] = (run_dir / rel).read_bytes()
+        return cls(name, files)
 
 
 @dataclass(frozen=True)
@@ -212,7 +219,8 @@ class RenderWorker:
         root = self._stage_run(run)
         scene = self._stage_world(world)
         request = {"run": str(root), "preset": shard.preset, "scene": str(scene),
-                   "timestamps": list(shard.timestamps), "threads": self.threads}  # fmt: skip
+                   "timestamps": list(shard.timestamps), "threads": self.threads,
+                   "revision": run.digest}  # fmt: skip
         reply = self._ask(request)
         if not reply.get("ok"):
             raise RenderFailed(f"{shard.flight}: {reply.get('error', 'render failed')}")

@@ -76,14 +76,25 @@ def simulate(
     return SimulationResult(run_dir, flight.n_steps, len(flight.camera_t_ns))
 
 
+def groundtruth_values(flight: Flight) -> np.ndarray:
+    """The columns of ``state_groundtruth_estimate0/data.csv`` after the timestamp."""
+    X, sens = flight.X, flight.sensors
+    return np.hstack([X[:, 0:3], X[:, 6:10], X[:, 3:6], sens.gyro.bias, sens.accel.bias])
+
+
+def truth_values(flight: Flight) -> np.ndarray:
+    """The columns of ``truth0/data.csv`` after the timestamp."""
+    X = flight.X
+    return np.hstack([X[:, 10:13], flight.A_W, flight.U, flight.sensors.mag.bias, flight.wind_W,
+                      flight.U_cmd])  # fmt: skip
+
+
 def write_flight(paths: rundir.RunPaths, cfg: Config, flight: Flight) -> None:
     """Write ``flight`` as the EuRoC-style run directory ``paths`` (README "Run directory")."""
-    X, t_ns, sens = flight.X, flight.t_ns, flight.sensors
-    gt = np.hstack([X[:, 0:3], X[:, 6:10], X[:, 3:6], sens.gyro.bias, sens.accel.bias])
+    t_ns, sens = flight.t_ns, flight.sensors
+    gt = groundtruth_values(flight)
     rundir.write_csv_atomic(paths.groundtruth, rundir.GROUNDTRUTH_HEADER, t_ns, gt)
-    extra = np.hstack(
-        [X[:, 10:13], flight.A_W, flight.U, sens.mag.bias, flight.wind_W, flight.U_cmd]
-    )
+    extra = truth_values(flight)
     rundir.write_csv_atomic(paths.truth_extra, rundir.TRUTH_HEADER, t_ns, extra)
     imu = np.hstack([sens.gyro.measured, sens.accel.measured])
     rundir.write_csv_atomic(paths.imu, rundir.IMU_HEADER, t_ns, imu)
@@ -96,10 +107,13 @@ def write_flight(paths: rundir.RunPaths, cfg: Config, flight: Flight) -> None:
         rundir.write_csv_atomic(
             paths.onboard, rundir.ONBOARD_HEADER, t_ns, np.hstack([ob.x, ob.std])
         )
+        which = "gps_ekf" if ob.counts is None else "ekf with vision"
         write_yaml_atomic(paths.onboard_sensor, {
-            "comment": "onboard gps_ekf (controller.feedback: estimate): its start",
+            "comment": f"onboard {which} (controller.feedback: {cfg.controller.feedback}): "
+            "its start",
             "initial_covariance": ob.P0.tolist(),
-            "error_state": "dp_W [m], dv_W [m/s], dtheta_B [rad], db_g, db_a, db_m",
+            "error_state": "dp_W [m], dv_W [m/s], dtheta_B [rad], db_g, db_a, db_m, db_gps_W "
+            "[m], dk (fx, fy, cx, cy) [px]",
         })  # fmt: skip
     write_yaml_atomic(paths.imu_sensor, imu_sensor_yaml(cfg))
     block = RunBlock(flight.trajectory, flight.duration_s, cfg.seed, flight.n_steps,
@@ -125,6 +139,11 @@ def imu_sensor_yaml(cfg: Config) -> dict[str, object]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_flight_arguments(p)
+
+
+def add_flight_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of a stage that flies one trajectory (``simulate``, ``fly``)."""
     p.add_argument(
         "--traj", required=True, help="trajectory name from the config (hover, random, survey)"
     )

@@ -1,0 +1,424 @@
+"""The ``fly`` stage: a rendered run, its frames rendered by Cycles as the vehicle flies.
+
+``python -m pipeline fly --traj NAME --run DIR [--config FILE] [--seed N] [--duration S]
+[--feedback truth|estimate|vision] [--preset NAME] [--calibration FILE] [--calib-cache DIR]
+[--threads N] [--force] [--no-progress]``
+
+With ``controller.feedback: truth`` or ``estimate`` it is ``simulate`` and then ``render`` (the
+flight does not depend on its frames). With ``vision`` the loop is closed
+(:func:`pipeline.flight.fly` with a :class:`~pipeline.flight.VisionLink`): when the simulation
+reaches the end of a frame's exposure, this stage writes the flight so far as a run's render
+inputs, one long-lived render server (:class:`~pipeline.stages.render_worker.RenderWorker`, the
+dataset's) renders that frame with its exposure and read-out keys and develops it with the
+sensor model, :class:`~pipeline.stages.detect.BoardTracker` detects the board and solves PnP,
+and the pose with its covariance (:func:`pipeline.estimators.runner.pose_noise`) joins the
+onboard ``ekf``'s buffer at its stamp, to be applied ``vision.latency_ms`` after it.
+
+- **Calibration**: the onboard filter uses the camera's calibration (``--calibration``, else
+  the calibrate stage's, cached: rendered once per camera and preset), its σ as consider
+  states, as ``detect`` and ``evaluate`` on the finished run do.
+- **The run is an ordinary one**: every frame is the bytes ``pipeline render`` gives the
+  recorded flight (its plan only reads the rows before the frame's last key; a test renders
+  both), so ``evaluate``, sweeps and exports read it unchanged. Beside the usual files:
+  ``mav0/onboard0`` (the filter the vehicle flew on, the poses it was given in ``poses.csv``),
+  ``mav0/cam0/loop.csv`` (each frame's cost) and ``fly.yaml`` (the loop's record: costs,
+  real-time factor, the filter's update counts).
+- **Resume**: the run is built in ``DIR.partial`` and moved onto ``DIR`` at the end. A killed
+  flight leaves its frames there; a rerun with the same config flies again from t = 0 (the
+  simulation is deterministic and cheap) and takes the frames already on disk instead of
+  rendering them, so it ends with the bytes an uninterrupted flight gives.
+- Frames whose exposure ends after the flight are rendered after it (they reach no filter).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from pipeline.camera import rig_size
+from pipeline.config import Config
+from pipeline.errors import InputError, OutputError
+from pipeline.estimators.ekf import VisionMeasurement
+from pipeline.estimators.ekf_model import EkfModel, ekf_model
+from pipeline.estimators.runner import pose_noise
+from pipeline.files import rundir
+from pipeline.files.atomic import (
+    exclusive_lock,
+    swap_directory,
+    temporary_dir_beside,
+    write_bytes_atomic,
+    write_text_atomic,
+    write_yaml_atomic,
+)
+from pipeline.files.calibration_file import DEFAULT_CACHE, read_calibration
+from pipeline.files.policy import flight_policy
+from pipeline.files.renderplan import (
+    exposure_end_s,
+    format_render_log,
+    read_render_log,
+    render_preset,
+)
+from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
+from pipeline.files.visionfiles import PoseRow, write_poses
+from pipeline.files.world import DEFAULT_WORLD
+from pipeline.flight import Flight, VisionLink, check_latency, fly, frame_ready_steps
+from pipeline.stages.calibrate import calibrate
+from pipeline.stages.common import launch_renderer, scene_for
+from pipeline.stages.detect import BoardTracker
+from pipeline.stages.develop import develop_run, record_developed
+from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, WorldFile
+from pipeline.stages.simulate import (
+    add_flight_arguments,
+    groundtruth_values,
+    simulate,
+    truth_values,
+    with_duration,
+    write_flight,
+)
+
+log = logging.getLogger(__name__)
+
+#: the render server is restarted after this many frames (Blender's memory stays flat)
+RECYCLE_FRAMES = 500
+
+LOOP_HEADER = (
+    "#timestamp [ns]", "found []", "render [s]", "develop_io [s]", "detect [ms]", "pnp [ms]",
+    "covariance [ms]", "resumed []",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FlyResult:
+    """What ``fly`` made."""
+
+    run_dir: Path
+    n_steps: int
+    n_frames: int
+    n_found: int  # frames whose pose reached the filter (vision feedback), else 0
+    n_resumed: int  # frames taken from an interrupted flight's folder
+    realtime_factor: float  # simulated seconds per wall second (NaN without vision feedback)
+
+
+@dataclass
+class FrameCost:
+    """One frame's cost in the loop."""
+
+    found: bool = False
+    render_s: float = float("nan")
+    develop_io_s: float = float("nan")
+    detect_ms: float = float("nan")
+    pnp_ms: float = float("nan")
+    covariance_ms: float = float("nan")
+    resumed: bool = False
+
+
+class _Rows:
+    """The CSV lines of a growing table, formatted once each (the flight so far, per frame)."""
+
+    def __init__(self, header: tuple[str, ...]) -> None:
+        self.header, self.lines = header, [",".join(header)]
+
+    def text(self, t_ns: np.ndarray, values: np.ndarray) -> bytes:
+        have = len(self.lines) - 1
+        if len(t_ns) > have:
+            new = rundir.format_rows(self.header, t_ns[have:], values[have:])
+            self.lines.extend(new.splitlines()[1:])
+        return ("\n".join(self.lines[: len(t_ns) + 1]) + "\n").encode()
+
+
+class LoopCamera:
+    """The vehicle's camera in the loop: renders, develops and detects frame j of the flight so
+    far (:class:`~pipeline.flight.VisionLink`'s ``measure``)."""
+
+    def __init__(self, cfg: Config, work: Path, name: str, preset_name: str,
+                 calibration: Path, worker: RenderWorker, world: WorldFile,
+                 bar: tqdm | None) -> None:  # fmt: skip
+        self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
+        self.preset_name = preset_name
+        cal = read_calibration(calibration, cfg.vision.calibration.distortion)
+        self.size = (cal.width_px, cal.height_px)
+        self.k_std = cal.K_std_px
+        self.tracker = BoardTracker(cfg, cal.K, cal.dist)
+        self.worker, self.world, self.bar = worker, world, bar
+        self.config_bytes = self.paths.config.read_bytes()
+        self.gt_rows = _Rows(rundir.GROUNDTRUTH_HEADER)
+        self.truth_rows = _Rows(rundir.TRUTH_HEADER)
+        self.log_rows = read_render_log(self.paths.render_log)
+        self.costs: dict[int, FrameCost] = {}
+        self.poses: list[PoseRow] = []
+
+    def inputs(self, head: Flight) -> RunInputs:
+        """The flight so far as a run's render inputs."""
+        cam = "\n".join([",".join(rundir.CAM_HEADER)]
+                        + [f"{int(t)},{int(t)}.png" for t in head.camera_t_ns]) + "\n"  # fmt: skip
+        files = {
+            "config.yaml": self.config_bytes,
+            "mav0/state_groundtruth_estimate0/data.csv":
+                self.gt_rows.text(head.t_ns, groundtruth_values(head)),
+            "mav0/cam0/data.csv": cam.encode(),
+            "mav0/truth0/data.csv": self.truth_rows.text(head.t_ns, truth_values(head)),
+        }  # fmt: skip
+        return RunInputs(self.name, files)
+
+    def render(self, j: int, head: Flight) -> bytes:
+        """Frame j's cam0 PNG, rendered and developed (or taken from an interrupted flight)."""
+        t = int(head.camera_t_ns[j])
+        cost = self.costs.setdefault(t, FrameCost())
+        png = self.paths.frame(t)
+        if png.is_file():  # cam0's PNG is written last: the frame is complete
+            cost.resumed = True
+            return png.read_bytes()
+        t0 = time.perf_counter()
+        res = self.worker.render(Shard(j, self.name, self.preset_name, (t,)), self.inputs(head),
+                                 self.world)  # fmt: skip
+        for rel, data in res.files:  # records, then the frame's EXRs, then its PNG
+            target = self.paths.root / rel
+            if rel.endswith(".png") or not target.is_file() or target.read_bytes() != data:
+                write_bytes_atomic(target, data)
+        for r in res.rows:
+            self.log_rows[int(r[0])] = ",".join(str(v) for v in r)
+        for cam in self.paths.rig(rig_size(self.cfg.camera)):
+            write_text_atomic(cam.render_log, format_render_log(self.log_rows))
+        cost.render_s = float(sum(r[1] for r in res.rows))
+        cost.develop_io_s = time.perf_counter() - t0 - cost.render_s
+        if self.bar is not None:
+            self.bar.update(1)
+        return png.read_bytes()
+
+    def __call__(self, j: int, head: Flight) -> VisionMeasurement | None:
+        t = int(head.camera_t_ns[j])
+        data = self.render(j, head)
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        cost = self.costs[t]
+        if img is None or (img.shape[1], img.shape[0]) != self.size:
+            raise InputError(f"{self.paths.frame(t)}: not a {self.size[0]}x{self.size[1]} frame")
+        row, _ = self.tracker(t, img)
+        self.poses.append(row)
+        cost.detect_ms, cost.pnp_ms, cost.found = row.detect_ms, row.pnp_ms, row.found
+        if not row.found:
+            return None
+        t0 = time.perf_counter()
+        p, q = np.array(row.p_WB), np.array(row.q_WB)
+        cov, G = pose_noise(self.cfg, self.size, p, q, row.reproj_rms_px, row.n_corners)
+        cost.covariance_ms = (time.perf_counter() - t0) * 1e3
+        return VisionMeasurement(p, q, cov, G if any(self.k_std) else None)
+
+
+def fly_run(
+    cfg: Config, traj_name: str, run_dir: Path, *, duration_s: float | None = None,
+    preset: str | None = None, calibration: Path | None = None,
+    cache_dir: Path = DEFAULT_CACHE, threads: int | None = None, force: bool = False,
+    progress: bool = True,
+) -> FlyResult:  # fmt: skip
+    """Fly trajectory ``traj_name`` of ``cfg`` and render its frames (module docstring).
+
+    Raises
+    ------
+    UserError
+        Unknown trajectory or preset, a latency shorter than the frames need, an existing run
+        without ``force``, a failed render or calibration, a flight that diverged.
+    """
+    if duration_s is not None:
+        cfg = with_duration(cfg, traj_name, duration_s)
+    traj = cfg.trajectory(traj_name)
+    preset_name, preset_cfg = render_preset(cfg, preset)
+    run_dir = Path(run_dir)
+    if run_dir.exists() and not force:
+        raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+    if cfg.controller.feedback != "vision":  # the flight does not depend on its frames
+        res = simulate(cfg, traj_name, run_dir, force=force, progress=progress)
+        launch_renderer(run_dir, preset_name, threads=threads, progress=progress)
+        if cfg.imaging.enabled:
+            develop_run(run_dir, progress=progress)
+        nan = float("nan")
+        return FlyResult(run_dir, res.n_steps, res.n_frames, 0, 0, nan)
+
+    dt = cfg.sim.dt_s
+    n = int(round(traj.duration_s / dt)) + 1
+    n_frames = len(range(0, n, cfg.sim.camera_every_n_steps))
+    width = preset_cfg.width_px
+    ready = frame_ready_steps(exposure_end_s(cfg, preset_cfg), dt)
+    check_latency(ekf_model(cfg, True, width), ready)  # before anything is rendered
+    if calibration is None:
+        calibration, _ = calibrate(cfg, preset_name, cache_dir=cache_dir)
+    cal = read_calibration(calibration, cfg.vision.calibration.distortion)
+    if (cal.width_px, cal.height_px) != (width, preset_cfg.height_px):
+        raise InputError(
+            f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, the {preset_name} "
+            f"preset renders {width}x{preset_cfg.height_px}"
+        )
+    model = ekf_model(cfg, True, width, cal.K_std_px)
+
+    work = run_dir.with_name(run_dir.name + ".partial")
+    block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
+    with exclusive_lock(run_dir.with_name(f".{run_dir.name}.lock"),
+                        f"{run_dir}: another fly is building this run"):  # fmt: skip
+        _start_partial(work, block, cfg)
+        return _fly_vision(
+            cfg,
+            traj_name,
+            run_dir,
+            work,
+            VisionLinkInputs(model, ready, preset_name, calibration, threads, progress),
+        )
+
+
+@dataclass(frozen=True)
+class VisionLinkInputs:
+    """What the closed loop is set up with."""
+
+    model: EkfModel
+    ready_steps: int
+    preset_name: str
+    calibration: Path
+    threads: int | None
+    progress: bool
+
+
+def _fly_vision(
+    cfg: Config, traj_name: str, run_dir: Path, work: Path, how: VisionLinkInputs
+) -> FlyResult:
+    """The closed-loop flight in ``work``, moved onto ``run_dir`` when complete."""
+    paths = rundir.RunPaths(work)
+    n_frames = len(range(0, int(round(cfg.trajectory(traj_name).duration_s / cfg.sim.dt_s)) + 1,
+                         cfg.sim.camera_every_n_steps))  # fmt: skip
+    preset_name, model, ready = how.preset_name, how.model, how.ready_steps
+    scene = scene_for(cfg, run_dir.parent / "worlds") or DEFAULT_WORLD
+    world = WorldFile(scene.stem, scene.read_bytes())
+    worker = RenderWorker(how.threads or 0, RECYCLE_FRAMES)
+    bar = tqdm(total=n_frames, desc=f"fly {traj_name} ({preset_name})", unit="frame",
+               disable=not how.progress)  # fmt: skip
+    try:
+        camera = LoopCamera(cfg, work, run_dir.name, preset_name, how.calibration, worker, world,
+                            bar)  # fmt: skip
+        link = VisionLink(model, ready, camera)
+        clock: dict[str, float] = {}
+        t0 = time.perf_counter()
+        flight = fly(cfg, traj_name, policy=flight_policy(cfg.controller), progress=False,
+                     vision=link, clock=clock)  # fmt: skip
+        wall_s = time.perf_counter() - t0
+        for j in range(n_frames):  # the frames whose exposure ends after the flight
+            if int(flight.camera_t_ns[j]) not in camera.costs:
+                camera.render(j, flight)
+    finally:
+        bar.close()
+        worker.close()
+    write_flight(paths, cfg, flight)
+    if cfg.imaging.enabled:
+        record_developed(paths, cfg, cfg.seed, [int(t) for t in flight.camera_t_ns])
+    write_poses(paths.onboard.with_name("poses.csv"), camera.poses)
+    _write_loop_records(paths, flight, camera, clock, wall_s, how)
+    swap_directory(work, run_dir)
+    n_resumed = sum(c.resumed for c in camera.costs.values())
+    return FlyResult(run_dir, flight.n_steps, n_frames, sum(r.found for r in camera.poses),
+                     n_resumed, flight.duration_s / wall_s)  # fmt: skip
+
+
+def _start_partial(work: Path, block: RunBlock, cfg: Config) -> None:
+    """The folder the flight is built in: an interrupted flight's of the same config (and code)
+    is kept, its frames reused; anything else there is replaced."""
+    probe = temporary_dir_beside(work)
+    try:
+        write_run_config(rundir.RunPaths(probe), block, cfg)
+        new = (probe / "config.yaml").read_bytes()
+    finally:
+        shutil.rmtree(probe, ignore_errors=True)
+    old = rundir.RunPaths(work).config
+    if work.exists() and (not old.is_file() or old.read_bytes() != new):
+        log.info("%s: from another config or code: started again", work)
+        shutil.rmtree(work)
+    elif work.exists():
+        log.info("%s: resuming an interrupted flight", work)
+    work.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(old, new)
+
+
+def _write_loop_records(
+    paths: rundir.RunPaths, flight: Flight, camera: LoopCamera, clock: dict[str, float],
+    wall_s: float, how: VisionLinkInputs,
+) -> None:  # fmt: skip
+    """``mav0/cam0/loop.csv`` (each frame's cost) and ``fly.yaml`` (the loop's record)."""
+    t = np.array(sorted(camera.costs), dtype=np.int64)
+    c = [camera.costs[int(x)] for x in t]
+    values = np.array([[x.found, x.render_s, x.develop_io_s, x.detect_ms, x.pnp_ms,
+                        x.covariance_ms, x.resumed] for x in c], dtype=float)  # fmt: skip
+    rundir.write_csv_atomic(paths.cam.with_name("loop.csv"), LOOP_HEADER, t, values)
+    n = len(c)
+    fresh = [x for x in c if not x.resumed]
+
+    def mean(xs: list[float], scale: float = 1.0) -> float | None:
+        xs = [v for v in xs if np.isfinite(v)]
+        return round(float(np.mean(xs)) * scale, 4) if xs else None
+
+    counts = flight.onboard.counts if flight.onboard is not None else None
+    write_yaml_atomic(paths.root / "fly.yaml", {
+        "comment": "controller.feedback: vision: the frames were rendered as the vehicle flew",
+        "preset": how.preset_name,
+        "calibration": str(how.calibration),
+        "latency_steps": how.model.vision_latency_steps,
+        "ready_steps": how.ready_steps,
+        "frames": n,
+        "frames_found": int(sum(x.found for x in c)),
+        "frames_resumed": n - len(fresh),
+        "filter_updates": None if counts is None else dataclasses.asdict(counts),
+        "cost_per_frame": {
+            "render_s": mean([x.render_s for x in fresh]),
+            "develop_io_s": mean([x.develop_io_s for x in fresh]),
+            "detect_ms": mean([x.detect_ms for x in c]),
+            "pnp_ms": mean([x.pnp_ms for x in c]),
+            "covariance_ms": mean([x.covariance_ms for x in c]),
+            "filter_ms": round(1e3 * clock.get("filter_s", 0.0) / max(n, 1), 4),
+            "controller_ms": round(1e3 * clock.get("controller_s", 0.0) / max(n, 1), 4),
+        },
+        "wall_s": round(wall_s, 3),
+        "realtime_factor": round(flight.duration_s / wall_s, 5) if wall_s > 0 else None,
+    })  # fmt: skip
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_flight_arguments(p)
+    p.add_argument("--feedback", choices=("truth", "estimate", "vision"),
+                   help="what the controller flies on (default: the config's "
+                   "controller.feedback)")  # fmt: skip
+    p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
+                   help="render preset (default: the config's render.preset)")  # fmt: skip
+    p.add_argument("--calibration", type=Path,
+                   help="calibration.yaml the onboard filter uses (default: the cached one, "
+                   "rendered and fitted first if there is none)")  # fmt: skip
+    p.add_argument("--calib-cache", type=Path, default=DEFAULT_CACHE, help="calibration cache")
+    p.add_argument("--threads", type=int, help="Cycles threads (default: all usable CPUs)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    if args.threads is not None and args.threads < 0:
+        raise InputError(f"--threads must be >= 0, got {args.threads}")
+    overrides: dict[str, object] = {} if args.seed is None else {"seed": args.seed}
+    if args.feedback is not None:
+        overrides["controller"] = {"feedback": args.feedback}
+    cfg = resolve_config(config_file=args.config, overrides=overrides or None).cfg
+    res = fly_run(
+        cfg, args.traj, args.run, duration_s=args.duration, preset=args.preset,
+        calibration=args.calibration, cache_dir=args.calib_cache, threads=args.threads,
+        force=args.force, progress=not args.no_progress,
+    )  # fmt: skip
+    write_text_atomic(res.run_dir.parent / "LATEST", res.run_dir.name + "\n")
+    if np.isfinite(res.realtime_factor):
+        print(
+            f"{res.run_dir}: {res.n_steps} steps, {res.n_frames} frames rendered in the "
+            f"loop ({res.n_resumed} from an interrupted flight), the board's pose reached "
+            f"the filter from {res.n_found}; {res.realtime_factor:.3g} s flown a second"
+        )
+    else:
+        print(f"{res.run_dir}: {res.n_steps} steps, {res.n_frames} frames rendered after the "
+              "flight (its feedback does not see them)")  # fmt: skip
+    return 0

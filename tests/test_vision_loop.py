@@ -1,0 +1,155 @@
+"""Vision in the loop, the pure part: the onboard ekf with the camera's poses (pipeline/flight.py).
+
+The camera here is a synthetic one: each frame's pose is the flight's true pose at the frame's
+stamp plus noise drawn from the covariance it reports, measured only from the rows the frame's
+exposure needs (``Flight.head``). The rendered camera is tests/test_fly.py's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.errors import ConfigError
+from pipeline.estimators.common import SensorLog
+from pipeline.estimators.ekf import VisionMeasurement, run_ekf
+from pipeline.estimators.ekf_model import ekf_model
+from pipeline.estimators.ekf_state import NominalState
+from pipeline.files.policy import flight_policy
+from pipeline.flight import Flight, VisionLink, fly, frame_ready_steps
+from pipeline.geometry import quat_from_rotvec, quat_mul
+from pipeline.sensors import Measurements
+from pipeline.vision.poses import VisionPoses
+
+
+def vision_cfg(cfg, duration_s: float = 4.0, latency_ms: float = 20.0):
+    hover = dataclasses.replace(cfg.trajectories["hover"], duration_s=duration_s)
+    random = dataclasses.replace(cfg.trajectories["random"], duration_s=duration_s)
+    return dataclasses.replace(
+        cfg, controller=dataclasses.replace(cfg.controller, feedback="vision"),
+        vision=dataclasses.replace(cfg.vision, latency_ms=latency_ms),
+        trajectories={**cfg.trajectories, "hover": hover, "random": random},
+    )  # fmt: skip
+
+
+class TrueCamera:
+    """Frame j's pose: the truth at its stamp plus N(0, cov), from the flight so far only."""
+
+    COV = np.diag([0.004**2] * 3 + [0.002**2] * 3)
+
+    def __init__(self, cfg, ready: int, blind: set[int] = frozenset()) -> None:
+        self.cfg, self.ready, self.blind = cfg, ready, blind
+        self.seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.rows_at_measure: dict[int, int] = {}
+
+    def __call__(self, j: int, head: Flight) -> VisionMeasurement | None:
+        every = self.cfg.sim.camera_every_n_steps
+        s = j * every
+        self.rows_at_measure[j] = len(head.t_ns)
+        if j in self.blind:
+            return None
+        rng = np.random.default_rng(1000 + j)
+        n = np.linalg.cholesky(self.COV) @ rng.standard_normal(6)
+        p = head.X[s, 0:3] + n[0:3]
+        q = quat_mul(head.X[s, 6:10], quat_from_rotvec(n[3:6]))
+        self.seen[j] = (p, q)
+        return VisionMeasurement(p, q, self.COV.copy())
+
+
+def fly_on(c, traj: str = "hover", blind: set[int] = frozenset()):
+    model = ekf_model(c, True)
+    ready = frame_ready_steps(0.001, c.sim.dt_s)  # a 2 ms exposure centred on the stamp
+    cam = TrueCamera(c, ready, blind)
+    f = fly(c, traj, policy=flight_policy(c.controller), progress=False,
+            vision=VisionLink(model, ready, cam))  # fmt: skip
+    return f, cam, model
+
+
+def test_a_frame_is_measured_from_the_rows_its_exposure_needs_only(cfg):
+    c = vision_cfg(cfg, 2.0)
+    f, cam, _ = fly_on(c)
+    every = c.sim.camera_every_n_steps
+    # the 2 ms exposure ends 1 ms after the stamp: the sample after it and its motor forces
+    assert frame_ready_steps(0.001, c.sim.dt_s) == 2
+    assert frame_ready_steps(0.0, c.sim.dt_s) == 1
+    assert frame_ready_steps(0.010, c.sim.dt_s) == 2
+    for j, rows in cam.rows_at_measure.items():
+        assert rows == j * every + 2  # rows 0 … s+1 final, no more
+    # every frame whose exposure ends inside the flight was measured, the last ones after it not
+    n_frames = len(f.camera_t_ns)
+    assert sorted(cam.rows_at_measure) == [j for j in range(n_frames) if j * every + 2 < f.n_steps]
+
+
+def test_the_onboard_vision_ekf_is_the_offline_one_on_the_same_poses(cfg):
+    """Bit for bit: the poses the vehicle flew on, replayed through run_ekf with the same start
+    and latency, give the onboard estimate at every step (so the pose is applied at its stamp,
+    L steps after it, never earlier)."""
+    c = vision_cfg(cfg, 3.0)
+    f, cam, model = fly_on(c, "random", blind={5, 6, 7})
+    assert f.onboard is not None and f.onboard.counts is not None
+    F = len(f.camera_t_ns)
+    found = np.array([j in cam.seen for j in range(F)])
+    p = np.full((F, 3), np.nan)
+    q = np.full((F, 4), np.nan)
+    for j, (pj, qj) in cam.seen.items():
+        p[j], q[j] = pj, qj
+    nan = np.full(F, np.nan)
+    vis = VisionPoses(f.camera_t_ns, found, tuple("ok" if x else "no_board" for x in found),
+                      nan, nan, np.full(F, 48), nan, p, q)  # fmt: skip
+    cov = np.broadcast_to(TrueCamera.COV, (F, 6, 6)).copy()
+    log = _sensor_log(f)
+    x = f.onboard.x[0]
+    x0 = NominalState(x[0:3], x[7:10], x[3:7], x[10:13], x[13:16], x[16:19], np.zeros(3))
+    z3 = np.zeros(3)
+    res = run_ekf(model, log, vis, z3, z3, z3, cov, initial=(x0, f.onboard.P0))
+    assert np.array_equal(res.estimate.p_W, f.onboard.x[:, 0:3])
+    assert np.array_equal(res.estimate.q_WB, f.onboard.x[:, 3:7])
+    assert res.n_vision_used == f.onboard.counts.vision_used == found.sum()
+
+
+def _sensor_log(f: Flight) -> SensorLog:
+    s: Measurements = f.sensors
+    return SensorLog(f.t_ns, s.gyro.measured, s.accel.measured, s.mag.measured,
+                     f.t_ns[s.gps_index], s.gps_p_W, s.gps_v_W)  # fmt: skip
+
+
+def test_vision_feedback_holds_a_hover_as_the_truth_does_and_gps_cannot(cfg):
+    """On the camera's poses the vehicle holds its set-point as well as on the true state (the
+    LQR in the wind: centimetres); on GPS alone (feedback estimate) it holds the receiver's
+    error, metres away; when the board is lost the filter goes on with IMU, compass and GPS
+    and the vehicle keeps flying, its estimate's σ growing with its error."""
+    c = vision_cfg(cfg, 8.0)
+    f, _, _ = fly_on(c, blind=set(range(30, 50)))  # 2 s without the board, from t = 3 s
+    t = f.t_ns * 1e-9
+    ref = f.X[0, 0:3]
+
+    def hold(g: Flight, when: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((g.X[when, 0:3] - ref) ** 2, axis=1))))
+
+    def feedback(kind: str) -> Flight:
+        ck = dataclasses.replace(c, controller=dataclasses.replace(c.controller, feedback=kind))
+        return fly(ck, "hover", policy=flight_policy(ck.controller), progress=False)
+
+    truth, gps = feedback("truth"), feedback("estimate")
+    seen = (t > 1.0) & (t < 3.0)
+    assert hold(f, seen) < 1.5 * hold(truth, seen) + 0.01
+    assert hold(gps, t > 1.0) > 10 * hold(f, seen)  # metres against centimetres
+    assert f.onboard is not None
+    err = np.linalg.norm(f.onboard.x[:, 0:3] - f.X[:, 0:3], axis=1)
+    sd = np.linalg.norm(f.onboard.std[:, 0:3], axis=1)
+    blind = (t > 3.5) & (t < 5.0)
+    assert np.sqrt(np.mean(err[seen] ** 2)) < 0.01
+    assert err[blind].max() > 2 * err[seen].max() and sd[blind].max() > 4 * sd[seen].max()
+    assert np.sqrt(np.mean(err[t > 6.0] ** 2)) < 0.01  # the board back: vision again
+    assert hold(f, t > 0.5) < 0.3  # it kept flying
+
+
+def test_a_latency_shorter_than_the_frame_needs_is_a_config_error(cfg):
+    c = vision_cfg(cfg, 1.0, latency_ms=10.0)  # 1 step: the frame needs 2
+    with pytest.raises(ConfigError, match="vision.latency_ms 10 is shorter"):
+        fly_on(c)
+    c = vision_cfg(cfg, 1.0)
+    with pytest.raises(ConfigError, match="python -m pipeline fly"):  # no camera given
+        fly(c, "hover", policy=flight_policy(c.controller), progress=False)
