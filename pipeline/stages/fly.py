@@ -260,6 +260,10 @@ def fly_run(
 
     work = run_dir.with_name(run_dir.name + ".partial")
     block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
+    try:
+        run_dir.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"{run_dir.parent}: cannot create: {e.strerror}") from None
     with exclusive_lock(run_dir.with_name(f".{run_dir.name}.lock"),
                         f"{run_dir}: another fly is building this run"):  # fmt: skip
         _start_partial(work, block, cfg)
