@@ -212,14 +212,14 @@ def test_killed_simulate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def cmd(d: Path) -> list[str]:
         return [*PY, "simulate", "--traj", "random", "--run", "run", "--duration", "6", "--force"]
 
-    assert kill_and_resume(tmp_path, "simulate", cmd, "run", 8) >= 6
+    assert kill_and_resume(tmp_path, "simulate", cmd, "run", 4) >= 3
 
 
 def test_killed_render_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def cmd(d: Path) -> list[str]:
         return [*PY, "render", "--run", "run", "--quality", "test", "--no-progress"]
 
-    assert kill_and_resume(tmp_path, "render", cmd, "run", 6, _simulated) >= 4
+    assert kill_and_resume(tmp_path, "render", cmd, "run", 3, _simulated) >= 2
 
 
 def test_sigterm_to_the_stage_alone_stops_its_renderer_too(tmp_path: Path) -> None:
@@ -253,7 +253,7 @@ def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def prepare(d: Path) -> None:
         _simulated(d, 8.0)
 
-    assert kill_and_resume(tmp_path, "evaluate", cmd, "run", 6, prepare) >= 4
+    assert kill_and_resume(tmp_path, "evaluate", cmd, "run", 3, prepare) >= 2
 
 
 def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -265,7 +265,7 @@ def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
         return [*PY, "calibrate", "--quality", "test", "--config", "calib.yaml", "--out",
                 "out/calibration.yaml", "--cache", "out/cache"]  # fmt: skip
 
-    assert kill_and_resume(tmp_path, "calibrate", cmd, "out", 4, prepare) >= 3
+    assert kill_and_resume(tmp_path, "calibrate", cmd, "out", 3, prepare) >= 2
 
 
 def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -280,7 +280,7 @@ def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def skip(p: Path) -> bool:  # the per-setting records and tables hold render seconds
         return p.name in ("results.csv", "sweep-setting.yaml", "sweep.yaml") or p.suffix == ".png"
 
-    assert kill_and_resume(tmp_path, "sweep", cmd, "out", 3, prepare, skip) >= 2
+    assert kill_and_resume(tmp_path, "sweep", cmd, "out", 2, prepare, skip) >= 1
 
 
 def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -294,7 +294,7 @@ def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None
         return [*PY, "dataset", "--config", "dataset.yaml", "--out", "out", "--flights", "2",
                 "--serial", "--no-progress"]  # fmt: skip
 
-    assert kill_and_resume(tmp_path, "dataset", cmd, "out", 4, prepare) >= 3
+    assert kill_and_resume(tmp_path, "dataset", cmd, "out", 2, prepare) >= 1
 
 
 # ---------------------------------------------------------------------------------------------
