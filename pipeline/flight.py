@@ -43,7 +43,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from tqdm import tqdm
@@ -181,12 +181,26 @@ class Flight:
         return int(self.t_ns[-1]) / 1e9
 
 
+#: steady states already computed in this process, by (model, GPS period, heading): a pure
+#: function of them, 1-4 s of CPU each (a sweep or a seed study flies many from one heading)
+_STEADY_STATES: dict[tuple[object, int, float], FloatArray] = {}
+
+
 def onboard_covariance(cfg: Config, truth0: State) -> FloatArray:
     """P0 (25, 25) of the onboard filter: the level-hover steady state at the start's heading,
-    its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (1-4 s of CPU)."""
+    its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (1-4 s of CPU the
+    first time for a model and heading)."""
     model = ekf_model(cfg, use_vision=False)
     every = int(round(cfg.sim.rate_hz / cfg.sensors.gps.rate_hz))
-    P0 = steady_state_covariance(model, every, float(quat_to_euler321(truth0.q_WB)[2]))
+    yaw = float(quat_to_euler321(truth0.q_WB)[2])
+    exact = tuple(  # every figure of the model, exactly
+        np.ravel(v).tolist() if isinstance(v, np.ndarray) else v
+        for v in (getattr(model, f.name) for f in fields(model))
+    )
+    key = (repr(exact), every, yaw)
+    if key not in _STEADY_STATES:
+        _STEADY_STATES[key] = steady_state_covariance(model, every, yaw)
+    P0 = _STEADY_STATES[key].copy()
     floor = cfg.controller.estimate_init_attitude_std_rad**2
     for i in range(6, 9):  # floor the attitude std (rescaling its row and column)
         if P0[i, i] < floor:

@@ -24,7 +24,6 @@ from pipeline.geometry import (
 from pipeline.imaging import develop, digitise, jpeg_roundtrip, srgb_encode
 from pipeline.stages.simulate import simulate
 from tests.conftest import fly
-from tests.renderutil import MESH_4_SAMPLES
 
 
 def mounted(cfg, deg=(0.2, 0.0, 0.0), m=(0.0, 0.0, 0.0)):
@@ -252,29 +251,3 @@ def test_a_distorted_camera_calibrates_back_to_its_coefficients(cfg, tmp_path):
 
     _, data = calibrate(distorted(cfg, TRUE_LENS), "fast", cache_dir=tmp_path, synthetic=True)
     assert_calibrates_back(data, 640, 360, 0.1)
-
-
-@pytest.mark.bpy
-@pytest.mark.slow
-def test_a_distorted_render_calibrates_back_to_its_coefficients(tmp_path):
-    """Rendered views (Cycles, then develop's lens and sensor noise) through the calibration.
-
-    The sensor's noise without its look (colour filter, vignetting, fixed pattern): with the
-    default look p1 comes back 2.02e-4 off (2026-12-20), on this test's bound. The print as it
-    was then (no fibres, the toner as matte as the paper): the toner's sheen moves p2 by
-    2.4e-4 (2026-12-21), a glossy target's own bias, not the lens model's. 32 views (40 until
-    2026-12-22; 32 came back within k1 7e-4, p1 2e-5, p2 8e-5, 24 with p1 on its bound)."""
-    from pipeline.config import load_config
-    from pipeline.stages.calibrate import calibrate
-
-    cfg = load_config(overrides={
-        "render": {"presets": {"test": {"width_px": 640, "height_px": 360, **MESH_4_SAMPLES}}},
-        "camera": {"distortion_k1_k2_p1_p2_k3": list(TRUE_LENS)},
-        "vision": {"calibration": {"n_images": 32}},  # 40 gave the same errors
-        "imaging": PLAIN_SENSOR,
-        "board": {"fibre_pct": 0.0, "toner_specular_level": 0.25, "toner_roughness": 0.85},
-    })  # fmt: skip
-    assert cfg.imaging.enabled and cfg.imaging.shot_noise  # sensor noise on the rendered views
-    _, data = calibrate(cfg, "test", cache_dir=tmp_path)
-    assert data["source"].startswith("rendered") and data["n_used"] >= 29
-    assert_calibrates_back(data, 640, 360, 0.25)

@@ -193,22 +193,26 @@ def test_a_start_below_the_ground_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.bpy
-def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path) -> None:
+def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path, monkeypatch) -> None:
     import yaml
 
     dirs = []
-    for name in ("a", "b"):
+    for name in ("a", "b"):  # the stages as the command line runs them (Blender: a process)
         d = tmp_path / name
         d.mkdir()
+        monkeypatch.chdir(d)
         start = {"trajectories": {"random": {"position_range_m": 0.3}}}  # above the ground
         (d / "small.yaml").write_text(yaml.safe_dump({**SMALL, **start}))
-        run_ok([*PY, "simulate", "--traj", "random", "--run", "run", "--duration", "0.6",
-                "--seed", "5", "--config", "small.yaml"], d)  # fmt: skip
-        run_ok([*PY, "render", "--run", "run", "--preset", "test", "--no-progress"], d)
-        run_ok([*PY, "calibrate", "--preset", "test", "--synthetic", "--config", "small.yaml",
-                "--cache", "calib", "--out", "calibration.yaml"], d)  # fmt: skip
-        run_ok([*PY, "evaluate", "--run", "run", "--vision", "frames", "--calibration",
-                "calibration.yaml"], d)  # fmt: skip
+        for argv in (
+            ["simulate", "--traj", "random", "--run", "run", "--duration", "0.6", "--seed", "5",
+             "--config", "small.yaml"],
+            ["render", "--run", "run", "--preset", "test", "--no-progress"],
+            ["calibrate", "--preset", "test", "--synthetic", "--config", "small.yaml",
+             "--cache", "calib", "--out", "calibration.yaml"],
+            ["evaluate", "--run", "run", "--vision", "frames", "--calibration",
+             "calibration.yaml"],
+        ):  # fmt: skip
+            assert cli_main(argv) == 0, argv
         dirs.append(d / "run")
     a, b = (digest(x) for x in dirs)
     assert len(a) > 20 and a == b

@@ -380,7 +380,8 @@ def ray_cluster(tmp_path_factory: pytest.TempPathFactory):
 
 
 def _server_pids() -> list[tuple[int, int]]:
-    """(pid, parent pid) of every running ``blender.serve`` process."""
+    """(pid, parent pid) of every running ``blender.serve`` process a Ray actor started (not
+    another test's or another job's on the same machine)."""
     out = []
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
@@ -388,11 +389,20 @@ def _server_pids() -> list[tuple[int, int]]:
         try:
             cmd = (d / "cmdline").read_bytes().split(b"\0")
             ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            parent = Path(f"/proc/{ppid}/cmdline").read_bytes()
         except (OSError, IndexError, ValueError):
             continue
-        if b"blender.serve" in cmd:
+        if b"blender.serve" in cmd and parent.startswith(b"ray::"):
             out.append((int(d.name), ppid))
     return out
+
+
+def _gone(pid: int) -> bool:
+    """The process has exited (a zombie its parent has not reaped yet counts as gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True
 
 
 @pytest.mark.ray
@@ -423,7 +433,7 @@ def test_a_ray_cluster_renders_the_serial_bytes_though_a_worker_is_killed(
     assert job.returncode == 0, stderr
     assert "on 2 workers" in stdout
     assert check_manifest(out) == manifest_files(serial)
-    assert not Path(f"/proc/{killed}").exists()
+    assert _gone(killed)
     rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]
     # the shard in flight was sent again ("retrying"), or, had the kill fallen between two
     # shards, the worker Ray restarted rendered some (a third host:pid in the log)

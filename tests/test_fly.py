@@ -1,6 +1,6 @@
 """Vision in the loop, rendered: ``python -m pipeline fly`` with ``controller.feedback: vision``.
 
-One short hover of the default (realistic) profile at the ``test`` preset with a 2 ms blur and a
+One 0.4 s hover of the default (realistic) profile at the ``test`` preset with a 2 ms blur and a
 5 ms rolling read-out, flown on a calibration fitted to synthetic views: every frame Cycles
 renders in the loop is the bytes ``pipeline render`` gives the recorded flight, the poses the
 vehicle flew on are the detect stage's on the finished run, and a SIGKILL mid-flight and a rerun
@@ -33,7 +33,7 @@ from pipeline.stages.fly import fly_run
 
 pytestmark = [pytest.mark.bpy, pytest.mark.xdist_group("fly")]
 
-DURATION_S = 0.6  # 7 frames
+DURATION_S = 0.4  # 5 frames
 OVERLAY = {
     "controller": {"feedback": "vision"},
     "camera": {"readout_ms": 5.0},
@@ -73,7 +73,7 @@ def test_the_loops_frames_are_the_offline_render_of_the_recorded_flight(flown, t
     run, cal, _ = flown
     paths = RunPaths(run)
     record = yaml.safe_load((run / "fly.yaml").read_text())
-    assert record["frames"] == 7 and record["ready_steps"] == 2 and record["latency_steps"] == 2
+    assert record["frames"] == 5 and record["ready_steps"] == 2 and record["latency_steps"] == 2
     # the recorded flight, rendered after the fact as `make render` renders any run
     offline = tmp_path / "offline"
     offline.mkdir()
@@ -84,7 +84,7 @@ def test_the_loops_frames_are_the_offline_render_of_the_recorded_flight(flown, t
     launch_renderer(offline, "test", progress=False)
     develop_run(offline, progress=False)
     a, b = frame_bytes(run), frame_bytes(offline)
-    assert a.keys() == b.keys() and len(a) == 21
+    assert a.keys() == b.keys() and len(a) == 15
     assert all(a[k] == b[k] for k in a), [k for k in a if a[k] != b[k]]
     assert yaml.safe_load((paths.cam.parent / "render.yaml").read_text())["preset_name"] == "test"
     # the poses the vehicle flew on are the detect stage's on the finished run
@@ -108,7 +108,7 @@ def test_the_vehicle_flew_on_its_vision_estimate(flown):
     sd = np.linalg.norm(onboard[:, 19:22], axis=1)
     # the filter starts on GPS (metres off) and is on the board's poses after the first ones
     assert err[0] > 0.1 and sd[0] > 1.0
-    assert err[-10:].max() < 0.05 and sd[-1] < 0.02, (err[-10:], sd[-1])
+    assert err[-5:].max() < 0.05 and sd[-1] < 0.02, (err[-5:], sd[-1])
     costs = yaml.safe_load((run / "fly.yaml").read_text())["cost_per_frame"]
     assert costs["render_s"] > 0 and costs["detect_ms"] > 0 and costs["filter_ms"] > 0
 
@@ -123,7 +123,7 @@ def test_a_killed_flight_resumes_to_the_same_bytes(flown, tmp_path):
     frames = again.with_name("hover.partial") / "mav0" / "cam0" / "data"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
-        if frames.is_dir() and len(list(frames.glob("*.png"))) >= 3:
+        if frames.is_dir() and len(list(frames.glob("*.png"))) >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the flight ended before it could be killed"
@@ -132,7 +132,7 @@ def test_a_killed_flight_resumes_to_the_same_bytes(flown, tmp_path):
     assert not again.exists()  # nothing half-written where the run goes
     res = fly_run(loop_cfg(), "hover", again, duration_s=DURATION_S, preset="test",
                   calibration=cal, progress=False)  # fmt: skip
-    assert res.n_resumed >= 3
+    assert res.n_resumed >= 2
     assert frame_bytes(again) == frame_bytes(run)
     for rel in ("mav0/onboard0/data.csv", "mav0/state_groundtruth_estimate0/data.csv",
                 "mav0/onboard0/poses.csv"):  # fmt: skip

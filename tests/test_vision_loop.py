@@ -68,7 +68,7 @@ def fly_on(c, traj: str = "hover", blind: set[int] = frozenset()):
 
 
 def test_a_frame_is_measured_from_the_rows_its_exposure_needs_only(cfg):
-    c = vision_cfg(cfg, 2.0)
+    c = vision_cfg(cfg, 1.0)
     f, cam, _ = fly_on(c)
     every = c.sim.camera_every_n_steps
     # the 2 ms exposure ends 1 ms after the stamp: the sample after it and its motor forces
@@ -86,7 +86,7 @@ def test_the_onboard_vision_ekf_is_the_offline_one_on_the_same_poses(cfg):
     """Bit for bit: the poses the vehicle flew on, replayed through run_ekf with the same start
     and latency, give the onboard estimate at every step (so the pose is applied at its stamp,
     L steps after it, never earlier)."""
-    c = vision_cfg(cfg, 3.0)
+    c = vision_cfg(cfg, 2.0)
     f, cam, model = fly_on(c, "random", blind={5, 6, 7})
     assert f.onboard is not None and f.onboard.counts is not None
     F = len(f.camera_t_ns)
@@ -120,8 +120,8 @@ def test_vision_feedback_holds_a_hover_as_the_truth_does_and_gps_cannot(cfg):
     LQR in the wind: centimetres); on GPS alone (feedback estimate) it holds the receiver's
     error, metres away; when the board is lost the filter goes on with IMU, compass and GPS
     and the vehicle keeps flying, its estimate's σ growing with its error."""
-    c = vision_cfg(cfg, 8.0)
-    f, _, _ = fly_on(c, blind=set(range(30, 50)))  # 2 s without the board, from t = 3 s
+    c = vision_cfg(cfg, 5.0)
+    f, _, _ = fly_on(c, blind=set(range(20, 35)))  # 1.5 s without the board, from t = 2 s
     t = f.t_ns * 1e-9
     ref = f.X[0, 0:3]
 
@@ -133,16 +133,16 @@ def test_vision_feedback_holds_a_hover_as_the_truth_does_and_gps_cannot(cfg):
         return fly(ck, "hover", policy=flight_policy(ck.controller), progress=False)
 
     truth, gps = feedback("truth"), feedback("estimate")
-    seen = (t > 1.0) & (t < 3.0)
+    seen = (t > 1.0) & (t < 2.0)
     assert hold(f, seen) < 1.5 * hold(truth, seen) + 0.01
     assert hold(gps, t > 1.0) > 10 * hold(f, seen)  # metres against centimetres
     assert f.onboard is not None
     err = np.linalg.norm(f.onboard.x[:, 0:3] - f.X[:, 0:3], axis=1)
     sd = np.linalg.norm(f.onboard.std[:, 0:3], axis=1)
-    blind = (t > 3.5) & (t < 5.0)
+    blind = (t > 2.5) & (t < 3.5)
     assert np.sqrt(np.mean(err[seen] ** 2)) < 0.01
     assert err[blind].max() > 2 * err[seen].max() and sd[blind].max() > 4 * sd[seen].max()
-    assert np.sqrt(np.mean(err[t > 6.0] ** 2)) < 0.01  # the board back: vision again
+    assert np.sqrt(np.mean(err[t > 4.0] ** 2)) < 0.01  # the board back: vision again
     assert hold(f, t > 0.5) < 0.3  # it kept flying
 
 

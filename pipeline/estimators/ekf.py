@@ -401,9 +401,8 @@ def run_ekf(
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
     initial : (NominalState, (25, 25)), optional
-        Start from this state and covariance instead (the onboard filter's start, to replay it);
-        a pose stamped at the first step is then applied as an update (otherwise the start is
-        taken from it).
+        Start from this state and covariance instead (the onboard filter's start, to replay
+        it); a pose stamped at the first step is then an update, not the start.
 
     Returns
     -------
@@ -432,13 +431,11 @@ def run_ekf(
     counts = UpdateCounts()
     lag = model.vision_latency_steps
     history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]] = deque(maxlen=lag + 1)
-    if initial is not None and vis_at[0] >= 0 and vision is not None:  # a pose at the start
-        z3 = np.zeros(3)
+    if initial is not None and vis_at[0] >= 0 and vision is not None:  # a pose at the start:
         first = vision_measurement(model, vision, int(vis_at[0]), vision_cov, vision_K_jac)
-        if lag == 0:
-            x, P = ekf.update_vision(x, P, first, counts)
-        else:  # applied L steps later, at its stamp, as every other pose
-            history.append((0, x, P, StepMeasurements(z3, z3, z3, None, None, first)))
+        z0 = StepMeasurements(np.zeros(3), np.zeros(3), np.zeros(3), None, None, first)
+        x, P = ekf.update_vision(x, P, first, counts) if lag == 0 else (x, P)
+        history.extend([(0, x, P, z0)] if lag else [])  # applied L steps later, at its stamp
     out_p = np.empty((n, 3))
     out_v = np.empty((n, 3))
     out_q = np.empty((n, 4))
