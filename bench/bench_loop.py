@@ -14,7 +14,13 @@
    vision (1 s at ``paper``), the onboard K from a calibration of synthetic views (the cost does
    not depend on it).
 
-``BENCH=loop`` runs both; ``LOOP_PART=cost`` or ``table`` one of them (environment).
+3. **The controllers** (``LOOP_PART=synthetic``): the same flights for the LQR and the PPO
+   policy on ``truth``, ``estimate`` and ``vision`` with the synthetic camera
+   (``fly --vision synthetic``: truth + the configured noise, nothing rendered; seconds a
+   flight), the same figures.
+
+``BENCH=loop`` runs the cost and the table; ``LOOP_PART=cost``, ``table`` or ``synthetic`` one
+part (environment).
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from pipeline.files.rundir import RunPaths, read_cam_index, read_csv, read_groun
 from pipeline.geometry import quat_to_rotmat, transform
 from pipeline.metrics import time_to_converge
 from pipeline.stages.calibrate import calibrate
-from pipeline.stages.fly import fly_run
+from pipeline.stages.fly import fly_run, fly_synthetic
 from pipeline.stages.simulate import simulate
 from pipeline.trajectories import setpoint_W
 from pipeline.vision.synthetic import board_in_view
@@ -48,14 +54,19 @@ HOLD_M = 0.1
 
 
 def flown(out: Path, traj: str, seed: int, feedback: str, preset: str = "fast",
-          duration_s: float | None = None, calibration: Path | None = None) -> Path:  # fmt: skip
+          duration_s: float | None = None, calibration: Path | None = None,
+          controller: str = "ppo", synthetic: bool = False) -> Path:  # fmt: skip
     """The run of one flight (flown once; vision feedback renders as it flies)."""
     name = f"{traj}-seed{seed}-{feedback}" + (f"-{preset}-{duration_s:g}s" if duration_s else "")
     run = out / name
     if (run / "config.yaml").is_file():
         return run
-    cfg = load_config(overrides={"seed": seed, "controller": {"feedback": feedback}})
-    if feedback == "vision":
+    cfg = load_config(
+        overrides={"seed": seed, "controller": {"feedback": feedback, "kind": controller}}
+    )
+    if feedback == "vision" and synthetic:
+        fly_synthetic(cfg, traj, run, duration_s=duration_s, force=True)
+    elif feedback == "vision":
         fly_run(cfg, traj, run, duration_s=duration_s, preset=preset, calibration=calibration,
                 force=True)  # fmt: skip
     else:  # the flight does not depend on its frames: the board's view from the true pose
@@ -112,6 +123,12 @@ def table(out: Path) -> tuple[dict[str, Any], str]:
             rows[f"{traj}-seed{seed}-{fb}"] = flight_metrics(run)
             print(f"{traj}-seed{seed}-{fb}: {rows[f'{traj}-seed{seed}-{fb}']}", flush=True)
 
+    return rows, markdown(rows)
+
+
+def markdown(rows: dict[str, Any], prefix: str = "") -> str:
+    """The table's rows as Markdown, flight by flight, the feedbacks side by side."""
+
     def cell(v: float, fmt: str) -> str:
         return "—" if not np.isfinite(v) else format(v, fmt)
 
@@ -122,14 +139,30 @@ def table(out: Path) -> tuple[dict[str, Any], str]:
     ]
     for traj, seed in FLIGHTS:
         for fb in FEEDBACKS:
-            r = rows[f"{traj}-seed{seed}-{fb}"]
+            r = rows.get(f"{prefix}{traj}-seed{seed}-{fb}")
+            if r is None:
+                continue
             lines.append(
                 f"| {traj} {seed} | {fb} | {100 * r['in_view']:.0f} % | "
                 f"{100 * r['hold_rms_m']:.1f} / {100 * r['hold_max_m']:.1f} | "
                 f"{cell(1e3 * r['ekf_rms_m'], '.1f')} | {cell(r['ekf_nees'], '.2f')} | "
                 f"{cell(r['to_hold_s'], '.2f')} |"
             )
-    return rows, "\n".join(lines)
+    return "\n".join(lines)
+
+
+def synthetic(out: Path) -> tuple[dict[str, Any], str]:
+    rows: dict[str, Any] = {}
+    text = []
+    for kind in ("classical", "ppo"):
+        for traj, seed in FLIGHTS:
+            for fb in FEEDBACKS:
+                run = flown(out / f"loop-synthetic-{kind}", traj, seed, fb, controller=kind,
+                            synthetic=True)  # fmt: skip
+                rows[f"{kind}/{traj}-seed{seed}-{fb}"] = flight_metrics(run)
+        text += [f"Controller `{kind}` (vision: the synthetic camera):", "",
+                 markdown(rows, f"{kind}/"), ""]  # fmt: skip
+    return rows, "\n".join(text)
 
 
 def cost(out: Path) -> tuple[dict[str, Any], str]:
@@ -159,6 +192,9 @@ def main(out: Path) -> str:
     if part in ("all", "table"):
         result["table"], text = table(out)
         md += ["", "Truth, GPS and vision feedback (fast, default profile):", "", text]
+    if part == "synthetic":
+        result["synthetic"], text = synthetic(out)
+        md += ["", "LQR and PPO on truth, GPS and synthetic vision:", "", text]
     out.mkdir(parents=True, exist_ok=True)
     (out / "loop.json").write_text(json.dumps(result, indent=1, default=str))
     return "\n".join(md)

@@ -153,3 +153,28 @@ def test_a_latency_shorter_than_the_frame_needs_is_a_config_error(cfg):
     c = vision_cfg(cfg, 1.0)
     with pytest.raises(ConfigError, match="python -m pipeline fly"):  # no camera given
         fly(c, "hover", policy=flight_policy(c.controller), progress=False)
+
+
+def test_a_synthetic_vision_flight_from_the_command_line_is_a_run_and_reproducible(tmp_path):
+    """``fly --feedback vision --vision synthetic``: no frame rendered, the poses the vehicle
+    flew on in ``onboard0/poses.csv``, its filter on them, the same bytes from the same seed."""
+    from pipeline.cli import main as cli_main
+    from pipeline.files.rundir import RunPaths, read_csv
+    from pipeline.files.visionfiles import read_poses
+
+    runs = []
+    for name in ("a", "b"):
+        run = tmp_path / name
+        argv = ["fly", "--traj", "hover", "--run", str(run), "--duration", "3", "--feedback",
+                "vision", "--vision", "synthetic", "--seed", "3"]  # fmt: skip
+        assert cli_main(argv) == 0
+        runs.append(run)
+    paths = RunPaths(runs[0])
+    assert not paths.cam_frames.exists()  # nothing rendered
+    poses = read_poses(paths.onboard.with_name("poses.csv"))
+    assert poses.found.all() and len(poses.found) == 30  # the last frame ends after the flight
+    _, ob = read_csv(paths.onboard, 28)
+    _, gt = read_csv(paths.groundtruth, 16)
+    assert np.linalg.norm(ob[-100:, 0:3] - gt[-100:, 0:3], axis=1).max() < 0.02
+    for rel in ("mav0/onboard0/data.csv", "mav0/onboard0/poses.csv", "fly.yaml"):
+        assert (runs[0] / rel).read_bytes() == (runs[1] / rel).read_bytes()

@@ -1,8 +1,8 @@
 """The ``fly`` stage: a rendered run, its frames rendered by Cycles as the vehicle flies.
 
 ``python -m pipeline fly --traj NAME --run DIR [--config FILE] [--seed N] [--duration S]
-[--feedback truth|estimate|vision] [--preset NAME] [--calibration FILE] [--calib-cache DIR]
-[--threads N] [--force] [--no-progress]``
+[--feedback truth|estimate|vision] [--vision frames|synthetic] [--preset NAME]
+[--calibration FILE] [--calib-cache DIR] [--threads N] [--force] [--no-progress]``
 
 With ``controller.feedback: truth`` or ``estimate`` it is ``simulate`` and then ``render`` (the
 flight does not depend on its frames). With ``vision`` the loop is closed
@@ -40,18 +40,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
-from pipeline.camera import rig_size
 from pipeline.config import Config
-from pipeline.errors import InputError, OutputError
-from pipeline.estimators.ekf import VisionMeasurement
+from pipeline.errors import ConfigError, InputError, OutputError
 from pipeline.estimators.ekf_model import EkfModel, ekf_model
-from pipeline.estimators.runner import pose_noise
 from pipeline.files import rundir
 from pipeline.files.atomic import (
+    atomic_dir,
     exclusive_lock,
     swap_directory,
     temporary_dir_beside,
@@ -63,24 +60,20 @@ from pipeline.files.calibration_file import DEFAULT_CACHE, read_calibration
 from pipeline.files.policy import flight_policy
 from pipeline.files.renderplan import (
     exposure_end_s,
-    format_render_log,
-    read_render_log,
     render_preset,
 )
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
-from pipeline.files.visionfiles import PoseRow, write_poses
+from pipeline.files.visionfiles import write_poses
 from pipeline.files.world import DEFAULT_WORLD
 from pipeline.flight import Flight, VisionLink, check_latency, fly, frame_ready_steps
 from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import launch_renderer, scene_for
-from pipeline.stages.detect import BoardTracker
 from pipeline.stages.develop import develop_run, record_developed
-from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, WorldFile
+from pipeline.stages.loop_cameras import LoopCamera, SyntheticCamera
+from pipeline.stages.render_worker import RenderWorker, WorldFile
 from pipeline.stages.simulate import (
     add_flight_arguments,
-    groundtruth_values,
     simulate,
-    truth_values,
     with_duration,
     write_flight,
 )
@@ -108,109 +101,42 @@ class FlyResult:
     realtime_factor: float  # simulated seconds per wall second (NaN without vision feedback)
 
 
-@dataclass
-class FrameCost:
-    """One frame's cost in the loop."""
-
-    found: bool = False
-    render_s: float = float("nan")
-    develop_io_s: float = float("nan")
-    detect_ms: float = float("nan")
-    pnp_ms: float = float("nan")
-    covariance_ms: float = float("nan")
-    resumed: bool = False
-
-
-class _Rows:
-    """The CSV lines of a growing table, formatted once each (the flight so far, per frame)."""
-
-    def __init__(self, header: tuple[str, ...]) -> None:
-        self.header, self.lines = header, [",".join(header)]
-
-    def text(self, t_ns: np.ndarray, values: np.ndarray) -> bytes:
-        have = len(self.lines) - 1
-        if len(t_ns) > have:
-            new = rundir.format_rows(self.header, t_ns[have:], values[have:])
-            self.lines.extend(new.splitlines()[1:])
-        return ("\n".join(self.lines[: len(t_ns) + 1]) + "\n").encode()
-
-
-class LoopCamera:
-    """The vehicle's camera in the loop: renders, develops and detects frame j of the flight so
-    far (:class:`~pipeline.flight.VisionLink`'s ``measure``)."""
-
-    def __init__(self, cfg: Config, work: Path, name: str, preset_name: str,
-                 calibration: Path, worker: RenderWorker, world: WorldFile,
-                 bar: tqdm | None) -> None:  # fmt: skip
-        self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
-        self.preset_name = preset_name
-        cal = read_calibration(calibration, cfg.vision.calibration.distortion)
-        self.size = (cal.width_px, cal.height_px)
-        self.k_std = cal.K_std_px
-        self.tracker = BoardTracker(cfg, cal.K, cal.dist)
-        self.worker, self.world, self.bar = worker, world, bar
-        self.config_bytes = self.paths.config.read_bytes()
-        self.gt_rows = _Rows(rundir.GROUNDTRUTH_HEADER)
-        self.truth_rows = _Rows(rundir.TRUTH_HEADER)
-        self.log_rows = read_render_log(self.paths.render_log)
-        self.costs: dict[int, FrameCost] = {}
-        self.poses: list[PoseRow] = []
-
-    def inputs(self, head: Flight) -> RunInputs:
-        """The flight so far as a run's render inputs."""
-        cam = "\n".join([",".join(rundir.CAM_HEADER)]
-                        + [f"{int(t)},{int(t)}.png" for t in head.camera_t_ns]) + "\n"  # fmt: skip
-        files = {
-            "config.yaml": self.config_bytes,
-            "mav0/state_groundtruth_estimate0/data.csv":
-                self.gt_rows.text(head.t_ns, groundtruth_values(head)),
-            "mav0/cam0/data.csv": cam.encode(),
-            "mav0/truth0/data.csv": self.truth_rows.text(head.t_ns, truth_values(head)),
-        }  # fmt: skip
-        return RunInputs(self.name, files)
-
-    def render(self, j: int, head: Flight) -> bytes:
-        """Frame j's cam0 PNG, rendered and developed (or taken from an interrupted flight)."""
-        t = int(head.camera_t_ns[j])
-        cost = self.costs.setdefault(t, FrameCost())
-        png = self.paths.frame(t)
-        if png.is_file():  # cam0's PNG is written last: the frame is complete
-            cost.resumed = True
-            return png.read_bytes()
+def fly_synthetic(
+    cfg: Config, traj_name: str, run_dir: Path, *, duration_s: float | None = None,
+    force: bool = False,
+) -> FlyResult:  # fmt: skip
+    """A vision-feedback flight on :class:`SyntheticCamera` written as a run (no frames: the
+    loop's poses in ``mav0/onboard0/poses.csv``), atomically (seconds: nothing to resume)."""
+    if duration_s is not None:
+        cfg = with_duration(cfg, traj_name, duration_s)
+    preset = cfg.preset()
+    ready = frame_ready_steps(exposure_end_s(cfg, render_preset(cfg)[1]), cfg.sim.dt_s)
+    camera = SyntheticCamera(cfg)
+    model = ekf_model(cfg, True, None, camera.k_std)
+    check_latency(model, ready)
+    run_dir = Path(run_dir)
+    if run_dir.exists() and not force:
+        raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+    with atomic_dir(run_dir) as tmp:
         t0 = time.perf_counter()
-        res = self.worker.render(Shard(j, self.name, self.preset_name, (t,)), self.inputs(head),
-                                 self.world)  # fmt: skip
-        for rel, data in res.files:  # records, then the frame's EXRs, then its PNG
-            target = self.paths.root / rel
-            if rel.endswith(".png") or not target.is_file() or target.read_bytes() != data:
-                write_bytes_atomic(target, data)
-        for r in res.rows:
-            self.log_rows[int(r[0])] = ",".join(str(v) for v in r)
-        for cam in self.paths.rig(rig_size(self.cfg.camera)):
-            write_text_atomic(cam.render_log, format_render_log(self.log_rows))
-        cost.render_s = float(sum(r[1] for r in res.rows))
-        cost.develop_io_s = time.perf_counter() - t0 - cost.render_s
-        if self.bar is not None:
-            self.bar.update(1)
-        return png.read_bytes()
-
-    def __call__(self, j: int, head: Flight) -> VisionMeasurement | None:
-        t = int(head.camera_t_ns[j])
-        data = self.render(j, head)
-        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-        cost = self.costs[t]
-        if img is None or (img.shape[1], img.shape[0]) != self.size:
-            raise InputError(f"{self.paths.frame(t)}: not a {self.size[0]}x{self.size[1]} frame")
-        row, _ = self.tracker(t, img)
-        self.poses.append(row)
-        cost.detect_ms, cost.pnp_ms, cost.found = row.detect_ms, row.pnp_ms, row.found
-        if not row.found:
-            return None
-        t0 = time.perf_counter()
-        p, q = np.array(row.p_WB), np.array(row.q_WB)
-        cov, G = pose_noise(self.cfg, self.size, p, q, row.reproj_rms_px, row.n_corners)
-        cost.covariance_ms = (time.perf_counter() - t0) * 1e3
-        return VisionMeasurement(p, q, cov, G if any(self.k_std) else None)
+        flight = fly(cfg, traj_name, policy=flight_policy(cfg.controller), progress=False,
+                     vision=VisionLink(model, ready, camera))  # fmt: skip
+        wall_s = time.perf_counter() - t0
+        paths = rundir.RunPaths(tmp)
+        write_flight(paths, cfg, flight)
+        write_poses(paths.onboard.with_name("poses.csv"), camera.poses)
+        counts = flight.onboard.counts if flight.onboard is not None else None
+        write_yaml_atomic(tmp / "fly.yaml", {
+            "comment": "controller.feedback: vision on synthetic poses (--vision synthetic): "
+            f"truth + noise at {preset.width_px} px, nothing rendered",
+            "vision": "synthetic", "ready_steps": ready,
+            "latency_steps": model.vision_latency_steps,
+            "frames_found": int(sum(r.found for r in camera.poses)),
+            "filter_updates": None if counts is None else dataclasses.asdict(counts),
+        })  # fmt: skip
+    n_found = sum(r.found for r in camera.poses)
+    return FlyResult(run_dir, flight.n_steps, len(flight.camera_t_ns), n_found, 0,
+                     flight.duration_s / wall_s)  # fmt: skip
 
 
 def fly_run(
@@ -393,6 +319,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--feedback", choices=("truth", "estimate", "vision"),
                    help="what the controller flies on (default: the config's "
                    "controller.feedback)")  # fmt: skip
+    p.add_argument("--vision", choices=("frames", "synthetic"), default="frames",
+                   help="vision feedback's poses: from the frames rendered as it flies "
+                   "(default), or synthetic (truth + noise, nothing rendered)")  # fmt: skip
     p.add_argument("--preset", "--quality", dest="preset", metavar="NAME",
                    help="render preset (default: the config's render.preset)")  # fmt: skip
     p.add_argument("--calibration", type=Path,
@@ -410,11 +339,17 @@ def run_cli(args: argparse.Namespace) -> int:
     if args.feedback is not None:
         overrides["controller"] = {"feedback": args.feedback}
     cfg = resolve_config(config_file=args.config, overrides=overrides or None).cfg
-    res = fly_run(
-        cfg, args.traj, args.run, duration_s=args.duration, preset=args.preset,
-        calibration=args.calibration, cache_dir=args.calib_cache, threads=args.threads,
-        force=args.force, progress=not args.no_progress,
-    )  # fmt: skip
+    if args.vision == "synthetic" and cfg.controller.feedback != "vision":
+        raise ConfigError("--vision synthetic is a camera for controller.feedback: vision "
+                          "(--feedback vision); other feedback flies without one")  # fmt: skip
+    if args.vision == "synthetic":
+        res = fly_synthetic(cfg, args.traj, args.run, duration_s=args.duration, force=args.force)
+    else:
+        res = fly_run(
+            cfg, args.traj, args.run, duration_s=args.duration, preset=args.preset,
+            calibration=args.calibration, cache_dir=args.calib_cache, threads=args.threads,
+            force=args.force, progress=not args.no_progress,
+        )  # fmt: skip
     write_text_atomic(res.run_dir.parent / "LATEST", res.run_dir.name + "\n")
     if np.isfinite(res.realtime_factor):
         print(
