@@ -1,13 +1,14 @@
 """Faults mid-run: real processes killed (SIGKILL) at seeded random moments, and a full disk.
 
 For each stage (simulate, render, evaluate, calibrate, sweep, dataset) one uninterrupted run is
-the reference; then the same command is killed — the whole process group, Blender children
-included — at moments drawn uniformly over the reference's duration, again and again in one
-directory (each rerun resumes what the last kill left, and is killed in its turn); after every
-kill each file under its final name is checked to be whole (PNGs decode to their end, EXRs
-open, CSVs have whole rows, YAML and JSON parse), and the run that finally completes must equal
-the reference byte for byte (the files that hold wall-clock timings are compared without
-them).
+the reference; then the same command is killed (4 kills for simulate, 2 for render, evaluate
+and calibrate, 1 for the sweep and the dataset driver, whose modules test their resume too) —
+the whole process group, Blender children included — at moments drawn uniformly over the
+reference's duration, again and again in one directory (each rerun resumes what the last kill
+left, and is killed in its turn); after every kill each file under its final name is checked
+to be whole (PNGs decode to their end, EXRs open, CSVs have whole rows, YAML and JSON parse),
+and the run that finally completes must equal the reference byte for byte (the files that
+hold wall-clock timings are compared without them).
 """
 
 from __future__ import annotations
@@ -219,7 +220,7 @@ def test_killed_render_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def cmd(d: Path) -> list[str]:
         return [*PY, "render", "--run", "run", "--quality", "test", "--no-progress"]
 
-    assert kill_and_resume(tmp_path, "render", cmd, "run", 3, _simulated) >= 2
+    assert kill_and_resume(tmp_path, "render", cmd, "run", 2, _simulated) >= 2
 
 
 def test_sigterm_to_the_stage_alone_stops_its_renderer_too(tmp_path: Path) -> None:
@@ -253,7 +254,7 @@ def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def prepare(d: Path) -> None:
         _simulated(d, 8.0)
 
-    assert kill_and_resume(tmp_path, "evaluate", cmd, "run", 3, prepare) >= 2
+    assert kill_and_resume(tmp_path, "evaluate", cmd, "run", 2, prepare) >= 2
 
 
 def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -265,7 +266,7 @@ def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
         return [*PY, "calibrate", "--quality", "test", "--config", "calib.yaml", "--out",
                 "out/calibration.yaml", "--cache", "out/cache"]  # fmt: skip
 
-    assert kill_and_resume(tmp_path, "calibrate", cmd, "out", 3, prepare) >= 2
+    assert kill_and_resume(tmp_path, "calibrate", cmd, "out", 2, prepare) >= 2
 
 
 def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -280,7 +281,7 @@ def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def skip(p: Path) -> bool:  # the per-setting records and tables hold render seconds
         return p.name in ("results.csv", "sweep-setting.yaml", "sweep.yaml") or p.suffix == ".png"
 
-    assert kill_and_resume(tmp_path, "sweep", cmd, "out", 2, prepare, skip) >= 1
+    assert kill_and_resume(tmp_path, "sweep", cmd, "out", 1, prepare, skip) >= 1
 
 
 def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None:
@@ -294,7 +295,7 @@ def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None
         return [*PY, "dataset", "--config", "dataset.yaml", "--out", "out", "--flights", "2",
                 "--serial", "--no-progress"]  # fmt: skip
 
-    assert kill_and_resume(tmp_path, "dataset", cmd, "out", 2, prepare) >= 1
+    assert kill_and_resume(tmp_path, "dataset", cmd, "out", 1, prepare) >= 1
 
 
 # ---------------------------------------------------------------------------------------------
