@@ -178,3 +178,40 @@ def test_a_synthetic_vision_flight_from_the_command_line_is_a_run_and_reproducib
     assert np.linalg.norm(ob[-100:, 0:3] - gt[-100:, 0:3], axis=1).max() < 0.02
     for rel in ("mav0/onboard0/data.csv", "mav0/onboard0/poses.csv", "fly.yaml"):
         assert (runs[0] / rel).read_bytes() == (runs[1] / rel).read_bytes()
+
+
+def test_an_interrupted_flights_folder_is_reused_only_for_the_same_inputs(cfg, tmp_path):
+    """``DIR.partial`` keeps its frames for the same config and stamp (preset, calibration,
+    world, code), loses a killed write's temporaries, and is started again for anything else."""
+    from pipeline.files.runconfig import RunBlock
+    from pipeline.stages.fly import _start_partial
+
+    work = tmp_path / "r.partial"
+    block = RunBlock("hover", 1.0, 0, 101, 11)
+    stamp = {"preset": {"name": "fast"}, "calibration_sha256": "a", "world": "w"}
+    _start_partial(work, block, cfg, stamp)
+    frame = work / "mav0" / "cam0" / "data" / "0.png"
+    frame.parent.mkdir(parents=True)
+    frame.write_bytes(b"png")
+    (frame.parent / ".tmp-10000000.png-1").write_bytes(b"half")
+    _start_partial(work, block, cfg, stamp)  # the same: resumed
+    assert frame.is_file() and not list(frame.parent.glob(".tmp-*"))
+    _start_partial(work, block, cfg, {**stamp, "calibration_sha256": "b"})  # another K
+    assert not frame.exists()
+    frame.parent.mkdir(parents=True)
+    frame.write_bytes(b"png")
+    _start_partial(
+        work, block, dataclasses.replace(cfg, seed=1), {**stamp, "calibration_sha256": "b"}
+    )
+    assert not frame.exists()  # another config
+
+
+def test_vision_feedback_refuses_a_flow_pass_before_anything_is_rendered(cfg, tmp_path):
+    from pipeline.config import config_from_layers, config_to_dict
+    from pipeline.stages.fly import fly_run
+
+    flow = {"render": {"presets": {"test": {"flow": True}}}}
+    c = config_from_layers([(config_to_dict(vision_cfg(cfg, 1.0)), "vision"), (flow, "flow")])
+    with pytest.raises(ConfigError, match="flow with controller.feedback: vision"):
+        fly_run(c, "hover", tmp_path / "r", preset="test", progress=False)
+    assert not list(tmp_path.iterdir())

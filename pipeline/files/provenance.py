@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.metadata
 import platform
 import subprocess
@@ -39,6 +40,18 @@ def code_revision() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return rev + ("+dirty" if dirty else "")
+
+
+def code_changes_digest() -> str:
+    """SHA-256 (16 hex digits) of the checkout's uncommitted changes to tracked files (``git
+    diff HEAD``; empty text when clean): what ``+dirty`` does not say, for a stage that resumes
+    only work made by the same code."""
+    try:
+        diff = subprocess.run(["git", "diff", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                              check=True).stdout  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return hashlib.sha256(diff).hexdigest()[:16]
 
 
 def provenance() -> dict[str, Any]:

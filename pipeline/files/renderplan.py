@@ -329,7 +329,10 @@ def plan_render(
         )
         for j, t in enumerate(cam_t)
     )
-    dt_s = float(np.median(np.diff(gt.timestamps_ns))) * 1e-9 if len(gt.timestamps_ns) > 1 else 0.0
+    dt_s = (  # one system step (a run of one pose, or a flight's first row: the config's)
+        float(np.median(np.diff(gt.timestamps_ns))) * 1e-9 if len(gt.timestamps_ns) > 1
+        else cfg.sim.dt_s
+    )  # fmt: skip
 
     record = {
         "preset_name": name,

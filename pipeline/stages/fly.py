@@ -34,16 +34,19 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import logging
 import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from pipeline.config import Config
+from pipeline.config import Config, config_from_layers, config_to_dict
+from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError, OutputError
 from pipeline.estimators.ekf_model import EkfModel, ekf_model
 from pipeline.files import rundir
@@ -58,6 +61,7 @@ from pipeline.files.atomic import (
 )
 from pipeline.files.calibration_file import DEFAULT_CACHE, read_calibration
 from pipeline.files.policy import flight_policy
+from pipeline.files.provenance import code_changes_digest
 from pipeline.files.renderplan import (
     exposure_end_s,
     render_preset,
@@ -103,14 +107,17 @@ class FlyResult:
 
 def fly_synthetic(
     cfg: Config, traj_name: str, run_dir: Path, *, duration_s: float | None = None,
-    force: bool = False,
+    preset: str | None = None, force: bool = False,
 ) -> FlyResult:  # fmt: skip
     """A vision-feedback flight on :class:`SyntheticCamera` written as a run (no frames: the
     loop's poses in ``mav0/onboard0/poses.csv``), atomically (seconds: nothing to resume)."""
     if duration_s is not None:
         cfg = with_duration(cfg, traj_name, duration_s)
-    preset = cfg.preset()
-    ready = frame_ready_steps(exposure_end_s(cfg, render_preset(cfg)[1]), cfg.sim.dt_s)
+    if preset is not None:  # the camera's size and exposure: the preset's
+        cfg = config_from_layers([(config_to_dict(cfg), "config"),
+                                  ({"render": {"preset": preset}}, "--preset")])  # fmt: skip
+    name, settings = render_preset(cfg)
+    ready = frame_ready_steps(exposure_end_s(cfg, settings), cfg.sim.dt_s)
     camera = SyntheticCamera(cfg)
     model = ekf_model(cfg, True, None, camera.k_std)
     check_latency(model, ready)
@@ -128,7 +135,7 @@ def fly_synthetic(
         counts = flight.onboard.counts if flight.onboard is not None else None
         write_yaml_atomic(tmp / "fly.yaml", {
             "comment": "controller.feedback: vision on synthetic poses (--vision synthetic): "
-            f"truth + noise at {preset.width_px} px, nothing rendered",
+            f"truth + noise at {settings.width_px} px ({name}), nothing rendered",
             "vision": "synthetic", "ready_steps": ready,
             "latency_steps": model.vision_latency_steps,
             "frames_found": int(sum(r.found for r in camera.poses)),
@@ -158,19 +165,30 @@ def fly_run(
     traj = cfg.trajectory(traj_name)
     preset_name, preset_cfg = render_preset(cfg, preset)
     run_dir = Path(run_dir)
-    if run_dir.exists() and not force:
-        raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
-    if cfg.controller.feedback != "vision":  # the flight does not depend on its frames
-        res = simulate(cfg, traj_name, run_dir, force=force, progress=progress)
-        launch_renderer(run_dir, preset_name, threads=threads, progress=progress)
-        if cfg.imaging.enabled:
-            develop_run(run_dir, progress=progress)
-        nan = float("nan")
-        return FlyResult(run_dir, res.n_steps, res.n_frames, 0, 0, nan)
-
     dt = cfg.sim.dt_s
     n = int(round(traj.duration_s / dt)) + 1
     n_frames = len(range(0, n, cfg.sim.camera_every_n_steps))
+    block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
+    if cfg.controller.feedback != "vision":  # the flight does not depend on its frames
+        same = run_dir.is_dir() and _run_config_bytes(run_dir, block, cfg) == _read_or_none(
+            rundir.RunPaths(run_dir).config
+        )
+        if not same:  # else the run is simulated already: its render resumes
+            if run_dir.exists() and not force:
+                raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+            simulate(cfg, traj_name, run_dir, force=force, progress=progress)
+        launch_renderer(run_dir, preset_name, threads=threads, progress=progress)
+        if cfg.imaging.enabled:
+            develop_run(run_dir, progress=progress)
+        return FlyResult(run_dir, n, n_frames, 0, 0, float("nan"))
+    if run_dir.exists() and not force:
+        raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+    if preset_cfg.flow:
+        raise ConfigError(
+            f"render.presets.{preset_name}.flow with controller.feedback: vision: a frame's "
+            "flow to the next frame is not known when the frame is rendered (render the "
+            "flow with `pipeline render` of the finished run's copy)"
+        )
     width = preset_cfg.width_px
     ready = frame_ready_steps(exposure_end_s(cfg, preset_cfg), dt)
     check_latency(ekf_model(cfg, True, width), ready)  # before anything is rendered
@@ -185,21 +203,21 @@ def fly_run(
     model = ekf_model(cfg, True, width, cal.K_std_px)
 
     work = run_dir.with_name(run_dir.name + ".partial")
-    block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
+    scene = scene_for(cfg, run_dir.parent / "worlds") or DEFAULT_WORLD
+    stamp = {  # what the frames depend on beyond config.yaml
+        "preset": {"name": preset_name, "settings": to_plain(preset_cfg)},
+        "calibration_sha256": hashlib.sha256(Path(calibration).read_bytes()).hexdigest(),
+        "world": scene.stem, "code_changes": code_changes_digest(),
+    }  # fmt: skip
     try:
         run_dir.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(f"{run_dir.parent}: cannot create: {e.strerror}") from None
     with exclusive_lock(run_dir.with_name(f".{run_dir.name}.lock"),
                         f"{run_dir}: another fly is building this run"):  # fmt: skip
-        _start_partial(work, block, cfg)
-        return _fly_vision(
-            cfg,
-            traj_name,
-            run_dir,
-            work,
-            VisionLinkInputs(model, ready, preset_name, calibration, threads, progress),
-        )
+        _start_partial(work, block, cfg, stamp)
+        how = VisionLinkInputs(model, ready, preset_name, calibration, threads, progress)
+        return _fly_vision(cfg, traj_name, run_dir, work, scene, how)
 
 
 @dataclass(frozen=True)
@@ -215,14 +233,13 @@ class VisionLinkInputs:
 
 
 def _fly_vision(
-    cfg: Config, traj_name: str, run_dir: Path, work: Path, how: VisionLinkInputs
+    cfg: Config, traj_name: str, run_dir: Path, work: Path, scene: Path, how: VisionLinkInputs
 ) -> FlyResult:
     """The closed-loop flight in ``work``, moved onto ``run_dir`` when complete."""
     paths = rundir.RunPaths(work)
     n_frames = len(range(0, int(round(cfg.trajectory(traj_name).duration_s / cfg.sim.dt_s)) + 1,
                          cfg.sim.camera_every_n_steps))  # fmt: skip
     preset_name, model, ready = how.preset_name, how.model, how.ready_steps
-    scene = scene_for(cfg, run_dir.parent / "worlds") or DEFAULT_WORLD
     world = WorldFile(scene.stem, scene.read_bytes())
     worker = RenderWorker(how.threads or 0, RECYCLE_FRAMES)
     bar = tqdm(total=n_frames, desc=f"fly {traj_name} ({preset_name})", unit="frame",
@@ -247,28 +264,48 @@ def _fly_vision(
         record_developed(paths, cfg, cfg.seed, [int(t) for t in flight.camera_t_ns])
     write_poses(paths.onboard.with_name("poses.csv"), camera.poses)
     _write_loop_records(paths, flight, camera, clock, wall_s, how)
+    (work / STAMP).unlink()
     swap_directory(work, run_dir)
     n_resumed = sum(c.resumed for c in camera.costs.values())
     return FlyResult(run_dir, flight.n_steps, n_frames, sum(r.found for r in camera.poses),
                      n_resumed, flight.duration_s / wall_s)  # fmt: skip
 
 
-def _start_partial(work: Path, block: RunBlock, cfg: Config) -> None:
-    """The folder the flight is built in: an interrupted flight's of the same config (and code)
-    is kept, its frames reused; anything else there is replaced."""
-    probe = temporary_dir_beside(work)
+def _run_config_bytes(where: Path, block: RunBlock, cfg: Config) -> bytes:
+    """The ``config.yaml`` a run of ``block`` and ``cfg`` gets (written beside ``where``)."""
+    probe = temporary_dir_beside(where)
     try:
         write_run_config(rundir.RunPaths(probe), block, cfg)
-        new = (probe / "config.yaml").read_bytes()
+        return (probe / "config.yaml").read_bytes()
     finally:
         shutil.rmtree(probe, ignore_errors=True)
+
+
+def _read_or_none(path: Path) -> bytes | None:
+    return path.read_bytes() if path.is_file() else None
+
+
+#: the partial folder's record of what its frames depend on beyond config.yaml
+STAMP = ".fly-stamp.yaml"
+
+
+def _start_partial(work: Path, block: RunBlock, cfg: Config, stamp: dict[str, Any]) -> None:
+    """The folder the flight is built in: an interrupted flight's of the same config, preset,
+    calibration, world and code is kept, its frames reused (its temporaries deleted); anything
+    else there is replaced."""
+    new = _run_config_bytes(work, block, cfg)
     old = rundir.RunPaths(work).config
-    if work.exists() and (not old.is_file() or old.read_bytes() != new):
-        log.info("%s: from another config or code: started again", work)
+    same = _read_or_none(old) == new and rundir.read_record(work / STAMP) == stamp
+    if work.exists() and not same:
+        log.info("%s: from another config, preset, calibration or code: started again", work)
         shutil.rmtree(work)
     elif work.exists():
         log.info("%s: resuming an interrupted flight", work)
+        for stale in work.rglob(".tmp-*"):  # a killed write's temporary
+            if stale.is_file():
+                stale.unlink()
     work.mkdir(parents=True, exist_ok=True)
+    write_yaml_atomic(work / STAMP, stamp)
     write_bytes_atomic(old, new)
 
 
@@ -343,7 +380,13 @@ def run_cli(args: argparse.Namespace) -> int:
         raise ConfigError("--vision synthetic is a camera for controller.feedback: vision "
                           "(--feedback vision); other feedback flies without one")  # fmt: skip
     if args.vision == "synthetic":
-        res = fly_synthetic(cfg, args.traj, args.run, duration_s=args.duration, force=args.force)
+        if args.calibration is not None:
+            raise ConfigError(
+                "--calibration with --vision synthetic: the synthetic camera draws its own "
+                "calibration error (estimators.synthetic_vision)"
+            )
+        res = fly_synthetic(cfg, args.traj, args.run, duration_s=args.duration,
+                            preset=args.preset, force=args.force)  # fmt: skip
     else:
         res = fly_run(
             cfg, args.traj, args.run, duration_s=args.duration, preset=args.preset,

@@ -28,9 +28,10 @@ from pipeline.estimators.vision_input import (
 from pipeline.files import rundir
 from pipeline.files.atomic import write_bytes_atomic, write_text_atomic
 from pipeline.files.calibration_file import read_calibration
-from pipeline.files.renderplan import format_render_log, read_render_log
+from pipeline.files.renderplan import format_render_log, frame_seed, read_render_log
 from pipeline.files.visionfiles import PoseRow, rows_from_poses
 from pipeline.flight import Flight
+from pipeline.stages.common import RenderFailed
 from pipeline.stages.detect import BoardTracker
 from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, WorldFile
 from pipeline.stages.simulate import groundtruth_values, truth_values
@@ -80,7 +81,10 @@ class LoopCamera:
         self.config_bytes = self.paths.config.read_bytes()
         self.gt_rows = Rows(rundir.GROUNDTRUTH_HEADER)
         self.truth_rows = Rows(rundir.TRUTH_HEADER)
-        self.log_rows = read_render_log(self.paths.render_log)
+        self.rig = self.paths.rig(rig_size(cfg.camera))
+        self.log_rows = [read_render_log(cam.render_log) for cam in self.rig]
+        run = rundir.read_record(self.paths.config) or {}
+        self.cycles_seed = int(run["run"]["cycles_seed"])
         self.costs: dict[int, FrameCost] = {}
         self.poses: list[PoseRow] = []
 
@@ -106,16 +110,26 @@ class LoopCamera:
             cost.resumed = True
             return png.read_bytes()
         t0 = time.perf_counter()
-        res = self.worker.render(Shard(j, self.name, self.preset_name, (t,)), self.inputs(head),
-                                 self.world)  # fmt: skip
-        for rel, data in res.files:  # records, then the frame's EXRs, then its PNG
+        shard = Shard(j, self.name, self.preset_name, (t,))
+        try:
+            res = self.worker.render(shard, self.inputs(head), self.world)
+        except RuntimeError:  # the render server died: once more, with a new one
+            try:
+                res = self.worker.render(shard, self.inputs(head), self.world)
+            except RuntimeError as e:
+                raise RenderFailed(f"{self.paths.root}: frame {t}: {e}; rerun to resume") from None
+        last = png.relative_to(self.paths.root).as_posix()
+        for rel, data in res.files:  # records, then each camera's frame files, cam0's PNG last
             target = self.paths.root / rel
-            if rel.endswith(".png") or not target.is_file() or target.read_bytes() != data:
+            if rel != last and (not target.is_file() or target.read_bytes() != data):
                 write_bytes_atomic(target, data)
-        for r in res.rows:
-            self.log_rows[int(r[0])] = ",".join(str(v) for v in r)
-        for cam in self.paths.rig(rig_size(self.cfg.camera)):
-            write_text_atomic(cam.render_log, format_render_log(self.log_rows))
+        for k, cam in enumerate(self.rig):  # each camera's row (its own seed), before the PNG
+            for r in res.rows:  # [ns, seconds (the rig's), samples, seed, threads, rss]
+                seed = frame_seed(self.cycles_seed, int(r[0]), k)
+                row = [r[0], r[1], r[2], seed, *r[4:]]
+                self.log_rows[k][int(r[0])] = ",".join(str(v) for v in row)
+            write_text_atomic(cam.render_log, format_render_log(self.log_rows[k]))
+        write_bytes_atomic(png, dict(res.files)[last])  # the frame is complete
         cost.render_s = float(sum(r[1] for r in res.rows))
         cost.develop_io_s = time.perf_counter() - t0 - cost.render_s
         if self.bar is not None:
