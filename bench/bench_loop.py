@@ -5,9 +5,10 @@
    (the onboard GPS filter) and ``vision`` (frames rendered in the loop, ``pipeline fly``). Per
    flight: the fraction of frames whose board is wholly in view (from the true camera pose,
    every inner corner 2 px inside the frame), the true position's hold about the set-point over
-   the flight's second half (RMS, max), the onboard filter's position error (RMS after the
-   first sighting) and its position NEES (3 dof, per-axis σ: the run records the σ of δp), and
-   the time from the first sighting until the vehicle stays within 0.1 m of the set-point.
+   the flight's second half (RMS, max), the onboard filter's position error (RMS from 1 s
+   after the first sighting, or over the flight without one) and its position NEES (3 dof,
+   per-axis σ: the run records the σ of δp), and the time from the first sighting until the
+   vehicle stays within 0.2 m of the set-point.
    Flights are kept in ``runs/bench/loop/`` and not flown again (a long table resumes).
 2. **The loop's cost** per frame (render, develop and I/O, detection, PnP, covariance, filter,
    controller) and its real-time factor at ``test``, ``fast`` and ``paper``: a 2 s hover on
@@ -48,9 +49,16 @@ from pipeline.vision.synthetic import board_in_view
 
 FEEDBACKS = ("truth", "estimate", "vision")
 FLIGHTS = [("hover", s) for s in range(3)] + [("random", s) for s in range(7)]
-#: flown in this order, so a table cut short has both kinds
-ORDER = [FLIGHTS[i] for i in (0, 3, 4, 1, 5, 6, 2, 7, 8, 9)]
-HOLD_M = 0.1
+#: flown in this order, so a table cut short has both kinds: the random starts whose start on
+#: GPS keeps the board out of view (seeds 0, 1, 2, 5 on the synthetic camera: the vehicle never
+#: sees it, its flight is the GPS one) last
+ORDER = [FLIGHTS[i] for i in (0, 6, 7, 9, 1, 2, 3, 4, 5, 8)]
+#: "holding": within this of the set-point (the PPO policy, trained in still air, holds the
+#: hover in the default wind to 6-14 cm RMS, the LQR to 3-5 cm)
+HOLD_M = 0.2
+#: the onboard filter's error is scored from this long after the first sighting (before it,
+#: the start on GPS: metres)
+SETTLE_S = 1.0
 
 
 def flown(out: Path, traj: str, seed: int, feedback: str, preset: str = "fast",
@@ -105,7 +113,7 @@ def flight_metrics(run: Path, preset: str = "fast") -> dict[str, Any]:
     if paths.onboard.is_file():
         _, ob = read_csv(paths.onboard, 28)
         err = ob[:, 0:3] - gt.p_W
-        after = t >= (first if first is not None else 0)
+        after = t >= (first + int(SETTLE_S * 1e9) if first is not None else 0)
         out["ekf_rms_m"] = float(np.sqrt(np.mean(np.sum(err[after] ** 2, axis=1))))
         out["ekf_nees"] = float(np.mean(np.sum((err / ob[:, 19:22]) ** 2, axis=1)[after]))
     fly_record = run / "fly.yaml"
