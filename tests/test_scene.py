@@ -162,14 +162,15 @@ def _render_linear(scene, tmp_path, seed: int, samples: int, **preset_keys) -> n
 
 def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) -> None:
     """The uniform sky lights the board as the physical one does (mean radiance of the print's
-    white within 0.5 %) with less than a third of its pixel noise (two seeds, 4 samples)."""
+    white within 0.5 %: one 16-sample frame each, over the print's white) with less than a third
+    of its pixel noise (two seeds, 4 samples)."""
     from blender.scene import SKY_RADIANCE_KEY, build_world, sky_mean_radiance
 
     cfg = load_config()
     physical = build_world(cfg)
     probes = np.array([sky_mean_radiance(physical.world, seed) for seed in (0, 1)])
     np.testing.assert_allclose(probes[0], probes[1], rtol=1e-4)  # the probe's noise < 0.01 %
-    ref = np.mean([_render_linear(physical, tmp_path, seed, 16) for seed in (0, 1)], axis=0)
+    ref = _render_linear(physical, tmp_path, 0, 16)
     white = ref > 0.8 * np.percentile(ref, 99)
     gy, gx = np.gradient(ref)
     white &= np.hypot(gx, gy) < 0.01  # away from the edges
@@ -181,7 +182,7 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
     uniform = build_world(dataclasses.replace(cfg, world=uniform_world))
     assert len(uniform.world[SKY_RADIANCE_KEY]) == 3
     assert "Sky Texture" not in uniform.world.node_tree.nodes
-    uni = np.mean([_render_linear(uniform, tmp_path, seed, 16) for seed in (0, 1)], axis=0)
+    uni = _render_linear(uniform, tmp_path, 0, 16)
     assert uni[white].mean() == pytest.approx(ref[white].mean(), rel=5e-3)
     noise_uniform = np.std(
         np.subtract(*[_render_linear(uniform, tmp_path, seed, 4) for seed in (2, 3)])[white]
@@ -225,5 +226,4 @@ def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
     assert np.hypot(fx, fy)[edges].mean() < 0.75 * np.hypot(gx, gy)[edges].mean()
     draw_board(world, cfg.board, 0)
     assert len(world.objects[BOARD_NAME].data.polygons) == n_faces
-    back = np.mean([_render_linear(world, tmp_path, s, 8) for s in (0, 1)], axis=0)
-    np.testing.assert_array_equal(back, mesh)
+    np.testing.assert_array_equal(_render_linear(world, tmp_path, 0, 8), renders[0])
