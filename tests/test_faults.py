@@ -287,8 +287,10 @@ def test_killed_sweep_resumes_to_the_same_bytes(tmp_path: Path) -> None:
 def test_killed_dataset_driver_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     from tests.test_dataset import TINY
 
-    def prepare(d: Path) -> None:
-        spec = {**TINY, "dataset": {**TINY["dataset"], "duration_s": 0.5, "shard_frames": 2}}
+    def prepare(d: Path) -> None:  # one camera, no passes: what is killed is the driver
+        base = {**TINY["base"], "camera": {}, "render": TINY_RENDER["render"]}
+        spec = {**TINY, "base": base,
+                "dataset": {**TINY["dataset"], "duration_s": 0.5, "shard_frames": 2}}  # fmt: skip
         _write(d, "dataset.yaml", spec)
 
     def cmd(d: Path) -> list[str]:
