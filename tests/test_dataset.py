@@ -124,6 +124,7 @@ def test_flights_are_seeded_by_index_and_vary(tmp_path: Path) -> None:
         ({"vary": [{"key": "world.sun_elevation_deg", "uniform": [0, 120]}]}, "sun_elevation_deg"),
         ({"dataset": {**TINY["dataset"], "trajectories": ["loop"]}}, "loop"),
         ({"dataset": {**TINY["dataset"], "shard_frames": 0}}, "shard_frames"),
+        ({"base": {**TINY["base"], "controller": {"feedback": "vision"}}}, "pipeline fly"),
     ],
 )
 def test_a_bad_dataset_file_is_one_line_and_writes_nothing(tmp_path, change, message) -> None:

@@ -118,6 +118,11 @@ def resolve_flights(
         layers += [(_nested(key, val), f"{where}: vary {key}") for key, val in variety.items()]
         layers.append(({"seed": seed}, f"{where}: flight seed"))
         cfg = config_from_layers(layers)
+        if cfg.controller.feedback == "vision":
+            raise ConfigError(
+                f"{where}: controller.feedback: vision renders each flight as it flies, which "
+                "the dataset's shards cannot: fly such flights with `python -m pipeline fly`"
+            )
         traj = b.trajectories[k % len(b.trajectories)]
         cfg.trajectory(traj)  # ConfigError naming the choices
         cfg.preset(preset)
