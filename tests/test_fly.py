@@ -137,6 +137,12 @@ def test_a_killed_flight_resumes_to_the_same_bytes(flown, tmp_path):
     for rel in ("mav0/onboard0/data.csv", "mav0/state_groundtruth_estimate0/data.csv",
                 "mav0/onboard0/poses.csv"):  # fmt: skip
         assert (again / rel).read_bytes() == (run / rel).read_bytes()
+    # flown again with the same inputs (make fly passes --force): kept, nothing rendered
+    before = {p: p.stat().st_mtime_ns for p in again.rglob("*") if p.is_file()}
+    res = fly_run(loop_cfg(), "hover", again, duration_s=DURATION_S, preset="test",
+                  calibration=cal, force=True, progress=False)  # fmt: skip
+    assert res.n_resumed == 5 and not again.with_name("hover.partial").exists()
+    assert {p: p.stat().st_mtime_ns for p in again.rglob("*") if p.is_file()} == before
 
 
 def test_a_latency_the_frames_cannot_meet_is_refused_before_anything_is_rendered(tmp_path):

@@ -181,7 +181,7 @@ def fly_run(
         if cfg.imaging.enabled:
             develop_run(run_dir, progress=progress)
         return FlyResult(run_dir, n, n_frames, 0, 0, float("nan"))
-    if run_dir.exists() and not force:
+    if run_dir.exists() and not force:  # (with --force, one flown with the same inputs is kept)
         raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
     if preset_cfg.flow:
         raise ConfigError(
@@ -215,8 +215,15 @@ def fly_run(
         raise OutputError(f"{run_dir.parent}: cannot create: {e.strerror}") from None
     with exclusive_lock(run_dir.with_name(f".{run_dir.name}.lock"),
                         f"{run_dir}: another fly is building this run"):  # fmt: skip
+        done = rundir.read_record(run_dir / "fly.yaml") if run_dir.is_dir() else None
+        if (done is not None and done.get("inputs") == stamp
+                and _read_or_none(rundir.RunPaths(run_dir).config)
+                == _run_config_bytes(run_dir, block, cfg)):  # fmt: skip
+            log.info("%s: already flown with these inputs", run_dir)  # (--force or not)
+            return FlyResult(run_dir, n, n_frames, int(done.get("frames_found", 0)), n_frames,
+                             float("nan"))  # fmt: skip
         _start_partial(work, block, cfg, stamp)
-        how = VisionLinkInputs(model, ready, preset_name, calibration, threads, progress)
+        how = VisionLinkInputs(model, ready, preset_name, calibration, threads, progress, stamp)
         return _fly_vision(cfg, traj_name, run_dir, work, scene, how)
 
 
@@ -230,6 +237,7 @@ class VisionLinkInputs:
     calibration: Path
     threads: int | None
     progress: bool
+    stamp: dict[str, Any]  # what the frames depend on beyond config.yaml
 
 
 def _fly_vision(
@@ -329,6 +337,7 @@ def _write_loop_records(
     counts = flight.onboard.counts if flight.onboard is not None else None
     write_yaml_atomic(paths.root / "fly.yaml", {
         "comment": "controller.feedback: vision: the frames were rendered as the vehicle flew",
+        "inputs": how.stamp,
         "preset": how.preset_name,
         "calibration": str(how.calibration),
         "latency_steps": how.model.vision_latency_steps,
