@@ -20,8 +20,9 @@
    (``fly --vision synthetic``: truth + the configured noise, nothing rendered; seconds a
    flight), the same figures.
 
-``BENCH=loop`` runs the cost and the table; ``LOOP_PART=cost``, ``table`` or ``synthetic`` one
-part (environment).
+``BENCH=loop`` runs the cost (minutes); ``LOOP_PART=table`` the table (about 2 h of rendering
+on 2 cores, resumable), ``LOOP_PART=synthetic`` the controllers (minutes), ``LOOP_PART=all`` the
+cost and the table (environment).
 """
 
 from __future__ import annotations
@@ -191,7 +192,7 @@ def cost(out: Path) -> tuple[dict[str, Any], str]:
 
 
 def main(out: Path) -> str:
-    part = os.environ.get("LOOP_PART", "all")
+    part = os.environ.get("LOOP_PART", "cost")
     result: dict[str, Any] = {"load": os.getloadavg()}
     md = ["## Vision in the loop (bench_loop)"]
     if part in ("all", "cost"):
