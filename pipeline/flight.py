@@ -338,7 +338,7 @@ def fly(
         history = deque(maxlen=vision.model.vision_latency_steps + 1)
         z0 = StepMeasurements(np.zeros(3), np.zeros(3), np.zeros(3), None)
         history.append((0, x_hat, P, z0))
-        frame_step = {j * every + vision.ready_steps: j for j in range(len(range(0, n, every)))}
+        frame_step = {s + vision.ready_steps: j for j, s in enumerate(range(0, n, every))}
     why = divergence(state)
     if why is not None:
         raise FlightDiverged(

@@ -66,9 +66,14 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def yaml_text(data: Any) -> str:
+    """``data`` as the YAML :func:`write_yaml_atomic` writes (keys in insertion order)."""
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
 def write_yaml_atomic(path: Path, data: Any) -> None:
     """Write ``data`` as YAML (keys in insertion order) atomically."""
-    write_text_atomic(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+    write_text_atomic(path, yaml_text(data))
 
 
 def _pid_alive(pid: int) -> bool:

@@ -22,7 +22,7 @@ from pipeline import seeds
 from pipeline.config import Config, Layer, config_from_layers, config_to_dict, stored_config_layers
 from pipeline.configio import load_yaml
 from pipeline.errors import InputError
-from pipeline.files.atomic import write_yaml_atomic
+from pipeline.files.atomic import write_text_atomic, yaml_text
 from pipeline.files.provenance import provenance
 from pipeline.files.rundir import RunPaths, read_run_config
 
@@ -88,9 +88,13 @@ def resolve_config(
     return ResolvedConfig(config_from_layers(layers), run, tuple(w for _, w in layers))
 
 
-def write_run_config(paths: RunPaths, run: RunBlock, cfg: Config) -> None:
-    """Write ``RUN/config.yaml`` (run block, provenance, resolved config) atomically."""
-    write_yaml_atomic(
-        paths.config,
-        {"run": run.to_dict(), "provenance": provenance(), "config": config_to_dict(cfg)},
+def run_config_text(run: RunBlock, cfg: Config) -> str:
+    """The text of ``RUN/config.yaml``: run block, provenance, resolved config."""
+    return yaml_text(
+        {"run": run.to_dict(), "provenance": provenance(), "config": config_to_dict(cfg)}
     )
+
+
+def write_run_config(paths: RunPaths, run: RunBlock, cfg: Config) -> None:
+    """Write ``RUN/config.yaml`` (:func:`run_config_text`) atomically."""
+    write_text_atomic(paths.config, run_config_text(run, cfg))

@@ -351,10 +351,15 @@ def read_cam_index(path: Path) -> tuple[np.ndarray, list[str]]:
     return t, names
 
 
-def write_cam_index(path: Path, timestamps_ns: np.ndarray) -> None:
-    """Write ``cam0/data.csv`` listing ``<ns>.png`` for every timestamp."""
+def format_cam_index(timestamps_ns: np.ndarray) -> str:
+    """The text of ``cam0/data.csv`` listing ``<ns>.png`` for every timestamp."""
     lines = [",".join(CAM_HEADER)] + [f"{int(t)},{int(t)}.png" for t in timestamps_ns]
-    write_text_atomic(path, "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_cam_index(path: Path, timestamps_ns: np.ndarray) -> None:
+    """Write ``cam0/data.csv`` (:func:`format_cam_index`) atomically."""
+    write_text_atomic(path, format_cam_index(timestamps_ns))
 
 
 def read_groundtruth(paths: RunPaths) -> GroundTruth:

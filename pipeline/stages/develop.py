@@ -33,6 +33,7 @@ from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
 from pipeline.files.exr import read_linear_exr
+from pipeline.files.manifest import sha256_file
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.rundir import RunPaths, read_cam_index, read_record
 from pipeline.imaging import (
@@ -176,7 +177,7 @@ def record_developed(paths: RunPaths, cfg: Config, seed: int, t_ns: list[int]) -
     the dataset's, the closed loop's), from the PNGs and linear frames on disk."""
     for cam in paths.rig(rig_size(cfg.camera)):
         unit = replace(cfg, imaging=camera_unit(cfg.imaging, cam.camera))
-        hashes = {t: hashlib.sha256(cam.frame(t).read_bytes()).hexdigest() for t in t_ns}
+        hashes = {t: sha256_file(cam.frame(t)) for t in t_ns}
         exposure_s = exposure_time_s(cam, cfg)
         isos = {t: frame_iso(unit, cam.linear(t), exposure_s) for t in t_ns}
         write_yaml_atomic(cam.develop_record, develop_record(unit, seed, exposure_s, isos, hashes))

@@ -54,19 +54,18 @@ from pipeline.files.atomic import (
     atomic_dir,
     exclusive_lock,
     swap_directory,
-    temporary_dir_beside,
     write_bytes_atomic,
     write_text_atomic,
     write_yaml_atomic,
 )
-from pipeline.files.calibration_file import DEFAULT_CACHE, read_calibration
+from pipeline.files.calibration_file import DEFAULT_CACHE, CameraCalibration, read_calibration
 from pipeline.files.policy import flight_policy
 from pipeline.files.provenance import code_changes_digest
 from pipeline.files.renderplan import (
     exposure_end_s,
     render_preset,
 )
-from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
+from pipeline.files.runconfig import RunBlock, resolve_config, run_config_text
 from pipeline.files.visionfiles import write_poses
 from pipeline.files.world import DEFAULT_WORLD
 from pipeline.flight import Flight, VisionLink, check_latency, fly, frame_ready_steps
@@ -170,9 +169,8 @@ def fly_run(
     n_frames = len(range(0, n, cfg.sim.camera_every_n_steps))
     block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
     if cfg.controller.feedback != "vision":  # the flight does not depend on its frames
-        same = run_dir.is_dir() and _run_config_bytes(run_dir, block, cfg) == _read_or_none(
-            rundir.RunPaths(run_dir).config
-        )
+        config = run_config_text(block, cfg).encode()
+        same = run_dir.is_dir() and config == _read_or_none(rundir.RunPaths(run_dir).config)
         if not same:  # else the run is simulated already: its render resumes
             if run_dir.exists() and not force:
                 raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
@@ -218,12 +216,13 @@ def fly_run(
         done = rundir.read_record(run_dir / "fly.yaml") if run_dir.is_dir() else None
         if (done is not None and done.get("inputs") == stamp
                 and _read_or_none(rundir.RunPaths(run_dir).config)
-                == _run_config_bytes(run_dir, block, cfg)):  # fmt: skip
+                == run_config_text(block, cfg).encode()):  # fmt: skip
             log.info("%s: already flown with these inputs", run_dir)  # (--force or not)
             return FlyResult(run_dir, n, n_frames, int(done.get("frames_found", 0)), n_frames,
                              float("nan"))  # fmt: skip
         _start_partial(work, block, cfg, stamp)
-        how = VisionLinkInputs(model, ready, preset_name, calibration, threads, progress, stamp)
+        how = VisionLinkInputs(model, ready, preset_name, calibration, cal, n_frames, threads,
+                               progress, stamp)  # fmt: skip
         return _fly_vision(cfg, traj_name, run_dir, work, scene, how)
 
 
@@ -235,6 +234,8 @@ class VisionLinkInputs:
     ready_steps: int
     preset_name: str
     calibration: Path
+    intrinsics: CameraCalibration  # the calibration, read
+    n_frames: int
     threads: int | None
     progress: bool
     stamp: dict[str, Any]  # what the frames depend on beyond config.yaml
@@ -245,15 +246,13 @@ def _fly_vision(
 ) -> FlyResult:
     """The closed-loop flight in ``work``, moved onto ``run_dir`` when complete."""
     paths = rundir.RunPaths(work)
-    n_frames = len(range(0, int(round(cfg.trajectory(traj_name).duration_s / cfg.sim.dt_s)) + 1,
-                         cfg.sim.camera_every_n_steps))  # fmt: skip
-    preset_name, model, ready = how.preset_name, how.model, how.ready_steps
+    preset_name, model, ready, n_frames = how.preset_name, how.model, how.ready_steps, how.n_frames
     world = WorldFile(scene.stem, scene.read_bytes())
     worker = RenderWorker(how.threads or 0, RECYCLE_FRAMES)
     bar = tqdm(total=n_frames, desc=f"fly {traj_name} ({preset_name})", unit="frame",
                disable=not how.progress)  # fmt: skip
     try:
-        camera = LoopCamera(cfg, work, run_dir.name, preset_name, how.calibration, worker, world,
+        camera = LoopCamera(cfg, work, run_dir.name, preset_name, how.intrinsics, worker, world,
                             bar)  # fmt: skip
         link = VisionLink(model, ready, camera)
         clock: dict[str, float] = {}
@@ -279,16 +278,6 @@ def _fly_vision(
                      n_resumed, flight.duration_s / wall_s)  # fmt: skip
 
 
-def _run_config_bytes(where: Path, block: RunBlock, cfg: Config) -> bytes:
-    """The ``config.yaml`` a run of ``block`` and ``cfg`` gets (written beside ``where``)."""
-    probe = temporary_dir_beside(where)
-    try:
-        write_run_config(rundir.RunPaths(probe), block, cfg)
-        return (probe / "config.yaml").read_bytes()
-    finally:
-        shutil.rmtree(probe, ignore_errors=True)
-
-
 def _read_or_none(path: Path) -> bytes | None:
     return path.read_bytes() if path.is_file() else None
 
@@ -301,7 +290,7 @@ def _start_partial(work: Path, block: RunBlock, cfg: Config, stamp: dict[str, An
     """The folder the flight is built in: an interrupted flight's of the same config, preset,
     calibration, world and code is kept, its frames reused (its temporaries deleted); anything
     else there is replaced."""
-    new = _run_config_bytes(work, block, cfg)
+    new = run_config_text(block, cfg).encode()
     old = rundir.RunPaths(work).config
     same = _read_or_none(old) == new and rundir.read_record(work / STAMP) == stamp
     if work.exists() and not same:

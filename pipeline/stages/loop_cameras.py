@@ -27,7 +27,7 @@ from pipeline.estimators.vision_input import (
 )
 from pipeline.files import rundir
 from pipeline.files.atomic import write_bytes_atomic, write_text_atomic
-from pipeline.files.calibration_file import read_calibration
+from pipeline.files.calibration_file import CameraCalibration
 from pipeline.files.renderplan import format_render_log, frame_seed, read_render_log
 from pipeline.files.visionfiles import PoseRow, rows_from_poses
 from pipeline.flight import Flight
@@ -69,11 +69,10 @@ class LoopCamera:
     far (:class:`~pipeline.flight.VisionLink`'s ``measure``)."""
 
     def __init__(self, cfg: Config, work: Path, name: str, preset_name: str,
-                 calibration: Path, worker: RenderWorker, world: WorldFile,
+                 cal: CameraCalibration, worker: RenderWorker, world: WorldFile,
                  bar: tqdm | None) -> None:  # fmt: skip
         self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
         self.preset_name = preset_name
-        cal = read_calibration(calibration, cfg.vision.calibration.distortion)
         self.size = (cal.width_px, cal.height_px)
         self.k_std = cal.K_std_px
         self.tracker = BoardTracker(cfg, cal.K, cal.dist)
@@ -90,13 +89,11 @@ class LoopCamera:
 
     def inputs(self, head: Flight) -> RunInputs:
         """The flight so far as a run's render inputs."""
-        cam = "\n".join([",".join(rundir.CAM_HEADER)]
-                        + [f"{int(t)},{int(t)}.png" for t in head.camera_t_ns]) + "\n"  # fmt: skip
         files = {
             "config.yaml": self.config_bytes,
             "mav0/state_groundtruth_estimate0/data.csv":
                 self.gt_rows.text(head.t_ns, groundtruth_values(head)),
-            "mav0/cam0/data.csv": cam.encode(),
+            "mav0/cam0/data.csv": rundir.format_cam_index(head.camera_t_ns).encode(),
             "mav0/truth0/data.csv": self.truth_rows.text(head.t_ns, truth_values(head)),
         }  # fmt: skip
         return RunInputs(self.name, files)
@@ -129,12 +126,13 @@ class LoopCamera:
                 row = [r[0], r[1], r[2], seed, *r[4:]]
                 self.log_rows[k][int(r[0])] = ",".join(str(v) for v in row)
             write_text_atomic(cam.render_log, format_render_log(self.log_rows[k]))
-        write_bytes_atomic(png, dict(res.files)[last])  # the frame is complete
+        data = dict(res.files)[last]
+        write_bytes_atomic(png, data)  # the frame is complete
         cost.render_s = float(sum(r[1] for r in res.rows))
         cost.develop_io_s = time.perf_counter() - t0 - cost.render_s
         if self.bar is not None:
             self.bar.update(1)
-        return png.read_bytes()
+        return data
 
     def __call__(self, j: int, head: Flight) -> VisionMeasurement | None:
         t = int(head.camera_t_ns[j])
