@@ -398,6 +398,8 @@ def run_cli(args: argparse.Namespace) -> int:
             f"loop ({res.n_resumed} from an interrupted flight), the board's pose reached "
             f"the filter from {res.n_found}; {res.realtime_factor:.3g} s flown a second"
         )
+    elif cfg.controller.feedback == "vision":
+        print(f"{res.run_dir}: already flown with these inputs ({res.n_frames} frames): kept")
     else:
         print(f"{res.run_dir}: {res.n_steps} steps, {res.n_frames} frames rendered after the "
               "flight (its feedback does not see them)")  # fmt: skip
