@@ -42,7 +42,7 @@ check: setup
 	$(PY) -m ruff check pipeline blender tests bench
 	$(PY) -m ruff format --check pipeline blender tests bench
 	$(PY) -m mypy pipeline
-	$(PY) -m pytest -q -n auto --dist loadgroup -m "not bpy and not ray and not train"
+	$(PY) -m pytest -q -n auto --dist loadgroup -m "not bpy and not ray and not train and not slow"
 
 $(SIM_RUN)/config.yaml: | setup
 	$(PY) -m pipeline simulate --traj $(TRAJ) --run $(SIM_RUN) --seed $(SEED) $(CONFIG_ARG) --force

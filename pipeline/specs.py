@@ -98,10 +98,16 @@ class DatasetBlock:
     threads_per_worker: int = field(default=1, metadata={"min": 1})
     gps_origin_lat_lon_alt: tuple[float, float, float] = (-23.6437, -46.5277, 760.0)  # UFABC
     rosbag: bool = True
+    #: the onboard filter's calibration for closed-loop flights (``controller.feedback:
+    #: vision``): ``rendered`` (the calibrate stage's views at the preset) or ``synthetic``
+    #: (drawn views: for frames too small to calibrate from)
+    calibration: str = "rendered"
 
     def validate(self) -> None:
         if not self.trajectories:
             raise ValueError("trajectories: give at least one")
+        if self.calibration not in ("rendered", "synthetic"):
+            raise ValueError(f"calibration: rendered or synthetic, got {self.calibration!r}")
         lat, lon, _ = self.gps_origin_lat_lon_alt
         if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
             raise ValueError(f"gps_origin_lat_lon_alt: bad latitude/longitude {lat}, {lon}")

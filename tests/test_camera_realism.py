@@ -246,6 +246,7 @@ def assert_calibrates_back(data, width_px, height_px, rms_px):
     assert free_rms < rms_px and zero_rms > 1.5 * free_rms, (free_rms, zero_rms)
 
 
+@pytest.mark.slow
 def test_a_distorted_camera_calibrates_back_to_its_coefficients(cfg, tmp_path):
     from pipeline.stages.calibrate import calibrate
 

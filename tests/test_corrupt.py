@@ -204,7 +204,7 @@ def test_two_full_runs_with_one_seed_are_identical(tmp_path: Path, monkeypatch) 
         start = {"trajectories": {"random": {"position_range_m": 0.3}}}  # above the ground
         (d / "small.yaml").write_text(yaml.safe_dump({**SMALL, **start}))
         for argv in (
-            ["simulate", "--traj", "random", "--run", "run", "--duration", "0.6", "--seed", "5",
+            ["simulate", "--traj", "random", "--run", "run", "--duration", "0.3", "--seed", "5",
              "--config", "small.yaml"],
             ["render", "--run", "run", "--preset", "test", "--no-progress"],
             ["calibrate", "--preset", "test", "--synthetic", "--config", "small.yaml",

@@ -124,7 +124,11 @@ def test_flights_are_seeded_by_index_and_vary(tmp_path: Path) -> None:
         ({"vary": [{"key": "world.sun_elevation_deg", "uniform": [0, 120]}]}, "sun_elevation_deg"),
         ({"dataset": {**TINY["dataset"], "trajectories": ["loop"]}}, "loop"),
         ({"dataset": {**TINY["dataset"], "shard_frames": 0}}, "shard_frames"),
-        ({"base": {**TINY["base"], "controller": {"feedback": "vision"}}}, "pipeline fly"),
+        (
+            {"base": {**TINY["base"], "controller": {"feedback": "vision"}}},
+            "flight 0: render.presets.test.flow with controller.feedback: vision",
+        ),
+        ({"dataset": {**TINY["dataset"], "calibration": "guess"}}, "rendered or synthetic"),
     ],
 )
 def test_a_bad_dataset_file_is_one_line_and_writes_nothing(tmp_path, change, message) -> None:
@@ -460,3 +464,75 @@ def test_a_workers_render_inputs_draw_the_vehicle_as_the_run_does(hover_run, tmp
     assert all(f.vehicle_keys for f in mine.frames)
     for a, b in zip(mine.frames, theirs.frames):
         assert all(np.array_equal(x[2], y[2]) for x, y in zip(a.vehicle_keys, b.vehicle_keys))
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-loop flights (controller.feedback: vision): one flight per worker, its own server
+
+LOOP = {
+    "dataset": {"preset": "test", "seed": 3, "trajectories": ["hover", "random"],
+                "duration_s": 0.3, "calibration": "synthetic", "rosbag": False},
+    "base": {"controller": {"feedback": "vision"}, "sim": {"altitude_m": 1.6},
+             "trajectories": {"random": {"position_range_m": 0.3}},  # above the ground
+             "render": {"presets": {"test": {"width_px": 160, "height_px": 90}}}},
+    "vary": [{"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
+}  # fmt: skip
+#: a flown flight's records of its own wall-clock costs
+LOOP_TIMINGS = ("fly.yaml", "loop.csv", "render.csv", "poses_timing.csv")
+
+
+def loop_files(out: Path) -> dict[str, str]:
+    """The manifest's files but those that hold wall-clock costs."""
+    return {k: v for k, v in manifest_files(out).items() if not k.endswith(LOOP_TIMINGS)}
+
+
+@pytest.fixture(scope="module")
+def loop_serial(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    where = tmp_path_factory.mktemp("loop")
+    out = where / "out"
+    proc = cli("--config", str(write_spec(where, LOOP)), "--out", str(out), "--flights", "2",
+               "--serial")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_a_closed_loop_flight_of_a_dataset_is_the_fly_stages(loop_serial, tmp_path) -> None:
+    """Each flight was flown on its frames (the poses reached its filter) and is the run
+    ``pipeline fly`` makes of the same config: the same frames and ground truth, byte for byte;
+    beside it the calibration its filter used; a rerun flies nothing again."""
+    from pipeline.files.runconfig import resolve_config
+    from pipeline.stages.fly import fly_run
+
+    hover = yaml.safe_load((loop_serial / "flights" / "flight-0000" / "fly.yaml").read_text())
+    assert hover["frames"] == 4 and hover["frames_found"] == 3, hover  # (the last: after it)
+    flight = loop_serial / "flights" / "flight-0001"  # a random start (its GPS hides the board)
+    record = yaml.safe_load((flight / "fly.yaml").read_text())
+    assert record["calibration"] == "calibration.yaml" and (flight / "calibration.yaml").is_file()
+    cfg = resolve_config(run_dir=flight).cfg
+    alone = tmp_path / "alone"
+    fly_run(cfg, "random", alone, preset="test", calibration=flight / "calibration.yaml",
+            progress=False)  # fmt: skip
+    frames = [f"mav0/cam0/data/{p.name}" for p in (flight / "mav0/cam0/data").glob("*.png")]
+    assert len(frames) == 4
+    for rel in ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/imu0/data.csv",
+                "mav0/onboard0/poses.csv", *frames):  # fmt: skip
+        assert (alone / rel).read_bytes() == (flight / rel).read_bytes(), rel
+    proc = cli("--config", str(write_spec(tmp_path / "spec", LOOP)), "--out", str(loop_serial),
+               "--flights", "2", "--serial")  # fmt: skip
+    assert proc.returncode == 0 and "(0 rendered" in proc.stdout, proc.stdout + proc.stderr
+
+
+@pytest.mark.ray
+def test_closed_loop_flights_on_a_ray_cluster_are_the_serial_ones(loop_serial, ray_cluster,
+                                                                  tmp_path) -> None:  # fmt: skip
+    """The two closed-loop flights flown at once by two workers of the two-node cluster, each
+    rendering through its own server: the serial dataset's bytes, and each worker in the log."""
+    address, env = ray_cluster
+    out = tmp_path / "out"
+    proc = cli("--config", str(write_spec(tmp_path, LOOP)), "--out", str(out), "--flights", "2",
+               "--address", address, "--workers", "2", env=env)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "on 2 workers" in proc.stdout
+    assert loop_files(out) == loop_files(loop_serial)
+    rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]
+    assert len(rows) == 8 and len({ln.rsplit(",", 1)[1] for ln in rows}) == 2  # one per flight

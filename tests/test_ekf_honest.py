@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from pipeline.board import board_corners_W
 from pipeline.camera import T_B_C, intrinsics
@@ -36,6 +37,7 @@ def _pose_nees(res, tail):
     return nees(np.hstack([e_p, e_th]), P)
 
 
+@pytest.mark.slow
 def test_the_calibrations_error_is_considered_not_averaged_away(cfg):
     """20 stationary runs, each with its own constant error of the intrinsics (σ 3, 3, 2, 2 px
     at 640 px): the ekf that considers it scores a pose NEES inside the χ² 95 % interval of 6;

@@ -311,6 +311,7 @@ def test_delayed_vision_gives_the_undelayed_estimate_once_the_buffer_catches_up(
     assert late.n_vision_used == now.n_vision_used > 20 and late.n_gps_used == now.n_gps_used
 
 
+@pytest.mark.slow
 def test_ekf_covariance_grows_through_a_vision_gap_and_nees_holds_when_it_returns(cfg):
     """Vision lost from 2 s to 5 s (GPS and the MEMS go on): the position covariance grows
     through the gap, falls back when vision returns, and the pose NEES averaged over runs

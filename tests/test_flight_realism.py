@@ -163,6 +163,7 @@ def test_default_hover_moves_and_records_the_wind(cfg, tmp_path):
     assert np.all(np.linalg.norm(np.diff(cams, axis=0), axis=1) > 1e-5)
 
 
+@pytest.mark.slow
 def test_online_gps_ekf_equals_the_offline_one_on_the_recorded_data(cfg, tmp_path):
     c = dataclasses.replace(
         cfg, controller=dataclasses.replace(cfg.controller, feedback="estimate")
@@ -182,6 +183,7 @@ def test_online_gps_ekf_equals_the_offline_one_on_the_recorded_data(cfg, tmp_pat
     assert np.array_equal(np.sqrt(np.diagonal(res.P, axis1=1, axis2=2)[:, :9]), onboard[:, 19:28])
 
 
+@pytest.mark.slow
 def test_feedback_estimate_flies_on_the_onboard_estimate(cfg):
     # a white GPS: one 30 s run of a Gauss-Markov receiver (τ = 60 s) is one draw of its error,
     # whose NEES over time is not an average (the consistency stage averages over seeds)
@@ -214,6 +216,7 @@ def test_cold_start_converges_on_random_starts(cfg, tmp_path, seed):
     assert ekf["nees"]["position"]["mean"] < 3 * 3  # the P0 covered the cold start's error
 
 
+@pytest.mark.slow
 def test_paper_profile_reproduces_the_quick_reproduction_to_the_digit(tmp_path):
     data = deep_merge(load_yaml(PAPER_CONFIG), QUICK)
     cfg = config_from_layers([(data, "paper.yaml + quick")])
@@ -260,6 +263,7 @@ def test_default_and_paper_profiles_differ_where_documented(cfg, paper_cfg):
     assert load_config(PAPER_CONFIG) == paper_cfg
 
 
+@pytest.mark.slow
 def test_vibration_adds_the_rotor_frequency_aliased_into_the_imu(paper_cfg):
     quiet = noise_free(paper_cfg)
     shaking = dataclasses.replace(quiet, disturbances=dataclasses.replace(
@@ -278,6 +282,7 @@ def test_vibration_adds_the_rotor_frequency_aliased_into_the_imu(paper_cfg):
     assert abs(f[np.argmax(spectrum)] - alias) < 0.1, (f[np.argmax(spectrum)], alias)
 
 
+@pytest.mark.slow
 def test_the_onboard_start_carries_the_receivers_wander(cfg):
     """The onboard filter starts as one that has tracked the fixes: its position error is drawn
     with the receiver's true wander at t = 0, so the first fix's residual has the covariance

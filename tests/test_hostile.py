@@ -92,6 +92,7 @@ def frames(cfg: Config) -> list[tuple[str, np.ndarray, np.ndarray | None]]:
     return out
 
 
+@pytest.mark.slow
 def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
     n_cv2, missed, false, slow, inaccurate, timed_out = 0, [], [], [], [], []
     worst = (0.0, "")

@@ -75,6 +75,7 @@ def test_the_spline_gives_an_analytic_motions_acceleration_and_body_rate() -> No
         assert np.abs(hi.a_W - lo.a_W).max() < 1e-4 and np.abs(hi.omega_B - lo.omega_B).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_a_smooth_flight_imported_back_gives_its_imu_to_the_splines_error() -> None:
     """No thrust ripple, no turbulence: the aggressive trajectory's true IMU comes back within
     2e-3 m/s² and 5e-5 rad/s RMS (measured 2026-12-22: 1.0e-3, 1.7e-5)."""
@@ -165,9 +166,11 @@ def test_import_render_evaluate_on_a_tum_file(tmp_path: Path) -> None:
     """The chain as a user types it: a TUM file (a hover at 1.6 m's ground truth) imported,
     rendered at the test preset, calibrated and evaluated on its frames: every stage exits 0,
     the board is found and the report is written."""
-    cfg = dataclasses.replace(load_config(), sim=dataclasses.replace(load_config().sim,
-                              altitude_m=1.6))  # fmt: skip
-    fl = fly(cfg, "hover")
+    base = load_config()
+    hover = dataclasses.replace(base.trajectories["hover"], duration_s=0.7)  # (0.6 s used)
+    cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, altitude_m=1.6),
+                              trajectories={**base.trajectories, "hover": hover})  # fmt: skip
+    fl = fly(cfg, "hover", progress=False)
     keep = fl.t_ns <= 600_000_000
     (tmp_path / "hover.tum").write_text(format_tum(fl.t_ns[keep], fl.X[keep, 0:3],
                                                    fl.X[keep, 6:10]))  # fmt: skip

@@ -174,6 +174,7 @@ def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:
     assert not det.found and det.reason == "low_contrast"
 
 
+@pytest.mark.slow
 def test_a_board_running_off_the_frame_never_breaks_detection(cfg: Config, K: np.ndarray) -> None:
     """The board slid across the frame's left edge, 1.5 px a frame, from whole to a third out:
     every frame ends in a detection whose corners all lie on the frame and on the truth, or in

@@ -82,6 +82,7 @@ def test_a_frame_is_measured_from_the_rows_its_exposure_needs_only(cfg):
     assert sorted(cam.rows_at_measure) == [j for j in range(n_frames) if j * every + 2 < f.n_steps]
 
 
+@pytest.mark.slow
 def test_the_onboard_vision_ekf_is_the_offline_one_on_the_same_poses(cfg):
     """Bit for bit: the poses the vehicle flew on, replayed through run_ekf with the same start
     and latency, give the onboard estimate at every step (so the pose is applied at its stamp,

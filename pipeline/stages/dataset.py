@@ -12,7 +12,8 @@ A dataset file (``configs/dataset.yaml`` is the example; its schema is
   optional ``duration_s``, ``shard_frames`` (frames per unit of work), ``recycle_frames``
   (a worker restarts its Blender after that many frames), ``threads_per_worker`` (Cycles threads
   = the CPUs each worker reserves), ``gps_origin_lat_lon_alt`` (the world origin on the Earth,
-  for the ROS bag's NavSatFix) and ``rosbag`` (write the ROS 2 bags);
+  for the ROS bag's NavSatFix), ``rosbag`` (write the ROS 2 bags) and ``calibration`` (the
+  onboard calibration of closed-loop flights: ``rendered`` or ``synthetic``);
 - ``base``: an overlay of ``configs/default.yaml`` shared by every flight;
 - ``vary``: per-flight variety, each ``{key: dotted.config.key, uniform: [lo, hi]}`` (a number,
   or lists of numbers drawn component-wise) or ``{key: ..., choice: [a, b, ...]}``.
@@ -30,7 +31,9 @@ Rendering runs on Ray (:class:`pipeline.stages.render_worker.RenderWorker` actor
 ``RAY_ADDRESS`` names a cluster) or, with ``--serial``, in this process (a ``SerialPool``).
 Files are written atomically by the driver (a frame's EXRs before its PNG; a frame is done when
 its PNG exists), so an interrupted job resumes where it stopped, and a shard whose worker died
-is rendered again elsewhere with the same bytes.
+is rendered again elsewhere with the same bytes. A closed-loop flight (``controller.feedback:
+vision``) is one unit of work: a worker flies it as ``pipeline fly`` does, rendering through its
+own server, and the driver pulls the finished run (docs/datasets.md "How the work is done").
 """
 
 from __future__ import annotations
@@ -40,8 +43,9 @@ import contextlib
 import hashlib
 import json
 import logging
+import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,6 +58,7 @@ from pipeline.configio import load_yaml
 from pipeline.errors import ConfigError, InputError, OutputError
 from pipeline.files.atomic import (
     exclusive_lock,
+    swap_directory,
     write_bytes_atomic,
     write_text_atomic,
     write_yaml_atomic,
@@ -65,10 +70,19 @@ from pipeline.files.rosbag import write_rosbag_atomic
 from pipeline.files.rundir import RunPaths, read_cam_index, read_record
 from pipeline.files.world import world_key
 from pipeline.specs import DatasetBlock, DatasetSpec, load_dataset_spec
+from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import RenderFailed, world_scene
 from pipeline.stages.develop import record_developed
+from pipeline.stages.fly import plan_vision_flight, run_block
 from pipeline.stages.render_pool import RayPool, SerialPool
-from pipeline.stages.render_worker import RunInputs, Shard, ShardResult, WorldFile
+from pipeline.stages.render_worker import (
+    PULL_CHUNK_BYTES,
+    FlightOrder,
+    RunInputs,
+    Shard,
+    ShardResult,
+    WorldFile,
+)
 from pipeline.stages.simulate import simulate, with_duration
 
 log = logging.getLogger(__name__)
@@ -90,6 +104,12 @@ class FlightJob:
     @property
     def name(self) -> str:
         return f"flight-{self.index:04d}"
+
+    @property
+    def flown(self) -> bool:
+        """Flown in the loop (``controller.feedback: vision``): rendered as it flies, by one
+        worker, not simulated first and rendered in shards."""
+        return self.cfg.controller.feedback == "vision"
 
     def record(self) -> dict[str, Any]:
         cfg_hash = hashlib.sha256(json.dumps(config_to_dict(self.cfg), sort_keys=True).encode())
@@ -118,17 +138,17 @@ def resolve_flights(
         layers += [(_nested(key, val), f"{where}: vary {key}") for key, val in variety.items()]
         layers.append(({"seed": seed}, f"{where}: flight seed"))
         cfg = config_from_layers(layers)
-        if cfg.controller.feedback == "vision":
-            raise ConfigError(
-                f"{where}: controller.feedback: vision renders each flight as it flies, which "
-                "the dataset's shards cannot: fly such flights with `python -m pipeline fly`"
-            )
         traj = b.trajectories[k % len(b.trajectories)]
         cfg.trajectory(traj)  # ConfigError naming the choices
         cfg.preset(preset)
         duration = duration_s if duration_s is not None else b.duration_s
         if duration is not None:
             cfg = with_duration(cfg, traj, duration)
+        if cfg.controller.feedback == "vision":  # flown in the loop: checked before any render
+            try:
+                plan_vision_flight(cfg, traj, preset)
+            except ConfigError as e:
+                raise ConfigError(f"{where}: flight {k}: {e}") from None
         jobs.append(FlightJob(k, seed, traj, variety, cfg))
     return jobs
 
@@ -176,10 +196,46 @@ def _frames_todo(paths: RunPaths) -> list[int]:
     return [int(x) for x in t if not paths.frame(int(x)).is_file()]
 
 
-def _read_render_log(path: Path) -> list[str]:
+def _read_render_log(path: Path, commas: int = 7) -> list[str]:
     if not path.is_file():
         return []
-    return [ln for ln in path.read_text().splitlines()[1:] if ln.count(",") == 7]
+    return [ln for ln in path.read_text().splitlines()[1:] if ln.count(",") == commas]
+
+
+def _flight_orders(flights: list[FlightJob], flights_dir: Path, preset: str, b: DatasetBlock,
+                   worlds: dict[str, WorldFile], cache: Path) -> list[FlightOrder]:  # fmt: skip
+    """The closed-loop flights not flown yet (a flown one's ``fly.yaml`` is written last), each
+    with the calibration its onboard filter uses (the calibrate stage's, cached per camera in
+    ``.cache/calib``; ``dataset.calibration: synthetic`` fits drawn views, for tiny frames)."""
+    orders = []
+    for f in flights:
+        root = flights_dir / f.name
+        if not f.flown or (root / "fly.yaml").is_file():
+            continue
+        shutil.rmtree(root.with_name(root.name + ".partial"), ignore_errors=True)
+        cal, _ = calibrate(f.cfg, preset, cache_dir=cache / "calib",
+                           synthetic=b.calibration == "synthetic")  # fmt: skip
+        orders.append(FlightOrder(f.name, f.cfg, f.trajectory, preset, cal.read_bytes(),
+                                  worlds[world_key(f.cfg)]))  # fmt: skip
+    return orders
+
+
+def _write_flown(root: Path, files: dict[str, int],
+                 pull: Callable[[list[str]], list[tuple[str, bytes]]]) -> None:  # fmt: skip
+    """A flown flight's files, pulled in chunks, into ``root.partial``, moved onto ``root``
+    when whole (its ``fly.yaml`` last: a flight with one is complete)."""
+    work = root.with_name(root.name + ".partial")
+    shutil.rmtree(work, ignore_errors=True)
+    rels = sorted(files, key=lambda rel: (rel == "fly.yaml", rel.endswith(".png"), rel))
+    chunk: list[str] = []
+    for k, rel in enumerate(rels):
+        chunk.append(rel)
+        size = sum(files[r] for r in chunk)
+        if size >= PULL_CHUNK_BYTES or k == len(rels) - 1:
+            for name, data in pull(chunk):
+                write_bytes_atomic(work / name, data)
+            chunk = []
+    swap_directory(work, root)
 
 
 def run_dataset(
@@ -213,18 +269,22 @@ def run_dataset(
                 stale.unlink()
         write_yaml_atomic(out / "dataset.yaml", record)
         flights_dir = out / "flights"
-        for f in tqdm(flights, desc="simulate", unit="flight", disable=not progress):
+        simulated = [f for f in flights if not f.flown]
+        for f in tqdm(simulated, desc="simulate", unit="flight", disable=not progress):
             if not RunPaths(flights_dir / f.name).config.is_file():
                 simulate(f.cfg, f.trajectory, flights_dir / f.name, force=True, progress=False)
         worlds = _build_worlds(flights, out / ".cache" / "worlds", progress)
         shards: list[Shard] = []
-        for f in flights:
+        for f in simulated:
             todo = _frames_todo(RunPaths(flights_dir / f.name))
             for i in range(0, len(todo), b.shard_frames):
                 chunk = tuple(todo[i : i + b.shard_frames])
                 shards.append(Shard(len(shards), f.name, preset, chunk))
-        n_total = sum(len(read_cam_index(RunPaths(flights_dir / f.name).cam)[0]) for f in flights)
-        n_todo = sum(len(s.timestamps) for s in shards)
+        orders = _flight_orders(flights, flights_dir, preset, b, worlds, out / ".cache")
+        n_frames = {f.name: run_block(f.cfg, f.trajectory).n_frames for f in flights if f.flown}
+        n_total = sum(len(read_cam_index(RunPaths(flights_dir / f.name).cam)[0])
+                      for f in simulated) + sum(n_frames.values())  # fmt: skip
+        n_todo = sum(len(s.timestamps) for s in shards) + sum(n_frames[o.name] for o in orders)
         by_name = {f.name: f for f in flights}
         inputs_cache: dict[str, RunInputs] = {}
 
@@ -258,15 +318,29 @@ def run_dataset(
                 f"{n_rendered[0] / hours:.0f} frames/h, RSS {res.server_rss_mib:.0f} MiB"
             )
 
+        def flown(order: FlightOrder, listing: dict[str, Any],
+                  pull: Callable[[list[str]], list[tuple[str, bytes]]]) -> None:  # fmt: skip
+            root = flights_dir / order.name
+            _write_flown(root, listing["files"], pull)
+            cam0 = RunPaths(root).cam.with_name("render.csv")
+            for ln in _read_render_log(cam0, 5):
+                log_rows.append(",".join([order.name, ln, listing["worker"]]))
+            write_text_atomic(log_path, "\n".join([",".join(RENDER_LOG_HEADER), *log_rows]) + "\n")
+            n_rendered[0] += n_frames[order.name]
+            bar.update(n_frames[order.name])
+
         n_workers = 0
-        if shards:
+        if shards or orders:
             pool: SerialPool | RayPool = (
                 SerialPool(b.threads_per_worker, b.recycle_frames) if serial
                 else RayPool(workers, b.threads_per_worker, b.recycle_frames, address)
             )  # fmt: skip
             n_workers = pool.n_workers
             try:
-                pool.run(shards, inputs, done)
+                if orders:
+                    pool.fly(orders, flown)
+                if shards:
+                    pool.run(shards, inputs, done)
             finally:
                 pool.close()
         bar.close()
@@ -298,7 +372,8 @@ def _finish_flight(f: FlightJob, root: Path, preset: str, b: DatasetBlock, state
     if _frames_todo(paths):
         raise RenderFailed(f"{root}: the render ended with frames missing; rerun to resume")
     plan = plan_render(root, preset)
-    if f.cfg.imaging.enabled:  # the workers developed the frames: the record of it, per camera
+    if f.cfg.imaging.enabled and not f.flown:  # the workers developed the frames (a flown
+        # flight's worker wrote this record): the record of it, per camera
         record_developed(paths, f.cfg, f.seed, [fr.timestamp_ns for fr in plan.frames])
     write_exports(plan, root)
     if b.rosbag:

@@ -73,7 +73,7 @@ from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import launch_renderer, scene_for
 from pipeline.stages.develop import develop_run, record_developed
 from pipeline.stages.loop_cameras import LoopCamera, SyntheticCamera
-from pipeline.stages.render_worker import RenderWorker, WorldFile
+from pipeline.stages.render_worker import FlightOrder, RenderWorker, WorldFile
 from pipeline.stages.simulate import (
     add_flight_arguments,
     simulate,
@@ -161,13 +161,10 @@ def fly_run(
     """
     if duration_s is not None:
         cfg = with_duration(cfg, traj_name, duration_s)
-    traj = cfg.trajectory(traj_name)
-    preset_name, preset_cfg = render_preset(cfg, preset)
+    block = run_block(cfg, traj_name)
+    n, n_frames = block.n_steps, block.n_frames
+    preset_name, _ = render_preset(cfg, preset)
     run_dir = Path(run_dir)
-    dt = cfg.sim.dt_s
-    n = int(round(traj.duration_s / dt)) + 1
-    n_frames = len(range(0, n, cfg.sim.camera_every_n_steps))
-    block = RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
     if cfg.controller.feedback != "vision":  # the flight does not depend on its frames
         config = run_config_text(block, cfg).encode()
         same = run_dir.is_dir() and config == _read_or_none(rundir.RunPaths(run_dir).config)
@@ -181,32 +178,88 @@ def fly_run(
         return FlyResult(run_dir, n, n_frames, 0, 0, float("nan"))
     if run_dir.exists() and not force:  # (with --force, one flown with the same inputs is kept)
         raise OutputError(f"{run_dir}: run directory exists (use --force to replace it)")
+    plan = plan_vision_flight(cfg, traj_name, preset_name)  # before anything is rendered
+    if calibration is None:
+        calibration, _ = calibrate(cfg, preset_name, cache_dir=cache_dir)
+    scene = scene_for(cfg, run_dir.parent / "worlds") or DEFAULT_WORLD
+    world = WorldFile(scene.stem, scene.read_bytes())
+    return fly_vision(plan, run_dir, Path(calibration), str(calibration), world, threads=threads,
+                      progress=progress)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class VisionPlan:
+    """A closed-loop flight, checked before anything is rendered."""
+
+    cfg: Config
+    traj_name: str
+    block: RunBlock  # config.yaml's run block
+    preset_name: str
+    ready_steps: int  # steps from a frame's stamp to the end of its last exposure key
+    n_frames: int
+
+
+def plan_vision_flight(cfg: Config, traj_name: str, preset: str | None) -> VisionPlan:
+    """Check a ``controller.feedback: vision`` flight of ``cfg`` (its duration applied).
+
+    Raises
+    ------
+    ConfigError
+        Unknown trajectory or preset, a flow pass, a latency shorter than the frames need.
+    """
+    block = run_block(cfg, traj_name)
+    preset_name, preset_cfg = render_preset(cfg, preset)
     if preset_cfg.flow:
         raise ConfigError(
             f"render.presets.{preset_name}.flow with controller.feedback: vision: a frame's "
             "flow to the next frame is not known when the frame is rendered (render the "
             "flow with `pipeline render` of the finished run's copy)"
         )
+    ready = frame_ready_steps(exposure_end_s(cfg, preset_cfg), cfg.sim.dt_s)
+    check_latency(ekf_model(cfg, True, preset_cfg.width_px), ready)
+    return VisionPlan(cfg, traj_name, block, preset_name, ready, block.n_frames)
+
+
+def run_block(cfg: Config, traj_name: str) -> RunBlock:
+    """config.yaml's run block of a flight of ``traj_name`` (ConfigError if unknown)."""
+    traj = cfg.trajectory(traj_name)
+    n = int(round(traj.duration_s / cfg.sim.dt_s)) + 1
+    n_frames = len(range(0, n, cfg.sim.camera_every_n_steps))
+    return RunBlock(traj_name, (n - 1) * cfg.sim.dt_ns / 1e9, cfg.seed, n, n_frames)
+
+
+def fly_vision(
+    plan: VisionPlan, run_dir: Path, calibration: Path, calibration_name: str, world: WorldFile,
+    *, worker: RenderWorker | None = None, threads: int | None = None, progress: bool = True,
+) -> FlyResult:  # fmt: skip
+    """Fly ``plan`` in the loop into ``run_dir`` (built in ``DIR.partial``, resumed; kept if it
+    was flown with the same inputs), rendering through ``worker`` (default: a new one, closed
+    at the end) from ``world``, the onboard filter on ``calibration`` (recorded in fly.yaml as
+    ``calibration_name``).
+
+    Raises
+    ------
+    UserError
+        A calibration of another size, a failed render, a flight that diverged, another fly
+        building the run.
+    """
+    cfg, block, preset_name = plan.cfg, plan.block, plan.preset_name
+    preset_cfg = cfg.preset(preset_name)
     width = preset_cfg.width_px
-    ready = frame_ready_steps(exposure_end_s(cfg, preset_cfg), dt)
-    check_latency(ekf_model(cfg, True, width), ready)  # before anything is rendered
-    if calibration is None:
-        calibration, _ = calibrate(cfg, preset_name, cache_dir=cache_dir)
     cal = read_calibration(calibration, cfg.vision.calibration.distortion)
     if (cal.width_px, cal.height_px) != (width, preset_cfg.height_px):
         raise InputError(
-            f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, the {preset_name} "
-            f"preset renders {width}x{preset_cfg.height_px}"
+            f"{calibration_name}: calibrated at {cal.width_px}x{cal.height_px}, the "
+            f"{preset_name} preset renders {width}x{preset_cfg.height_px}"
         )
     model = ekf_model(cfg, True, width, cal.K_std_px)
-
     work = run_dir.with_name(run_dir.name + ".partial")
-    scene = scene_for(cfg, run_dir.parent / "worlds") or DEFAULT_WORLD
     stamp = {  # what the frames depend on beyond config.yaml
         "preset": {"name": preset_name, "settings": to_plain(preset_cfg)},
         "calibration_sha256": hashlib.sha256(Path(calibration).read_bytes()).hexdigest(),
-        "world": scene.stem, "code_changes": code_changes_digest(),
+        "world": world.key, "code_changes": code_changes_digest(),
     }  # fmt: skip
+    n, n_frames = block.n_steps, plan.n_frames
     try:
         run_dir.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -221,9 +274,25 @@ def fly_run(
             return FlyResult(run_dir, n, n_frames, int(done.get("frames_found", 0)), n_frames,
                              float("nan"))  # fmt: skip
         _start_partial(work, block, cfg, stamp)
-        how = VisionLinkInputs(model, ready, preset_name, calibration, cal, n_frames, threads,
-                               progress, stamp)  # fmt: skip
-        return _fly_vision(cfg, traj_name, run_dir, work, scene, how)
+        how = VisionLinkInputs(model, plan.ready_steps, preset_name, calibration_name, cal,
+                               n_frames, threads, progress, stamp)  # fmt: skip
+        return _fly_vision(cfg, plan.traj_name, run_dir, work, world, how, worker)
+
+
+def fly_order(worker: RenderWorker, order: FlightOrder) -> Path:
+    """A dataset's closed-loop flight flown by ``worker`` (its own render server, threads and
+    scratch directory): the run directory ``<scratch>/flights/<name>``, with the calibration
+    the onboard filter used as ``calibration.yaml`` beside ``mav0/``."""
+    plan = plan_vision_flight(order.cfg, order.trajectory, order.preset)
+    digest = hashlib.sha256(order.calibration).hexdigest()
+    calibration = worker.scratch / "calibrations" / f"{digest}.yaml"
+    write_bytes_atomic(calibration, order.calibration)
+    root = worker.scratch / "flights" / order.name
+    shutil.rmtree(root, ignore_errors=True)
+    fly_vision(plan, root, calibration, "calibration.yaml", order.world, worker=worker,
+               threads=worker.threads, progress=False)  # fmt: skip
+    write_bytes_atomic(root / "calibration.yaml", order.calibration)
+    return root
 
 
 @dataclass(frozen=True)
@@ -233,7 +302,7 @@ class VisionLinkInputs:
     model: EkfModel
     ready_steps: int
     preset_name: str
-    calibration: Path
+    calibration: str  # the calibration file, as fly.yaml names it
     intrinsics: CameraCalibration  # the calibration, read
     n_frames: int
     threads: int | None
@@ -242,13 +311,15 @@ class VisionLinkInputs:
 
 
 def _fly_vision(
-    cfg: Config, traj_name: str, run_dir: Path, work: Path, scene: Path, how: VisionLinkInputs
-) -> FlyResult:
+    cfg: Config, traj_name: str, run_dir: Path, work: Path, world: WorldFile,
+    how: VisionLinkInputs, worker: RenderWorker | None,
+) -> FlyResult:  # fmt: skip
     """The closed-loop flight in ``work``, moved onto ``run_dir`` when complete."""
     paths = rundir.RunPaths(work)
     preset_name, model, ready, n_frames = how.preset_name, how.model, how.ready_steps, how.n_frames
-    world = WorldFile(scene.stem, scene.read_bytes())
-    worker = RenderWorker(how.threads or 0, RECYCLE_FRAMES)
+    own = worker is None
+    if worker is None:
+        worker = RenderWorker(how.threads or 0, RECYCLE_FRAMES)
     bar = tqdm(total=n_frames, desc=f"fly {traj_name} ({preset_name})", unit="frame",
                disable=not how.progress)  # fmt: skip
     try:
@@ -265,7 +336,8 @@ def _fly_vision(
                 camera.render(j, flight)
     finally:
         bar.close()
-        worker.close()
+        if own:
+            worker.close()
     write_flight(paths, cfg, flight)
     if cfg.imaging.enabled:
         record_developed(paths, cfg, cfg.seed, [int(t) for t in flight.camera_t_ns])
@@ -328,7 +400,7 @@ def _write_loop_records(
         "comment": "controller.feedback: vision: the frames were rendered as the vehicle flew",
         "inputs": how.stamp,
         "preset": how.preset_name,
-        "calibration": str(how.calibration),
+        "calibration": how.calibration,
         "latency_steps": how.model.vision_latency_steps,
         "ready_steps": how.ready_steps,
         "frames": n,

@@ -10,6 +10,7 @@ died is rendered again, at most :data:`MAX_SHARD_ATTEMPTS` times, with the same 
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 from collections import deque
@@ -19,12 +20,26 @@ from typing import Any
 from pipeline.errors import ConfigError, InputError, UserError
 from pipeline.files.provenance import provenance
 from pipeline.stages.common import RenderFailed
-from pipeline.stages.render_worker import RenderWorker, RunInputs, Shard, ShardResult, WorldFile
+from pipeline.stages.render_worker import (
+    FlightOrder,
+    RenderWorker,
+    RunInputs,
+    Shard,
+    ShardResult,
+    WorldFile,
+)
 
 log = logging.getLogger(__name__)
 
-#: renders of one shard before the job stops (a rerun resumes)
+#: renders of one shard (or flights of one closed-loop flight) before the job stops (a rerun
+#: resumes)
 MAX_SHARD_ATTEMPTS = 4
+
+#: ``done(order, listing, pull)``: a flown flight's listing (``RenderWorker.fly``'s reply) and
+#: ``pull(relative paths)`` → [(relative path, bytes)] from the worker that flew it
+FlightDone = Callable[
+    [FlightOrder, dict[str, Any], Callable[[list[str]], list[tuple[str, bytes]]]], None
+]  # noqa: E501
 
 
 class SerialPool:
@@ -47,6 +62,22 @@ class SerialPool:
             else:
                 raise RenderFailed(f"{shard.flight}: shard {shard.index} failed "
                                    f"{MAX_SHARD_ATTEMPTS} times; rerunning resumes")  # fmt: skip
+
+    def fly(self, orders: list[FlightOrder], done: FlightDone) -> None:
+        """Fly every order in turn; ``done(order, listing, pull)`` writes each flight's files."""
+        for order in orders:
+            for attempt in range(MAX_SHARD_ATTEMPTS):
+                try:
+                    listing = self.worker.fly(order)
+                    done(order, listing, functools.partial(self.worker.pull, order.name))
+                    break
+                except RuntimeError as e:  # the server died twice in one frame: fly again
+                    log.warning("%s: %s (attempt %d)", order.name, e, attempt + 1)
+                finally:
+                    self.worker.drop(order.name)
+            else:
+                raise RenderFailed(f"{order.name}: the flight failed {MAX_SHARD_ATTEMPTS} "
+                                   "times; rerunning resumes")  # fmt: skip
 
     def close(self) -> None:
         self.worker.close()
@@ -105,44 +136,72 @@ class RayPool:
 
     def run(self, shards: list[Shard], inputs: Callable[[Shard], tuple[RunInputs, WorldFile]],
             done: Callable[[ShardResult], None]) -> None:  # fmt: skip
+        """Render every shard; ``done(result)`` writes each one's files."""
+
+        def submit(actor: Any, shard: Shard) -> Any:
+            run, world = inputs(shard)
+            run_ref = self._ref(("run", run.name + run.digest), run)
+            world_ref = self._ref(("world", world.key), world)
+            return actor.render.remote(shard, run_ref, world_ref)
+
+        self._dispatch(shards, submit, lambda actor, shard, result: done(result),
+                       lambda shard: f"{shard.flight} shard {shard.index}")  # fmt: skip
+
+    def fly(self, orders: list[FlightOrder], done: FlightDone) -> None:
+        """Fly the orders, one flight per worker at a time; ``done(order, listing, pull)``
+        writes each flight's files, pulled from the worker that flew it."""
+
+        def finish(actor: Any, order: FlightOrder, listing: dict[str, Any]) -> None:
+            try:
+                done(order, listing,
+                     lambda rels: self.ray.get(actor.pull.remote(order.name, rels)))  # fmt: skip
+            finally:
+                with contextlib.suppress(Exception):
+                    self.ray.get(actor.drop.remote(order.name))
+
+        self._dispatch(orders, lambda actor, order: actor.fly.remote(order), finish,
+                       lambda order: order.name)  # fmt: skip
+
+    def _dispatch(
+        self, items: list[Any], submit: Callable[[Any, Any], Any],
+        finish: Callable[[Any, Any, Any], None], label: Callable[[Any], str],
+    ) -> None:  # fmt: skip
+        """Each item to an idle actor (``submit`` → an object ref); ``finish(actor, item,
+        result)`` when it is done. An item whose actor died, or whose task failed otherwise
+        than with a user error, is resubmitted (at most :data:`MAX_SHARD_ATTEMPTS` times)."""
         from ray.exceptions import RayActorError, RayTaskError
 
-        pending = deque((s, 0) for s in shards)
+        pending = deque((x, 0) for x in items)
         idle = deque(self.actors)
-        inflight: dict[Any, tuple[Any, Shard, int]] = {}
+        inflight: dict[Any, tuple[Any, Any, int]] = {}
         while pending or inflight:
             while pending and idle:
-                shard, attempts = pending.popleft()
+                item, attempts = pending.popleft()
                 actor = idle.popleft()
-                run, world = inputs(shard)
-                run_ref = self._ref(("run", run.name + run.digest), run)
-                world_ref = self._ref(("world", world.key), world)
-                inflight[actor.render.remote(shard, run_ref, world_ref)] = (actor, shard, attempts)
+                inflight[submit(actor, item)] = (actor, item, attempts)
             ready, _ = self.ray.wait(list(inflight), num_returns=1)
-            actor, shard, attempts = inflight.pop(ready[0])
+            actor, item, attempts = inflight.pop(ready[0])
             try:
-                result = self.ray.get(ready[0])
+                finish(actor, item, self.ray.get(ready[0]))
             except RayTaskError as e:
                 cause = getattr(e, "cause", None)
                 if isinstance(cause, UserError):
                     raise type(cause)(str(cause)) from None
-                self._retry(pending, shard, attempts, f"{type(cause).__name__}: {cause}")
-                idle.append(actor)
-                continue
-            except RayActorError as e:
-                self._retry(pending, shard, attempts, f"worker died ({type(e).__name__})")
-                idle.append(actor)  # Ray restarts it (max_restarts); a dead one fails fast
-                continue
+                self._retry(pending, item, attempts, label(item),
+                            f"{type(cause).__name__}: {cause}")  # fmt: skip
+            except RayActorError as e:  # Ray restarts it (max_restarts); a dead one fails fast
+                self._retry(pending, item, attempts, label(item),
+                            f"worker died ({type(e).__name__})")  # fmt: skip
             idle.append(actor)
-            done(result)
 
     @staticmethod
-    def _retry(pending: deque[tuple[Shard, int]], shard: Shard, attempts: int, why: str) -> None:
-        log.warning("%s shard %d: %s; retrying", shard.flight, shard.index, why)
+    def _retry(pending: deque[tuple[Any, int]], item: Any, attempts: int, name: str,
+               why: str) -> None:  # fmt: skip
+        log.warning("%s: %s; retrying", name, why)
         if attempts + 1 >= MAX_SHARD_ATTEMPTS:
-            raise RenderFailed(f"{shard.flight}: shard {shard.index} failed {attempts + 1} "
-                               f"times (last: {why}); rerunning resumes")  # fmt: skip
-        pending.append((shard, attempts + 1))
+            raise RenderFailed(f"{name} failed {attempts + 1} times (last: {why}); "
+                               "rerunning resumes")  # fmt: skip
+        pending.append((item, attempts + 1))
 
     def close(self) -> None:
         for a in self.actors:

@@ -100,6 +100,24 @@ class ShardResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class FlightOrder:
+    """A closed-loop flight (``controller.feedback: vision``) for a worker to fly: its frames
+    are rendered by the worker's own server as it flies (:func:`pipeline.stages.fly.fly_order`).
+    """
+
+    name: str  # the flight's directory name
+    cfg: Any  # its Config (the dataset's resolved flight), the duration applied
+    trajectory: str
+    preset: str  # the render preset's name
+    calibration: bytes  # the calibration.yaml the onboard filter uses
+    world: WorldFile
+
+
+#: bytes a worker sends back in one reply of :meth:`RenderWorker.pull`
+PULL_CHUNK_BYTES = 64 << 20
+
+
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
@@ -185,7 +203,8 @@ class RenderWorker:
         return reply
 
     # -- staging -------------------------------------------------------------------------------
-    def _stage_world(self, world: WorldFile) -> Path:
+    def stage_world(self, world: WorldFile) -> Path:
+        """The world's ``.blend`` in the scratch directory (written once)."""
         path = self.scratch / "worlds" / f"{world.key}.blend"
         if not path.is_file():
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -217,7 +236,7 @@ class RenderWorker:
             The render server died (the driver retries the shard).
         """
         root = self._stage_run(run)
-        scene = self._stage_world(world)
+        scene = self.stage_world(world)
         request = {"run": str(root), "preset": shard.preset, "scene": str(scene),
                    "timestamps": list(shard.timestamps), "threads": self.threads,
                    "revision": run.digest}  # fmt: skip
@@ -254,6 +273,28 @@ class RenderWorker:
         if self.frames_since_start >= self.recycle_frames:
             self.stop()
         return result
+
+    def fly(self, order: FlightOrder) -> dict[str, Any]:
+        """Fly ``order`` in the scratch directory; its files stay there for :meth:`pull`.
+
+        Returns ``{"files": {relative path: size [B]}, "worker": host:pid}``. Raises a
+        UserError as the fly stage does; RuntimeError if the render server died twice.
+        """
+        from pipeline.stages.fly import fly_order  # (the fly stage renders through this class)
+
+        root = fly_order(self, order)
+        files = {p.relative_to(root).as_posix(): p.stat().st_size
+                 for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+        return {"files": files, "worker": self.info()["worker"]}
+
+    def pull(self, name: str, rels: list[str]) -> list[tuple[str, bytes]]:
+        """The files ``rels`` of the flight ``name`` that :meth:`fly` flew, as bytes."""
+        root = self.scratch / "flights" / name
+        return [(rel, (root / rel).read_bytes()) for rel in rels]
+
+    def drop(self, name: str) -> None:
+        """Delete the flight ``name`` from the scratch directory."""
+        shutil.rmtree(self.scratch / "flights" / name, ignore_errors=True)
 
     def close(self) -> None:
         """Stop the server and delete the scratch directory."""
