@@ -8,6 +8,7 @@ exposure needs (``Flight.head``). The rendered camera is tests/test_fly.py's.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -216,3 +217,14 @@ def test_vision_feedback_refuses_a_flow_pass_before_anything_is_rendered(cfg, tm
     with pytest.raises(ConfigError, match="flow with controller.feedback: vision"):
         fly_run(c, "hover", tmp_path / "r", preset="test", progress=False)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("name", ["dataset.yaml", "dataset-stereo.yaml", "dataset-loop.yaml"])
+def test_the_dataset_files_resolve_and_the_loop_one_flies_on_vision(name: str) -> None:
+    from pipeline.specs import load_dataset_spec
+    from pipeline.stages.dataset import resolve_flights
+
+    path = Path(__file__).resolve().parents[1] / "configs" / name
+    spec = load_dataset_spec(path)
+    flights = resolve_flights(spec, name, 4, spec.dataset.preset, None)
+    assert all(f.flown == (name == "dataset-loop.yaml") for f in flights)
