@@ -12,7 +12,7 @@ under those forces and the wind (:mod:`pipeline.wind`).
 Onboard filter: it is :class:`pipeline.estimators.ekf.Ekf` without vision (the offline
 ``gps_ekf``), started as a filter that has run since before take-off: its covariance is the
 level-hover steady state at the start's heading
-(:func:`~pipeline.estimators.ekf.steady_state_covariance`), its attitude std floored at
+(:func:`~pipeline.estimators.ekf_steady.steady_state_covariance`), its attitude std floored at
 ``controller.estimate_init_attitude_std_rad`` (rows and columns rescaled, so the floored P0 is
 no longer exactly a steady state, but the start is consistent with it), and its initial error is
 one draw from that P0 (stream ``onboard_estimator``), biases included; the start's tilt and
@@ -59,11 +59,11 @@ from pipeline.estimators.ekf import (
     StepMeasurements,
     UpdateCounts,
     VisionMeasurement,
-    steady_state_covariance,
     step_delayed,
 )
 from pipeline.estimators.ekf_model import EkfModel, ekf_model
 from pipeline.estimators.ekf_state import GP, KC, N_NAV, NominalState
+from pipeline.estimators.ekf_steady import steady_state_covariance
 from pipeline.geometry import (
     FloatArray,
     quat_from_rotvec,
@@ -182,13 +182,13 @@ class Flight:
 
 
 #: steady states already computed in this process, by (model, GPS period, heading): a pure
-#: function of them, 1-4 s of CPU each (a sweep or a seed study flies many from one heading)
+#: function of them, about 1 s of CPU each (a sweep or a seed study flies many from one heading)
 _STEADY_STATES: dict[tuple[object, int, float], FloatArray] = {}
 
 
 def onboard_covariance(cfg: Config, truth0: State) -> FloatArray:
     """P0 (25, 25) of the onboard filter: the level-hover steady state at the start's heading,
-    its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (1-4 s of CPU the
+    its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (about 1 s of CPU the
     first time for a model and heading)."""
     model = ekf_model(cfg, use_vision=False)
     every = int(round(cfg.sim.rate_hz / cfg.sensors.gps.rate_hz))

@@ -309,3 +309,33 @@ def test_the_onboard_start_carries_the_receivers_wander(cfg):
             out.append(r @ np.linalg.solve(S, r))
     assert abs(np.mean(nees) - 3.0) < 4 * np.sqrt(6 / 400), np.mean(nees)
     assert np.mean(plain) > 30 * 3.0
+
+
+def test_the_steady_state_is_the_filters_own_recursion_bit_for_bit(cfg):
+    """steady_state_covariance runs P alone (the state cannot move on zero residuals): the
+    covariance Ekf.step gives on those measurements, to the bit, at a heading too."""
+    from pipeline.estimators.ekf import Ekf, StepMeasurements, UpdateCounts
+    from pipeline.estimators.ekf_model import ekf_model, initial_covariance
+    from pipeline.estimators.ekf_state import GP, N_ERR, P_, V_, NominalState
+    from pipeline.estimators.ekf_steady import steady_state_covariance
+
+    model = ekf_model(cfg, use_vision=False)
+    yaw, every = 0.7, 10
+    c, s = np.cos(yaw), np.sin(yaw)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    heading = dataclasses.replace(model, mag_field_W_mG=Rz.T @ model.mag_field_W_mG)
+    z3 = np.zeros(3)
+    x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3, z3)
+    nav = np.concatenate([np.full(3, model.gps_fix_std_m), np.full(3, model.gps_velocity_std_m_s),
+                          np.full(3, model.triad_attitude_std_rad)])  # fmt: skip
+    P = initial_covariance(heading, nav, True)
+    ekf = Ekf(dataclasses.replace(heading, use_vision=False, gate_probability=1.0))
+    f = np.array([0.0, 0.0, model.gravity_m_s2])
+    for k in range(1, 201):  # 2 s of the full filter
+        gps = (z3, z3) if k % every == 0 else None
+        z = StepMeasurements(z3, z3, f, heading.mag_field_W_mG, gps)
+        x, P = ekf.step(x, P, z, UpdateCounts())
+    T = np.eye(N_ERR)
+    for block in (P_, V_, GP):
+        T[block, block] = Rz
+    assert np.array_equal(T @ P @ T.T, steady_state_covariance(model, every, yaw, 2.0))

@@ -4,8 +4,8 @@
 filter without vision — what an autopilot does without a landmark.
 
 This module holds the filter: its initialisation, its measurement models and one step
-(:class:`Ekf`), the run over a log with the vision latency (:func:`run_ekf`) and the onboard
-filter's steady-state start (:func:`steady_state_covariance`). The constants and the
+(:class:`Ekf`) and the run over a log with the vision latency (:func:`run_ekf`); the onboard
+filter's steady-state start is in :mod:`pipeline.estimators.ekf_steady`. The constants and the
 covariances they set (``Q_d``, P0's bias blocks, the fixed vision covariance) are in
 :mod:`pipeline.estimators.ekf_model`; the state, the propagation with its Jacobian and the gated
 Joseph update in :mod:`pipeline.estimators.ekf_state`.
@@ -464,37 +464,3 @@ def run_ekf(
         counts.vision_rejected, counts.gps_used, counts.gps_rejected, counts.mag_rejected,
         counts.vision_reinits,
     )  # fmt: skip
-
-
-def steady_state_covariance(
-    model: EkfModel, gps_every_steps: int, yaw_rad: float = 0.0, duration_s: float = 120.0
-) -> FloatArray:
-    """The covariance (25, 25) a filter without vision settles to in a level hover at a heading.
-
-    The filter is run on measurements that agree exactly with its state (zero residuals), so
-    only the covariance recursion acts: what an onboard filter running since before take-off
-    carries. It is run in the heading frame (yaw 0, the field rotated by ``-yaw_rad``), and the
-    world-frame blocks δp, δv are rotated back. About 12,000 filter steps (≈ 1-4 s of CPU).
-    Used to start the onboard ``gps_ekf`` of ``controller.feedback: estimate``.
-    """
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    model = dataclasses.replace(model, mag_field_W_mG=Rz.T @ model.mag_field_W_mG)
-    z3 = np.zeros(3)
-    x = NominalState(z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3, z3, z3, z3)
-    nav = np.concatenate([
-        np.full(3, model.gps_fix_std_m), np.full(3, model.gps_velocity_std_m_s),
-        np.full(3, model.triad_attitude_std_rad),
-    ])  # fmt: skip
-    P = initial_covariance(model, nav, True)
-    ekf = Ekf(dataclasses.replace(model, use_vision=False, gate_probability=1.0))
-    f = np.array([0.0, 0.0, model.gravity_m_s2])
-    counts = UpdateCounts()
-    for k in range(1, int(round(duration_s / model.dt_s)) + 1):
-        gps = (z3, z3) if k % gps_every_steps == 0 else None
-        x, P = ekf.step(x, P, StepMeasurements(z3, z3, f, model.mag_field_W_mG, gps), counts)
-    T = np.eye(N_ERR)
-    T[P_, P_] = Rz
-    T[V_, V_] = Rz
-    T[GP, GP] = Rz  # the receiver's error is a world-frame vector too
-    return T @ P @ T.T

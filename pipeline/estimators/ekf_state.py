@@ -84,19 +84,32 @@ def propagate(
     a_W[2] -= model.gravity_m_s2
     p = x.p_W + x.v_W * dt + 0.5 * a_W * dt * dt
     v = x.v_W + a_W * dt
-    F = np.zeros((N_ERR, N_ERR))
-    F[P_, V_] = np.eye(3)
-    F[V_, TH] = -R @ skew(a)
-    F[V_, BA] = -R
-    F[TH, TH] = -skew(w)
-    F[TH, BG] = -np.eye(3)
-    Fdt = F * dt
-    Phi = np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt
-    Phi[GP, GP] = np.eye(3) * model.gps_decay  # Gauss-Markov: exp(-Δt/τ) (1: white GPS)
-    P_new = Phi @ P @ Phi.T
-    P_new[_DIAG] += q_diag
+    P_new = propagate_covariance(P, transition(model, R, w, a), q_diag)
     b_gps = x.b_gps_W * model.gps_decay
     return NominalState(p, v, q, x.b_g, x.b_a, x.b_m, b_gps), P_new
+
+
+def transition(model: EkfModel, R_WB: FloatArray, w_B: FloatArray, a_B: FloatArray) -> FloatArray:
+    """Φ (25, 25) of one step: the error state's transition at attitude ``R_WB``, bias-free
+    rate ``w_B`` [rad/s] and specific force ``a_B`` [m/s²] (second order in F Δt)."""
+    dt = model.dt_s
+    F: FloatArray = np.zeros((N_ERR, N_ERR))
+    F[P_, V_] = np.eye(3)
+    F[V_, TH] = -R_WB @ skew(a_B)
+    F[V_, BA] = -R_WB
+    F[TH, TH] = -skew(w_B)
+    F[TH, BG] = -np.eye(3)
+    Fdt = F * dt
+    Phi: FloatArray = np.asarray(np.eye(N_ERR) + Fdt + 0.5 * Fdt @ Fdt, dtype=np.float64)
+    Phi[GP, GP] = np.eye(3) * model.gps_decay  # Gauss-Markov: exp(-Δt/τ) (1: white GPS)
+    return Phi
+
+
+def propagate_covariance(P: FloatArray, Phi: FloatArray, q_diag: FloatArray) -> FloatArray:
+    """``Φ P Φᵀ + diag(q)``."""
+    P_new = Phi @ P @ Phi.T
+    P_new[_DIAG] += q_diag
+    return P_new
 
 
 def inv3(S: FloatArray) -> FloatArray:
@@ -143,11 +156,9 @@ def update(
     S_inv = inv3(S) if S.shape == (3, 3) else np.linalg.inv(S)
     if float(residual @ S_inv @ residual) > gate_chi2:
         return x, P, False
-    K = PHt @ S_inv
-    K[CONSIDER] = 0.0
+    K = _gain(PHt, S_inv)
     dx = K @ residual
-    IKH = np.eye(N_ERR) - K @ H
-    P = IKH @ P @ IKH.T + K @ R_meas @ K.T
+    P = _joseph(P, K, H, R_meas)
     x = NominalState(
         x.p_W + dx[P_],
         x.v_W + dx[V_],
@@ -161,6 +172,29 @@ def update(
     G[TH, TH] -= 0.5 * skew(dx[TH])
     P = G @ P @ G.T
     return x, 0.5 * (P + P.T), True
+
+
+def _gain(PHt: FloatArray, S_inv: FloatArray) -> FloatArray:
+    """The Schmidt gain ``P Hᵀ S⁻¹``, its consider rows zero."""
+    K = PHt @ S_inv
+    K[CONSIDER] = 0.0
+    return K
+
+
+def _joseph(P: FloatArray, K: FloatArray, H: FloatArray, R_meas: FloatArray) -> FloatArray:
+    """``(I - K H) P (I - K H)ᵀ + K R Kᵀ``: right for any gain, the Schmidt one too."""
+    IKH = np.eye(N_ERR) - K @ H
+    return IKH @ P @ IKH.T + K @ R_meas @ K.T
+
+
+def update_covariance(P: FloatArray, H: FloatArray, R_meas: FloatArray) -> FloatArray:
+    """P after an update whose residual is zero (the state does not move, the reset is the
+    identity): :func:`update`'s covariance, bit for bit, without its state arithmetic."""
+    PHt = P @ H.T
+    S = H @ PHt + R_meas
+    S_inv = inv3(S) if S.shape == (3, 3) else np.linalg.inv(S)
+    P = _joseph(P, _gain(PHt, S_inv), H, R_meas)
+    return 0.5 * (P + P.T)
 
 
 def attitude_residual(q_WB: FloatArray, q_meas_WB: FloatArray) -> FloatArray:
