@@ -21,7 +21,8 @@
    flight), the same figures.
 
 ``BENCH=loop`` runs the cost (minutes); ``LOOP_PART=table`` the table (about 2 h of rendering
-on 2 cores, resumable), ``LOOP_PART=synthetic`` the controllers (minutes), ``LOOP_PART=all`` the
+on 2 cores, resumable; ``LOOP_FLIGHTS=random-0,random-5`` a part of it),
+``LOOP_PART=synthetic`` the controllers (minutes), ``LOOP_PART=all`` the
 cost and the table (environment).
 """
 
@@ -123,10 +124,23 @@ def flight_metrics(run: Path, preset: str = "fast") -> dict[str, Any]:
     return out
 
 
+def table_flights() -> list[tuple[str, int]]:
+    """The table's flights in :data:`ORDER`, or those ``LOOP_FLIGHTS`` names (``random-0,hover-2``:
+    a part of the table, say the flights another run did not reach)."""
+    names = [x.strip() for x in os.environ.get("LOOP_FLIGHTS", "").split(",") if x.strip()]
+    if not names:
+        return ORDER
+    chosen = [(traj, seed) for traj, seed in ORDER if f"{traj}-{seed}" in names]
+    unknown = set(names) - {f"{traj}-{seed}" for traj, seed in chosen}
+    if unknown:
+        raise SystemExit(f"LOOP_FLIGHTS: no flight {sorted(unknown)} (hover-0..2, random-0..6)")
+    return chosen
+
+
 def table(out: Path) -> tuple[dict[str, Any], str]:
     cal, _ = calibrate(load_config(), "fast")  # the onboard K: the rendered calibration
     rows: dict[str, Any] = {}
-    for traj, seed in ORDER:
+    for traj, seed in table_flights():
         for fb in FEEDBACKS:
             run = flown(out / "loop", traj, seed, fb, calibration=cal if fb == "vision" else None)
             rows[f"{traj}-seed{seed}-{fb}"] = flight_metrics(run)

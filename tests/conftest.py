@@ -61,6 +61,25 @@ def fly(cfg: Config, traj_name: str, *, progress: bool = False) -> Flight:
     return fly_with(cfg, traj_name, policy=flight_policy(cfg.controller), progress=progress)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _shared_worlds(tmp_path_factory: pytest.TempPathFactory):
+    """One folder of built worlds for the whole test run (across xdist workers), as
+    ``QUADVISION_WORLD_CACHE`` lets a user share them: each world is built once, not once per
+    test's folder (27 builds of about 1.3 CPU-s each, most of them the same few worlds)."""
+    import os
+
+    from pipeline.stages.common import WORLD_CACHE_ENV
+
+    if os.environ.get(WORLD_CACHE_ENV):  # the caller's own
+        yield
+        return
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-worlds"
+    os.environ[WORLD_CACHE_ENV] = str(shared)
+    yield
+    del os.environ[WORLD_CACHE_ENV]
+
+
 @pytest.fixture(scope="session")
 def hover_run(tmp_path_factory: pytest.TempPathFactory):
     """``hover_run(duration_s, profile="default") -> Path``: a hover run simulated once for the

@@ -517,9 +517,9 @@ def test_a_closed_loop_flight_of_a_dataset_is_the_fly_stages(loop_serial, tmp_pa
     for rel in ("config.yaml", "mav0/state_groundtruth_estimate0/data.csv", "mav0/imu0/data.csv",
                 "mav0/onboard0/poses.csv", *frames):  # fmt: skip
         assert (alone / rel).read_bytes() == (flight / rel).read_bytes(), rel
-    proc = cli("--config", str(write_spec(tmp_path / "spec", LOOP)), "--out", str(loop_serial),
-               "--flights", "2", "--serial")  # fmt: skip
-    assert proc.returncode == 0 and "(0 rendered" in proc.stdout, proc.stdout + proc.stderr
+    again = D.run_dataset(write_spec(tmp_path / "spec", LOOP), loop_serial, 2, serial=True,
+                          progress=False)  # fmt: skip
+    assert again.n_rendered == 0 and again.n_workers == 0  # nothing flown again, no worker
 
 
 @pytest.mark.ray

@@ -31,6 +31,7 @@ def test_editing_the_builder_invalidates_the_cached_world(tmp_path: Path, monkey
         out.write_bytes(b"a world")
 
     monkeypatch.setattr(common, "build_scene", build)
+    monkeypatch.delenv(common.WORLD_CACHE_ENV, raising=False)  # (no stand-in in the shared one)
     first = common.world_scene(cfg, tmp_path / "worlds")
     assert common.world_scene(cfg, tmp_path / "worlds") == first and len(built) == 1  # cached
     old_record, old_calibration = world.world_inputs(cfg), calibration_key(cfg, "test", True)
@@ -50,6 +51,30 @@ def test_editing_the_builder_invalidates_the_cached_world(tmp_path: Path, monkey
         check_scene_record(plan, old_record)
     check_scene_record(plan, world.world_inputs(cfg))  # the new script's world is accepted
     assert plan.record["scene"] == {world.SCRIPT_KEY: world.scene_script_sha256(edited)}
+
+
+def test_a_shared_world_folder_gives_a_world_built_once_to_every_folder(tmp_path, monkeypatch):
+    """With ``QUADVISION_WORLD_CACHE`` a world built for one run's folder is copied into the
+    next folder that needs it, not built again; without it each folder builds its own."""
+    from pipeline.stages import common
+
+    cfg = load_config(PAPER_CONFIG)
+    built: list[Path] = []
+
+    def build(out: Path, overlay: dict) -> None:  # stands in for the Blender process
+        built.append(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(b"a world " + str(len(built)).encode())
+
+    monkeypatch.setattr(common, "build_scene", build)
+    monkeypatch.setenv(common.WORLD_CACHE_ENV, str(tmp_path / "shared"))
+    a = common.world_scene(cfg, tmp_path / "a")
+    b = common.world_scene(cfg, tmp_path / "b")
+    assert built == [a] and b.read_bytes() == a.read_bytes() == b"a world 1"
+    assert (tmp_path / "shared" / a.name).read_bytes() == b"a world 1"
+    monkeypatch.delenv(common.WORLD_CACHE_ENV)
+    c = common.world_scene(cfg, tmp_path / "c")
+    assert built == [a, c] and c.read_bytes() == b"a world 2"
 
 
 def test_the_default_world_is_the_default_configs_world() -> None:

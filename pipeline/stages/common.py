@@ -19,7 +19,8 @@ from typing import Any
 import yaml
 
 from pipeline.config import REPO_ROOT, Config, load_config
-from pipeline.errors import UserError
+from pipeline.errors import OutputError, UserError
+from pipeline.files.atomic import write_bytes_atomic
 from pipeline.files.runconfig import resolve_config
 from pipeline.files.world import world_key, world_overlay
 
@@ -144,10 +145,28 @@ def run_world(run_dir: Path) -> Path | None:
     return scene_for(cfg, run_dir.parent / "worlds")
 
 
+#: a folder of worlds shared by every run, sweep and dataset that names it (optional): a world
+#: missing from a run's folder is copied from it, or built and added to it
+WORLD_CACHE_ENV = "QUADVISION_WORLD_CACHE"
+
+
 def world_scene(cfg: Config, folder: Path) -> Path:
     """The world ``.blend`` of ``cfg`` in ``folder`` (``<world key>.blend``, the key of its
-    inputs: :func:`pipeline.files.world.world_key`), built once."""
-    path = Path(folder) / f"{world_key(cfg)}.blend"
-    if not path.is_file():
-        build_scene(path, world_overlay(cfg))
+    inputs: :func:`pipeline.files.world.world_key`), built once (or copied from the shared
+    folder ``$QUADVISION_WORLD_CACHE``: a world is a function of its key)."""
+    name = f"{world_key(cfg)}.blend"
+    path = Path(folder) / name
+    if path.is_file():
+        return path
+    shared = Path(os.environ[WORLD_CACHE_ENV]) / name if os.environ.get(WORLD_CACHE_ENV) else None
+    if shared is not None and shared.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(path, shared.read_bytes())
+        return path
+    build_scene(path, world_overlay(cfg))
+    if shared is not None:
+        try:
+            write_bytes_atomic(shared, path.read_bytes())
+        except OutputError as e:  # (the shared folder is a cache: the run has its world)
+            log.warning("not cached: %s", e)
     return path
