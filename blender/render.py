@@ -412,7 +412,7 @@ def write_render_records(plan: RenderPlan, scene: bpy.types.Scene) -> None:
     ground-truth passes' ``sensor.yaml`` (of a scene :func:`prepare_scene` set up), atomically."""
     paths = plan.paths
     if paths.camera:  # cam0's frame timestamps: the rig is triggered together
-        write_cam_index(paths.cam, np.array([f.timestamp_ns for f in plan.frames], np.int64))
+        write_cam_index(paths.cam, np.array(plan.timestamps_ns, np.int64))
     atomic.write_yaml_atomic(paths.render_log.with_name("render.yaml"), plan.record)
     sensor = camera_sensor_yaml(plan.cfg, plan.intrinsics, paths.camera)
     atomic.write_yaml_atomic(paths.cam_sensor, sensor)

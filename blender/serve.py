@@ -38,10 +38,10 @@ import bpy
 
 from blender._cli import OneLineParser
 from blender.render import prepare_scene, render_frame, rss_mib, write_render_records
-from blender.scene import open_world
+from blender.scene import open_world, read_build_record
 from pipeline.camera import rig_size
 from pipeline.errors import InputError, UserError
-from pipeline.files.renderplan import RenderPlan, plan_render
+from pipeline.files.renderplan import RenderPlan, check_scene_record, plan_render
 
 
 class Server:
@@ -53,20 +53,25 @@ class Server:
         self.scene: bpy.types.Scene | None = None
         self.prepared: tuple[str, str] | None = None  # (run, preset) the scene is set up for
         self.recorded: set[int] = set()  # the cameras whose records are written for it
-        self.run: tuple[str, str, str] | None = None  # the run whose plans are kept
-        self.plans: dict[tuple[str, str, str, int], RenderPlan] = {}
+        #: the run (and the frames asked) whose plans are kept
+        self.run: tuple[str, str, str, frozenset[int]] | None = None
+        self.plans: dict[int, RenderPlan] = {}  # by camera
         self.cam: bpy.types.Object | None = None
 
     def plan(
-        self, run: str, preset: str, threads: int, camera: int = 0, revision: str = ""
-    ) -> RenderPlan:
-        key = (run, preset, revision, camera)
-        if key not in self.plans:
-            if (run, preset, revision) != self.run:  # one run kept, every camera of its rig
-                # (restaged: its records are written again into the new copy)
-                self.plans, self.run, self.recorded = {}, (run, preset, revision), set()
-            self.plans[key] = plan_render(Path(run), preset, threads=threads, camera=camera)
-        return self.plans[key]
+        self, run: str, preset: str, threads: int, wanted: frozenset[int], camera: int = 0,
+        revision: str = "",
+    ) -> RenderPlan:  # fmt: skip
+        """The plan of the frames ``wanted`` of one camera (only those: a frame of a growing
+        flight costs what one frame does, not what the flight so far does)."""
+        key = (run, preset, revision, wanted)
+        if key != self.run:  # one request's plans kept, every camera of its rig
+            # (restaged: its records are written again into the new copy)
+            self.plans, self.run, self.recorded = {}, key, set()
+        if camera not in self.plans:
+            self.plans[camera] = plan_render(Path(run), preset, threads=threads, camera=camera,
+                                             only=wanted)  # fmt: skip
+        return self.plans[camera]
 
     def render(self, request: dict[str, Any]) -> list[list[float]]:
         """Render the requested frames not on disk yet, for every camera of the run's rig (cam0
@@ -75,20 +80,19 @@ class Server:
         scene_path = Path(str(request["scene"]))
         threads = int(request.get("threads", 0))
         revision = str(request.get("revision", ""))
-        first = self.plan(run, preset, threads, 0, revision)
+        wanted = frozenset(int(t) for t in request["timestamps"])
+        first = self.plan(run, preset, threads, wanted, 0, revision)  # (InputError: not a frame)
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
-        wanted = {int(t) for t in request["timestamps"]}
-        unknown = wanted - {f.timestamp_ns for f in first.frames}
-        if unknown:
-            raise InputError(f"{run}: timestamp {min(unknown)} is not a frame of the run")
         if self.prepared != (run, preset):  # the rig's cameras share the lens and the preset
             self.cam, _ = prepare_scene(self.scene, first, scene_path)
             self.prepared, self.recorded = (run, preset), set()
         assert self.cam is not None
         seconds: dict[int, float] = {}
         for k in reversed(range(rig_size(first.cfg.camera))):
-            plan = self.plan(run, preset, threads, k, revision)
+            plan = self.plan(run, preset, threads, wanted, k, revision)
+            if "scene" not in plan.record:  # (prepare_scene added it to the plan it was given)
+                check_scene_record(plan, read_build_record(self.scene))
             if k not in self.recorded:
                 write_render_records(plan, self.scene)
                 self.recorded.add(k)

@@ -86,6 +86,8 @@ def test_the_loops_frames_are_the_offline_render_of_the_recorded_flight(flown, t
     a, b = frame_bytes(run), frame_bytes(offline)
     assert a.keys() == b.keys() and len(a) == 15
     assert all(a[k] == b[k] for k in a), [k for k in a if a[k] != b[k]]
+    for rel in ("mav0/cam0/render.yaml", "mav0/cam0/sensor.yaml"):  # the records too
+        assert (run / rel).read_bytes() == (offline / rel).read_bytes(), rel
     assert yaml.safe_load((paths.cam.parent / "render.yaml").read_text())["preset_name"] == "test"
     # the poses the vehicle flew on are the detect stage's on the finished run
     detect_run(offline, calibration=cal, progress=False)

@@ -228,3 +228,28 @@ def test_the_dataset_files_resolve_and_the_loop_one_flies_on_vision(name: str) -
     spec = load_dataset_spec(path)
     flights = resolve_flights(spec, name, 4, spec.dataset.preset, None)
     assert all(f.flown == (name == "dataset-loop.yaml") for f in flights)
+
+
+def test_a_plan_of_some_frames_is_those_frames_of_the_whole_plan(hover_run) -> None:
+    """``plan_render(only=...)`` (the render server's plan of the frame asked for) plans just
+    those frames, each exactly as the whole run's plan does; a stamp that is no frame of the
+    run is an error. (With the flow pass every frame is planned: the dataset's shards.)"""
+    from pipeline.errors import InputError
+    from pipeline.files.renderplan import plan_render
+
+    run = hover_run(1.0)
+    whole = plan_render(run, "test")
+    t = [f.timestamp_ns for f in whole.frames]
+    some = plan_render(run, "test", only={t[3], t[7]})
+    assert [f.timestamp_ns for f in some.frames] == [t[3], t[7]]
+    assert some.timestamps_ns == whole.timestamps_ns == tuple(t)
+    for f in some.frames:
+        g = whole.frames[t.index(f.timestamp_ns)]
+        assert np.array_equal(f.T_W_C, g.T_W_C) and f.cycles_seed == g.cycles_seed
+        assert all(a[0] == b[0] and np.array_equal(a[1], b[1])
+                   for a, b in zip(f.exposure_keys, g.exposure_keys, strict=True))  # fmt: skip
+        assert all(a[0] == b[0] and np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
+                   for a, b in zip(f.vehicle_keys, g.vehicle_keys, strict=True))  # fmt: skip
+        assert f.vehicle_keys  # a flown run: the vehicle is drawn
+    with pytest.raises(InputError, match="123 is not a frame of the run"):
+        plan_render(run, "test", only={123})

@@ -18,7 +18,7 @@ Files written beside the frames:
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import MISSING, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -75,9 +75,10 @@ class RenderPlan:
     dt_s: float  # system step: one Blender frame
     blur_window_s: float  # the window the keys span: exposure (motion blur) + rolling read-out [s]
     row_exposure_fraction: float  # each row's exposure as a fraction of the window (1: global)
-    frames: tuple[FramePlan, ...]  # every frame of the run, in timestamp order
+    frames: tuple[FramePlan, ...]  # every frame of the run (or those asked), in timestamp order
     done: dict[int, str]  # timestamp -> its render.csv row, for frames already complete
     record: dict[str, Any]  # the content of render.yaml
+    timestamps_ns: tuple[int, ...] = ()  # every frame of the run (cam0's index), in order
 
     @property
     def todo(self) -> list[FramePlan]:
@@ -238,9 +239,14 @@ def plan_render(
     *,
     threads: int | None = None,
     camera: int = 0,
+    only: Collection[int] | None = None,
 ) -> RenderPlan:
     """Check run directory ``run_dir`` and plan the render of camera ``camera`` of its rig
     (:func:`pipeline.camera.rig_T_B_C`; cam0's frame timestamps) with preset ``preset_name``.
+
+    ``only``: plan just these frames (the render server asked for one frame of a growing
+    flight: the poses of the others are not computed); ignored with the ``flow`` pass, whose
+    frames need their neighbours'. The plan's frames are the bytes of the whole run's.
 
     Parameters
     ----------
@@ -301,6 +307,12 @@ def plan_render(
     def pose(t_ns: int) -> FloatArray:
         return body(t_ns) @ T_B_C_
 
+    all_t = tuple(int(t) for t in cam_t)
+    wanted = None if only is None else {int(t) for t in only}
+    if wanted is not None and wanted - set(all_t):
+        raise InputError(f"{cam0}: timestamp {min(wanted - set(all_t))} is not a frame of the run")
+    if wanted is not None and not preset.flow:
+        cam_t = np.array([t for t in all_t if t in wanted], dtype=np.int64)
     centre = [pose(int(t) + offset_ns) for t in cam_t]  # exposed at t + δ
     taus = np.linspace(-0.5 * window_s, 0.5 * window_s, n_keys)
     keys = [
@@ -344,7 +356,7 @@ def plan_render(
     row_fraction = exposure_s / window_s if readout_s > 0 else 1.0
     return RenderPlan(
         paths, cfg, name, preset, K, run_seed, resolve_threads(threads), dt_s, window_s,
-        row_fraction, frames, done, record,
+        row_fraction, frames, done, record, all_t,
     )  # fmt: skip
 
 
