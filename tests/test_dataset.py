@@ -526,13 +526,29 @@ def test_a_closed_loop_flight_of_a_dataset_is_the_fly_stages(loop_serial, tmp_pa
 def test_closed_loop_flights_on_a_ray_cluster_are_the_serial_ones(loop_serial, ray_cluster,
                                                                   tmp_path) -> None:  # fmt: skip
     """The two closed-loop flights flown at once by two workers of the two-node cluster, each
-    rendering through its own server: the serial dataset's bytes, and each worker in the log."""
+    rendering through its own server, one worker killed (SIGKILL) mid-flight: its flight is
+    flown again, and the dataset holds the serial one's bytes."""
     address, env = ray_cluster
     out = tmp_path / "out"
-    proc = cli("--config", str(write_spec(tmp_path, LOOP)), "--out", str(out), "--flights", "2",
-               "--address", address, "--workers", "2", env=env)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    assert "on 2 workers" in proc.stdout
+    job = subprocess.Popen(
+        [sys.executable, "-m", "pipeline", "dataset", "--config", str(write_spec(tmp_path, LOOP)),
+         "--out", str(out), "--flights", "2", "--address", address, "--workers", "2",
+         "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    killed, deadline, seen = None, time.monotonic() + 300, None
+    while killed is None and time.monotonic() < deadline and job.poll() is None:
+        servers = _server_pids()
+        if servers and seen is None:
+            seen = time.monotonic()
+        if servers and seen is not None and time.monotonic() - seen > 1.0:  # into its flight
+            killed = servers[0][1]  # the Ray actor flying it
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    stdout, stderr = job.communicate(timeout=600)
+    assert killed is not None, "the job ended before a worker could be killed"
+    assert job.returncode == 0, stderr
+    assert "on 2 workers" in stdout and "retrying" in stderr, stderr
     assert loop_files(out) == loop_files(loop_serial)
+    assert _gone(killed)
     rows = (out / "logs" / "render.csv").read_text().splitlines()[1:]
-    assert len(rows) == 8 and len({ln.rsplit(",", 1)[1] for ln in rows}) == 2  # one per flight
+    assert len(rows) == 8  # each flight's frames once: the killed flight's from its second try
