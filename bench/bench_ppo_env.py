@@ -1,7 +1,7 @@
 """Training-environment benchmark: environment steps per second (zero actions, auto-reset) of
 SB3's ``DummyVecEnv`` and ``SubprocVecEnv`` over :class:`pipeline.envs.quadrotor.QuadrotorEnv`
 (:func:`pipeline.dynamics.step` per vehicle) and of the batched
-:class:`~pipeline.envs.quadrotor.QuadrotorVecEnv` that training uses, measured in the same run.
+:class:`~pipeline.envs.vector.QuadrotorVecEnv` that training uses, measured in the same run.
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ def _steps_per_s(venv: object, n_envs: int) -> float:
 def main(out_dir: Path) -> str:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    from pipeline.envs.quadrotor import QuadrotorEnv, QuadrotorVecEnv
+    from pipeline.envs.quadrotor import QuadrotorEnv
+    from pipeline.envs.vector import QuadrotorVecEnv
 
     cfg = load_config()
     cores = os.cpu_count() or 1

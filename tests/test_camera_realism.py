@@ -61,6 +61,7 @@ def test_frames_are_planned_from_the_mounted_camera(paper_cfg, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_synthetic_vision_sees_the_mount_error_as_a_pose_bias(paper_cfg):
     c = mounted(paper_cfg, (0.2, 0.0, 0.0))
     sv = dataclasses.replace(

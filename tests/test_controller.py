@@ -3,12 +3,14 @@
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from pipeline.controllers import error_state, make_controller
 from pipeline.dynamics import make_vehicle, step
 from pipeline.trajectories import random_initial_state, setpoint_W
 
 
+@pytest.mark.slow
 def test_lqr_meets_paper_criterion_on_100_random_episodes(cfg):
     """100 random starts flown together (``step_batch``, the model of ``step``: tests/
     test_ppo_env.py), the LQR's batched forces checked against its own call first."""

@@ -53,6 +53,7 @@ def record_titles(monkeypatch) -> dict[str, str]:
     return titles
 
 
+@pytest.mark.slow
 def test_evaluate_synthetic_vision_writes_everything(run, monkeypatch):
     titles = record_titles(monkeypatch)
     res = evaluate(run, vision="synthetic", progress=False, name="flight-7")

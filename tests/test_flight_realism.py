@@ -63,6 +63,7 @@ def test_dryden_parameters_follow_mil_f_8785c_low_altitude():
         assert trapezoid(dryden_psd(c, f, p), f) == pytest.approx(p.sigma_m_s[c] ** 2, rel=0.01)
 
 
+@pytest.mark.slow
 def test_dryden_turbulence_matches_its_power_spectral_density():
     # 2^18 samples at 50 Hz (87 min) of moderate turbulence advected at 10 m/s.
     dt, n = 0.02, 2**18
@@ -204,6 +205,7 @@ def test_feedback_estimate_flies_on_the_onboard_estimate(cfg):
     assert np.all(np.std(f.X[:, 0:2], axis=0) > 0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_cold_start_converges_on_random_starts(cfg, tmp_path, seed):
     c = dataclasses.replace(cfg, seed=seed)

@@ -14,7 +14,6 @@ from pipeline.dynamics import State, make_vehicle, step
 from pipeline.envs.batched import error_state_batch, step_batch
 from pipeline.envs.quadrotor import (
     QuadrotorEnv,
-    QuadrotorVecEnv,
     TaskSpec,
     action_to_forces,
     observation,
@@ -88,6 +87,8 @@ def test_single_and_vector_env_agree(cfg):
     """Same initial state and actions: the gymnasium env and the batched env give the same data."""
     env = QuadrotorEnv(cfg)
     env.reset(seed=0)
+    from pipeline.envs.vector import QuadrotorVecEnv  # (torch: imported where used)
+
     venv = QuadrotorVecEnv(cfg, 1, seed=0)
     venv.reset()
     assert env._state is not None
@@ -103,6 +104,8 @@ def test_single_and_vector_env_agree(cfg):
 
 def test_vector_env_truncates_and_auto_resets(cfg):
     short = load_config(overrides={"ppo": {"episode_s": 0.05}})  # 5 steps
+    from pipeline.envs.vector import QuadrotorVecEnv  # (torch: imported where used)
+
     venv = QuadrotorVecEnv(short, 3, seed=1)
     first = venv.reset()
     for _ in range(5):
@@ -115,6 +118,8 @@ def test_vector_env_truncates_and_auto_resets(cfg):
 
 def test_leaving_the_box_terminates(cfg):
     task = TaskSpec.from_config(cfg)
+    from pipeline.envs.vector import QuadrotorVecEnv  # (torch: imported where used)
+
     venv = QuadrotorVecEnv(cfg, 1, seed=0)
     venv.reset()
     venv._x[0] = State(task.p_ref_W + [0.0, 0.0, 5.99], np.array([0.0, 0.0, 5.0]),

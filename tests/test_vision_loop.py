@@ -117,6 +117,7 @@ def _sensor_log(f: Flight) -> SensorLog:
                      f.t_ns[s.gps_index], s.gps_p_W, s.gps_v_W)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_vision_feedback_holds_a_hover_as_the_truth_does_and_gps_cannot(cfg):
     """On the camera's poses the vehicle holds its set-point as well as on the true state (the
     LQR in the wind: centimetres); on GPS alone (feedback estimate) it holds the receiver's

@@ -1,7 +1,7 @@
 """The ``train`` stage: PPO (stable-baselines3) for the motor-force policy of paper §3.
 
 The task is :mod:`pipeline.envs.quadrotor` (``cfg.ppo`` holds every setting). Training runs
-``cfg.ppo.n_envs`` vehicles together in :class:`~pipeline.envs.quadrotor.QuadrotorVecEnv`, logs
+``cfg.ppo.n_envs`` vehicles together in :class:`~pipeline.envs.vector.QuadrotorVecEnv`, logs
 a learning curve, checkpoints, and every ``eval_every_timesteps`` flies the current policy's
 deterministic mean action on ``eval_episodes`` seeded validation episodes (the paper's initial
 distribution, seed ``eval_seed``, never used for training). It stops as soon as the paper's
@@ -50,7 +50,8 @@ from pipeline.controllers.validation import (
     validate_controller,
     validation_initial_states,
 )
-from pipeline.envs.quadrotor import OBS_CLIP, QuadrotorVecEnv, TaskSpec
+from pipeline.envs.quadrotor import OBS_CLIP, TaskSpec
+from pipeline.envs.vector import QuadrotorVecEnv
 from pipeline.errors import OutputError
 from pipeline.files.atomic import write_bytes_atomic, write_yaml_atomic
 from pipeline.files.policy import policy_npz_bytes
