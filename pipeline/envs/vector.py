@@ -15,12 +15,12 @@ from pipeline.config import Config
 from pipeline.envs.batched import error_state_batch, step_batch
 from pipeline.envs.quadrotor import (
     TaskSpec,
-    task_spaces,
     action_to_forces,
     observation,
     outside_box,
     reward,
     scaled_initial,
+    task_spaces,
 )
 from pipeline.geometry import FloatArray
 from pipeline.trajectories import random_initial_state
