@@ -79,6 +79,15 @@ controller:
   ppo_policy: pipeline/controllers/ppo_policy.npz
   feedback: truth             # or estimate: the online gps_ekf flies it (GPS-only: 0.2-0.5 m wander)
   estimate_init_attitude_std_rad: 0.02   # the online filter has levelled before take-off (≈ 1°)
+  # feedback: vision: with no pose taken after search_after_s, climb search_climb_m and fly a
+  # spiral about the set-point until the board's pose is taken (docs/flight.md "Vision in the
+  # loop"): at 6 m the view is 4.8 x 2.7 m, the whole board in it over a 4.0 x 1.9 m patch, so
+  # turns 1.6 m apart miss nothing; search_spacing_m: 0 turns it off
+  search_spacing_m: 1.6
+  search_speed_m_s: 1.2
+  search_after_s: 1.0
+  search_radius_m: 4.0
+  search_climb_m: 3.0
 
 camera:                       # paper §4
   sensor_width_mm: 36.0

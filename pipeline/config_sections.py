@@ -160,6 +160,15 @@ class ControllerConfig:
     ppo_policy: str  # path of the exported NumPy policy, relative to the repository root
     feedback: Literal["truth", "estimate", "vision"]
     estimate_init_attitude_std_rad: float = field(metadata=NONNEG)  # online filter's start error
+    # the search (feedback: vision): after search_after_s with no pose taken by the onboard
+    # filter, the reference climbs search_climb_m and spirals out from the set-point (turns
+    # search_spacing_m apart, at search_speed_m_s, out to search_radius_m) until one is;
+    # search_spacing_m 0: no search (pipeline.trajectories.search_offset_W)
+    search_spacing_m: float = field(default=1.6, metadata=NONNEG)
+    search_speed_m_s: float = field(default=1.2, metadata=POS)
+    search_after_s: float = field(default=1.0, metadata=NONNEG)
+    search_radius_m: float = field(default=4.0, metadata=POS)
+    search_climb_m: float = field(default=3.0, metadata=NONNEG)
 
 
 @dataclass(frozen=True)

@@ -74,7 +74,7 @@ from pipeline.geometry import (
 )
 from pipeline.motors import motor_step
 from pipeline.sensors import Measurements, SensorErrors, SensorModel, SensorStreams, draw_noise
-from pipeline.trajectories import make_flight
+from pipeline.trajectories import make_flight, search_offset_W
 from pipeline.wind import wind_series
 
 
@@ -369,7 +369,13 @@ def fly(
             est_sd[k] = np.sqrt(np.diag(P)[:9])
             seen = State(x_hat.p_W, x_hat.v_W, x_hat.q_WB, gyro - x_hat.b_g)
         t1 = time.perf_counter()
-        u_cmd = np.clip(controller(seen, flight.p_ref_W[k]), lo, hi)
+        p_ref = flight.p_ref_W[k]
+        if vision is not None and counts.vision_used == 0:  # the board not found yet: search
+            c = cfg.controller
+            p_ref = p_ref + search_offset_W(k * dt - c.search_after_s, c.search_spacing_m,
+                                            c.search_speed_m_s, c.search_radius_m,
+                                            c.search_climb_m)  # fmt: skip
+        u_cmd = np.clip(controller(seen, p_ref), lo, hi)
         if clock is not None:
             t2 = time.perf_counter()
             clock["filter_s"] = clock.get("filter_s", 0.0) + t1 - t0

@@ -6,6 +6,9 @@
   converge to it.
 - ``survey``: a lemniscate of Gerono in the horizontal plane at the set-point altitude,
   ``x = A sin(ωt)``, ``y = (A/2) sin(2ωt)``, which sweeps the camera over the board (datasets).
+
+:func:`search_offset_W` is the search a vision-feedback vehicle flies while it has not seen the
+board (:func:`pipeline.flight.fly`): a spiral about the reference.
 """
 
 from __future__ import annotations
@@ -62,3 +65,26 @@ def make_flight(
         ref[:, 1] += 0.5 * a * np.sin(2.0 * w * t)
     rest = State(ref[0].copy(), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
     return Flight(rest, ref)
+
+
+def search_offset_W(t_s: float, spacing_m: float, speed_m_s: float, radius_m: float,
+                    climb_m: float = 0.0) -> FloatArray:  # fmt: skip
+    """Offset (3,) [m] of the search reference ``t_s`` seconds into the search: an Archimedean
+    spiral ``r = b θ`` (``b = spacing / 2π``: turns ``spacing_m`` apart, so a camera whose view
+    is wider than that misses nothing) flown at about ``speed_m_s`` along it, from the centre out
+    to ``radius_m``, then round that circle. Arc length ``s ≈ b θ² / 2`` (exact as θ grows; the
+    first turn is faster), so ``θ = √(2 s / b)``.
+    """
+    if spacing_m <= 0.0 or t_s <= 0.0:
+        return np.zeros(3)
+    z = min(climb_m, speed_m_s * t_s)  # up to the search height first, at the same speed
+    b = spacing_m / (2.0 * np.pi)
+    s = speed_m_s * t_s
+    s_out = 0.5 * radius_m**2 / b  # arc length to the rim
+    if s <= s_out:
+        theta = np.sqrt(2.0 * s / b)
+        r = b * theta
+    else:
+        r = radius_m
+        theta = radius_m / b + (s - s_out) / radius_m
+    return np.array([r * np.cos(theta), r * np.sin(theta), z])

@@ -254,3 +254,53 @@ def test_a_plan_of_some_frames_is_those_frames_of_the_whole_plan(hover_run) -> N
         assert f.vehicle_keys  # a flown run: the vehicle is drawn
     with pytest.raises(InputError, match="123 is not a frame of the run"):
         plan_render(run, "test", only={123})
+
+
+def test_the_search_spirals_out_at_its_speed_with_turns_its_spacing_apart() -> None:
+    from pipeline.trajectories import search_offset_W
+
+    spacing, speed, radius, climb = 1.6, 1.2, 4.0, 3.0
+    t = np.arange(0.0, 40.0, 0.01)
+    o = np.array([search_offset_W(x, spacing, speed, radius, climb) for x in t])
+    assert np.all(o[0] == 0.0) and np.all(search_offset_W(-1.0, spacing, speed, radius) == 0.0)
+    r = np.hypot(o[:, 0], o[:, 1])
+    assert r.max() == pytest.approx(radius) and np.all(r <= radius + 1e-12)
+    assert o[:, 2].max() == climb and o[50, 2] == pytest.approx(speed * t[50])  # climbs first
+    theta = np.unwrap(np.arctan2(o[:, 1], o[:, 0]))
+    out = r < radius - 1e-9
+    for th in (np.pi, 2 * np.pi, 2.9 * np.pi):  # a turn later, spacing further out
+        i, j = np.searchsorted(theta[out], [th, th + 2 * np.pi])
+        assert r[out][j] - r[out][i] == pytest.approx(spacing, rel=0.02)
+    v = np.linalg.norm(np.diff(o[:, 0:2], axis=0), axis=1) / 0.01
+    assert v[t[1:] > 5.0] == pytest.approx(speed, rel=0.03)  # past its first turns
+    assert np.all(search_offset_W(10.0, 0.0, speed, radius, climb) == 0.0)  # spacing 0: off
+
+
+@pytest.mark.slow
+def test_a_random_start_whose_gps_hides_the_board_finds_it_by_searching(cfg) -> None:
+    """Random start 2's GPS error keeps the board out of view: without the search the vehicle
+    hovers on GPS and never sees it; with it, it climbs 3 m, spirals out, takes the board's
+    pose (synthetic camera) and flies back over it on vision."""
+    from pipeline.files.renderplan import exposure_end_s, render_preset
+    from pipeline.stages.loop_cameras import SyntheticCamera
+
+    def flight(spacing_m: float) -> tuple[Flight, SyntheticCamera]:
+        c = vision_cfg(dataclasses.replace(cfg, seed=2), 14.0)
+        c = dataclasses.replace(c, controller=dataclasses.replace(
+            c.controller, search_spacing_m=spacing_m))  # fmt: skip
+        _, settings = render_preset(c)
+        ready = frame_ready_steps(exposure_end_s(c, settings), c.sim.dt_s)
+        cam = SyntheticCamera(c)
+        f = fly(c, "random", policy=flight_policy(c.controller), progress=False,
+                vision=VisionLink(ekf_model(c, True, None, cam.k_std), ready, cam))  # fmt: skip
+        return f, cam
+
+    blind, cam0 = flight(0.0)
+    assert not any(r.found for r in cam0.poses) and blind.onboard.counts.vision_used == 0
+    found, cam = flight(cfg.controller.search_spacing_m)
+    assert found.onboard.counts.vision_used > 20
+    first = next(r.timestamp_ns for r in cam.poses if r.found) * 1e-9
+    assert 2.0 < first < 12.0
+    assert found.X[:, 2].max() > cfg.sim.altitude_m + 2.0  # it climbed to search
+    err = np.linalg.norm(found.onboard.x[-100:, 0:3] - found.X[-100:, 0:3], axis=1)
+    assert err.max() < 0.05  # on vision: centimetres, not the receiver's metres
