@@ -63,14 +63,17 @@ class Server:
         revision: str = "",
     ) -> RenderPlan:  # fmt: skip
         """The plan of the frames ``wanted`` of one camera (only those: a frame of a growing
-        flight costs what one frame does, not what the flight so far does)."""
+        flight costs what one frame does, not what the flight so far does), checked against
+        the open world (which adds the world's record to its ``render.yaml``)."""
+        assert self.scene is not None
         key = (run, preset, revision, wanted)
         if key != self.run:  # one request's plans kept, every camera of its rig
             # (restaged: its records are written again into the new copy)
             self.plans, self.run, self.recorded = {}, key, set()
         if camera not in self.plans:
-            self.plans[camera] = plan_render(Path(run), preset, threads=threads, camera=camera,
-                                             only=wanted)  # fmt: skip
+            plan = plan_render(Path(run), preset, threads=threads, camera=camera, only=wanted)
+            check_scene_record(plan, read_build_record(self.scene))
+            self.plans[camera] = plan
         return self.plans[camera]
 
     def render(self, request: dict[str, Any]) -> list[list[float]]:
@@ -81,9 +84,10 @@ class Server:
         threads = int(request.get("threads", 0))
         revision = str(request.get("revision", ""))
         wanted = frozenset(int(t) for t in request["timestamps"])
-        first = self.plan(run, preset, threads, wanted, 0, revision)  # (InputError: not a frame)
         if self.scene is None or scene_path != self.scene_path:
             self.scene, self.scene_path, self.prepared = open_world(scene_path), scene_path, None
+            self.run = None  # (its plans were checked against another world)
+        first = self.plan(run, preset, threads, wanted, 0, revision)  # (InputError: not a frame)
         if self.prepared != (run, preset):  # the rig's cameras share the lens and the preset
             self.cam, _ = prepare_scene(self.scene, first, scene_path)
             self.prepared, self.recorded = (run, preset), set()
@@ -91,8 +95,6 @@ class Server:
         seconds: dict[int, float] = {}
         for k in reversed(range(rig_size(first.cfg.camera))):
             plan = self.plan(run, preset, threads, wanted, k, revision)
-            if "scene" not in plan.record:  # (prepare_scene added it to the plan it was given)
-                check_scene_record(plan, read_build_record(self.scene))
             if k not in self.recorded:
                 write_render_records(plan, self.scene)
                 self.recorded.add(k)

@@ -78,7 +78,7 @@ class RenderPlan:
     frames: tuple[FramePlan, ...]  # every frame of the run (or those asked), in timestamp order
     done: dict[int, str]  # timestamp -> its render.csv row, for frames already complete
     record: dict[str, Any]  # the content of render.yaml
-    timestamps_ns: tuple[int, ...] = ()  # every frame of the run (cam0's index), in order
+    timestamps_ns: tuple[int, ...]  # every frame of the run (cam0's index), in order
 
     @property
     def todo(self) -> list[FramePlan]:

@@ -160,7 +160,6 @@ def world_scene(cfg: Config, folder: Path) -> Path:
         return path
     shared = Path(os.environ[WORLD_CACHE_ENV]) / name if os.environ.get(WORLD_CACHE_ENV) else None
     if shared is not None and shared.is_file():
-        path.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(path, shared.read_bytes())
         return path
     build_scene(path, world_overlay(cfg))

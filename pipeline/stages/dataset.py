@@ -212,7 +212,6 @@ def _flight_orders(flights: list[FlightJob], flights_dir: Path, preset: str, b: 
         root = flights_dir / f.name
         if not f.flown or (root / "fly.yaml").is_file():
             continue
-        shutil.rmtree(root.with_name(root.name + ".partial"), ignore_errors=True)
         cal, _ = calibrate(f.cfg, preset, cache_dir=cache / "calib",
                            synthetic=b.calibration == "synthetic")  # fmt: skip
         orders.append(FlightOrder(f.name, f.cfg, f.trajectory, preset, cal.read_bytes(),
@@ -223,18 +222,19 @@ def _flight_orders(flights: list[FlightJob], flights_dir: Path, preset: str, b: 
 def _write_flown(root: Path, files: dict[str, int],
                  pull: Callable[[list[str]], list[tuple[str, bytes]]]) -> None:  # fmt: skip
     """A flown flight's files, pulled in chunks, into ``root.partial``, moved onto ``root``
-    when whole (its ``fly.yaml`` last: a flight with one is complete)."""
-    work = root.with_name(root.name + ".partial")
+    when whole (so a flight with a ``fly.yaml`` is complete)."""
+    work = root.with_name(root.name + ".partial")  # (a killed job's: written again)
     shutil.rmtree(work, ignore_errors=True)
-    rels = sorted(files, key=lambda rel: (rel == "fly.yaml", rel.endswith(".png"), rel))
+    rels = sorted(files)
     chunk: list[str] = []
+    size = 0
     for k, rel in enumerate(rels):
         chunk.append(rel)
-        size = sum(files[r] for r in chunk)
+        size += files[rel]
         if size >= PULL_CHUNK_BYTES or k == len(rels) - 1:
             for name, data in pull(chunk):
                 write_bytes_atomic(work / name, data)
-            chunk = []
+            chunk, size = [], 0
     swap_directory(work, root)
 
 

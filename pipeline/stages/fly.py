@@ -196,7 +196,6 @@ class VisionPlan:
     block: RunBlock  # config.yaml's run block
     preset_name: str
     ready_steps: int  # steps from a frame's stamp to the end of its last exposure key
-    n_frames: int
 
 
 def plan_vision_flight(cfg: Config, traj_name: str, preset: str | None) -> VisionPlan:
@@ -217,7 +216,7 @@ def plan_vision_flight(cfg: Config, traj_name: str, preset: str | None) -> Visio
         )
     ready = frame_ready_steps(exposure_end_s(cfg, preset_cfg), cfg.sim.dt_s)
     check_latency(ekf_model(cfg, True, preset_cfg.width_px), ready)
-    return VisionPlan(cfg, traj_name, block, preset_name, ready, block.n_frames)
+    return VisionPlan(cfg, traj_name, block, preset_name, ready)
 
 
 def run_block(cfg: Config, traj_name: str) -> RunBlock:
@@ -259,7 +258,7 @@ def fly_vision(
         "calibration_sha256": hashlib.sha256(Path(calibration).read_bytes()).hexdigest(),
         "world": world.key, "code_changes": code_changes_digest(),
     }  # fmt: skip
-    n, n_frames = block.n_steps, plan.n_frames
+    n, n_frames = block.n_steps, block.n_frames
     try:
         run_dir.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:

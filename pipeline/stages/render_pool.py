@@ -39,7 +39,7 @@ MAX_SHARD_ATTEMPTS = 4
 #: ``pull(relative paths)`` → [(relative path, bytes)] from the worker that flew it
 FlightDone = Callable[
     [FlightOrder, dict[str, Any], Callable[[list[str]], list[tuple[str, bytes]]]], None
-]  # noqa: E501
+]
 
 
 class SerialPool:
@@ -65,19 +65,13 @@ class SerialPool:
 
     def fly(self, orders: list[FlightOrder], done: FlightDone) -> None:
         """Fly every order in turn; ``done(order, listing, pull)`` writes each flight's files."""
-        for order in orders:
-            for attempt in range(MAX_SHARD_ATTEMPTS):
-                try:
-                    listing = self.worker.fly(order)
-                    done(order, listing, functools.partial(self.worker.pull, order.name))
-                    break
-                except RuntimeError as e:  # the server died twice in one frame: fly again
-                    log.warning("%s: %s (attempt %d)", order.name, e, attempt + 1)
-                finally:
-                    self.worker.drop(order.name)
-            else:
-                raise RenderFailed(f"{order.name}: the flight failed {MAX_SHARD_ATTEMPTS} "
-                                   "times; rerunning resumes")  # fmt: skip
+        for order in orders:  # (a server that dies is restarted in the flight, then a
+            # RenderFailed: in this process there is no worker to lose)
+            try:
+                done(order, self.worker.fly(order),
+                     functools.partial(self.worker.pull, order.name))  # fmt: skip
+            finally:
+                self.worker.drop(order.name)
 
     def close(self) -> None:
         self.worker.close()

@@ -278,7 +278,8 @@ class RenderWorker:
         """Fly ``order`` in the scratch directory; its files stay there for :meth:`pull`.
 
         Returns ``{"files": {relative path: size [B]}, "worker": host:pid}``. Raises a
-        UserError as the fly stage does; RuntimeError if the render server died twice.
+        UserError as the fly stage does (RenderFailed if the render server died twice in a
+        frame).
         """
         from pipeline.stages.fly import fly_order  # (the fly stage renders through this class)
 
