@@ -540,8 +540,10 @@ def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float,
 
     A probe scene renders a white Lambertian plane (albedo 1, infinite for the sky) lit by the
     world alone: its radiance is the sky irradiance ``E`` over π, which is the radiance of the
-    uniform sky giving every open horizontal surface the same light. 16 pixels × 1024 samples,
-    the world's importance map on: the estimate's noise is below 0.01 %.
+    uniform sky giving every open horizontal surface the same light. 16 pixels × 1024 samples
+    of the plane's cosine-weighted BSDF sampling: the estimate's noise is 2 × 10⁻⁵ (relative,
+    over seeds), and it agrees with the world's importance-sampled estimate to 4 × 10⁻⁵, whose
+    map costs 1.3 s to build (the probe: 0.4 s).
     """
     scene = bpy.data.scenes.new("sky_probe")
     mat, bsdf = bsdf_material("probe_white", 0.0, "ShaderNodeBsdfDiffuse")
@@ -561,8 +563,6 @@ def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float,
     r.resolution_percentage = 100
     c.samples, c.use_adaptive_sampling, c.use_denoising, c.seed = 1024, False, False, seed
     c.max_bounces = c.diffuse_bounces = 1
-    method = sky_world.cycles.sampling_method
-    sky_world.cycles.sampling_method = "AUTOMATIC"
     path = Path(bpy.app.tempdir) / f"sky-probe-{os.getpid()}.exr"
     s = r.image_settings
     s.media_type, s.file_format, s.color_depth = "IMAGE", "OPEN_EXR", "32"
@@ -575,7 +575,6 @@ def sky_mean_radiance(sky_world: bpy.types.World, seed: int = 0) -> tuple[float,
         px = list(image.pixels)
         bpy.data.images.remove(image)
     finally:
-        sky_world.cycles.sampling_method = method
         path.unlink(missing_ok=True)
         for obj in (plane, cam):
             bpy.data.objects.remove(obj)

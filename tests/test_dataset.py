@@ -447,6 +447,80 @@ def test_a_ray_cluster_renders_the_serial_bytes_though_a_worker_is_killed(
     assert len(frames) == len(rows) == N_FLIGHTS * N_FRAMES  # the killed shard's frames: once
 
 
+class _Call:
+    """A finished Ray call as the pool sees it: ``get`` gives its value or raises its error."""
+
+    def __init__(self, run) -> None:
+        self.run = run
+
+
+class _OneNodeRay:
+    """Ray's ``wait`` and ``get`` over finished calls, oldest first: the pool's dispatch policy
+    alone (the real cluster's kills are the tests above and below)."""
+
+    def wait(self, refs: list[_Call], num_returns: int) -> tuple[list[_Call], list[_Call]]:
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref: _Call):
+        return ref.run()
+
+
+class _RestartingActor:
+    """An actor whose next ``down`` calls (tasks or pings) fail as Ray's do while it restarts."""
+
+    def __init__(self, down: int) -> None:
+        self.down, self.pings = down, 0
+
+    def call(self, value: str) -> _Call:
+        from ray.exceptions import ActorUnavailableError
+
+        def run() -> str:
+            if self.down > 0:
+                self.down -= 1
+                raise ActorUnavailableError("restarting", None)
+            return value
+
+        return _Call(run)
+
+    @property
+    def info(self):
+        from types import SimpleNamespace
+
+        def ping() -> _Call:
+            self.pings += 1
+            return self.call("info")
+
+        return SimpleNamespace(remote=ping)
+
+
+def _pool(actors: list[_RestartingActor]):
+    from pipeline.stages.render_pool import RayPool
+
+    pool = object.__new__(RayPool)  # (no cluster: the dispatch reads only these two)
+    pool.ray, pool.actors = _OneNodeRay(), actors
+    return pool
+
+
+def test_a_restarting_worker_gets_no_work_until_it_answers(monkeypatch) -> None:
+    """A killed worker is unavailable for a while (seconds on a loaded machine) and fails every
+    task sent to it meanwhile: its item is retried once, the worker is pinged until it answers
+    and only then given work, so a slow restart does not spend the item's four attempts (a
+    two-node job under load failed so: "flight-0000 failed 4 times (ActorUnavailableError)");
+    a worker that never comes back ends the job with one line once no other is left."""
+    import pipeline.stages.render_pool as P
+
+    monkeypatch.setattr(P, "RESTART_PAUSE_S", 0.0)
+    slow = _RestartingActor(down=6)  # the task sent to it, then five pings
+    done: list[str] = []
+    _pool([slow])._dispatch(["a", "b"], lambda actor, item: actor.call(item),
+                            lambda actor, item, result: done.append(result), str)  # fmt: skip
+    assert done == ["b", "a"] and slow.pings == 6 and slow.down == 0  # a: once more, last
+    monkeypatch.setattr(P, "RESTART_WAIT_S", 0.0)
+    with pytest.raises(P.RenderFailed, match="every Ray worker is unreachable"):
+        _pool([_RestartingActor(down=100)])._dispatch(
+            ["a"], lambda actor, item: actor.call(item), lambda *a: None, str)  # fmt: skip
+
+
 def test_a_workers_render_inputs_draw_the_vehicle_as_the_run_does(hover_run, tmp_path) -> None:
     """A render worker gets the run's motor forces too: its plan draws the vehicle with the
     propellers the run's own plan turns (without them a dataset's frames had no vehicle)."""

@@ -13,6 +13,7 @@ import contextlib
 import functools
 import logging
 import os
+import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -34,6 +35,9 @@ log = logging.getLogger(__name__)
 #: renders of one shard (or flights of one closed-loop flight) before the job stops (a rerun
 #: resumes)
 MAX_SHARD_ATTEMPTS = 4
+#: how long a killed worker may take to come back before the job goes on without it [s], and
+#: the pause between two pings of it [s]
+RESTART_WAIT_S, RESTART_PAUSE_S = 120.0, 0.5
 
 #: ``done(order, listing, pull)``: a flown flight's listing (``RenderWorker.fly``'s reply) and
 #: ``pull(relative paths)`` → [(relative path, bytes)] from the worker that flew it
@@ -162,18 +166,30 @@ class RayPool:
     ) -> None:  # fmt: skip
         """Each item to an idle actor (``submit`` → an object ref); ``finish(actor, item,
         result)`` when it is done. An item whose actor died, or whose task failed otherwise
-        than with a user error, is resubmitted (at most :data:`MAX_SHARD_ATTEMPTS` times)."""
-        from ray.exceptions import RayActorError, RayTaskError
+        than with a user error, is resubmitted (at most :data:`MAX_SHARD_ATTEMPTS` times).
+
+        An actor Ray reports unavailable (killed, not yet restarted: on a loaded machine that
+        takes seconds, and every task sent meanwhile fails at once) gets no work until it
+        answers a ping again; one that stays unreachable for :data:`RESTART_WAIT_S` is left out.
+        """
+        from ray.exceptions import ActorUnavailableError, RayActorError, RayTaskError
 
         pending = deque((x, 0) for x in items)
         idle = deque(self.actors)
         inflight: dict[Any, tuple[Any, Any, int]] = {}
+        pings: dict[Any, tuple[Any, float]] = {}  # ping ref -> (actor, give up at [monotonic s])
         while pending or inflight:
             while pending and idle:
                 item, attempts = pending.popleft()
                 actor = idle.popleft()
                 inflight[submit(actor, item)] = (actor, item, attempts)
-            ready, _ = self.ray.wait(list(inflight), num_returns=1)
+            if not inflight and not pings:
+                raise RenderFailed("every Ray worker is unreachable; rerunning resumes")
+            ready, _ = self.ray.wait([*inflight, *pings], num_returns=1)
+            if ready[0] in pings:
+                actor, until = pings.pop(ready[0])
+                self._pinged(ready[0], actor, until, idle, pings)
+                continue
             actor, item, attempts = inflight.pop(ready[0])
             try:
                 finish(actor, item, self.ray.get(ready[0]))
@@ -186,7 +202,30 @@ class RayPool:
             except RayActorError as e:  # Ray restarts it (max_restarts); a dead one fails fast
                 self._retry(pending, item, attempts, label(item),
                             f"worker died ({type(e).__name__})")  # fmt: skip
+                if isinstance(e, ActorUnavailableError):  # restarting: back once it answers
+                    pings[actor.info.remote()] = (actor, time.monotonic() + RESTART_WAIT_S)
+                    continue
             idle.append(actor)
+
+    def _pinged(self, ref: Any, actor: Any, until: float, idle: deque[Any],
+                pings: dict[Any, tuple[Any, float]]) -> None:  # fmt: skip
+        """A restarting actor's ping came back: the actor is idle again if it answered, pinged
+        again (after a pause) while it is unavailable and time is left, else left out."""
+        from ray.exceptions import ActorUnavailableError, RayActorError
+
+        try:
+            self.ray.get(ref)
+        except ActorUnavailableError:
+            if time.monotonic() < until:
+                time.sleep(RESTART_PAUSE_S)
+                pings[actor.info.remote()] = (actor, until)
+            else:
+                log.warning("a Ray worker stayed unreachable for %.0f s; going on without it",
+                            RESTART_WAIT_S)  # fmt: skip
+            return
+        except RayActorError:  # dead for good: tasks sent to it fail fast, as before
+            pass
+        idle.append(actor)
 
     @staticmethod
     def _retry(pending: deque[tuple[Any, int]], item: Any, attempts: int, name: str,
