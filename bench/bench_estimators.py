@@ -48,13 +48,13 @@ def main(out_dir: Path) -> str:
         paths = RunPaths(run)
         gt, log = read_groundtruth(paths), read_sensor_log(paths)
         vin = load_vision(paths, cfg, gt, "synthetic", False)  # as evaluate --vision synthetic
-    vis, k_std = vin.poses, vin.intrinsics_std_px
+    vis, k_cov = vin.poses, vin.intrinsics_cov_px2
     assert vis is not None
-    noise, _ = ekf_vision_covariances(cfg, vis, None, k_std)
+    noise, _ = ekf_vision_covariances(cfg, vis, None, k_cov)
     assert noise is not None
     x0 = (gt.p_W[0], gt.v_W[0], gt.q_WB[0])
     n = len(log.timestamps_ns)
-    ekf = ekf_model(cfg, True, None, k_std)
+    ekf = ekf_model(cfg, True, None, k_cov)
     gps = ekf_model(cfg, False)
     mems = mems_model(cfg)
     t_conv = _best_s(lambda: run_conventional(mems, log, *x0))
@@ -64,7 +64,7 @@ def main(out_dir: Path) -> str:
     # the PnP covariance path of detected frames (640 x 360): the poses with a 0.05 px RMS
     vis_frames = dataclasses.replace(vis, reproj_rms_px=np.full(len(vis.timestamps_ns), 0.05))
     t_cov = _best_s(lambda: vision_covariances(cfg, vis_frames, (640, 360)))
-    t_noise = _best_s(lambda: ekf_vision_covariances(cfg, vis_frames, (640, 360), k_std))
+    t_noise = _best_s(lambda: ekf_vision_covariances(cfg, vis_frames, (640, 360), k_cov))
     res = {
         "steps": n, "frames_found": found,
         "conventional_ms_per_step": 1e3 * t_conv / n,

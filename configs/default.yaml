@@ -338,6 +338,9 @@ estimators:
     vision_covariance: pnp    # pnp: first-order PnP covariance per frame (frames only); fixed: σ
     vision_model_position_std_m: 0.0      # extra error added to the pnp covariance (none: the
     vision_model_attitude_std_rad: 0.0    # covariance is the PnP Jacobian and the corner noise)
+    vision_scale_std: 1.0e-4  # σ of the detector's image-scale bias on rendered frames (relative;
+                              # +0.002 to +0.02 % by the samples, one for a whole run: considered
+                              # with the intrinsics, docs/estimators.md "Vision covariance")
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
     reinit_after_rejections: 10   # this many rejected poses in a row: start again from vision
     use_magnetometer: true

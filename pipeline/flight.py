@@ -327,7 +327,7 @@ def fly(
         rng_onboard = seeds.rng(cfg.seed, "onboard_estimator")
         x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0])
         if vision is not None:  # the calibration's error, considered
-            P[KC, KC] = np.diag(np.square(vision.model.intrinsics_std_px))
+            P[KC, KC] = vision.model.intrinsics_cov_px2
         P0 = P.copy()
     # vision feedback: the filter's buffer of the last L + 1 steps (step 0 too: frame 0's pose
     # is applied there), and the frames' stamps

@@ -50,12 +50,44 @@ def test_the_calibrations_error_is_considered_not_averaged_away(cfg):
         log, vis = stationary_log(cfg, n, rng)
         poses, G = _with_calibration_error(cfg, vis, rng.standard_normal(4) * std)
         for std_told, out in ((std, considered), ((0.0,) * 4, ignored)):
-            model = ekf_model(cfg, True, None, std_told)
+            model = ekf_model(cfg, True, None, np.diag(np.square(std_told)))
             res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_K_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
     assert lo < np.mean(considered) < hi, (np.mean(considered), lo, hi)
     assert np.mean(ignored) > 3 * hi
+
+
+@pytest.mark.slow
+def test_the_detectors_scale_bias_is_considered_on_frames(cfg):
+    """20 stationary runs whose every pose carries one image-scale error ``s`` of the detector
+    (a common focal scale, σ_s = 3 × 10⁻³ here, drawn per run): the ekf given
+    ``considered_intrinsics`` for frames (its ``σ_s² f fᵀ`` term) scores a pose NEES inside the
+    χ² 95 % interval; without the term (σ_s = 0, or poses not from frames) it is over-confident."""
+    from pipeline.estimators.runner import considered_intrinsics
+
+    ekf = dataclasses.replace(cfg.estimators.ekf, vision_scale_std=3e-3)
+    scaled = dataclasses.replace(cfg, estimators=dataclasses.replace(cfg.estimators, ekf=ekf))
+    S_k = considered_intrinsics(scaled, None, (640, 360))
+    assert np.array_equal(considered_intrinsics(scaled, None, None), np.zeros((4, 4)))
+    K = intrinsics(cfg.camera, 640, 360).K
+    np.testing.assert_allclose(
+        S_k, 9e-6 * np.outer([K[0, 0], K[1, 1], 0, 0], [K[0, 0], K[1, 1], 0, 0])
+    )
+    runs, n, tail = 20, 300, 100
+    told, blind = [], []
+    for r in range(runs):
+        rng = np.random.default_rng(700 + r)
+        log, vis = stationary_log(cfg, n, rng)
+        s = 3e-3 * rng.standard_normal()
+        poses, G = _with_calibration_error(cfg, vis, np.array([K[0, 0], K[1, 1], 0.0, 0.0]) * s)
+        for cov, out in ((S_k, told), (considered_intrinsics(cfg, None, None), blind)):
+            res = run_ekf(ekf_model(cfg, True, None, cov), log, poses, P0_W, np.zeros(3), LEVEL,
+                          vision_K_jac=G)  # fmt: skip
+            out.append(np.mean(_pose_nees(res, tail)))
+    lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
+    assert lo < np.mean(told) < hi, (np.mean(told), lo, hi)
+    assert np.mean(blind) > 2 * hi, np.mean(blind)
 
 
 def test_a_wrong_first_pose_is_left_after_repeated_rejections(cfg):
@@ -116,7 +148,7 @@ def test_a_restart_from_a_pose_carries_the_calibrations_error_as_an_update_would
     from pipeline.estimators.ekf_state import KC, N_ERR, NominalState, update
 
     std = (0.5, 0.4, 0.3, 0.2)
-    model = ekf_model(cfg, True, None, std)
+    model = ekf_model(cfg, True, None, np.diag(np.square(std)))
     K = intrinsics(cfg.camera, 640, 360).K
     G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), P0_W, LEVEL, 1.0)[1]
     R = np.diag([4e-6] * 3 + [1e-6] * 3)

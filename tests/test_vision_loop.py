@@ -292,7 +292,7 @@ def test_a_random_start_whose_gps_hides_the_board_finds_it_by_searching(cfg) -> 
         ready = frame_ready_steps(exposure_end_s(c, settings), c.sim.dt_s)
         cam = SyntheticCamera(c)
         f = fly(c, "random", policy=flight_policy(c.controller), progress=False,
-                vision=VisionLink(ekf_model(c, True, None, cam.k_std), ready, cam))  # fmt: skip
+                vision=VisionLink(ekf_model(c, True, None, cam.k_cov), ready, cam))  # fmt: skip
         return f, cam
 
     blind, cam0 = flight(0.0)

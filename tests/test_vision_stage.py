@@ -23,7 +23,7 @@ from pipeline.files.visionfiles import (
     POSES_HEADER,
     PoseRow,
     poses_path,
-    read_intrinsics_std,
+    read_intrinsics_cov,
     read_poses,
     write_poses,
 )
@@ -169,7 +169,8 @@ def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path
     cal = read_calibration(out)
     assert cal.K.shape == (3, 3) and (cal.width_px, cal.height_px) == (640, 360)
     # the fit's σ of fx, fy, cx, cy: positive, and the fit's errors are within a few of them
-    std = np.array(cal.K_std_px)
+    std = np.sqrt(np.diag(cal.K_cov_px2))
+    np.testing.assert_allclose(std, data["fit"]["K_std_px"], rtol=1e-4)  # OpenCV's σ
     assert std.shape == (4,) and np.all(std > 0) and np.all(std < 1.0)
     K_true = np.array(data["truth"]["K"])
     err = np.array([cal.K[0, 0] - K_true[0, 0], cal.K[1, 1] - K_true[1, 1],
@@ -177,6 +178,34 @@ def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path
     assert np.all(np.abs(err) < 5 * std), (err, std)
     # Cached: a second call reads the file instead of recomputing.
     assert calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1] == data
+
+
+def test_the_fits_covariance_is_its_errors_over_draws(cfg: Config) -> None:
+    """The fit's covariance of f_x, f_y, c_x, c_y (``intrinsics_covariance``): its diagonal is
+    OpenCV's σ², and over 40 draws of the corners' noise (12 views, 0.1 px) the fits scatter as
+    it says, f_x and f_y together included: the spread of f_x − f_y, which the diagonal alone
+    puts 50 × too wide (a correlation of 0.99), is within its χ² bounds."""
+    from pipeline.board import board_corners_W
+    from pipeline.camera import intrinsics, project
+    from pipeline.vision.calibration import ZERO_DISTORTION_FLAGS, calibration_views, fit_intrinsics
+
+    W, H = 640, 360
+    K = intrinsics(cfg.camera, W, H).K
+    views, corners = calibration_views(cfg, W, H)[:12], board_corners_W(cfg.board)
+    clean = [project(K, T, corners) for T in views]
+    rng = np.random.default_rng(7)
+    fits = [fit_intrinsics([c + rng.normal(0.0, 0.1, c.shape) for c in clean], corners, (W, H),
+                           ZERO_DISTORTION_FLAGS) for _ in range(40)]  # fmt: skip
+    k = np.array([[f.K[0, 0], f.K[1, 1], f.K[0, 2], f.K[1, 2]] for f in fits])
+    cov = np.mean([f.K_cov_px2 for f in fits], axis=0)
+    np.testing.assert_allclose(np.sqrt(np.diag(fits[0].K_cov_px2)), fits[0].K_std_px, rtol=1e-4)
+    rho = cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1])
+    assert rho > 0.95 and abs(np.corrcoef(k[:, 0], k[:, 1])[0, 1] - rho) < 0.03
+    a = np.array([1.0, -1.0, 0.0, 0.0])  # f_x - f_y
+    ratio = np.var(k @ a, ddof=1) / (a @ cov @ a)
+    assert 0.45 < ratio < 1.75, ratio  # χ²₃₉ / 39 within 0.2 % of each tail
+    for i in range(4):
+        assert 0.45 < np.var(k[:, i], ddof=1) / cov[i, i] < 1.75, i
 
 
 def test_calibration_run_is_renderable(cfg: Config, tmp_path: Path) -> None:
@@ -199,13 +228,20 @@ def test_detect_with_calibration_file(run: RunPaths, cfg: Config, tmp_path: Path
     out, _ = calibrate(small, "fast", cache_dir=tmp_path / "cal", synthetic=True)
     res = detect_run(run.root, calibration=out, progress=False)
     assert res.intrinsics_source == str(out) and res.n_found == res.n_frames
-    # the K it used, and the calibration's σ, beside the poses: the ekf considers them
+    # the K it used, and the calibration's covariance, beside the poses: the ekf considers them
     used = yaml.safe_load((run.root / "vision" / "intrinsics.yaml").read_text())
-    assert used["K_std_px"] == list(read_calibration(out).K_std_px) and used["source"] == str(out)
-    assert read_intrinsics_std(run.root / "vision" / "intrinsics.yaml") == tuple(used["K_std_px"])
-    (tmp_path / "bad.yaml").write_text("K_std_px: [1, 2]\n")
-    with pytest.raises(InputError, match="malformed"):
-        read_intrinsics_std(tmp_path / "bad.yaml")
+    cov = read_intrinsics_cov(run.root / "vision" / "intrinsics.yaml")
+    assert np.array_equal(cov, read_calibration(out).K_cov_px2) and used["source"] == str(out)
+    assert used["K_std_px"] == np.sqrt(np.diag(cov)).tolist()
+    for bad, why in (("K_cov_px2: [1, 2]", "malformed"), ("K_std_px: [1, 2]", "malformed"),
+                     ("K_std_px: [1, -2, 3, 4]", "not a covariance"),
+                     ("K_cov_px2: " + str(np.diag([1.0, -1.0, 1.0, 1.0]).tolist()),
+                      "not a covariance")):  # fmt: skip
+        (tmp_path / "bad.yaml").write_text(bad + "\n")
+        with pytest.raises(InputError, match=why):
+            read_intrinsics_cov(tmp_path / "bad.yaml")
+    (tmp_path / "old.yaml").write_text("K_std_px: [1, 2, 3, 4]\n")  # before the covariance
+    assert np.array_equal(read_intrinsics_cov(tmp_path / "old.yaml"), np.diag([1.0, 4, 9, 16]))
     wrong, _ = calibrate(small, "test", cache_dir=tmp_path / "cal", synthetic=True)
     with pytest.raises(InputError, match="calibrated at 320x180"):
         detect_run(run.root, calibration=wrong, progress=False)

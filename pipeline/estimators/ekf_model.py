@@ -14,7 +14,7 @@ in the docstring of :mod:`pipeline.estimators.ekf`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,8 +54,9 @@ class EkfModel:
     truth_init_std: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # p [m], v [m/s], θ [rad]
     vision_latency_steps: int = 0  # a pose stamped k reaches the filter at step k + this
     reinit_after_rejections: int = 10  # rejected vision poses in a row before a restart
-    #: σ of the calibrated intrinsics' error (fx, fy, cx, cy) [px]: the consider states' P0
-    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    #: the covariance (4, 4) [px²] of the calibrated intrinsics' error (fx, fy, cx, cy): the
+    #: consider states' P0 (:func:`pipeline.estimators.runner.considered_intrinsics`)
+    intrinsics_cov_px2: FloatArray = field(default_factory=lambda: np.zeros((4, 4)))
 
     @property
     def gps_fix_std_m(self) -> float:
@@ -105,14 +106,15 @@ def _figures(cfg: Config) -> _Figures:
 
 def ekf_model(
     cfg: Config, use_vision: bool, frame_width_px: int | None = None,
-    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+    intrinsics_cov_px2: FloatArray | None = None,
 ) -> EkfModel:  # fmt: skip
     """The filter's constants from a run's config (``use_vision=False`` gives ``gps_ekf``).
 
     ``frame_width_px``: width of the frames the vision poses came from (None: poses not from
     frames, e.g. synthetic ones, whose σ are given in metres and radians).
-    ``intrinsics_std_px``: σ of the error of the intrinsics the poses were solved with (the
-    calibration's; zero with the exact K): the consider states' P0.
+    ``intrinsics_cov_px2``: the covariance (4, 4) [px²] of the error of the intrinsics the poses
+    were solved with (the calibration's; None or zero with the exact K): the consider states'
+    P0.
     """
     e = cfg.estimators.ekf
     dt = cfg.sim.dt_s
@@ -153,7 +155,9 @@ def ekf_model(
         use_magnetometer=e.use_magnetometer,
         vision_latency_steps=int(round(cfg.vision.latency_ms * 1e-3 / dt)),
         reinit_after_rejections=e.reinit_after_rejections,
-        intrinsics_std_px=tuple(float(v) for v in intrinsics_std_px),  # type: ignore[arg-type]
+        intrinsics_cov_px2=np.zeros((4, 4))
+        if intrinsics_cov_px2 is None
+        else np.array(intrinsics_cov_px2, dtype=np.float64).reshape(4, 4),
     )
 
 
@@ -190,11 +194,13 @@ def initial_covariance(model: EkfModel, nav_std: FloatArray, p_from_gps: bool) -
 
     The GPS error starts at its stationary σ; a position taken from a GPS fix carries that error
     (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The intrinsics start
-    at the calibration's σ.
+    at the calibration's covariance.
     """
     sd = np.concatenate([nav_std, bias_std(model), np.full(3, model.gps_bias_std_m)])
-    sd = np.concatenate([sd, np.asarray(model.intrinsics_std_px, float)])
-    P = np.diag(sd**2)
+    n = len(sd)  # the consider states (the intrinsics) are the last four
+    P = np.zeros((n + 4, n + 4))
+    P[:n, :n] = np.diag(sd**2)
+    P[n:, n:] = model.intrinsics_cov_px2
     if p_from_gps:
         P[0:3, 18:21] = P[18:21, 0:3] = -np.eye(3) * model.gps_bias_std_m**2
     return P

@@ -49,8 +49,9 @@ class VisionPoseInput:
     source: Literal["poses.csv", "synthetic", "none"]
     poses: VisionPoses | None
     message: str
-    #: σ of the error of the intrinsics the poses were solved with (f_x, f_y, c_x, c_y) [px]
-    intrinsics_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    #: the covariance (4, 4) [px²] of the error of the intrinsics the poses were solved with
+    #: (f_x, f_y, c_x, c_y; the calibration's, zero for an exact K)
+    intrinsics_cov_px2: FloatArray = field(default_factory=lambda: np.zeros((4, 4)))
 
 
 @dataclass
@@ -184,13 +185,14 @@ class VisionNoise:
     """What the ekf is told about its vision poses' errors.
 
     ``cov`` (F, 6, 6): each pose's own noise (None: the fixed σ of ``vision_covariance:
-    fixed``); ``K_jac`` (F, 6, 4): ``∂pose/∂k`` (None when the intrinsics are exact);
-    ``intrinsics_std_px``: σ of the calibration's error of (f_x, f_y, c_x, c_y) [px].
+    fixed``); ``K_jac`` (F, 6, 4): ``∂pose/∂k`` (None when nothing is considered);
+    ``intrinsics_cov_px2`` (4, 4) [px²]: what is considered about (f_x, f_y, c_x, c_y)
+    (:func:`considered_intrinsics`).
     """
 
     cov: FloatArray | None
     K_jac: FloatArray | None
-    intrinsics_std_px: tuple[float, float, float, float]
+    intrinsics_cov_px2: FloatArray
 
     def total(self) -> FloatArray | None:
         """Each pose's whole covariance, its noise plus the calibration's ``G Σ_k Gᵀ``."""
@@ -198,31 +200,52 @@ class VisionNoise:
             return None
         if self.K_jac is None:
             return self.cov
-        S = np.diag(np.square(self.intrinsics_std_px))
+        S = self.intrinsics_cov_px2
         return self.cov + np.einsum("fij,jk,flk->fil", self.K_jac, S, self.K_jac)
 
 
-NO_CALIBRATION_ERROR = (0.0, 0.0, 0.0, 0.0)
+def considered_intrinsics(
+    cfg: Config, intrinsics_cov_px2: FloatArray | None, frame_size_px: tuple[int, int] | None
+) -> FloatArray:
+    """What the ekf's consider states carry (4, 4) [px²] about (f_x, f_y, c_x, c_y): the
+    calibration's error ``intrinsics_cov_px2`` (None: an exact K) and, for poses detected on
+    frames (``frame_size_px`` given), the detector's own image-scale bias.
+
+    The detector reads a rendered board's corners at ``(1 + s)`` times their distance from the
+    principal point (a bias of the refiner on noisy edges: +0.002 to +0.02 % by the samples,
+    the same in every frame and run), which is a common focal scale: its term is
+    ``σ_s² f fᵀ``, ``f = (f_x, f_y, 0, 0)``, ``σ_s = estimators.ekf.vision_scale_std``. Left
+    out, a hover's 300 poses average down to a height sure to 0.1 mm that is 0.37 mm off.
+    """
+    cov = np.zeros((4, 4)) if intrinsics_cov_px2 is None else np.asarray(intrinsics_cov_px2)
+    s = cfg.estimators.ekf.vision_scale_std
+    if frame_size_px is None or s == 0.0:
+        return cov
+    K = intrinsics(cfg.camera, *frame_size_px).K
+    f = np.array([K[0, 0], K[1, 1], 0.0, 0.0])
+    return cov + s**2 * np.outer(f, f)
 
 
 def ekf_vision_covariances(
     cfg: Config, vision: VisionPoses | None, frame_size_px: tuple[int, int] | None,
-    intrinsics_std_px: tuple[float, float, float, float] = NO_CALIBRATION_ERROR,
+    intrinsics_cov_px2: FloatArray | None = None,
 ) -> tuple[VisionNoise | None, float]:  # fmt: skip
     """The vision noise the ekf takes and the seconds it took (the ekf's time).
 
     ``frame_size_px``: the frames the poses were detected in (None: synthetic poses, whose
     covariance is the σ they were drawn with, :func:`synthetic_vision_covariances`, and whose
     intrinsics Jacobians are taken at the render preset's size); the per-frame PnP covariance
-    with ``vision_covariance: pnp`` and frames. ``intrinsics_std_px``: σ of the error of the
-    intrinsics the poses were solved with (zero: exact K, no consider term).
+    with ``vision_covariance: pnp`` and frames. ``intrinsics_cov_px2``: the covariance (4, 4)
+    [px²] of the error of the intrinsics the poses were solved with (None: an exact K), to which
+    :func:`considered_intrinsics` adds the detector's scale bias on frames.
     """
     if vision is None:
         return None, 0.0
     vis = vision
+    S_k = considered_intrinsics(cfg, intrinsics_cov_px2, frame_size_px)
 
     def build() -> VisionNoise:
-        considered = any(intrinsics_std_px)
+        considered = bool(np.any(S_k))
         cov = jac = None
         if frame_size_px is None:
             cov = synthetic_vision_covariances(cfg, vis)
@@ -236,7 +259,7 @@ def ekf_vision_covariances(
                 intrinsics(cfg.camera, *size).K, T_B_C(cfg.camera), board_corners_W(cfg.board),
                 vis,
             )  # fmt: skip
-        return VisionNoise(cov, jac, intrinsics_std_px)
+        return VisionNoise(cov, jac, S_k)
 
     return timed(build)
 
@@ -280,10 +303,10 @@ def run_estimators(
     noise, cov_s = covariances or ekf_vision_covariances(cfg, vision, frame_size_px)
     cov = None if noise is None else noise.cov
     jac = None if noise is None else noise.K_jac
-    k_std = NO_CALIBRATION_ERROR if noise is None else noise.intrinsics_std_px
+    S_k = None if noise is None else noise.intrinsics_cov_px2
     width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
-        model = ekf_model(cfg, use_vision, width, k_std if use_vision else NO_CALIBRATION_ERROR)
+        model = ekf_model(cfg, use_vision, width, S_k if use_vision else None)
         res, s = timed(
             lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov, vision_K_jac=jac)  # type: ignore[misc]
         )
@@ -319,9 +342,9 @@ def ekf_nees_series(
     average of the consistency stage takes these over seeds)."""
     k0 = int(np.searchsorted(gt.timestamps_ns, sensor_log.timestamps_ns[0]))
     truth0 = (gt.p_W[k0], gt.v_W[k0], gt.q_WB[k0])
-    k_std = NO_CALIBRATION_ERROR if noise is None else noise.intrinsics_std_px
+    S_k = None if noise is None else noise.intrinsics_cov_px2
     width = None if frame_size_px is None else frame_size_px[0]
-    model = ekf_model(cfg, vision is not None, width, k_std)
+    model = ekf_model(cfg, vision is not None, width, S_k)
     cov = None if noise is None else noise.cov
     jac = None if noise is None else noise.K_jac
     res = run_ekf(model, sensor_log, vision, *truth0, cov, vision_K_jac=jac)

@@ -31,7 +31,7 @@ class CameraCalibration:
     dist: FloatArray  # (5,) k1 k2 p1 p2 k3 (zero in the paper's fit)
     width_px: int
     height_px: int
-    K_std_px: tuple[float, float, float, float]  # σ of f_x, f_y, c_x, c_y [px] (the fit's)
+    K_cov_px2: FloatArray  # (4, 4) covariance of f_x, f_y, c_x, c_y [px²] (the fit's)
 
 
 def read_calibration(path: Path, which: str = "fixed_zero") -> CameraCalibration:
@@ -49,18 +49,24 @@ def read_calibration(path: Path, which: str = "fixed_zero") -> CameraCalibration
         K = np.array(fit["K"], dtype=np.float64).reshape(3, 3)
         dist = np.array(fit["dist"], dtype=np.float64).ravel()
         w, h = (int(v) for v in data["resolution"])
-        fx, fy, cx, cy = (float(v) for v in fit["K_std_px"])
+        K_cov = np.array(fit["K_cov_px2"], dtype=np.float64).reshape(4, 4)
     except (yaml.YAMLError, KeyError, TypeError, ValueError):
         raise InputError(
-            f"{path}: malformed calibration file (expected fit.K, fit.dist, fit.K_std_px, "
+            f"{path}: malformed calibration file (expected fit.K, fit.dist, fit.K_cov_px2, "
             "resolution: recalibrate with `python -m pipeline calibrate --force`)"
         ) from None
-    k_std = (fx, fy, cx, cy)
-    if not all(np.isfinite(v) and v >= 0.0 for v in k_std):
-        raise InputError(f"{path}: fit.K_std_px must be four non-negative numbers")
+    check_intrinsics_covariance(path, K_cov, "fit.K_cov_px2")
     if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise InputError(f"{path}: fit.K is not a valid camera matrix")
-    return CameraCalibration(K, dist, w, h, k_std)
+    return CameraCalibration(K, dist, w, h, K_cov)
+
+
+def check_intrinsics_covariance(path: Path, cov: FloatArray, key: str) -> None:
+    """InputError unless ``cov`` (4, 4) is a covariance: finite, symmetric, no negative
+    eigenvalue beyond round-off."""
+    ok = np.all(np.isfinite(cov)) and np.allclose(cov, cov.T, rtol=1e-9, atol=0.0)
+    if not ok or np.linalg.eigvalsh(cov).min() < -1e-9 * max(float(np.abs(cov).max()), 1e-300):
+        raise InputError(f"{path}: {key} is not a covariance (4 x 4, symmetric, PSD)")
 
 
 #: camera keys that do not change the calibration images (where the camera sits, and when)
@@ -89,7 +95,7 @@ def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
         "camera": {k: v for k, v in to_plain(cfg.camera).items() if k not in NOT_INTRINSIC},
         "preset": {k: v for k, v in to_plain(cfg.preset(preset)).items() if k not in PASS_KEYS},
         "views": to_plain(cfg.vision.calibration), "source": "synthetic" if synthetic else "render",
-        "format": 2,  # 2: the fit's K_std_px (older caches lack it)
+        "format": 3,  # 2: the fit's K_std_px; 3: its K_cov_px2 (older caches lack them)
     }  # fmt: skip
     return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]
 

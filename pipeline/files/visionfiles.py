@@ -26,6 +26,7 @@ import yaml
 
 from pipeline.errors import InputError
 from pipeline.files.atomic import write_text_atomic, write_yaml_atomic
+from pipeline.files.calibration_file import check_intrinsics_covariance
 from pipeline.files.rundir import RunPaths, read_text
 from pipeline.geometry import FloatArray
 from pipeline.timestamps import check_timestamps
@@ -51,30 +52,36 @@ def intrinsics_path(paths: RunPaths) -> Path:
     return paths.root / "vision" / "intrinsics.yaml"
 
 
-def write_intrinsics(
-    path: Path, K: FloatArray, source: str, K_std_px: tuple[float, float, float, float]
-) -> None:
-    """Write the K the detect stage used, where it came from and σ of its error (atomic)."""
+def write_intrinsics(path: Path, K: FloatArray, source: str, K_cov_px2: FloatArray) -> None:
+    """Write the K the detect stage used, where it came from and the covariance of its error
+    (atomic)."""
+    cov = np.asarray(K_cov_px2, np.float64)
     write_yaml_atomic(path, {
-        "comment": "the intrinsics vision/poses.csv was solved with; K_std_px: sigma of the "
-        "error of fx, fy, cx, cy [px] (the calibration's; zero for the exact K)",
-        "source": source, "K": np.asarray(K).tolist(), "K_std_px": [float(v) for v in K_std_px],
+        "comment": "the intrinsics vision/poses.csv was solved with; K_cov_px2: covariance of "
+        "the error of fx, fy, cx, cy [px^2] (the calibration's; zero for the exact K), "
+        "K_std_px its diagonal's square root",
+        "source": source, "K": np.asarray(K).tolist(),
+        "K_std_px": np.sqrt(np.diag(cov)).tolist(), "K_cov_px2": cov.tolist(),
     })  # fmt: skip
 
 
-def read_intrinsics_std(path: Path) -> tuple[float, float, float, float] | None:
-    """σ of the error of the intrinsics the poses were solved with (None: no such file, a run
-    detected before it was written). InputError when it is malformed."""
+def read_intrinsics_cov(path: Path) -> FloatArray | None:
+    """The covariance (4, 4) [px²] of the error of the intrinsics the poses were solved with
+    (None: no such file, a run detected before it was written; a file of before the covariance,
+    with ``K_std_px`` alone: its diagonal). InputError when it is malformed."""
     if not path.is_file():
         return None
     try:
-        fx, fy, cx, cy = (float(v) for v in yaml.safe_load(path.read_text())["K_std_px"])
+        doc = yaml.safe_load(path.read_text())
+        if "K_cov_px2" in doc:
+            cov = np.array(doc["K_cov_px2"], dtype=np.float64).reshape(4, 4)
+        else:
+            std = np.array(doc["K_std_px"], dtype=np.float64).reshape(4)
+            cov = np.diag(np.square(std)) if np.all(std >= 0.0) else np.full((4, 4), np.nan)
     except (yaml.YAMLError, KeyError, TypeError, ValueError):
-        raise InputError(f"{path}: malformed (expected K_std_px: four numbers)") from None
-    std = (fx, fy, cx, cy)
-    if not all(math.isfinite(v) and v >= 0.0 for v in std):
-        raise InputError(f"{path}: K_std_px must be four non-negative numbers")
-    return std
+        raise InputError(f"{path}: malformed (expected K_cov_px2: 4 x 4 numbers)") from None
+    check_intrinsics_covariance(path, cov, "K_cov_px2")
+    return cov
 
 
 @dataclass(frozen=True)

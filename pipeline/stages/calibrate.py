@@ -93,13 +93,14 @@ def result_to_yaml(res: CalibrationResult, key: str, preset: str, source: str) -
     def fit(f: Fit) -> dict[str, Any]:
         return {
             "K": f.K.tolist(), "dist": f.dist.tolist(), "rms_px": f.rms_px,
-            "K_std_px": list(f.K_std_px), "errors": f.errors(res.K_true),
+            "K_std_px": list(f.K_std_px), "K_cov_px2": f.K_cov_px2.tolist(),
+            "errors": f.errors(res.K_true),
         }  # fmt: skip
 
     return {
         "comment": "K in OpenCV pixel convention (centre of the top-left pixel is (0, 0)); "
         "fit: distortion fixed to zero (paper); free_distortion: k1 k2 p1 p2 k3 estimated; "
-        "K_std_px: sigma of fx, fy, cx, cy from the fit; "
+        "K_std_px: sigma of fx, fy, cx, cy from the fit, K_cov_px2 their covariance [px^2]; "
         "errors: fit minus truth, fx/fy in %, cx/cy in px",
         "key": key,
         "preset": preset,

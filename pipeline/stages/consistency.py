@@ -81,7 +81,7 @@ def run_seed(
     source = "frames" if vision == "frames" else "synthetic"
     vis = load_vision(paths, run_cfg, gt, source, False, None, calib_cache)  # type: ignore[arg-type]
     size = frame_size(paths) if vis.source == "poses.csv" else None
-    noise, _ = ekf_vision_covariances(run_cfg, vis.poses, size, vis.intrinsics_std_px)
+    noise, _ = ekf_vision_covariances(run_cfg, vis.poses, size, vis.intrinsics_cov_px2)
     return ekf_nees_series(run_cfg, sensor_log, gt, vis.poses, size, noise)
 
 

@@ -21,7 +21,7 @@
 - A run without ``mav0/cam0/data.csv`` is a user error (one line, exit code 2).
 
 Beside ``poses.csv`` the stage writes ``vision/intrinsics.yaml`` (the K it used, its source and
-the σ of its error: the calibration's, zero for an exact K; the ekf considers it) and
+the covariance of its error: the calibration's, zero for an exact K; the ekf considers it) and
 ``vision/corners.csv``: the detected inner corners [px]
 of each found frame (``board.squares_x - 1`` × ``board.squares_y - 1`` of them), in
 :func:`pipeline.board.board_corners_W` order (:mod:`pipeline.files.visionfiles`).
@@ -61,7 +61,6 @@ from pipeline.vision.detect import Prior, detect_board
 from pipeline.vision.pnp import solve_board_pose
 
 log = logging.getLogger(__name__)
-Std4 = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -106,9 +105,10 @@ def _first_image_size(files: list[Path]) -> tuple[int, int] | None:
 def _intrinsics(
     paths: RunPaths, cfg: Config, size: tuple[int, int] | None, calibration: Path | None,
     cache_dir: Path,
-) -> tuple[FloatArray | None, FloatArray | None, str, Std4]:  # fmt: skip
-    """(K, distortion, source, σ of K's error) by the rule of the module docstring."""
-    exact: Std4 = (0.0, 0.0, 0.0, 0.0)
+) -> tuple[FloatArray | None, FloatArray | None, str, FloatArray]:  # fmt: skip
+    """(K, distortion, source, the covariance (4, 4) [px²] of K's error) by the rule of the
+    module docstring."""
+    exact = np.zeros((4, 4))
     if calibration is None and size is not None:
         calibration = cached_calibration(cfg, size, cache_dir)
     if calibration is not None:
@@ -118,7 +118,7 @@ def _intrinsics(
                 f"{calibration}: calibrated at {cal.width_px}x{cal.height_px}, "
                 f"frames are {size[0]}x{size[1]}"
             )
-        return cal.K, cal.dist, str(calibration), cal.K_std_px
+        return cal.K, cal.dist, str(calibration), cal.K_cov_px2
     if size is None:
         return None, None, "none (no frames)", exact
     from_sensor = _sensor_yaml_K(paths)
@@ -162,7 +162,7 @@ def detect_run(
     cam_t, names = read_cam_index(paths.cam)
     files = [paths.cam_frames / n for n in names]
     size = _first_image_size(files)
-    K, dist, source, k_std = _intrinsics(paths, cfg, size, calibration, cache_dir)
+    K, dist, source, k_cov = _intrinsics(paths, cfg, size, calibration, cache_dir)
     log.info("%s: intrinsics from %s", paths.root, source)
     tracker = None if K is None else BoardTracker(cfg, K, dist)
     rows: list[PoseRow] = []
@@ -195,7 +195,7 @@ def detect_run(
     write_poses(out, rows)
     write_corners(corners_path(paths), len(board_corners_W(cfg.board)), corners)
     if K is not None:
-        write_intrinsics(intrinsics_path(paths), K, source, k_std)
+        write_intrinsics(intrinsics_path(paths), K, source, k_cov)
     times = np.array([r.detect_ms for r in rows if np.isfinite(r.detect_ms)])
     n_found = sum(r.found for r in rows)
     if n_images == 0:

@@ -65,10 +65,11 @@ from pipeline.files.tum import write_tum
 from pipeline.files.visionfiles import (
     intrinsics_path,
     poses_path,
-    read_intrinsics_std,
+    read_intrinsics_cov,
     read_poses,
     write_vision_poses,
 )
+from pipeline.geometry import FloatArray
 from pipeline.report.document import metrics_document, to_json_text
 from pipeline.report.figures import write_plots
 from pipeline.report.markdown import render_report
@@ -114,7 +115,7 @@ def load_vision(
             f"a calibration error of σ {', '.join(f'{v:.2g}' for v in k_std)} px), "
             "not detections on rendered frames"
         )
-        return VisionPoseInput("synthetic", poses, msg, k_std)
+        return VisionPoseInput("synthetic", poses, msg, np.diag(np.square(k_std)))
     csv = poses_path(paths)
     if source == "frames" or not csv.is_file():
         if not frames_present(paths):
@@ -131,19 +132,20 @@ def load_vision(
             "vision poses detected on the rendered frames now "
             f"(intrinsics: {res.intrinsics_source})"
         )
-        return VisionPoseInput("poses.csv", read_poses(res.poses_csv), msg, _k_std(paths))
+        return VisionPoseInput("poses.csv", read_poses(res.poses_csv), msg, _k_cov(paths))
     return VisionPoseInput(
-        "poses.csv", read_poses(csv), f"vision poses from {csv.name}", _k_std(paths)
+        "poses.csv", read_poses(csv), f"vision poses from {csv.name}", _k_cov(paths)
     )
 
 
-def _k_std(paths: RunPaths) -> tuple[float, float, float, float]:
-    """σ of the error of the K the run's poses were solved with (zero when not recorded)."""
-    std = read_intrinsics_std(intrinsics_path(paths))
-    if std is None:
+def _k_cov(paths: RunPaths) -> FloatArray:
+    """The covariance (4, 4) [px²] of the error of the K the run's poses were solved with
+    (zero when not recorded)."""
+    cov = read_intrinsics_cov(intrinsics_path(paths))
+    if cov is None:
         log.warning("%s: no vision/intrinsics.yaml: the ekf takes the K as exact", paths.root)
-        return (0.0, 0.0, 0.0, 0.0)
-    return std
+        return np.zeros((4, 4))
+    return cov
 
 
 def evaluate(
@@ -194,7 +196,7 @@ def evaluate(
             "the hybrid then take the first vision pose)"
         )
     size = frame_size(paths) if vis.source == "poses.csv" else None
-    cov = ekf_vision_covariances(cfg, vis.poses, size, vis.intrinsics_std_px)
+    cov = ekf_vision_covariances(cfg, vis.poses, size, vis.intrinsics_cov_px2)
     methods = run_estimators(cfg, sensor_log, gt, vis.poses, size, cov)
     seed = run_info.get("seed")
     conf = cfg.estimators.evaluation.nees_confidence

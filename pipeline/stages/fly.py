@@ -49,6 +49,7 @@ from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import to_plain
 from pipeline.errors import ConfigError, InputError, OutputError
 from pipeline.estimators.ekf_model import EkfModel, ekf_model
+from pipeline.estimators.runner import considered_intrinsics
 from pipeline.files import rundir
 from pipeline.files.atomic import (
     atomic_dir,
@@ -118,7 +119,7 @@ def fly_synthetic(
     name, settings = render_preset(cfg)
     ready = frame_ready_steps(exposure_end_s(cfg, settings), cfg.sim.dt_s)
     camera = SyntheticCamera(cfg)
-    model = ekf_model(cfg, True, None, camera.k_std)
+    model = ekf_model(cfg, True, None, camera.k_cov)
     check_latency(model, ready)
     run_dir = Path(run_dir)
     if run_dir.exists() and not force:
@@ -251,7 +252,9 @@ def fly_vision(
             f"{calibration_name}: calibrated at {cal.width_px}x{cal.height_px}, the "
             f"{preset_name} preset renders {width}x{preset_cfg.height_px}"
         )
-    model = ekf_model(cfg, True, width, cal.K_std_px)
+    model = ekf_model(
+        cfg, True, width, considered_intrinsics(cfg, cal.K_cov_px2, (width, cal.height_px))
+    )
     work = run_dir.with_name(run_dir.name + ".partial")
     stamp = {  # what the frames depend on beyond config.yaml
         "preset": {"name": preset_name, "settings": to_plain(preset_cfg)},

@@ -19,7 +19,11 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.ekf import VisionMeasurement
-from pipeline.estimators.runner import pose_noise, synthetic_vision_covariances
+from pipeline.estimators.runner import (
+    considered_intrinsics,
+    pose_noise,
+    synthetic_vision_covariances,
+)
 from pipeline.estimators.vision_input import (
     intrinsics_jacobians,
     synthesize_vision_poses,
@@ -74,7 +78,7 @@ class LoopCamera:
         self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
         self.preset_name = preset_name
         self.size = (cal.width_px, cal.height_px)
-        self.k_std = cal.K_std_px
+        self.k_cov = considered_intrinsics(cfg, cal.K_cov_px2, self.size)
         self.tracker = BoardTracker(cfg, cal.K, cal.dist)
         self.worker, self.world, self.bar = worker, world, bar
         self.config_bytes = self.paths.config.read_bytes()
@@ -150,7 +154,7 @@ class LoopCamera:
         p, q = np.array(row.p_WB), np.array(row.q_WB)
         cov, G = pose_noise(self.cfg, self.size, p, q, row.reproj_rms_px, row.n_corners)
         cost.covariance_ms = (time.perf_counter() - t0) * 1e3
-        return VisionMeasurement(p, q, cov, G if any(self.k_std) else None)
+        return VisionMeasurement(p, q, cov, G if np.any(self.k_cov) else None)
 
 
 class SyntheticCamera:
@@ -165,6 +169,7 @@ class SyntheticCamera:
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
         self.k_std = synthetic_intrinsics_std_px(cfg)
+        self.k_cov = np.diag(np.square(self.k_std))  # (drawn independently)
         draw = seeds.rng(cfg.seed, "calibration_error").standard_normal(4)
         self.dk = draw * np.asarray(self.k_std)
         self.poses: list[PoseRow] = []

@@ -39,6 +39,9 @@ class Fit:
     #: σ of f_x, f_y, c_x, c_y [px] from the fit's covariance (OpenCV's stdDeviationsIntrinsics:
     #: the Gauss-Newton (JᵀJ)⁻¹ scaled by the residual variance)
     K_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    #: the covariance (4, 4) [px²] of f_x, f_y, c_x, c_y whose diagonal is ``K_std_px²``
+    #: (:func:`intrinsics_covariance`: f_x and f_y are strongly correlated in a fit)
+    K_cov_px2: FloatArray = dataclasses.field(default_factory=lambda: np.zeros((4, 4)))
 
     def errors(self, K_true: FloatArray) -> dict[str, float]:
         """fx, fy errors [%] and cx, cy errors [px] against ``K_true``."""
@@ -82,16 +85,45 @@ def fit_intrinsics(
     board: K, distortion, RMS and the σ of the four intrinsics."""
     obj = [np.asarray(corners_W, np.float32).reshape(-1, 1, 3)] * len(corners_px)
     img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corners_px]
-    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(
+    rms, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
         obj, img, size, np.eye(3), np.zeros(5), flags=flags, criteria=_CRITERIA
     )
     k_std = tuple(float(v) for v in np.asarray(std, np.float64).ravel()[:4])
-    return Fit(
-        np.asarray(K, np.float64),
-        np.asarray(dist, np.float64).ravel()[:5],
-        float(rms),
-        k_std,  # type: ignore[arg-type]
-    )
+    K_fit: FloatArray = np.asarray(K, np.float64)
+    dist_fit: FloatArray = np.asarray(dist, np.float64).ravel()[:5]
+    views = [(o, i, r, t) for o, i, r, t in zip(obj, img, rvecs, tvecs)]
+    cov = intrinsics_covariance(views, K_fit, dist_fit, free_distortion=flags == 0)
+    return Fit(K_fit, dist_fit, float(rms), k_std, cov)  # type: ignore[arg-type]
+
+
+def intrinsics_covariance(
+    views: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], K: FloatArray,
+    dist: FloatArray, *, free_distortion: bool,
+) -> FloatArray:  # fmt: skip
+    """The covariance (4, 4) [px²] of a fit's f_x, f_y, c_x, c_y: ``σ² (JᵀJ)⁻¹``, the
+    intrinsics' block, marginalised over every view's pose (and the distortion where it is
+    estimated), ``σ²`` the residual variance over the observations' degrees of freedom.
+
+    ``views``: (board points, their detected pixels, rvec, tvec) of each view at the fit.
+    ``J`` is built from ``cv2.projectPoints``' Jacobian; each view's 6 pose columns are
+    eliminated (Schur complement), so the intrinsics' information is
+    ``Σ_v J_kᵀ J_k − J_kᵀ J_e (J_eᵀ J_e)⁻¹ J_eᵀ J_k``. Its diagonal is OpenCV's
+    ``stdDeviationsIntrinsics``²; the off-diagonal terms are what OpenCV does not return (a
+    test holds both).
+    """
+    n_k = 9 if free_distortion else 4  # fx fy cx cy (k1 k2 p1 p2 k3)
+    info = np.zeros((n_k, n_k))
+    sq, n_obs = 0.0, 0
+    for o, i, r, t in views:
+        proj, jac = cv2.projectPoints(o, r, t, K, dist)
+        Je, Jk = jac[:, 0:6], jac[:, 6 : 6 + n_k]
+        info += Jk.T @ Jk - Jk.T @ Je @ np.linalg.solve(Je.T @ Je, Je.T @ Jk)
+        res = (proj - np.asarray(i, np.float64)).ravel()
+        sq, n_obs = sq + float(res @ res), n_obs + res.size
+    dof = n_obs - n_k - 6 * len(views)
+    if dof <= 0:
+        return np.full((4, 4), np.nan)
+    return (sq / dof) * np.linalg.inv(info)[:4, :4]
 
 
 def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult:
