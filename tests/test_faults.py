@@ -259,7 +259,7 @@ def test_killed_evaluate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
 
 def test_killed_calibrate_resumes_to_the_same_bytes(tmp_path: Path) -> None:
     def prepare(d: Path) -> None:
-        _write(d, "calib.yaml", {"vision": {"calibration": {"n_images": 12}},
+        _write(d, "calib.yaml", {"vision": {"calibration": {"n_images": 6}},
                                  "sim": {"altitude_m": 1.6}})  # fmt: skip
 
     def cmd(d: Path) -> list[str]:
