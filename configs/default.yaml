@@ -307,6 +307,9 @@ vision:                       # bounded-time detection and PnP (README "Vision")
     target_jitter_m: 0.1
     margin_frac: 0.03
     distortion: fixed_zero    # fit used by detection: fixed_zero (the paper) or free (radtan)
+    target_std_m: 1.0e-4      # σ of the printed target's corners in its plane, one error for
+                              # every view (a laser print's placement, ~0.1 mm; the rendered
+                              # print's fibres move them ~0.06 mm): in the fit's covariance
 
 estimators:
   conventional:

@@ -35,7 +35,7 @@ camera:
   distortion_k1_k2_p1_p2_k3: [0.0, 0.0, 0.0, 0.0, 0.0]
 imaging: {enabled: false}
 airframe: {enabled: false}    # the paper's world has no vehicle in it (no shadow)
-vision: {latency_ms: 0.0}
+vision: {latency_ms: 0.0, calibration: {target_std_m: 0.0}}   # and a perfect target
 # the paper's game engine (Panda3D) drew the board as a texture lit evenly: the uniform sky of
 # the same irradiance and a Lambertian print, whose light the one sample of `paper` gets without
 # the noise of sampling a gloss (docs/rendering.md "One sample, as a game engine draws")

@@ -391,6 +391,7 @@ class CalibrationConfig:
     target_jitter_m: float = field(metadata=NONNEG)
     margin_frac: float = field(metadata={"min": 0.0, "max": 0.4})
     distortion: Literal["fixed_zero", "free"]  # the fit detection uses (paper: fixed_zero)
+    target_std_m: float = field(metadata=NONNEG)  # σ of the printed target's corners, in-plane
 
     def validate(self) -> None:
         if self.distance_m[0] > self.distance_m[1] or self.tilt_deg[0] > self.tilt_deg[1]:

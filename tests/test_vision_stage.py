@@ -169,8 +169,8 @@ def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path
     cal = read_calibration(out)
     assert cal.K.shape == (3, 3) and (cal.width_px, cal.height_px) == (640, 360)
     # the fit's σ of fx, fy, cx, cy: positive, and the fit's errors are within a few of them
-    std = np.sqrt(np.diag(cal.K_cov_px2))
-    np.testing.assert_allclose(std, data["fit"]["K_std_px"], rtol=1e-4)  # OpenCV's σ
+    std = np.sqrt(np.diag(cal.K_cov_px2))  # the corners' noise and the target's error
+    assert np.all(std[2:] > np.array(data["fit"]["K_std_px"])[2:])  # OpenCV's σ: the noise's
     assert std.shape == (4,) and np.all(std > 0) and np.all(std < 1.0)
     K_true = np.array(data["truth"]["K"])
     err = np.array([cal.K[0, 0] - K_true[0, 0], cal.K[1, 1] - K_true[1, 1],
@@ -206,6 +206,35 @@ def test_the_fits_covariance_is_its_errors_over_draws(cfg: Config) -> None:
     assert 0.45 < ratio < 1.75, ratio  # χ²₃₉ / 39 within 0.2 % of each tail
     for i in range(4):
         assert 0.45 < np.var(k[:, i], ddof=1) / cov[i, i] < 1.75, i
+
+
+def test_a_printed_targets_own_error_is_in_the_fits_covariance(cfg: Config) -> None:
+    """A target whose corners are off their nominal places by one error for every view (σ 0.1
+    mm in its plane, as a laser print's; the corners' noise 0.01 px): over 40 such targets the
+    fits scatter as ``intrinsics_covariance`` with ``target_std_m`` says (c_x and c_y by some
+    tenths of a pixel), where the residuals' σ² alone says a few hundredths."""
+    from pipeline.board import board_corners_W
+    from pipeline.camera import intrinsics, project
+    from pipeline.vision.calibration import ZERO_DISTORTION_FLAGS, calibration_views, fit_intrinsics
+
+    W, H = 640, 360
+    K = intrinsics(cfg.camera, W, H).K
+    views, corners = calibration_views(cfg, W, H)[:12], board_corners_W(cfg.board)
+    rng = np.random.default_rng(8)
+    ks, covs, noise_only = [], [], []
+    for _ in range(40):
+        printed = corners + np.c_[rng.normal(0.0, 1e-4, (len(corners), 2)), np.zeros(len(corners))]
+        seen = [project(K, T, printed) + rng.normal(0.0, 0.01, (len(corners), 2)) for T in views]
+        f = fit_intrinsics(seen, corners, (W, H), ZERO_DISTORTION_FLAGS, target_std_m=1e-4)
+        ks.append([f.K[0, 0], f.K[1, 1], f.K[0, 2], f.K[1, 2]])
+        covs.append(f.K_cov_px2)
+        noise_only.append(fit_intrinsics(seen, corners, (W, H), ZERO_DISTORTION_FLAGS).K_cov_px2)
+    k, cov = np.array(ks), np.mean(covs, axis=0)
+    for i in range(4):
+        assert 0.45 < np.var(k[:, i], ddof=1) / cov[i, i] < 1.75, (i, np.var(k[:, i]), cov[i, i])
+    # the residuals' σ² alone (mostly the target's) says c to a few hundredths of a pixel
+    assert np.all(np.diag(np.mean(noise_only, axis=0))[2:] < 0.25 * np.var(k[:, 2:], axis=0))
+    assert np.sqrt(cov[2, 2]) > 0.1  # c_x: tenths of a pixel
 
 
 def test_calibration_run_is_renderable(cfg: Config, tmp_path: Path) -> None:

@@ -100,7 +100,8 @@ def result_to_yaml(res: CalibrationResult, key: str, preset: str, source: str) -
     return {
         "comment": "K in OpenCV pixel convention (centre of the top-left pixel is (0, 0)); "
         "fit: distortion fixed to zero (paper); free_distortion: k1 k2 p1 p2 k3 estimated; "
-        "K_std_px: sigma of fx, fy, cx, cy from the fit, K_cov_px2 their covariance [px^2]; "
+        "K_std_px: OpenCV's sigma of fx, fy, cx, cy (the corners' noise alone); K_cov_px2: "
+        "their covariance [px^2] with the target's own error (vision.calibration.target_std_m); "
         "errors: fit minus truth, fx/fy in %, cx/cy in px",
         "key": key,
         "preset": preset,

@@ -39,8 +39,9 @@ class Fit:
     #: σ of f_x, f_y, c_x, c_y [px] from the fit's covariance (OpenCV's stdDeviationsIntrinsics:
     #: the Gauss-Newton (JᵀJ)⁻¹ scaled by the residual variance)
     K_std_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    #: the covariance (4, 4) [px²] of f_x, f_y, c_x, c_y whose diagonal is ``K_std_px²``
-    #: (:func:`intrinsics_covariance`: f_x and f_y are strongly correlated in a fit)
+    #: the covariance (4, 4) [px²] of f_x, f_y, c_x, c_y (:func:`intrinsics_covariance`: f_x and
+    #: f_y are strongly correlated in a fit), the target's own error included; without it, its
+    #: diagonal is ``K_std_px²``
     K_cov_px2: FloatArray = dataclasses.field(default_factory=lambda: np.zeros((4, 4)))
 
     def errors(self, K_true: FloatArray) -> dict[str, float]:
@@ -79,10 +80,13 @@ def calibration_views(cfg: Config, width_px: int, height_px: int) -> list[FloatA
 
 
 def fit_intrinsics(
-    corners_px: list[FloatArray], corners_W: FloatArray, size: tuple[int, int], flags: int
-) -> Fit:
+    corners_px: list[FloatArray], corners_W: FloatArray, size: tuple[int, int], flags: int,
+    target_std_m: float = 0.0,
+) -> Fit:  # fmt: skip
     """``cv2.calibrateCameraExtended`` on per-view corners (each (N, 2) [px]) of the planar
-    board: K, distortion, RMS and the σ of the four intrinsics."""
+    board (its plane z = 0): K, distortion, RMS, the σ of the four intrinsics and their
+    covariance (:func:`intrinsics_covariance`, the target's own error of σ ``target_std_m``
+    [m] included)."""
     obj = [np.asarray(corners_W, np.float32).reshape(-1, 1, 3)] * len(corners_px)
     img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corners_px]
     rms, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
@@ -92,38 +96,78 @@ def fit_intrinsics(
     K_fit: FloatArray = np.asarray(K, np.float64)
     dist_fit: FloatArray = np.asarray(dist, np.float64).ravel()[:5]
     views = [(o, i, r, t) for o, i, r, t in zip(obj, img, rvecs, tvecs)]
-    cov = intrinsics_covariance(views, K_fit, dist_fit, free_distortion=flags == 0)
+    cov = intrinsics_covariance(views, K_fit, dist_fit, free_distortion=flags == 0,
+                                target_std_m=target_std_m)  # fmt: skip
     return Fit(K_fit, dist_fit, float(rms), k_std, cov)  # type: ignore[arg-type]
 
 
 def intrinsics_covariance(
     views: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], K: FloatArray,
-    dist: FloatArray, *, free_distortion: bool,
+    dist: FloatArray, *, free_distortion: bool, target_std_m: float = 0.0,
 ) -> FloatArray:  # fmt: skip
-    """The covariance (4, 4) [px²] of a fit's f_x, f_y, c_x, c_y: ``σ² (JᵀJ)⁻¹``, the
-    intrinsics' block, marginalised over every view's pose (and the distortion where it is
-    estimated), ``σ²`` the residual variance over the observations' degrees of freedom.
+    """The covariance (4, 4) [px²] of a fit's f_x, f_y, c_x, c_y: the corners' noise
+    ``σ² M⁻¹`` plus the target's own error ``σ_t² M⁻¹ B Bᵀ M⁻¹``, the intrinsics' block,
+    marginalised over every view's pose (and the distortion where it is estimated).
 
     ``views``: (board points, their detected pixels, rvec, tvec) of each view at the fit.
     ``J`` is built from ``cv2.projectPoints``' Jacobian; each view's 6 pose columns are
     eliminated (Schur complement), so the intrinsics' information is
-    ``Σ_v J_kᵀ J_k − J_kᵀ J_e (J_eᵀ J_e)⁻¹ J_eᵀ J_k``. Its diagonal is OpenCV's
+    ``M = Σ_v J_kᵀ P_v J_k``, ``P_v = I − J_e (J_eᵀ J_e)⁻¹ J_eᵀ``; ``σ²`` is the residual
+    variance over the observations' degrees of freedom. Its diagonal is OpenCV's
     ``stdDeviationsIntrinsics``²; the off-diagonal terms are what OpenCV does not return (a
     test holds both).
+
+    The target term: a printed target's corners are off their nominal places by one error
+    ``δX`` (in its plane, σ ``target_std_m`` [m] a coordinate) that every view sees, so it does
+    not average down with the views as the corners' noise does; through ``J_X = ∂uv/∂X`` of
+    each view it moves the fit by ``A δX``, ``A = M⁻¹ B``, ``B = Σ_v J_kᵀ P_v J_X``, and leaves
+    ``Σ_v ‖P_v (J_X − J_k A)‖²`` σ_t² in the residuals, which is taken out of the noise's σ²
+    (the residuals of a fit to such a target are mostly the target's).
     """
     n_k = 9 if free_distortion else 4  # fx fy cx cy (k1 k2 p1 p2 k3)
     info = np.zeros((n_k, n_k))
+    B = np.zeros((n_k, 0))
+    blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []  # each view's J_e, J_k, J_X
     sq, n_obs = 0.0, 0
     for o, i, r, t in views:
-        proj, jac = cv2.projectPoints(o, r, t, K, dist)
+        proj, jac64 = cv2.projectPoints(o, r, t, K, dist)
+        jac: FloatArray = np.asarray(jac64, np.float64)
         Je, Jk = jac[:, 0:6], jac[:, 6 : 6 + n_k]
-        info += Jk.T @ Jk - Jk.T @ Je @ np.linalg.solve(Je.T @ Je, Je.T @ Jk)
+        info += Jk.T @ _residual_maker(Je, Jk)
+        if target_std_m > 0.0:
+            JX = _plane_jacobian(jac, np.asarray(r, np.float64))
+            B = Jk.T @ _residual_maker(Je, JX) + (B if B.size else 0.0)
+            blocks.append((Je, Jk, JX))
         res = (proj - np.asarray(i, np.float64)).ravel()
         sq, n_obs = sq + float(res @ res), n_obs + res.size
     dof = n_obs - n_k - 6 * len(views)
     if dof <= 0:
         return np.full((4, 4), np.nan)
-    return (sq / dof) * np.linalg.inv(info)[:4, :4]
+    M_inv = np.linalg.inv(info)
+    if not blocks:
+        return (sq / dof) * M_inv[:4, :4]
+    A = M_inv @ B  # the fit's response to the target's error
+    # the residuals hold what of the target's error the fit cannot absorb: only the rest is noise
+    held = sum(float(np.sum(_residual_maker(Je, JX - Jk @ A) ** 2)) for Je, Jk, JX in blocks)
+    noise_var = max(sq - target_std_m**2 * held, 0.0) / dof
+    return (noise_var * M_inv + target_std_m**2 * (A @ A.T))[:4, :4]
+
+
+def _residual_maker(Je: FloatArray, Y: FloatArray) -> FloatArray:
+    """``P Y``, ``P = I − J_e (J_eᵀ J_e)⁻¹ J_eᵀ``: what of ``Y`` one view's pose cannot take."""
+    return Y - Je @ np.linalg.solve(Je.T @ Je, Je.T @ Y)
+
+
+def _plane_jacobian(jac: FloatArray, rvec: FloatArray) -> FloatArray:
+    """``∂uv/∂X`` (2n, 2n) of a view's n board points moved in the board's plane (z = 0):
+    ``∂uv/∂t R_CW``'s first two columns, point by point (``jac``: ``cv2.projectPoints``')."""
+    R = cv2.Rodrigues(rvec)[0][:, :2]
+    n = jac.shape[0] // 2
+    dudt = jac[:, 3:6].reshape(n, 2, 3)
+    JX = np.zeros((2 * n, 2 * n))
+    for k in range(n):
+        JX[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = dudt[k] @ R
+    return JX
 
 
 def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult:
@@ -152,7 +196,8 @@ def calibrate_images(images: list[np.ndarray], cfg: Config) -> CalibrationResult
         raise InputError(
             f"the board was found in only {len(found)} of {len(images)} calibration images"
         )
-    fit = fit_intrinsics(found, corners_W, (W, H), ZERO_DISTORTION_FLAGS)
-    free = fit_intrinsics(found, corners_W, (W, H), 0)
+    target = cfg.vision.calibration.target_std_m
+    fit = fit_intrinsics(found, corners_W, (W, H), ZERO_DISTORTION_FLAGS, target)
+    free = fit_intrinsics(found, corners_W, (W, H), 0, target)
     K_true = intrinsics(cfg.camera, W, H).K
     return CalibrationResult(fit, free, K_true, W, H, len(images), len(found))
