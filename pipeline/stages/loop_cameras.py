@@ -19,11 +19,7 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.ekf import VisionMeasurement
-from pipeline.estimators.runner import (
-    considered_intrinsics,
-    pose_noise,
-    synthetic_vision_covariances,
-)
+from pipeline.estimators.runner import pose_noise, synthetic_vision_covariances
 from pipeline.estimators.vision_input import (
     intrinsics_jacobians,
     synthesize_vision_poses,
@@ -74,11 +70,11 @@ class LoopCamera:
 
     def __init__(self, cfg: Config, work: Path, name: str, preset_name: str,
                  cal: CameraCalibration, worker: RenderWorker, world: WorldFile,
-                 bar: tqdm | None) -> None:  # fmt: skip
+                 bar: tqdm | None, considered: bool) -> None:  # fmt: skip
         self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
         self.preset_name = preset_name
         self.size = (cal.width_px, cal.height_px)
-        self.k_cov = considered_intrinsics(cfg, cal.K_cov_px2, self.size)
+        self.considered = considered  # the filter carries consider states: give it each ∂pose/∂k
         self.tracker = BoardTracker(cfg, cal.K, cal.dist)
         self.worker, self.world, self.bar = worker, world, bar
         self.config_bytes = self.paths.config.read_bytes()
@@ -154,7 +150,7 @@ class LoopCamera:
         p, q = np.array(row.p_WB), np.array(row.q_WB)
         cov, G = pose_noise(self.cfg, self.size, p, q, row.reproj_rms_px, row.n_corners)
         cost.covariance_ms = (time.perf_counter() - t0) * 1e3
-        return VisionMeasurement(p, q, cov, G if np.any(self.k_cov) else None)
+        return VisionMeasurement(p, q, cov, G if self.considered else None)
 
 
 class SyntheticCamera:

@@ -113,9 +113,9 @@ def intrinsics_covariance(
     ``J`` is built from ``cv2.projectPoints``' Jacobian; each view's 6 pose columns are
     eliminated (Schur complement), so the intrinsics' information is
     ``M = Σ_v J_kᵀ P_v J_k``, ``P_v = I − J_e (J_eᵀ J_e)⁻¹ J_eᵀ``; ``σ²`` is the residual
-    variance over the observations' degrees of freedom. Its diagonal is OpenCV's
-    ``stdDeviationsIntrinsics``²; the off-diagonal terms are what OpenCV does not return (a
-    test holds both).
+    variance over the observations' degrees of freedom. Without the target term its diagonal is
+    OpenCV's ``stdDeviationsIntrinsics``²; the off-diagonal terms are what OpenCV does not
+    return (a test holds both).
 
     The target term: a printed target's corners are off their nominal places by one error
     ``δX`` (in its plane, σ ``target_std_m`` [m] a coordinate) that every view sees, so it does
@@ -126,29 +126,27 @@ def intrinsics_covariance(
     """
     n_k = 9 if free_distortion else 4  # fx fy cx cy (k1 k2 p1 p2 k3)
     info = np.zeros((n_k, n_k))
-    B = np.zeros((n_k, 0))
-    blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []  # each view's J_e, J_k, J_X
+    moved: list[tuple[FloatArray, FloatArray, FloatArray]] = []  # each view's J_k, P J_k, P J_X
     sq, n_obs = 0.0, 0
     for o, i, r, t in views:
         proj, jac64 = cv2.projectPoints(o, r, t, K, dist)
         jac: FloatArray = np.asarray(jac64, np.float64)
         Je, Jk = jac[:, 0:6], jac[:, 6 : 6 + n_k]
-        info += Jk.T @ _residual_maker(Je, Jk)
+        PJk = _residual_maker(Je, Jk)
+        info += Jk.T @ PJk
         if target_std_m > 0.0:
-            JX = _plane_jacobian(jac, np.asarray(r, np.float64))
-            B = Jk.T @ _residual_maker(Je, JX) + (B if B.size else 0.0)
-            blocks.append((Je, Jk, JX))
+            moved.append((Jk, PJk, _residual_maker(Je, _plane_jacobian(jac, np.asarray(r)))))
         res = (proj - np.asarray(i, np.float64)).ravel()
         sq, n_obs = sq + float(res @ res), n_obs + res.size
     dof = n_obs - n_k - 6 * len(views)
     if dof <= 0:
         return np.full((4, 4), np.nan)
     M_inv = np.linalg.inv(info)
-    if not blocks:
+    if not moved:
         return (sq / dof) * M_inv[:4, :4]
-    A = M_inv @ B  # the fit's response to the target's error
+    A = M_inv @ sum(Jk.T @ PJX for Jk, _, PJX in moved)  # the fit's response to the target
     # the residuals hold what of the target's error the fit cannot absorb: only the rest is noise
-    held = sum(float(np.sum(_residual_maker(Je, JX - Jk @ A) ** 2)) for Je, Jk, JX in blocks)
+    held = sum(float(np.sum((PJX - PJk @ A) ** 2)) for _, PJk, PJX in moved)
     noise_var = max(sq - target_std_m**2 * held, 0.0) / dof
     return (noise_var * M_inv + target_std_m**2 * (A @ A.T))[:4, :4]
 
