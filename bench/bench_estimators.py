@@ -58,7 +58,8 @@ def main(out_dir: Path) -> str:
     gps = ekf_model(cfg, False)
     mems = mems_model(cfg)
     t_conv = _best_s(lambda: run_conventional(mems, log, *x0))
-    t_ekf = _best_s(lambda: run_ekf(ekf, log, vis, *x0, noise.cov, vision_K_jac=noise.K_jac))
+    jac = noise.consider_jac
+    t_ekf = _best_s(lambda: run_ekf(ekf, log, vis, *x0, noise.cov, vision_consider_jac=jac))
     t_gps = _best_s(lambda: run_ekf(gps, log, None, *x0))
     found = int(vis.found.sum())
     # the PnP covariance path of detected frames (640 x 360): the poses with a 0.05 px RMS

@@ -344,6 +344,11 @@ estimators:
     vision_scale_std: 1.0e-4  # σ of the detector's image-scale bias on rendered frames (relative;
                               # +0.002 to +0.02 % by the samples, one for a whole run: considered
                               # with the intrinsics, docs/estimators.md "Vision covariance")
+    # what the filter assumes of the print it flies over: a sheet lying loose on the ground, its
+    # short edges curled up, its long ones sagging, the whole lying above the surveyed plane,
+    # by amplitudes it does not know: σ [m] of (curl, sag, lift), considered like the
+    # intrinsics (docs/estimators.md "The print's shape"); 0 0 0: a rigid, surveyed plane
+    board_shape_std_m: [0.003, 0.0015, 0.001]
     gate_probability: 0.9999  # reject vision poses beyond this χ² quantile (Mahalanobis)
     reinit_after_rejections: 10   # this many rejected poses in a row: start again from vision
     use_magnetometer: true

@@ -21,9 +21,9 @@ controller:
   feedback: truth
 estimators:
   conventional: {accel_sample: current}
-  # the paper's filter knew its sensors: the simulator's own figures; its synthetic vision sees
-  # the exact K (no calibration error)
-  ekf: {initialisation: truth, tuning: simulator}
+  # the paper's filter knew its sensors: the simulator's own figures, and its board as a
+  # perfect plane; its synthetic vision sees the exact K (no calibration error)
+  ekf: {initialisation: truth, tuning: simulator, board_shape_std_m: [0.0, 0.0, 0.0]}
   synthetic_vision: {calibration_std_px: [0.0, 0.0, 0.0, 0.0]}
 # the ideal camera: no lens distortion, global shutter, exact mounting and timing, no latency,
 # Blender's own noiseless encoding

@@ -334,6 +334,7 @@ class EkfConfig:
     vision_model_position_std_m: float = field(metadata=NONNEG)  # added to pnp (model error)
     vision_model_attitude_std_rad: float = field(metadata=NONNEG)  # added to pnp (model error)
     vision_scale_std: float = field(metadata=NONNEG)  # the detector's image-scale bias (relative)
+    board_shape_std_m: tuple[float, float, float] = field(metadata=NONNEG)  # curl, sag, lift σ
     gate_probability: float = field(metadata={"gt": 0.0, "max": 1.0})  # χ² gate; 1 disables
     reinit_after_rejections: int = field(metadata={"min": 1})  # consecutive rejected poses
     use_magnetometer: bool

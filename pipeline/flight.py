@@ -61,8 +61,8 @@ from pipeline.estimators.ekf import (
     VisionMeasurement,
     step_delayed,
 )
-from pipeline.estimators.ekf_model import EkfModel, ekf_model
-from pipeline.estimators.ekf_state import GP, KC, N_NAV, NominalState
+from pipeline.estimators.ekf_model import EkfModel, consider_covariance, ekf_model
+from pipeline.estimators.ekf_state import CONSIDER, GP, N_NAV, NominalState
 from pipeline.estimators.ekf_steady import steady_state_covariance
 from pipeline.geometry import (
     FloatArray,
@@ -326,8 +326,9 @@ def fly(
         P = onboard_covariance(cfg, state)
         rng_onboard = seeds.rng(cfg.seed, "onboard_estimator")
         x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0])
-        if vision is not None:  # the calibration's error, considered
-            P[KC, KC] = vision.model.intrinsics_cov_px2
+        if vision is not None:  # the calibration's error and the print's shape, considered
+            m = vision.model
+            P[CONSIDER, CONSIDER] = consider_covariance(m.intrinsics_cov_px2, m.board_shape_std_m)
         P0 = P.copy()
     # vision feedback: the filter's buffer of the last L + 1 steps (step 0 too: frame 0's pose
     # is applied there), and the frames' stamps

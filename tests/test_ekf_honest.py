@@ -1,17 +1,27 @@
-"""The honest filter: the calibration's error considered, a wrong first pose recovered from."""
+"""The honest filter: the calibration's error and the print's shape considered, a wrong first
+pose recovered from."""
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 
 from pipeline.board import board_corners_W
-from pipeline.camera import T_B_C, intrinsics
+from pipeline.camera import T_B_C, camera_pose, intrinsics, project
 from pipeline.estimators.ekf import run_ekf
 from pipeline.estimators.ekf_model import ekf_model
 from pipeline.estimators.ekf_state import attitude_residual
-from pipeline.estimators.vision_input import pnp_pose_jacobians
-from pipeline.geometry import quat_from_rotvec, quat_mul, quat_normalize
+from pipeline.estimators.vision_input import board_shape_modes, pnp_pose_jacobians
+from pipeline.geometry import (
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    quat_to_rotvec,
+    rotmat_to_quat,
+    transform_inv,
+)
 from pipeline.metrics import chi2_ppf, nees
 from tests.test_estimators_fusion import stationary_log
 
@@ -20,14 +30,47 @@ LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
 POSE = [0, 1, 2, 6, 7, 8]
 
 
+def _jacobian(cfg, p_WB=P0_W):
+    """``G`` (6, 7) of a level pose at ``p_WB`` over the board, at 640 x 360."""
+    K = intrinsics(cfg.camera, 640, 360).K
+    X = board_corners_W(cfg.board)
+    modes = board_shape_modes(cfg.board, X)
+    return pnp_pose_jacobians(K, T_B_C(cfg.camera), X, p_WB, LEVEL, 1.0, modes)[1]
+
+
+def _moved(vis, d):
+    """The poses moved by one run-constant error ``d = (δp, δθ)``."""
+    q = np.array([quat_normalize(quat_mul(q, quat_from_rotvec(d[3:]))) for q in vis.q_WB])
+    return dataclasses.replace(vis, p_WB=vis.p_WB + d[:3], q_WB=q)
+
+
 def _with_calibration_error(cfg, vis, dk):
     """The poses as a PnP with intrinsics off by ``dk`` gives them, and each frame's G."""
+    G = _jacobian(cfg)
+    return _moved(vis, G[:, :4] @ dk), np.repeat(G[None], len(vis.timestamps_ns), axis=0)
+
+
+def _flat_print(model):
+    """The filter told the board is a rigid plane (only the calibration considered)."""
+    return dataclasses.replace(model, board_shape_std_m=(0.0, 0.0, 0.0))
+
+
+def _pnp_on_curled_print(cfg, beta, p_WB=P0_W):
+    """The body pose error (δp [m], δθ [rad]) OpenCV's PnP on the printed plane returns over a
+    sheet whose corners lie ``board_shape_modes · β`` above it, seen from a level ``p_WB``."""
     K = intrinsics(cfg.camera, 640, 360).K
-    G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), P0_W, LEVEL, 1.0)[1]
-    d = G @ dk
-    q = np.array([quat_normalize(quat_mul(q, quat_from_rotvec(d[3:]))) for q in vis.q_WB])
-    poses = dataclasses.replace(vis, p_WB=vis.p_WB + d[:3], q_WB=q)
-    return poses, np.repeat(G[None], len(vis.timestamps_ns), axis=0)
+    T_BC = T_B_C(cfg.camera)
+    X = board_corners_W(cfg.board)
+    raised = X.copy()
+    raised[:, 2] = board_shape_modes(cfg.board, X) @ beta
+    uv = project(K, camera_pose(p_WB, LEVEL, T_BC), raised)
+    ok, rvec, tvec = cv2.solvePnP(X, uv, K, None, flags=cv2.SOLVEPNP_ITERATIVE)
+    assert ok
+    T_CW = np.eye(4)
+    T_CW[:3, :3], T_CW[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
+    T_WB = transform_inv(T_CW) @ transform_inv(T_BC)
+    q = rotmat_to_quat(T_WB[:3, :3])
+    return np.concatenate([T_WB[:3, 3] - p_WB, quat_to_rotvec(quat_mul(quat_conj(LEVEL), q))])
 
 
 def _pose_nees(res, tail):
@@ -50,8 +93,8 @@ def test_the_calibrations_error_is_considered_not_averaged_away(cfg):
         log, vis = stationary_log(cfg, n, rng)
         poses, G = _with_calibration_error(cfg, vis, rng.standard_normal(4) * std)
         for std_told, out in ((std, considered), ((0.0,) * 4, ignored)):
-            model = ekf_model(cfg, True, None, np.diag(np.square(std_told)))
-            res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_K_jac=G)
+            model = _flat_print(ekf_model(cfg, True, None, np.diag(np.square(std_told))))
+            res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_consider_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
     assert lo < np.mean(considered) < hi, (np.mean(considered), lo, hi)
@@ -82,8 +125,8 @@ def test_the_detectors_scale_bias_is_considered_on_frames(cfg):
         s = 3e-3 * rng.standard_normal()
         poses, G = _with_calibration_error(cfg, vis, np.array([K[0, 0], K[1, 1], 0.0, 0.0]) * s)
         for cov, out in ((S_k, told), (considered_intrinsics(cfg, None, None), blind)):
-            res = run_ekf(ekf_model(cfg, True, None, cov), log, poses, P0_W, np.zeros(3), LEVEL,
-                          vision_K_jac=G)  # fmt: skip
+            model = _flat_print(ekf_model(cfg, True, None, cov))
+            res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_consider_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
     assert lo < np.mean(told) < hi, (np.mean(told), lo, hi)
@@ -145,26 +188,72 @@ def test_a_restart_from_a_pose_carries_the_calibrations_error_as_an_update_would
     gives from a vague prior: the pose block G Σ_k Gᵀ + R and the cross term -G Σ_k (the pose's
     error is -G δk - n); the GPS wander and the intrinsics keep theirs."""
     from pipeline.estimators.ekf import VisionMeasurement, reinitialise
-    from pipeline.estimators.ekf_state import KC, N_ERR, NominalState, update
+    from pipeline.estimators.ekf_state import BS, CONSIDER, KC, N_ERR, NominalState, update
 
     std = (0.5, 0.4, 0.3, 0.2)
     model = ekf_model(cfg, True, None, np.diag(np.square(std)))
-    K = intrinsics(cfg.camera, 640, 360).K
-    G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), P0_W, LEVEL, 1.0)[1]
+    G = _jacobian(cfg)
     R = np.diag([4e-6] * 3 + [1e-6] * 3)
     z3 = np.zeros(3)
     x = NominalState(P0_W, z3, LEVEL, z3, z3, z3, z3)
     P = np.eye(N_ERR) * 1e-2
     P[KC, KC] = np.diag(np.square(std))
+    P[BS, BS] = np.diag(np.square(model.board_shape_std_m))
     pose = np.r_[0:3, 6:9]
     P[np.ix_(pose, pose)] = np.eye(6) * 1e4  # no idea of the pose
     H = np.zeros((6, N_ERR))
     H[0:3, 0:3] = H[3:6, 6:9] = np.eye(3)
-    H[:, KC] = G
+    H[:, CONSIDER] = G
     _, P_upd, ok = update(x, P, np.zeros(6), H, R, float("inf"))
     vis = VisionMeasurement(P0_W, LEVEL, R, G)
     _, P_re = reinitialise(model, x, P, vis)
     assert ok
     assert np.allclose(P_re[np.ix_(pose, pose)], P_upd[np.ix_(pose, pose)], rtol=1e-3, atol=1e-12)
-    assert np.allclose(P_re[pose][:, KC], P_upd[pose][:, KC], rtol=1e-3, atol=1e-12)
-    assert np.allclose(P_re[KC, KC], P[KC, KC])
+    assert np.allclose(P_re[pose][:, CONSIDER], P_upd[pose][:, CONSIDER], rtol=1e-3, atol=1e-12)
+    assert np.allclose(P_re[CONSIDER, CONSIDER], P[CONSIDER, CONSIDER])
+    assert np.any(P_re[pose][:, BS])  # the print's shape is carried, as the intrinsics are
+
+
+def test_the_shape_jacobian_is_what_opencvs_pnp_does_on_a_curled_print(cfg):
+    """``G_β`` (first order) predicts the pose error of OpenCV's PnP on the printed plane over a
+    curled, sagging, lifted sheet to 2 %, over the board's centre and 0.3 m off it (where the
+    curl's slope pulls x and the tilt together: millimetres, not the centre's tenths)."""
+    beta = np.array([0.003, 0.001, 0.0005])
+    for p in (P0_W, np.array([0.3, 0.2, 3.0])):
+        d_cv = _pnp_on_curled_print(cfg, beta, p)
+        d_G = _jacobian(cfg, p)[:, 4:] @ beta
+        assert np.abs(d_cv[2]) > 5e-4  # a height error of half a millimetre or more
+        np.testing.assert_allclose(d_G, d_cv, rtol=0.02, atol=2e-3 * np.abs(d_cv).max())
+    assert np.abs(_pnp_on_curled_print(cfg, beta, np.array([0.3, 0.2, 3.0]))[0]) > 2e-3
+
+
+@pytest.mark.slow
+def test_the_prints_shape_is_considered_not_averaged_away(cfg):
+    """12 stationary runs over a sheet of its own curl, sag and lift (drawn with the filter's
+    σ, the poses OpenCV's PnP on the printed plane): the ekf that considers the shape scores a
+    pose NEES inside the χ² 95 % interval of 6; told the print is a plane it is over-confident."""
+    std = np.asarray(ekf_model(cfg, True).board_shape_std_m)
+    assert np.all(std > 0)
+    K = intrinsics(cfg.camera, 640, 360).K
+    R = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), P0_W, LEVEL, 0.05)[0]
+    runs, n, tail = 12, 500, 200
+    considered, ignored = [], []
+    for r in range(runs):
+        rng = np.random.default_rng(900 + r)
+        log, vis = stationary_log(cfg, n, rng)
+        m = len(vis.timestamps_ns)
+        # each frame's noise as PnP has it at 0.05 px (its height σ a tenth of its lateral)
+        noise = rng.multivariate_normal(np.zeros(6), R, size=m)
+        p = P0_W + noise[:, :3]
+        q = np.array([quat_from_rotvec(e) for e in noise[:, 3:]])
+        vis = dataclasses.replace(vis, p_WB=p, q_WB=q)
+        poses = _moved(vis, _pnp_on_curled_print(cfg, rng.standard_normal(3) * std))
+        G = np.repeat(_jacobian(cfg)[None], m, axis=0)
+        cov = np.repeat(R[None], m, axis=0)
+        for model, out in ((ekf_model(cfg, True), considered),
+                           (_flat_print(ekf_model(cfg, True)), ignored)):  # fmt: skip
+            res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, cov, vision_consider_jac=G)
+            out.append(np.mean(_pose_nees(res, tail)))
+    lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
+    assert lo < np.mean(considered) < hi, (np.mean(considered), lo, hi)
+    assert np.mean(ignored) > 1.5 * hi, np.mean(ignored)  # twice the 6 of a true σ

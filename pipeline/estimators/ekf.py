@@ -13,8 +13,8 @@ Joseph update in :mod:`pipeline.estimators.ekf_state`.
 State
 -----
 Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG],
-b_gps_W [m])`` and a 25-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m, δb_gps,
-δk)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
+b_gps_W [m])`` and a 28-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m, δb_gps,
+δk, β)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
 kinematics for the error-state Kalman filter", 2017, §5 and §7). The magnetometer bias is a
 state because after 30 s its random walk (0.8 mG) exceeds what 3000 compass samples average down
 to (15 mG / √3000 ≈ 0.3 mG). ``b_gps`` is the receiver's slowly wandering position error (a
@@ -24,7 +24,12 @@ intrinsics the vision poses were solved with: one constant for the whole run, wh
 taking each pose's error as independent would average away. It is a *consider* (Schmidt) state:
 P0 from the calibration's σ, measured through ``G = ∂pose/∂k``, never updated (its gain rows are
 zero), so it widens the pose covariance by what the calibration cannot know and keeps the
-correlation between frames (docs/estimators.md "The calibration's error").
+correlation between frames (docs/estimators.md "The calibration's error"). ``β = (curl, sag,
+lift)`` [m] is the print's shape in the filter's model of it
+(:func:`pipeline.estimators.vision_input.board_shape_modes`): PnP fits the printed plane, so a
+sheet lying curled on the ground moves every pose of a hover by the same millimetres. It is
+considered as δk is, P0 ``diag(estimators.ekf.board_shape_std_m²)``, measured through ``G_β``
+(docs/estimators.md "The print's shape").
 
 Propagation (every IMU step Δt, from step k-1 to k)
 ---------------------------------------------------
@@ -35,7 +40,7 @@ the specific force stamped k-1 is the one that acts over the step)
     p_k = p + v Δt + ½ a_W Δt²,       v_k = v + a_W Δt
     P_k = Φ P Φᵀ + Q_d,               Φ = I + F Δt + ½ (F Δt)²
 with the error dynamics ``δṗ = δv``, ``δv̇ = -R [a]× δθ - R δb_a``, ``δθ̇ = -[ω]× δθ - δb_g``
-random-walk biases, ``δḃ_gps = -δb_gps / τ`` (``Φ = exp(-Δt/τ)``) and a constant ``δk``.
+random-walk biases, ``δḃ_gps = -δb_gps / τ`` (``Φ = exp(-Δt/τ)``) and constant ``δk``, ``β``.
 ``Q_d`` holds ``σ_a² Δt²`` (velocity), ``σ_g² Δt²`` (attitude) — σ the
 per-sample white-noise std of Table II, i.e. the density times √rate — and ``β² Δt`` for each
 bias random walk β [unit/√s]. Under the paper's literal ``per_step`` bias model the bias ramps
@@ -52,7 +57,7 @@ Updates (after propagation to the step a measurement is stamped with; Joseph for
   ``estimators.ekf.vision_*_std`` (at ``vision_reference_width_px``, scaled by
   ``reference width / frame width``: angles per pixel grow as frames shrink), scaled up by
   ``max(1, rms / vision_reference_rms_px)`` with the frame's PnP reprojection RMS when known.
-- **Vision**, continued: ``H_k = G`` (the frame's ``∂pose/∂k``) on the consider states.
+- **Vision**, continued: ``H_c = G`` (the frame's ``∂pose/∂(δk, β)``) on the consider states.
 - **GPS**: position ``p + b_gps`` and velocity; R holds the white part of the tuning's figures
   (the Gauss-Markov part is the state ``b_gps``).
 - **Magnetometer** (every step): ``h = R(q)ᵀ m_W + b_m``, ``H_θ = [R(q)ᵀ m_W]×``, ``H_bm = I``;
@@ -100,8 +105,8 @@ from pipeline.estimators.ekf_model import (
 )
 from pipeline.estimators.ekf_state import (
     BM,
+    CONSIDER,
     GP,
-    KC,
     N_ERR,
     P_,
     POSE,
@@ -123,7 +128,7 @@ class EkfResult:
     """A filter run: the estimate, its covariance and what happened to the measurements."""
 
     estimate: Estimate
-    P: FloatArray  # (N, 25, 25) error-state covariance after the step's updates
+    P: FloatArray  # (N, 28, 28) error-state covariance after the step's updates
     b_g: FloatArray  # (N, 3) estimated gyro bias [rad/s]
     b_a: FloatArray  # (N, 3) estimated accelerometer bias [m/s²]
     b_m: FloatArray  # (N, 3) estimated magnetometer bias [mG]
@@ -144,7 +149,7 @@ def initial_state(
     """Initial nominal state and covariance (see the module docstring, "Initialisation").
 
     ``vision0``: the vision pose at t = 0 as the filter takes it (its own covariance and
-    intrinsics Jacobian), if any. A cold start takes it when it passes the χ² gate against the
+    consider Jacobian), if any. A cold start takes it when it passes the χ² gate against the
     TRIAD and GPS prior, else starts from the prior.
     """
     z3 = np.zeros(3)
@@ -170,8 +175,8 @@ def initial_state(
     # the pose at t = 0, gated against the prior (a pose metres or radians from what the IMU,
     # compass and GPS say is not taken); then its own covariance, as a re-initialisation
     S = P[np.ix_(POSE, POSE)] + vision0.cov
-    if vision0.K_jac is not None:
-        S = S + vision0.K_jac @ P[KC, KC] @ vision0.K_jac.T
+    if vision0.consider_jac is not None:
+        S = S + vision0.consider_jac @ P[CONSIDER, CONSIDER] @ vision0.consider_jac.T
     r = np.concatenate([vision0.p_WB - x.p_W, attitude_residual(x.q_WB, vision0.q_WB)])
     if float(r @ np.linalg.solve(S, r)) > _gate(model, 6):
         return x, P
@@ -203,7 +208,8 @@ class VisionMeasurement:
     p_WB: FloatArray  # (3,) [m]
     q_WB: FloatArray  # (4,) wxyz
     cov: FloatArray  # (6, 6) its noise (δp [m], δθ [rad])
-    K_jac: FloatArray | None = None  # (6, 4) ∂pose/∂(f_x, f_y, c_x, c_y) [m/px, rad/px]
+    #: (6, 7) ∂pose/∂(f_x, f_y, c_x, c_y [px], curl, sag, lift [m]): the consider states' H
+    consider_jac: FloatArray | None = None
 
 
 @dataclass
@@ -289,7 +295,7 @@ class Ekf:
         if not model.use_vision or vision is None:
             return x, P
         H = self.H_vis
-        H[:, KC] = 0.0 if vision.K_jac is None else vision.K_jac
+        H[:, CONSIDER] = 0.0 if vision.consider_jac is None else vision.consider_jac
         r = np.concatenate([vision.p_WB - x.p_W, attitude_residual(x.q_WB, vision.q_WB)])
         x, P, ok = update(x, P, r, H, vision.cov, self.g6)
         counts.vision_used += ok
@@ -314,37 +320,39 @@ def reinitialise(
     """The filter restarted from a vision pose: p, q from it with its own covariance, the
     velocity kept at σ ``velocity_std_m_s`` (default :data:`REINIT_VELOCITY_STD_M_S`: GPS
     corrects it), the IMU and compass biases kept at their power-on σ, every correlation
-    dropped; the receiver's error and the calibration's keep their covariance (the pose carries
-    the latter through ``G``). Also the cold start from the vision pose at t = 0."""
+    dropped; the receiver's error and the consider states (the calibration's error, the print's
+    shape) keep their covariance (the pose carries the latter through ``G``). Also the cold
+    start from the vision pose at t = 0."""
     nav = np.concatenate([
         np.zeros(3), np.full(3, velocity_std_m_s), np.zeros(3),
     ])  # fmt: skip
     P_new = initial_covariance(model, nav, False)
     P_new[GP, GP] = P[GP, GP]
-    P_new[KC, KC] = P[KC, KC]
+    C = CONSIDER
+    P_new[C, C] = P[C, C]
     idx = POSE  # δp, δθ
     P_new[np.ix_(idx, idx)] = vision.cov
-    if vision.K_jac is not None:  # the pose carries the calibration's error: z = x + G δk + n,
-        # so the restarted pose's error is -G δk - n (δk = K used - K true, the consider state)
-        PK = vision.K_jac @ P[KC, KC]
-        P_new[idx, KC] = -PK
-        P_new[KC, idx] = -PK.T
-        P_new[np.ix_(idx, idx)] += PK @ vision.K_jac.T
+    if vision.consider_jac is not None:  # the pose carries the run's constant errors:
+        # z = x + G c + n, so the restarted pose's error is -G c - n (c = δk, β)
+        PC = vision.consider_jac @ P[C, C]
+        P_new[idx, C] = -PC
+        P_new[C, idx] = -PC.T
+        P_new[np.ix_(idx, idx)] += PC @ vision.consider_jac.T
     x = dataclasses.replace(x, p_W=vision.p_WB.copy(), q_WB=quat_normalize(vision.q_WB))
     return x, P_new
 
 
 def vision_measurement(
     model: EkfModel, vision: VisionPoses, i: int, vision_cov: FloatArray | None,
-    vision_K_jac: FloatArray | None,
+    vision_consider_jac: FloatArray | None,
 ) -> VisionMeasurement:  # fmt: skip
     """Frame ``i``'s pose as the filter takes it: its covariance (else the model's fixed σ) and
-    its intrinsics Jacobian (else none)."""
+    its consider Jacobian (else none)."""
     cov = (
         vision_cov[i] if vision_cov is not None
         else fixed_vision_covariance(model, vision.reproj_rms_px[i])
     )  # fmt: skip
-    G = None if vision_K_jac is None else vision_K_jac[i]
+    G = None if vision_consider_jac is None else vision_consider_jac[i]
     return VisionMeasurement(vision.p_WB[i], vision.q_WB[i], cov, G)
 
 
@@ -385,7 +393,7 @@ def run_ekf(
     q0_WB: FloatArray,
     vision_cov: FloatArray | None = None,
     initial: tuple[NominalState, FloatArray] | None = None,
-    vision_K_jac: FloatArray | None = None,
+    vision_consider_jac: FloatArray | None = None,
 ) -> EkfResult:
     """Run the filter over a whole sensor log.
 
@@ -395,12 +403,13 @@ def run_ekf(
         Per-frame vision poses (ignored when ``model.use_vision`` is false).
     vision_cov : (F, 6, 6), optional
         Per-frame covariance of the vision pose error (δp [m], δθ [rad]); else the model's σ.
-    vision_K_jac : (F, 6, 4), optional
-        Per-frame ``∂pose/∂k`` of the intrinsics (the consider states' measurement Jacobian,
-        :func:`pipeline.estimators.vision_input.pnp_pose_jacobians`); else no calibration error.
+    vision_consider_jac : (F, 6, 7), optional
+        Per-frame ``∂pose/∂(δk, β)`` of the intrinsics' error and the print's shape (the
+        consider states' measurement Jacobian,
+        :func:`pipeline.estimators.vision_input.pnp_pose_jacobians`); else none considered.
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
-    initial : (NominalState, (25, 25)), optional
+    initial : (NominalState, (28, 28)), optional
         Start from this state and covariance instead (the onboard filter's start, to replay
         it); a pose stamped at the first step is then an update, not the start.
 
@@ -414,7 +423,7 @@ def run_ekf(
         vis0 = None
         if model.use_vision and vision is not None and len(vision.timestamps_ns):
             if vision.found[0] and vision.timestamps_ns[0] == log.timestamps_ns[0]:
-                vis0 = vision_measurement(model, vision, 0, vision_cov, vision_K_jac)
+                vis0 = vision_measurement(model, vision, 0, vision_cov, vision_consider_jac)
         x, P = initial_state(model, log, (p0_W, v0_W, q0_WB), vis0)
     else:
         x, P = initial
@@ -432,7 +441,7 @@ def run_ekf(
     lag = model.vision_latency_steps
     history: deque[tuple[int, NominalState, FloatArray, StepMeasurements]] = deque(maxlen=lag + 1)
     if initial is not None and vis_at[0] >= 0 and vision is not None:  # a pose at the start:
-        first = vision_measurement(model, vision, int(vis_at[0]), vision_cov, vision_K_jac)
+        first = vision_measurement(model, vision, int(vis_at[0]), vision_cov, vision_consider_jac)
         z0 = StepMeasurements(np.zeros(3), np.zeros(3), np.zeros(3), None, None, first)
         x, P = ekf.update_vision(x, P, first, counts) if lag == 0 else (x, P)
         history.extend([(0, x, P, z0)] if lag else [])  # applied L steps later, at its stamp
@@ -446,7 +455,7 @@ def run_ekf(
             j, i = gps_at[k], vis_at[k]
             vis = None
             if i >= 0 and vision is not None:
-                vis = vision_measurement(model, vision, int(i), vision_cov, vision_K_jac)
+                vis = vision_measurement(model, vision, int(i), vision_cov, vision_consider_jac)
             z = StepMeasurements(
                 log.gyro_B[k - 1], log.gyro_B[k], log.accel_B[k - 1], log.mag_B[k],
                 (log.gps_p_W[j], log.gps_v_W[j]) if j >= 0 else None, vis,

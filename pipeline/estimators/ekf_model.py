@@ -57,6 +57,14 @@ class EkfModel:
     #: the covariance (4, 4) [px²] of the calibrated intrinsics' error (fx, fy, cx, cy): the
     #: consider states' P0 (:func:`pipeline.estimators.runner.considered_intrinsics`)
     intrinsics_cov_px2: FloatArray = field(default_factory=lambda: np.zeros((4, 4)))
+    #: σ (3,) [m] of the print's curl, sag and lift: the shape consider states' P0
+    #: (``estimators.ekf.board_shape_std_m``; zero where the poses are not the board's)
+    board_shape_std_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def considers(self) -> bool:
+        """Whether the filter carries any run-constant vision error (its consider states)."""
+        return bool(np.any(self.intrinsics_cov_px2)) or any(self.board_shape_std_m)
 
     @property
     def gps_fix_std_m(self) -> float:
@@ -114,7 +122,7 @@ def ekf_model(
     frames, e.g. synthetic ones, whose σ are given in metres and radians).
     ``intrinsics_cov_px2``: the covariance (4, 4) [px²] of the error of the intrinsics the poses
     were solved with (the calibration's; None or zero with the exact K): the consider states'
-    P0.
+    P0, with the print's shape σ (``board_shape_std_m``) when the filter takes vision.
     """
     e = cfg.estimators.ekf
     dt = cfg.sim.dt_s
@@ -158,16 +166,30 @@ def ekf_model(
         intrinsics_cov_px2=np.zeros((4, 4))
         if intrinsics_cov_px2 is None
         else np.array(intrinsics_cov_px2, dtype=np.float64).reshape(4, 4),
+        board_shape_std_m=tuple(e.board_shape_std_m) if use_vision else (0.0, 0.0, 0.0),  # type: ignore[arg-type]
     )
 
 
+def consider_covariance(
+    intrinsics_cov_px2: FloatArray, board_shape_std_m: tuple[float, float, float]
+) -> FloatArray:
+    """The consider states' covariance (7, 7): the intrinsics' error (4, 4) [px²] and the
+    print's shape σ (3,) [m], independent (:data:`pipeline.estimators.vision_input.N_CONSIDER`'s
+    order)."""
+    C = np.zeros((7, 7))
+    C[:4, :4] = intrinsics_cov_px2
+    C[4:, 4:] = np.diag(np.square(board_shape_std_m))
+    return C
+
+
 def process_noise(model: EkfModel) -> FloatArray:
-    """Diagonal (25,) of the discrete process noise ``Q_d`` per step, in error-state order.
+    """Diagonal (28,) of the discrete process noise ``Q_d`` per step, in error-state order.
 
     Zero for δp, ``σ_a² Δt²`` for δv [m²/s²], ``σ_g² Δt²`` for δθ [rad²], ``β² Δt`` for each
     bias random walk, ``σ² (1 - a²)`` for the Gauss-Markov GPS error (``a = exp(-Δt/τ)``, which
-    keeps its variance at σ²) and zero for the intrinsics (a constant: considered, not
-    estimated) (:mod:`pipeline.estimators.ekf`, "Propagation").
+    keeps its variance at σ²) and zero for the consider states (the intrinsics' error and the
+    print's shape: constants, considered, not estimated) (:mod:`pipeline.estimators.ekf`,
+    "Propagation")
     """
     dt = model.dt_s
     return np.concatenate(
@@ -179,7 +201,7 @@ def process_noise(model: EkfModel) -> FloatArray:
             np.full(3, model.accel_bias_rw**2 * dt),
             np.full(3, model.mag_bias_rw**2 * dt),
             np.full(3, model.gps_bias_std_m**2 * (1.0 - model.gps_decay**2)),
-            np.zeros(4),
+            np.zeros(7),
         ]
     )
 
@@ -190,17 +212,17 @@ def bias_std(model: EkfModel) -> FloatArray:
 
 
 def initial_covariance(model: EkfModel, nav_std: FloatArray, p_from_gps: bool) -> FloatArray:
-    """P0 (25, 25) from the stds of δp, δv, δθ (``nav_std`` (9,)) and the model's biases.
+    """P0 (28, 28) from the stds of δp, δv, δθ (``nav_std`` (9,)) and the model's biases.
 
     The GPS error starts at its stationary σ; a position taken from a GPS fix carries that error
-    (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The intrinsics start
-    at the calibration's covariance.
+    (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The consider states
+    start at :func:`consider_covariance`.
     """
     sd = np.concatenate([nav_std, bias_std(model), np.full(3, model.gps_bias_std_m)])
-    n = len(sd)  # the consider states (the intrinsics) are the last four
-    P = np.zeros((n + 4, n + 4))
+    n = len(sd)  # the consider states are the last seven
+    P = np.zeros((n + 7, n + 7))
     P[:n, :n] = np.diag(sd**2)
-    P[n:, n:] = model.intrinsics_cov_px2
+    P[n:, n:] = consider_covariance(model.intrinsics_cov_px2, model.board_shape_std_m)
     if p_from_gps:
         P[0:3, 18:21] = P[18:21, 0:3] = -np.eye(3) * model.gps_bias_std_m**2
     return P

@@ -1,8 +1,10 @@
 """The error-state model of our EKF (:mod:`pipeline.estimators.ekf`): state, propagation, update.
 
 :class:`NominalState` is the nominal state ``(p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s],
-b_a [m/s²], b_m [mG])``; the error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m)`` has
-``N_ERR`` = 18 components in the slices ``P_, V_, TH, BG, BA, BM``, the attitude error in the
+b_a [m/s²], b_m [mG], b_gps_W [m])``; the error state has ``N_ERR`` = 28 components: the 18 of
+a navigation filter ``(δp, δv, δθ, δb_g, δb_a, δb_m)`` in the slices ``P_, V_, TH, BG, BA, BM``,
+the receiver's error ``GP`` and the seven consider states of a vision pose's run-constant
+errors (``KC`` the intrinsics', ``BS`` the print's shape), the attitude error in the
 body frame, ``q_true = q ⊗ Exp(δθ)``. :func:`propagate` advances state and covariance by one
 IMU step (the error dynamics' Jacobian F, ``Φ = I + F Δt + ½ (F Δt)²``,
 ``P = Φ P Φᵀ + Q_d``); :func:`update` applies one measurement given its residual, its Jacobian
@@ -30,14 +32,19 @@ from pipeline.geometry import (
     skew,
 )
 
-N_ERR = 25
+N_ERR = 28
 N_NAV = 18  # p, v, θ and the three IMU/compass biases: the states a navigation filter has
 P_, V_, TH, BG, BA, BM, GP = (slice(3 * i, 3 * i + 3) for i in range(7))
+#: the calibrated intrinsics' error (δf_x, δf_y, δc_x, δc_y) [px]
 KC = slice(21, 25)
+#: the print's shape (curl, sag, lift) [m]
+#: (:func:`pipeline.estimators.vision_input.board_shape_modes`)
+BS = slice(25, 28)
 #: the pose's rows (δp, δθ) in the error state: what a vision pose measures
 POSE = np.r_[0:3, 6:9]
-#: the consider states (Schmidt): never updated, their uncertainty carried
-CONSIDER = KC
+#: the consider states (Schmidt): never updated, their uncertainty carried; a vision pose's
+#: run-constant errors, in :data:`pipeline.estimators.vision_input.N_CONSIDER`'s order
+CONSIDER = slice(21, 28)
 
 
 @dataclass(frozen=True)
@@ -71,7 +78,7 @@ def propagate(
     gyro_B, accel_B : (3,)
         The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
         force [m/s²] (the sample stamped k-1), biases not yet removed.
-    q_diag : (25,)
+    q_diag : (28,)
         ``process_noise(model)``.
     """
     dt = model.dt_s
@@ -90,7 +97,7 @@ def propagate(
 
 
 def transition(model: EkfModel, R_WB: FloatArray, w_B: FloatArray, a_B: FloatArray) -> FloatArray:
-    """Φ (25, 25) of one step: the error state's transition at attitude ``R_WB``, bias-free
+    """Φ (28, 28) of one step: the error state's transition at attitude ``R_WB``, bias-free
     rate ``w_B`` [rad/s] and specific force ``a_B`` [m/s²] (second order in F Δt)."""
     dt = model.dt_s
     F: FloatArray = np.zeros((N_ERR, N_ERR))
@@ -140,7 +147,7 @@ def update(
     ----------
     residual : (m,)
         ``z - h(x)`` (the attitude part as a body-frame rotation vector).
-    H : (m, 25)
+    H : (m, 28)
         Jacobian of ``h`` with respect to the error state.
     R_meas : (m, m)
         Measurement covariance.

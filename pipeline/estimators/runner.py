@@ -22,10 +22,12 @@ from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
 from pipeline.estimators.conventional import cold_start, mems_model, run_conventional
 from pipeline.estimators.ekf import EkfResult, run_ekf
-from pipeline.estimators.ekf_model import ekf_model
+from pipeline.estimators.ekf_model import consider_covariance, ekf_model
 from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.vision_input import (
-    intrinsics_jacobians,
+    N_CONSIDER,
+    board_shape_modes,
+    consider_jacobians,
     pixel_std_from_rms,
     pnp_pose_jacobians,
 )
@@ -137,7 +139,7 @@ def _pnp_noise(
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`vision_covariances` and each found pose's ``G`` (F, 6, 4) in one pass."""
     F = len(poses.timestamps_ns)
-    cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, 4), np.nan)
+    cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, N_CONSIDER), np.nan)
     for j in np.flatnonzero(poses.found):
         cov[j], jac[j] = pose_noise(
             cfg, size, poses.p_WB[j], poses.q_WB[j], float(poses.reproj_rms_px[j]),
@@ -151,7 +153,7 @@ def pose_noise(
     reproj_rms_px: float, n_corners: int,
 ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
     """One found pose's covariance (6, 6) as :func:`vision_covariances` gives it, and its ``G``
-    (6, 4): the offline ekf's and the closed loop's (:mod:`pipeline.stages.fly`) one rule."""
+    (6, 7): the offline ekf's and the closed loop's (:mod:`pipeline.stages.fly`) one rule."""
     if not np.isfinite(reproj_rms_px):
         raise InputError("a vision pose has no reprojection RMS: no PnP covariance")
     e = cfg.estimators.ekf
@@ -160,8 +162,9 @@ def pose_noise(
     )
     sigma = pixel_std_from_rms(reproj_rms_px, n_corners)
     K = intrinsics(cfg.camera, *size).K
-    pnp, G = pnp_pose_jacobians(K, T_B_C(cfg.camera), board_corners_W(cfg.board), p_WB, q_WB,
-                                sigma)  # fmt: skip
+    corners_W = board_corners_W(cfg.board)
+    modes = board_shape_modes(cfg.board, corners_W)
+    pnp, G = pnp_pose_jacobians(K, T_B_C(cfg.camera), corners_W, p_WB, q_WB, sigma, modes)
     return pnp + model, G
 
 
@@ -185,23 +188,25 @@ class VisionNoise:
     """What the ekf is told about its vision poses' errors.
 
     ``cov`` (F, 6, 6): each pose's own noise (None: the fixed σ of ``vision_covariance:
-    fixed``); ``K_jac`` (F, 6, 4): ``∂pose/∂k`` (None when nothing is considered);
-    ``intrinsics_cov_px2`` (4, 4) [px²]: what is considered about (f_x, f_y, c_x, c_y)
-    (:func:`considered_intrinsics`).
+    fixed``); ``consider_jac`` (F, 6, 7): ``∂pose/∂(δk, β)`` (None when nothing is
+    considered); ``intrinsics_cov_px2`` (4, 4) [px²]: what is considered about (f_x, f_y, c_x,
+    c_y) (:func:`considered_intrinsics`); ``board_shape_std_m``: σ of the print's (curl, sag,
+    lift) [m] (``estimators.ekf.board_shape_std_m``).
     """
 
     cov: FloatArray | None
-    K_jac: FloatArray | None
+    consider_jac: FloatArray | None
     intrinsics_cov_px2: FloatArray
+    board_shape_std_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def total(self) -> FloatArray | None:
-        """Each pose's whole covariance, its noise plus the calibration's ``G Σ_k Gᵀ``."""
+        """Each pose's whole covariance, its noise plus the run-constant errors' ``G Σ_c Gᵀ``."""
         if self.cov is None:
             return None
-        if self.K_jac is None:
+        if self.consider_jac is None:
             return self.cov
-        S = self.intrinsics_cov_px2
-        return self.cov + np.einsum("fij,jk,flk->fil", self.K_jac, S, self.K_jac)
+        S = consider_covariance(self.intrinsics_cov_px2, self.board_shape_std_m)
+        return self.cov + np.einsum("fij,jk,flk->fil", self.consider_jac, S, self.consider_jac)
 
 
 def considered_intrinsics(
@@ -234,18 +239,20 @@ def ekf_vision_covariances(
 
     ``frame_size_px``: the frames the poses were detected in (None: synthetic poses, whose
     covariance is the σ they were drawn with, :func:`synthetic_vision_covariances`, and whose
-    intrinsics Jacobians are taken at the render preset's size); the per-frame PnP covariance
+    consider Jacobians are taken at the render preset's size); the per-frame PnP covariance
     with ``vision_covariance: pnp`` and frames. ``intrinsics_cov_px2``: the covariance (4, 4)
     [px²] of the error of the intrinsics the poses were solved with (None: an exact K), to which
-    :func:`considered_intrinsics` adds the detector's scale bias on frames.
+    :func:`considered_intrinsics` adds the detector's scale bias on frames. The print's shape
+    is considered with ``estimators.ekf.board_shape_std_m``.
     """
     if vision is None:
         return None, 0.0
     vis = vision
     S_k = considered_intrinsics(cfg, intrinsics_cov_px2, frame_size_px)
+    shape_std = tuple(cfg.estimators.ekf.board_shape_std_m)
 
     def build() -> VisionNoise:
-        considered = bool(np.any(S_k))
+        considered = bool(np.any(S_k)) or any(shape_std)
         cov = jac = None
         if frame_size_px is None:
             cov = synthetic_vision_covariances(cfg, vis)
@@ -255,11 +262,9 @@ def ekf_vision_covariances(
         if considered and jac is None:
             p = cfg.preset()
             size = frame_size_px or (p.width_px, p.height_px)
-            jac = intrinsics_jacobians(
-                intrinsics(cfg.camera, *size).K, T_B_C(cfg.camera), board_corners_W(cfg.board),
-                vis,
-            )  # fmt: skip
-        return VisionNoise(cov, jac, S_k)
+            jac = consider_jacobians(intrinsics(cfg.camera, *size).K, T_B_C(cfg.camera),
+                                     cfg.board, vis)  # fmt: skip
+        return VisionNoise(cov, jac, S_k, shape_std)  # type: ignore[arg-type]
 
     return timed(build)
 
@@ -302,13 +307,13 @@ def run_estimators(
         filters.insert(0, ("ekf", True))
     noise, cov_s = covariances or ekf_vision_covariances(cfg, vision, frame_size_px)
     cov = None if noise is None else noise.cov
-    jac = None if noise is None else noise.K_jac
+    jac = None if noise is None else noise.consider_jac
     S_k = None if noise is None else noise.intrinsics_cov_px2
     width = None if frame_size_px is None else frame_size_px[0]
     for name, use_vision in filters:
         model = ekf_model(cfg, use_vision, width, S_k if use_vision else None)
         res, s = timed(
-            lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov, vision_K_jac=jac)  # type: ignore[misc]
+            lambda m=model: run_ekf(m, sensor_log, vision, *truth0, cov, vision_consider_jac=jac)  # type: ignore[misc]
         )
         r = score(name, res.estimate, s + (cov_s if use_vision else 0.0), gt, cfg)
         match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, name)
@@ -346,8 +351,8 @@ def ekf_nees_series(
     width = None if frame_size_px is None else frame_size_px[0]
     model = ekf_model(cfg, vision is not None, width, S_k)
     cov = None if noise is None else noise.cov
-    jac = None if noise is None else noise.K_jac
-    res = run_ekf(model, sensor_log, vision, *truth0, cov, vision_K_jac=jac)
+    jac = None if noise is None else noise.consider_jac
+    res = run_ekf(model, sensor_log, vision, *truth0, cov, vision_consider_jac=jac)
     match = M.match_timestamps(gt.timestamps_ns, res.estimate.timestamps_ns, "ekf")
     e_p, e_v, e_th, P = ekf_errors(res, gt, match)
     values = M.navigation_nees_values(e_p, e_v, e_th, P)

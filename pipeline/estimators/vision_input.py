@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from pipeline.board import board_corners_W
+from pipeline.board import board_corners_true_W, board_corners_W, sheet_half_sides_m
 from pipeline.camera import T_B_C, T_B_C_mounted, camera_pose, intrinsics, project
-from pipeline.config import Config
+from pipeline.config import BoardConfig, Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.geometry import (
@@ -33,9 +33,29 @@ from pipeline.geometry import (
 from pipeline.vision.poses import VisionPoses
 
 __all__ = [
-    "VisionPoses", "intrinsics_jacobians", "pixel_std_from_rms", "pnp_pose_covariance",
-    "pnp_pose_jacobians", "synthesize_vision_poses", "synthetic_intrinsics_std_px",
+    "N_CONSIDER", "VisionPoses", "board_shape_modes", "consider_jacobians",
+    "pixel_std_from_rms", "pnp_pose_covariance", "pnp_pose_jacobians",
+    "synthesize_vision_poses", "synthetic_intrinsics_std_px",
 ]  # fmt: skip
+
+#: what a vision pose's run-constant errors are made of (the ekf's consider states): the
+#: calibrated intrinsics' (f_x, f_y, c_x, c_y) [px] and the print's shape (curl, sag, lift) [m]
+N_CONSIDER = 7
+
+
+def board_shape_modes(board: BoardConfig, corners_W: FloatArray) -> FloatArray:
+    """The filter's model of the print's shape: each corner's height (N, 3) per unit of
+    ``β = (curl, sag, lift)`` [m], ``z = β · ((x / X)², (y / Y)², 1)``.
+
+    ``X, Y``: the printed sheet's half sides. A sheet lying loose on the ground curls up along
+    one axis (a roll's memory), sags along the other and lies a little above the plane it is
+    surveyed on; the filter knows this family, not the sheet's true surface (the world's
+    :func:`pipeline.board.board_surface_z_m` adds seeded waves), and not its amplitudes: they
+    are its consider states, zero-mean with ``estimators.ekf.board_shape_std_m``.
+    """
+    X, Y = sheet_half_sides_m(board)
+    x, y = corners_W[:, 0], corners_W[:, 1]
+    return np.column_stack([(x / X) ** 2, (y / Y) ** 2, np.ones_like(x)])
 
 
 def synthetic_intrinsics_std_px(cfg: Config) -> tuple[float, float, float, float]:
@@ -64,6 +84,9 @@ def synthesize_vision_poses(
     ``intrinsics_error_px`` (4,): the detector's intrinsics are off by this (f_x, f_y, c_x, c_y)
     for the whole run (a calibration's error): every pose moves by ``G δk``
     (:func:`pnp_pose_jacobians` at the true pose), the same error for every frame of the run.
+    A curled print (``board.curl_m``, ``sag_m``, ``waviness_m``) moves every pose as a PnP on
+    its printed plane would: by the least-squares pose change ``(JᵀJ)⁻¹ Jᵀ (uv_true − uv_plane)``
+    of the true surface's corners (:func:`pipeline.board.board_corners_true_W`) at the true pose.
 
     Parameters
     ----------
@@ -84,6 +107,8 @@ def synthesize_vision_poses(
     T_CB_nominal = transform_inv(T_B_C(cfg.camera))
     mounted = any(cfg.camera.mount_error_euler321_deg) or any(cfg.camera.mount_error_m)
     corners_W = board_corners_W(cfg.board)
+    surface_W = board_corners_true_W(cfg.board)
+    curled = not np.array_equal(surface_W, corners_W)
     n = len(idx)
     found = np.zeros(n, dtype=bool)
     p = np.full((n, 3), np.nan)
@@ -108,7 +133,12 @@ def synthesize_vision_poses(
                 p_B, q_B = T_WB[:3, 3], rotmat_to_quat(T_WB[:3, :3])
             if intrinsics_error_px is not None and np.any(intrinsics_error_px):
                 G = pnp_pose_jacobians(K.K, T_BC, corners_W, gt.p_W[k], gt.q_WB[k], 1.0)[1]
-                d = G @ np.asarray(intrinsics_error_px, float)
+                d = G[:, :4] @ np.asarray(intrinsics_error_px, float)
+                noise_p, noise_q = noise_p + d[:3], noise_q + d[3:]
+            if curled:
+                J = _pose_jacobian(K.K, T_BC, corners_W, gt.p_W[k], gt.q_WB[k])
+                r = project(K.K, T_WC, surface_W).ravel() - uv.ravel()
+                d = np.linalg.solve(J.T @ J, J.T @ r)
                 noise_p, noise_q = noise_p + d[:3], noise_q + d[3:]
             p[j] = p_B + noise_p
             q[j] = quat_normalize(quat_mul(q_B, quat_from_rotvec(noise_q)))
@@ -179,34 +209,50 @@ def pnp_pose_covariance(
 
 def pnp_pose_jacobians(
     K: FloatArray, T_B_C: FloatArray, corners_W: FloatArray, p_WB: FloatArray,
-    q_WB: FloatArray, sigma_px: float,
+    q_WB: FloatArray, sigma_px: float, shape_modes: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-    """The PnP covariance (6, 6) of :func:`pnp_pose_covariance` and ``G = ∂pose / ∂k`` (6, 4).
+    """The PnP covariance (6, 6) of :func:`pnp_pose_covariance` and ``G = ∂pose / ∂c`` (6, 7).
 
-    ``k = (f_x, f_y, c_x, c_y)`` [px]: a PnP solved with intrinsics off by ``δk`` (the
-    calibration's error) returns the body pose moved by ``G δk``, to first order
-    ``G = -(JᵀJ)⁻¹ Jᵀ J_k``, ``J_k = ∂ uv / ∂k`` (``∂u/∂f_x = x/z``, ``∂u/∂c_x = 1``, the same
-    for v). The same δk for a whole run moves every pose coherently: the ekf carries it as
-    consider states (:mod:`pipeline.estimators.ekf`).
+    ``c = (δf_x, δf_y, δc_x, δc_y, β_curl, β_sag, β_lift)``: the run-constant errors of a pose.
+    A PnP solved with intrinsics off by ``δk`` [px] (the calibration's error) returns the body
+    pose moved by ``G_k δk``, to first order ``G_k = -(JᵀJ)⁻¹ Jᵀ J_k``, ``J_k = ∂ uv / ∂k``
+    (``∂u/∂f_x = x/z``, ``∂u/∂c_x = 1``, the same for v). A print whose corners lie at heights
+    ``shape_modes β`` [m] above its plane (:func:`board_shape_modes`; None: no shape columns)
+    moves it by ``G_β β``, ``G_β = (JᵀJ)⁻¹ Jᵀ J_β``, ``J_β = ∂ uv / ∂β`` of the raised
+    corners (central differences). The same ``c`` for a whole run moves every pose coherently:
+    the ekf carries it as consider states (:mod:`pipeline.estimators.ekf`).
     """
     p = np.asarray(p_WB, dtype=np.float64)
     q = np.asarray(q_WB, dtype=np.float64)
     J = _pose_jacobian(K, T_B_C, corners_W, p, q)
     JtJ_inv = np.linalg.inv(J.T @ J)
-    uv = project(K, camera_pose(p, q, T_B_C), corners_W)
-    Jk = np.zeros((2 * len(uv), 4))
-    Jk[0::2, 0] = (uv[:, 0] - K[0, 2]) / K[0, 0]
-    Jk[1::2, 1] = (uv[:, 1] - K[1, 2]) / K[1, 1]
-    Jk[0::2, 2] = 1.0
-    Jk[1::2, 3] = 1.0
-    return sigma_px**2 * JtJ_inv, -JtJ_inv @ J.T @ Jk
+    T_WC = camera_pose(p, q, T_B_C)
+    uv = project(K, T_WC, corners_W)
+    Jc = np.zeros((2 * len(uv), N_CONSIDER))
+    Jc[0::2, 0] = -(uv[:, 0] - K[0, 2]) / K[0, 0]  # the pose moves against the intrinsics
+    Jc[1::2, 1] = -(uv[:, 1] - K[1, 2]) / K[1, 1]
+    Jc[0::2, 2] = -1.0
+    Jc[1::2, 3] = -1.0
+    if shape_modes is not None:
+        h = 1e-4  # [m]: the projection is smooth in the height; central differences
+        for j in range(3):
+            up = corners_W.copy()
+            up[:, 2] += h * shape_modes[:, j]
+            down = corners_W.copy()
+            down[:, 2] -= h * shape_modes[:, j]
+            Jc[:, 4 + j] = (project(K, T_WC, up) - project(K, T_WC, down)).ravel() / (2 * h)
+    return sigma_px**2 * JtJ_inv, JtJ_inv @ J.T @ Jc
 
 
-def intrinsics_jacobians(
-    K: FloatArray, T_B_C: FloatArray, corners_W: FloatArray, poses: VisionPoses
+def consider_jacobians(
+    K: FloatArray, T_B_C: FloatArray, board: BoardConfig, poses: VisionPoses
 ) -> FloatArray:
-    """``G`` (F, 6, 4) of :func:`pnp_pose_jacobians` for every found pose (NaN elsewhere)."""
-    out = np.full((len(poses.timestamps_ns), 6, 4), np.nan)
+    """``G`` (F, 6, 7) of :func:`pnp_pose_jacobians` for every found pose (NaN elsewhere)."""
+    corners_W = board_corners_W(board)
+    modes = board_shape_modes(board, corners_W)
+    out = np.full((len(poses.timestamps_ns), 6, N_CONSIDER), np.nan)
     for j in np.flatnonzero(poses.found):
-        out[j] = pnp_pose_jacobians(K, T_B_C, corners_W, poses.p_WB[j], poses.q_WB[j], 1.0)[1]
+        out[j] = pnp_pose_jacobians(K, T_B_C, corners_W, poses.p_WB[j], poses.q_WB[j], 1.0, modes)[
+            1
+        ]
     return out

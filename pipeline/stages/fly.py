@@ -326,7 +326,7 @@ def _fly_vision(
                disable=not how.progress)  # fmt: skip
     try:
         camera = LoopCamera(cfg, work, run_dir.name, preset_name, how.intrinsics, worker, world,
-                            bar, considered=bool(np.any(model.intrinsics_cov_px2)))  # fmt: skip
+                            bar, considered=model.considers)  # fmt: skip
         link = VisionLink(model, ready, camera)
         clock: dict[str, float] = {}
         t0 = time.perf_counter()

@@ -13,7 +13,6 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline import seeds
-from pipeline.board import board_corners_W
 from pipeline.camera import T_B_C, intrinsics, rig_size
 from pipeline.config import Config
 from pipeline.errors import InputError
@@ -21,7 +20,7 @@ from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.ekf import VisionMeasurement
 from pipeline.estimators.runner import pose_noise, synthetic_vision_covariances
 from pipeline.estimators.vision_input import (
-    intrinsics_jacobians,
+    consider_jacobians,
     synthesize_vision_poses,
     synthetic_intrinsics_std_px,
 )
@@ -182,9 +181,8 @@ class SyntheticCamera:
             return None
         cov = synthetic_vision_covariances(self.cfg, vis)[0]
         G = None
-        if any(self.k_std):
+        if any(self.k_std) or any(self.cfg.estimators.ekf.board_shape_std_m):
             p = self.cfg.preset()
             K = intrinsics(self.cfg.camera, p.width_px, p.height_px).K
-            G = intrinsics_jacobians(K, T_B_C(self.cfg.camera), board_corners_W(self.cfg.board),
-                                     vis)[0]  # fmt: skip
+            G = consider_jacobians(K, T_B_C(self.cfg.camera), self.cfg.board, vis)[0]
         return VisionMeasurement(vis.p_WB[0], vis.q_WB[0], cov, G)
