@@ -252,7 +252,6 @@ def consider_jacobians(
     modes = board_shape_modes(board, corners_W)
     out = np.full((len(poses.timestamps_ns), 6, N_CONSIDER), np.nan)
     for j in np.flatnonzero(poses.found):
-        out[j] = pnp_pose_jacobians(K, T_B_C, corners_W, poses.p_WB[j], poses.q_WB[j], 1.0, modes)[
-            1
-        ]
+        p, q = poses.p_WB[j], poses.q_WB[j]
+        out[j] = pnp_pose_jacobians(K, T_B_C, corners_W, p, q, 1.0, modes)[1]
     return out
