@@ -1,7 +1,7 @@
-"""Estimator benchmark: milliseconds per IMU step of the ``ekf`` (25 error states: the GPS wander
-and the intrinsics considered), the ``gps_ekf`` and the conventional MEMS integration (the
+"""Estimator benchmark: milliseconds per IMU step of the ``ekf`` (31 error states: the GPS wander,
+the accelerometer's scale factors, the intrinsics and the print's shape considered), the ``gps_ekf`` and the conventional MEMS integration (the
 baseline, measured in the same run on the same log), and per frame of the vision noise (the PnP
-covariance and the intrinsics Jacobian).
+covariance and the consider Jacobian).
 
 The log is a 30 s default-profile hover (3,001 IMU steps, 301 frames, GPS at 10 Hz), vision
 poses synthetic with a calibration error considered: what ``evaluate`` runs, without the files.
@@ -77,8 +77,8 @@ def main(out_dir: Path) -> str:
     c = res["conventional_ms_per_step"]
     rows = [
         ("conventional (baseline)", c),
-        ("gps_ekf (25 states, no vision)", res["gps_ekf_ms_per_step"]),
-        ("ekf (25 states, vision every 10 steps)", res["ekf_ms_per_step"]),
+        ("gps_ekf (31 states, no vision)", res["gps_ekf_ms_per_step"]),
+        ("ekf (31 states, vision every 10 steps)", res["ekf_ms_per_step"]),
     ]
     lines = [
         "## Estimators", "",
@@ -87,7 +87,7 @@ def main(out_dir: Path) -> str:
         "| estimator | ms / step | × conventional |", "|---|---|---|",
         *(f"| {name} | {v:.4f} | {v / c:.1f} |" for name, v in rows), "",
         f"Vision noise per found frame (640 × 360): PnP covariance "
-        f"{res['pnp_covariance_ms_per_frame']:.2f} ms, with the intrinsics Jacobian "
+        f"{res['pnp_covariance_ms_per_frame']:.2f} ms, with the consider Jacobian "
         f"{res['vision_noise_ms_per_frame']:.2f} ms.",
     ]  # fmt: skip
     return "\n".join(lines)

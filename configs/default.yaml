@@ -323,8 +323,9 @@ estimators:
     tuning: datasheet
     datasheet:
       # BMI088 class with the paper's Table II noise (the vehicle's vibration floor): per-sample σ
-      # at 100 Hz, bias random walk [unit/√s], power-on bias σ (half the ± zero offset)
-      accel: {noise_std: 0.1, bias_rw: 0.001, bias0_std: 0.1}
+      # at 100 Hz, bias random walk [unit/√s], power-on bias σ (half the ± zero offset); the
+      # accelerometer's sensitivity ±2 %: σ 1 % per axis, estimated (its scale factors s_a)
+      accel: {noise_std: 0.1, bias_rw: 0.001, bias0_std: 0.1, scale_factor_std: 0.01}
       gyro: {noise_std: 0.035, bias_rw: 0.0003, bias0_std: 0.005}
       # the compass: noise, drift and the residual hard iron of its calibration
       mag: {noise_std: 15.0, bias_rw: 0.15, bias0_std: 10.0}

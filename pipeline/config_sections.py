@@ -290,6 +290,14 @@ class SensorTuning:
 
 
 @dataclass(frozen=True)
+class AccelTuning(SensorTuning):
+    """The accelerometer's figures as the filter takes them: a sensor's, and the σ of each
+    axis' scale factor (the filter's ``s_a`` states)."""
+
+    scale_factor_std: float = field(metadata=NONNEG)  # per axis [fraction]
+
+
+@dataclass(frozen=True)
 class GpsTuning:
     """The receiver's figures as the filter takes them (a Gauss-Markov position error)."""
 
@@ -303,7 +311,7 @@ class GpsTuning:
 class DatasheetTuning:
     """The filter's own sensor figures (``estimators.ekf.tuning: datasheet``)."""
 
-    accel: SensorTuning  # [m/s²]
+    accel: AccelTuning  # [m/s²]
     gyro: SensorTuning  # [rad/s]
     mag: SensorTuning  # [mG]
     gps: GpsTuning

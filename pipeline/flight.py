@@ -62,7 +62,7 @@ from pipeline.estimators.ekf import (
     step_delayed,
 )
 from pipeline.estimators.ekf_model import EkfModel, consider_covariance, ekf_model
-from pipeline.estimators.ekf_state import CONSIDER, GP, N_NAV, NominalState
+from pipeline.estimators.ekf_state import CONSIDER, GP, N_NAV, SA, NominalState
 from pipeline.estimators.ekf_steady import steady_state_covariance
 from pipeline.geometry import (
     FloatArray,
@@ -113,7 +113,7 @@ class OnboardEstimate:
 
     x: FloatArray  # (N, 19) p_W, q_WB (wxyz), v_W, b_g, b_a, b_m (rundir.ONBOARD_HEADER)
     std: FloatArray  # (N, 9) standard deviations of δp, δv, δθ [m, m/s, rad]
-    P0: FloatArray  # (25, 25) the covariance it started with
+    P0: FloatArray  # (31, 31) the covariance it started with
     counts: UpdateCounts | None = None  # its updates (vision feedback)
 
 
@@ -187,7 +187,7 @@ _STEADY_STATES: dict[tuple[object, int, float], FloatArray] = {}
 
 
 def onboard_covariance(cfg: Config, truth0: State) -> FloatArray:
-    """P0 (25, 25) of the onboard filter: the level-hover steady state at the start's heading,
+    """P0 (31, 31) of the onboard filter: the level-hover steady state at the start's heading,
     its attitude std floored at ``controller.estimate_init_attitude_std_rad`` (about 1 s of CPU the
     first time for a model and heading)."""
     model = ekf_model(cfg, use_vision=False)
@@ -213,23 +213,32 @@ def onboard_covariance(cfg: Config, truth0: State) -> FloatArray:
 def onboard_draw(
     P0: FloatArray, truth0: State, biases0: tuple[FloatArray, FloatArray, FloatArray],
     rng: np.random.Generator, gps_wander0: FloatArray | None = None,
+    accel_scale0: FloatArray | None = None,
 ) -> NominalState:  # fmt: skip
     """The onboard filter's initial state: truth minus one draw ``d`` (δx = truth - estimate).
 
     ``biases0``: the true gyro, accelerometer and magnetometer biases at t = 0;
-    ``gps_wander0``: the receiver's true Gauss-Markov error at t = 0 [m]. A filter that has
-    tracked the fixes since before take-off carries that error in its position (P0 correlates
-    δp with δb_gps ≈ -1): the navigation error is drawn conditioned on it,
-    ``d ~ N(P_nb P_bb⁻¹ b, P_nn - P_nb P_bb⁻¹ P_bn)``, its estimate of b zero (what GPS alone
-    cannot tell). With a white GPS (``P_bb`` zero) it is the plain draw from P0. 18 normals
-    either way (no intrinsics without vision).
+    ``gps_wander0``: the receiver's true Gauss-Markov error at t = 0 [m]; ``accel_scale0``: the
+    accelerometer's true scale-factor errors []. The filter's estimates of both are zero (what
+    GPS alone cannot tell), so their errors are those true values, and a filter that has
+    tracked the fixes since before take-off carries them in its navigation states (P0
+    correlates δp with δb_gps ≈ -1, and δb_a,z with δs_a,z: in a hover the bias and the scale
+    read the same): the navigation error is drawn conditioned on them,
+    ``d ~ N(P_nk P_kk⁻¹ k, P_nn - P_nk P_kk⁻¹ P_kn)`` over the known states of positive
+    variance. Without any it is the plain draw from P0. 18 normals either way (no intrinsics
+    without vision).
     """
     n, P_nn = rng.standard_normal(N_NAV), P0[:N_NAV, :N_NAV]
-    P_bb = P0[GP, GP]
-    if gps_wander0 is not None and np.all(np.diag(P_bb) > 0.0):
-        P_nb = P0[:N_NAV, GP]
-        gain = np.linalg.solve(P_bb, P_nb.T).T
-        d = gain @ np.asarray(gps_wander0, float) + np.linalg.cholesky(P_nn - gain @ P_nb.T) @ n
+    known = [(sl, np.asarray(v, float)) for sl, v in ((GP, gps_wander0), (SA, accel_scale0))
+             if v is not None]  # fmt: skip
+    idx = np.array([i for sl, _ in known for i in range(sl.start, sl.stop)], dtype=np.int64)
+    val = np.array([x for _, v in known for x in v])
+    keep = np.diag(P0)[idx] > 0.0 if len(idx) else np.zeros(0, bool)
+    idx, val = idx[keep], val[keep]
+    if len(idx):
+        P_nk, P_kk = P0[:N_NAV][:, idx], P0[np.ix_(idx, idx)]
+        gain = np.linalg.solve(P_kk, P_nk.T).T
+        d = gain @ val + np.linalg.cholesky(P_nn - gain @ P_nk.T) @ n
     else:
         d = np.linalg.cholesky(P_nn) @ n
     b_g, b_a, b_m = biases0
@@ -325,7 +334,8 @@ def fly(
         bias0 = (noise.gyro.bias[0], noise.accel.bias[0], noise.mag.bias[0])
         P = onboard_covariance(cfg, state)
         rng_onboard = seeds.rng(cfg.seed, "onboard_estimator")
-        x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0])
+        x_hat = onboard_draw(P, state, bias0, rng_onboard, noise.gps_wander[0],
+                             np.diag(noise.axes.accel_M) - 1.0)  # fmt: skip
         if vision is not None:  # the calibration's error and the print's shape, considered
             m = vision.model
             P[CONSIDER, CONSIDER] = consider_covariance(m.intrinsics_cov_px2, m.board_shape_std_m)

@@ -257,3 +257,43 @@ def test_the_prints_shape_is_considered_not_averaged_away(cfg):
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
     assert lo < np.mean(considered) < hi, (np.mean(considered), lo, hi)
     assert np.mean(ignored) > 1.5 * hi, np.mean(ignored)  # twice the 6 of a true σ
+
+
+def _onboard_nees_after_first_pose(run, settle_s=1.0):
+    """The onboard filter's position NEES (per axis on its σ, as the loop's table gives it)
+    from ``settle_s`` after the first pose it was given to the end of the flight."""
+    from pipeline.files.rundir import RunPaths, read_csv, read_groundtruth
+    from pipeline.files.visionfiles import read_poses
+
+    paths = RunPaths(run)
+    gt = read_groundtruth(paths)
+    _, ob = read_csv(paths.onboard, 28)
+    poses = read_poses(paths.mav0 / "onboard0" / "poses.csv")
+    first = int(poses.timestamps_ns[np.argmax(poses.found)])
+    after = gt.timestamps_ns >= first + int(settle_s * 1e9)
+    err = ob[:, 0:3] - gt.p_W
+    return float(np.mean(np.sum((err / ob[:, 19:22]) ** 2, axis=1)[after]))
+
+
+@pytest.mark.slow
+def test_the_accelerometers_scale_is_estimated_through_an_approach_on_gps(cfg, tmp_path):
+    """Random start 4 flown on the synthetic camera (15 s, PPO, the default profile): it flies
+    in on its GPS estimate, sees the board at 1.1 s, loses it, sees it again. The climb and
+    brake on GPS leave a vertical velocity error that the accelerometer's 1 % scale factor
+    makes; with the scale factors as states the onboard filter's NEES after the first pose is
+    that of a true σ; told the datasheet has no scale error it is an order of magnitude over
+    (its position metres-sure and 0.4 m off, its poses gated out)."""
+    from pipeline.config import config_from_layers, config_to_dict
+    from pipeline.stages.fly import fly_synthetic
+
+    def flown(name, layer):
+        c = config_from_layers([(config_to_dict(cfg), "config"), (layer, "test")])
+        fly_synthetic(c, "random", tmp_path / name, duration_s=8.0, force=True)
+        return _onboard_nees_after_first_pose(tmp_path / name)
+
+    base = {"seed": 4, "controller": {"feedback": "vision"}}
+    with_states = flown("states", base)
+    blind = {**base, "estimators": {"ekf": {"datasheet": {"accel": {"scale_factor_std": 0.0}}}}}
+    without = flown("blind", blind)
+    assert with_states < 6.0, with_states  # 3.8 (3 for a true σ over many flights)
+    assert without > 20.0, without  # 37.7

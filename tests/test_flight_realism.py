@@ -313,6 +313,37 @@ def test_the_onboard_start_carries_the_receivers_wander(cfg):
     assert np.mean(plain) > 30 * 3.0
 
 
+@pytest.mark.slow
+def test_the_onboard_start_carries_the_accelerometers_scale_in_its_bias(cfg):
+    """In a hover the accelerometer's vertical bias and scale factor read the same (``b_z + g
+    s_z``): a filter that has flown on GPS since before take-off knows their sum, not each. Its
+    start is drawn conditioned on the true scale factors, so that sum's error has the variance
+    P0 gives it (NEES 1 over 400 starts); drawn without them, many times too large."""
+    from pipeline.dynamics import State
+    from pipeline.estimators.ekf_state import BA, SA
+    from pipeline.flight import onboard_covariance, onboard_draw
+
+    truth = State(np.array([0.0, 0.0, 3.0]), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    z3 = np.zeros(3)
+    P0 = onboard_covariance(cfg, truth)
+    g = cfg.vehicle.gravity_m_s2
+    h = np.zeros(P0.shape[0])
+    h[BA.start + 2], h[SA.start + 2] = 1.0, g
+    var = h @ P0 @ h
+    sigma_s = cfg.estimators.ekf.datasheet.accel.scale_factor_std
+    assert var < 0.1 * (g * sigma_s) ** 2  # the sum is known far better than the scale
+    rng = np.random.default_rng(3)
+    nees, plain = [], []
+    for i in range(400):
+        s_true = rng.standard_normal(3) * sigma_s
+        for scale, out in ((s_true, nees), (None, plain)):
+            x0 = onboard_draw(P0, truth, (z3, z3, z3), np.random.default_rng(i), None, scale)
+            c = (0.0 - x0.b_a[2]) + g * (s_true[2] - x0.s_a[2])
+            out.append(c * c / var)
+    assert abs(np.mean(nees) - 1.0) < 4 * np.sqrt(2 / 400), np.mean(nees)
+    assert np.mean(plain) > 10.0, np.mean(plain)
+
+
 def test_the_steady_state_is_the_filters_own_recursion_bit_for_bit(cfg):
     """steady_state_covariance runs P alone (the state cannot move on zero residuals): the
     covariance Ekf.step gives on those measurements, to the bit, at a heading too."""

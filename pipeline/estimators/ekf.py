@@ -13,13 +13,17 @@ Joseph update in :mod:`pipeline.estimators.ekf_state`.
 State
 -----
 Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG],
-b_gps_W [m])`` and a 28-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m, δb_gps,
-δk, β)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
+b_gps_W [m], s_a [])`` and a 31-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m,
+δb_gps, δs_a, δk, β)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
 kinematics for the error-state Kalman filter", 2017, §5 and §7). The magnetometer bias is a
 state because after 30 s its random walk (0.8 mG) exceeds what 3000 compass samples average down
 to (15 mG / √3000 ≈ 0.3 mG). ``b_gps`` is the receiver's slowly wandering position error (a
 first-order Gauss-Markov process of σ and τ from the tuning; with a white GPS, τ = 0, it stays
-zero with zero variance). ``δk = (δf_x, δf_y, δc_x, δc_y)`` [px] is the error of the calibrated
+zero with zero variance). ``s_a`` is the accelerometer's scale-factor error per axis (a
+sensitivity tolerance, ``a_m = (1 + s_a) a + b_a``; P0 the datasheet's σ, constant): in a hover
+it reads as a bias, but a climb or a brake on GPS alone turns 1 % of the thrust's change into a
+velocity error that the bias cannot hold (docs/estimators.md "The honest filter").
+``δk = (δf_x, δf_y, δc_x, δc_y)`` [px] is the error of the calibrated
 intrinsics the vision poses were solved with: one constant for the whole run, which a filter
 taking each pose's error as independent would average away. It is a *consider* (Schmidt) state:
 P0 from the calibration's σ, measured through ``G = ∂pose/∂k``, never updated (its gain rows are
@@ -33,14 +37,15 @@ considered as δk is, P0 ``diag(estimators.ekf.board_shape_std_m²)``, measured 
 
 Propagation (every IMU step Δt, from step k-1 to k)
 ---------------------------------------------------
-    ω = ½(ω_{k-1} + ω_k) - b_g,       a = a_{k-1} - b_a
+    ω = ½(ω_{k-1} + ω_k) - b_g,       a = (a_{k-1} - b_a) / (1 + s_a)  (per axis)
 (the rate changes smoothly over a step: trapezoid; the motor forces are held from t_{k-1}, so
 the specific force stamped k-1 is the one that acts over the step)
     q_k = q ⊗ Exp(ω Δt),              a_W = R(q ⊗ Exp(ω Δt/2)) a + g_W,   g_W = (0, 0, -g)
     p_k = p + v Δt + ½ a_W Δt²,       v_k = v + a_W Δt
     P_k = Φ P Φᵀ + Q_d,               Φ = I + F Δt + ½ (F Δt)²
-with the error dynamics ``δṗ = δv``, ``δv̇ = -R [a]× δθ - R δb_a``, ``δθ̇ = -[ω]× δθ - δb_g``
-random-walk biases, ``δḃ_gps = -δb_gps / τ`` (``Φ = exp(-Δt/τ)``) and constant ``δk``, ``β``.
+with the error dynamics ``δṗ = δv``, ``δv̇ = -R [a]× δθ - R δb_a - R diag(a) δs_a``,
+``δθ̇ = -[ω]× δθ - δb_g``, random-walk biases, ``δḃ_gps = -δb_gps / τ`` (``Φ = exp(-Δt/τ)``)
+and constant ``δs_a``, ``δk``, ``β``.
 ``Q_d`` holds ``σ_a² Δt²`` (velocity), ``σ_g² Δt²`` (attitude) — σ the
 per-sample white-noise std of Table II, i.e. the density times √rate — and ``β² Δt`` for each
 bias random walk β [unit/√s]. Under the paper's literal ``per_step`` bias model the bias ramps
@@ -128,7 +133,7 @@ class EkfResult:
     """A filter run: the estimate, its covariance and what happened to the measurements."""
 
     estimate: Estimate
-    P: FloatArray  # (N, 28, 28) error-state covariance after the step's updates
+    P: FloatArray  # (N, 31, 31) error-state covariance after the step's updates
     b_g: FloatArray  # (N, 3) estimated gyro bias [rad/s]
     b_a: FloatArray  # (N, 3) estimated accelerometer bias [m/s²]
     b_m: FloatArray  # (N, 3) estimated magnetometer bias [mG]
@@ -409,7 +414,7 @@ def run_ekf(
         :func:`pipeline.estimators.vision_input.pnp_pose_jacobians`); else none considered.
     p0_W, v0_W, q0_WB : (3,), (3,), (4,)
         The true initial state, used only with ``initialisation: truth``.
-    initial : (NominalState, (28, 28)), optional
+    initial : (NominalState, (31, 31)), optional
         Start from this state and covariance instead (the onboard filter's start, to replay
         it); a pose stamped at the first step is then an update, not the start.
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.config import Config, NoiseConfig
+from pipeline.estimators.vision_input import N_CONSIDER
 from pipeline.geometry import FloatArray
 
 
@@ -57,6 +58,8 @@ class EkfModel:
     #: the covariance (4, 4) [px²] of the calibrated intrinsics' error (fx, fy, cx, cy): the
     #: consider states' P0 (:func:`pipeline.estimators.runner.considered_intrinsics`)
     intrinsics_cov_px2: FloatArray = field(default_factory=lambda: np.zeros((4, 4)))
+    #: σ of each accelerometer axis' scale-factor error [] (its states' P0; 0: none)
+    accel_scale_std: float = 0.0
     #: σ (3,) [m] of the print's curl, sag and lift: the shape consider states' P0
     #: (``estimators.ekf.board_shape_std_m``; zero where the poses are not the board's)
     board_shape_std_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -80,6 +83,7 @@ class _Figures:
     rw: tuple[float, float, float]  # bias random-walk densities
     bias0: tuple[float, float, float]  # power-on bias σ
     gps: tuple[float, float, float, float]  # σ, τ, white σ, velocity σ
+    accel_scale: float  # σ of the accelerometer's scale factor per axis
 
 
 def _figures(cfg: Config) -> _Figures:
@@ -92,6 +96,7 @@ def _figures(cfg: Config) -> _Figures:
             tuple(p.noise_std for p in parts), tuple(p.bias_rw for p in parts),  # type: ignore[arg-type]
             tuple(p.bias0_std for p in parts),  # type: ignore[arg-type]
             (g.position_std_m, g.correlation_time_s, g.white_position_std_m, g.velocity_std_m_s),
+            d.accel.scale_factor_std,
         )  # fmt: skip
     s = cfg.sensors
     dt = cfg.sim.dt_s
@@ -109,6 +114,7 @@ def _figures(cfg: Config) -> _Figures:
         tuple(n.noise_std for n in sensors), tuple(rw(n.bias_drift) for n in sensors),  # type: ignore[arg-type]
         tuple(b0(n) for n in sensors),  # type: ignore[arg-type]
         (r.position_std_m, r.correlation_time_s, r.white_position_std_m, r.velocity_std_m_s),
+        s.accel.scale_factor_std,
     )  # fmt: skip
 
 
@@ -166,6 +172,7 @@ def ekf_model(
         intrinsics_cov_px2=np.zeros((4, 4))
         if intrinsics_cov_px2 is None
         else np.array(intrinsics_cov_px2, dtype=np.float64).reshape(4, 4),
+        accel_scale_std=k * f.accel_scale,
         board_shape_std_m=tuple(e.board_shape_std_m) if use_vision else (0.0, 0.0, 0.0),  # type: ignore[arg-type]
     )
 
@@ -176,19 +183,20 @@ def consider_covariance(
     """The consider states' covariance (7, 7): the intrinsics' error (4, 4) [px²] and the
     print's shape σ (3,) [m], independent (:data:`pipeline.estimators.vision_input.N_CONSIDER`'s
     order)."""
-    C = np.zeros((7, 7))
+    C = np.zeros((N_CONSIDER, N_CONSIDER))
     C[:4, :4] = intrinsics_cov_px2
     C[4:, 4:] = np.diag(np.square(board_shape_std_m))
     return C
 
 
 def process_noise(model: EkfModel) -> FloatArray:
-    """Diagonal (28,) of the discrete process noise ``Q_d`` per step, in error-state order.
+    """Diagonal (31,) of the discrete process noise ``Q_d`` per step, in error-state order.
 
     Zero for δp, ``σ_a² Δt²`` for δv [m²/s²], ``σ_g² Δt²`` for δθ [rad²], ``β² Δt`` for each
     bias random walk, ``σ² (1 - a²)`` for the Gauss-Markov GPS error (``a = exp(-Δt/τ)``, which
-    keeps its variance at σ²) and zero for the consider states (the intrinsics' error and the
-    print's shape: constants, considered, not estimated) (:mod:`pipeline.estimators.ekf`,
+    keeps its variance at σ²), zero for the accelerometer's scale factors (constants, estimated)
+    and for the consider states (the intrinsics' error and the print's shape: constants,
+    considered, not estimated) (:mod:`pipeline.estimators.ekf`,
     "Propagation")
     """
     dt = model.dt_s
@@ -201,7 +209,8 @@ def process_noise(model: EkfModel) -> FloatArray:
             np.full(3, model.accel_bias_rw**2 * dt),
             np.full(3, model.mag_bias_rw**2 * dt),
             np.full(3, model.gps_bias_std_m**2 * (1.0 - model.gps_decay**2)),
-            np.zeros(7),
+            np.zeros(3),
+            np.zeros(N_CONSIDER),
         ]
     )
 
@@ -212,15 +221,19 @@ def bias_std(model: EkfModel) -> FloatArray:
 
 
 def initial_covariance(model: EkfModel, nav_std: FloatArray, p_from_gps: bool) -> FloatArray:
-    """P0 (28, 28) from the stds of δp, δv, δθ (``nav_std`` (9,)) and the model's biases.
+    """P0 (31, 31) from the stds of δp, δv, δθ (``nav_std`` (9,)) and the model's biases.
 
     The GPS error starts at its stationary σ; a position taken from a GPS fix carries that error
-    (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The consider states
-    start at :func:`consider_covariance`.
+    (``δp = -b_gps - white``), hence the covariance ``-σ²`` between them. The accelerometer's
+    scale factors start at their datasheet σ, the consider states at
+    :func:`consider_covariance`.
     """
-    sd = np.concatenate([nav_std, bias_std(model), np.full(3, model.gps_bias_std_m)])
-    n = len(sd)  # the consider states are the last seven
-    P = np.zeros((n + 7, n + 7))
+    sd = np.concatenate([
+        nav_std, bias_std(model), np.full(3, model.gps_bias_std_m),
+        np.full(3, model.accel_scale_std),
+    ])  # fmt: skip
+    n = len(sd)  # the consider states are the last
+    P = np.zeros((n + N_CONSIDER, n + N_CONSIDER))
     P[:n, :n] = np.diag(sd**2)
     P[n:, n:] = consider_covariance(model.intrinsics_cov_px2, model.board_shape_std_m)
     if p_from_gps:

@@ -1,9 +1,10 @@
 """The error-state model of our EKF (:mod:`pipeline.estimators.ekf`): state, propagation, update.
 
 :class:`NominalState` is the nominal state ``(p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s],
-b_a [m/s²], b_m [mG], b_gps_W [m])``; the error state has ``N_ERR`` = 28 components: the 18 of
-a navigation filter ``(δp, δv, δθ, δb_g, δb_a, δb_m)`` in the slices ``P_, V_, TH, BG, BA, BM``,
-the receiver's error ``GP`` and the seven consider states of a vision pose's run-constant
+b_a [m/s²], b_m [mG], b_gps_W [m], s_a [])``; the error state has ``N_ERR`` = 31 components:
+the 18 of a navigation filter ``(δp, δv, δθ, δb_g, δb_a, δb_m)`` in the slices ``P_, V_, TH,
+BG, BA, BM``, the receiver's error ``GP``, the accelerometer's scale factors ``SA`` and the seven
+consider states of a vision pose's run-constant
 errors (``KC`` the intrinsics', ``BS`` the print's shape), the attitude error in the
 body frame, ``q_true = q ⊗ Exp(δθ)``. :func:`propagate` advances state and covariance by one
 IMU step (the error dynamics' Jacobian F, ``Φ = I + F Δt + ½ (F Δt)²``,
@@ -16,11 +17,12 @@ builds the measurement models (H and R of vision, GPS and magnetometer).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from pipeline.estimators.ekf_model import EkfModel
+from pipeline.estimators.vision_input import N_CONSIDER
 from pipeline.geometry import (
     FloatArray,
     quat_conj,
@@ -32,19 +34,21 @@ from pipeline.geometry import (
     skew,
 )
 
-N_ERR = 28
+N_ERR = 31
 N_NAV = 18  # p, v, θ and the three IMU/compass biases: the states a navigation filter has
-P_, V_, TH, BG, BA, BM, GP = (slice(3 * i, 3 * i + 3) for i in range(7))
+#: the receiver's wander GP and the accelerometer's scale factors SA follow the navigation states
+P_, V_, TH, BG, BA, BM, GP, SA = (slice(3 * i, 3 * i + 3) for i in range(8))
 #: the calibrated intrinsics' error (δf_x, δf_y, δc_x, δc_y) [px]
-KC = slice(21, 25)
+KC = slice(24, 28)
 #: the print's shape (curl, sag, lift) [m]
 #: (:func:`pipeline.estimators.vision_input.board_shape_modes`)
-BS = slice(25, 28)
+BS = slice(28, 31)
 #: the pose's rows (δp, δθ) in the error state: what a vision pose measures
 POSE = np.r_[0:3, 6:9]
 #: the consider states (Schmidt): never updated, their uncertainty carried; a vision pose's
 #: run-constant errors, in :data:`pipeline.estimators.vision_input.N_CONSIDER`'s order
-CONSIDER = slice(21, 28)
+CONSIDER = slice(N_ERR - N_CONSIDER, N_ERR)
+assert KC.start == CONSIDER.start and BS.stop == CONSIDER.stop
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,8 @@ class NominalState:
     b_a: FloatArray  # (3,) accelerometer bias [m/s²]
     b_m: FloatArray  # (3,) magnetometer bias [mG]
     b_gps_W: FloatArray  # (3,) GPS position error (Gauss-Markov) [m]
+    #: (3,) accelerometer scale-factor error per axis [] (the sensitivity's: ``a_m = (1 + s) a``)
+    s_a: FloatArray = field(default_factory=lambda: np.zeros(3))
 
 
 _DIAG = np.diag_indices(N_ERR)
@@ -77,13 +83,13 @@ def propagate(
     ----------
     gyro_B, accel_B : (3,)
         The step's angular rate [rad/s] (mean of the samples stamped k-1 and k) and specific
-        force [m/s²] (the sample stamped k-1), biases not yet removed.
-    q_diag : (28,)
+        force [m/s²] (the sample stamped k-1), biases and scale factors not yet removed.
+    q_diag : (31,)
         ``process_noise(model)``.
     """
     dt = model.dt_s
     w = gyro_B - x.b_g
-    a = accel_B - x.b_a
+    a = (accel_B - x.b_a) / (1.0 + x.s_a)
     q = quat_normalize(quat_mul(x.q_WB, quat_from_rotvec(w * dt)))
     R = quat_to_rotmat(x.q_WB)
     # R at mid-step, R Exp(ω Δt/2) ≈ R (I + [ω Δt/2]×): the dropped term is O(|ω Δt|²/8) ≤ 1e-5.
@@ -93,17 +99,18 @@ def propagate(
     v = x.v_W + a_W * dt
     P_new = propagate_covariance(P, transition(model, R, w, a), q_diag)
     b_gps = x.b_gps_W * model.gps_decay
-    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m, b_gps), P_new
+    return NominalState(p, v, q, x.b_g, x.b_a, x.b_m, b_gps, x.s_a), P_new
 
 
 def transition(model: EkfModel, R_WB: FloatArray, w_B: FloatArray, a_B: FloatArray) -> FloatArray:
-    """Φ (28, 28) of one step: the error state's transition at attitude ``R_WB``, bias-free
-    rate ``w_B`` [rad/s] and specific force ``a_B`` [m/s²] (second order in F Δt)."""
+    """Φ (31, 31) of one step: the error state's transition at attitude ``R_WB``, bias-free
+    rate ``w_B`` [rad/s] and corrected specific force ``a_B`` [m/s²] (second order in F Δt)."""
     dt = model.dt_s
     F: FloatArray = np.zeros((N_ERR, N_ERR))
     F[P_, V_] = np.eye(3)
     F[V_, TH] = -R_WB @ skew(a_B)
     F[V_, BA] = -R_WB
+    F[V_, SA] = -R_WB * a_B  # -R diag(a): a scale error reads (1 + s) a
     F[TH, TH] = -skew(w_B)
     F[TH, BG] = -np.eye(3)
     Fdt = F * dt
@@ -147,7 +154,7 @@ def update(
     ----------
     residual : (m,)
         ``z - h(x)`` (the attitude part as a body-frame rotation vector).
-    H : (m, 28)
+    H : (m, 31)
         Jacobian of ``h`` with respect to the error state.
     R_meas : (m, m)
         Measurement covariance.
@@ -174,6 +181,7 @@ def update(
         x.b_a + dx[BA],
         x.b_m + dx[BM],
         x.b_gps_W + dx[GP],
+        x.s_a + dx[SA],
     )
     G = np.eye(N_ERR)
     G[TH, TH] -= 0.5 * skew(dx[TH])

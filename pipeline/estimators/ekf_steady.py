@@ -29,7 +29,7 @@ from pipeline.geometry import FloatArray, quat_to_rotmat, skew
 def steady_state_covariance(
     model: EkfModel, gps_every_steps: int, yaw_rad: float = 0.0, duration_s: float = 120.0
 ) -> FloatArray:
-    """The covariance (25, 25) a filter without vision settles to in a level hover at a heading.
+    """The covariance (31, 31) a filter without vision settles to in a level hover at a heading.
 
     The filter is run on measurements that agree exactly with its state (zero residuals), so
     only the covariance recursion acts: what an onboard filter running since before take-off

@@ -107,7 +107,7 @@ def ekf_errors(
     res: EkfResult, gt: GroundTruth, match: M.Match
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """The filter's errors (truth minus estimate) at the matched samples: position [m],
-    velocity [m/s], body-frame attitude [rad], and its covariance (M, 25, 25) there."""
+    velocity [m/s], body-frame attitude [rad], and its covariance (M, 31, 31) there."""
     i_gt, i_est = match.ref_index, match.est_index
     e_p = gt.p_W[i_gt] - res.estimate.p_W[i_est]
     e_th = quat_to_rotvec(quat_mul(quat_conj(res.estimate.q_WB[i_est]), gt.q_WB[i_gt]))
@@ -137,7 +137,7 @@ def vision_covariances(cfg: Config, poses: VisionPoses, size: tuple[int, int]) -
 def _pnp_noise(
     cfg: Config, poses: VisionPoses, size: tuple[int, int]
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`vision_covariances` and each found pose's ``G`` (F, 6, 4) in one pass."""
+    """:func:`vision_covariances` and each found pose's ``G`` (F, 6, 7) in one pass."""
     F = len(poses.timestamps_ns)
     cov, jac = np.full((F, 6, 6), np.nan), np.full((F, 6, N_CONSIDER), np.nan)
     for j in np.flatnonzero(poses.found):

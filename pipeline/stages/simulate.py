@@ -113,7 +113,8 @@ def write_flight(paths: rundir.RunPaths, cfg: Config, flight: Flight) -> None:
             "its start",
             "initial_covariance": ob.P0.tolist(),
             "error_state": "dp_W [m], dv_W [m/s], dtheta_B [rad], db_g, db_a, db_m, db_gps_W "
-            "[m], dk (fx, fy, cx, cy) [px]",
+            "[m], ds_a (accelerometer scale factors) [], dk (fx, fy, cx, cy) [px], beta (the "
+            "print's curl, sag, lift) [m]",
         })  # fmt: skip
     write_yaml_atomic(paths.imu_sensor, imu_sensor_yaml(cfg))
     block = RunBlock(flight.trajectory, flight.duration_s, cfg.seed, flight.n_steps,
