@@ -14,6 +14,9 @@ dataset:
 # instance segmentation, normals in the camera frame, the motion field to the neighbours
 base:
   render: {presets: {fast: {segmentation: true, normals: true, flow: true}}}
+  # a closed-loop flight's filter over sheets curled by up to 8 mm (the draw below): σ of the
+  # curl the draw's RMS
+  estimators: {ekf: {board_shape_std_m: [0.0046, 0.0015, 0.001]}}
 vary:
   - {key: world.sun_elevation_deg, uniform: [25.0, 80.0]}
   - {key: world.sun_azimuth_deg, uniform: [0.0, 360.0]}

@@ -9,6 +9,7 @@ sweep:
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:                         # the realistic flight of configs/default.yaml, moving fast:
   board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
+  estimators: {ekf: {board_shape_std_m: [0.0, 0.0, 0.0]}}   # and a filter that knows it is flat
   trajectories:               # a lemniscate of ±1 m in 4 s, flown at 0.46 m/s (up to 0.87 m/s)
     survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
   # the ideal camera, every key pinned (whatever configs/default.yaml says): no exposure time,

@@ -55,22 +55,34 @@ def _flat_print(model):
     return dataclasses.replace(model, board_shape_std_m=(0.0, 0.0, 0.0))
 
 
-def _pnp_on_curled_print(cfg, beta, p_WB=P0_W):
-    """The body pose error (δp [m], δθ [rad]) OpenCV's PnP on the printed plane returns over a
-    sheet whose corners lie ``board_shape_modes · β`` above it, seen from a level ``p_WB``."""
+def _pnp_error(cfg, true_corners_W, p_WB=P0_W, dk=None):
+    """The body pose error (δp [m], δθ [rad]) OpenCV's PnP on the printed plane returns for a
+    level camera at ``p_WB`` seeing corners at ``true_corners_W``, solved with intrinsics off by
+    ``dk`` (f_x, f_y, c_x, c_y) [px]."""
     K = intrinsics(cfg.camera, 640, 360).K
     T_BC = T_B_C(cfg.camera)
+    uv = project(K, camera_pose(p_WB, LEVEL, T_BC), true_corners_W)
+    K_used = K.copy()
+    if dk is not None:
+        K_used[0, 0], K_used[1, 1], K_used[0, 2], K_used[1, 2] = K[[0, 1, 0, 1], [0, 1, 2, 2]] + dk
     X = board_corners_W(cfg.board)
-    raised = X.copy()
-    raised[:, 2] = board_shape_modes(cfg.board, X) @ beta
-    uv = project(K, camera_pose(p_WB, LEVEL, T_BC), raised)
-    ok, rvec, tvec = cv2.solvePnP(X, uv, K, None, flags=cv2.SOLVEPNP_ITERATIVE)
-    assert ok
+    ok, rvec, tvec = cv2.solvePnP(X, uv, K_used, None, flags=cv2.SOLVEPNP_ITERATIVE)
+    assert ok  # refined to convergence: lateral shift and tilt are nearly one direction here
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 200, 1e-15)
+    rvec, tvec = cv2.solvePnPRefineLM(X, uv, K_used, None, rvec, tvec, crit)
     T_CW = np.eye(4)
     T_CW[:3, :3], T_CW[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
     T_WB = transform_inv(T_CW) @ transform_inv(T_BC)
     q = rotmat_to_quat(T_WB[:3, :3])
     return np.concatenate([T_WB[:3, 3] - p_WB, quat_to_rotvec(quat_mul(quat_conj(LEVEL), q))])
+
+
+def _pnp_on_curled_print(cfg, beta, p_WB=P0_W):
+    """:func:`_pnp_error` over a sheet whose corners lie ``board_shape_modes · β`` above it."""
+    X = board_corners_W(cfg.board)
+    raised = X.copy()
+    raised[:, 2] = board_shape_modes(cfg.board, X) @ beta
+    return _pnp_error(cfg, raised, p_WB)
 
 
 def _pose_nees(res, tail):
@@ -225,6 +237,47 @@ def test_the_shape_jacobian_is_what_opencvs_pnp_does_on_a_curled_print(cfg):
         assert np.abs(d_cv[2]) > 5e-4  # a height error of half a millimetre or more
         np.testing.assert_allclose(d_G, d_cv, rtol=0.02, atol=2e-3 * np.abs(d_cv).max())
     assert np.abs(_pnp_on_curled_print(cfg, beta, np.array([0.3, 0.2, 3.0]))[0]) > 2e-3
+
+
+def test_the_intrinsics_jacobian_is_what_opencvs_pnp_does_with_a_wrong_k(cfg):
+    """``G_k`` predicts the pose error of OpenCV's PnP solved with one intrinsic 1 px off to
+    5 % over the board's centre and 0.3 m off it (a flipped sign would be 200 % off; errors of
+    f and c together add a second-order term along PnP's weak lateral/tilt direction)."""
+    X = board_corners_W(cfg.board)
+    for dk in np.eye(4)[[0, 2, 3]]:
+        for p in (P0_W, np.array([0.3, 0.2, 3.0])):
+            d_cv = _pnp_error(cfg, X, p, dk)
+            np.testing.assert_allclose(_jacobian(cfg, p)[:, :4] @ dk, d_cv, rtol=0.05,
+                                       atol=0.05 * np.abs(d_cv).max())  # fmt: skip
+
+
+def test_the_filters_shape_family_is_the_worlds_sheet_without_its_waves(cfg):
+    """``board_shape_modes · (curl, sag, 0)`` is the world's surface of a sheet without waves,
+    and synthetic poses over the default sheet (waves too) are OpenCV's PnP on its true corners
+    (noise off): the synthetic detector is a PnP on the printed plane."""
+    from pipeline.board import board_corners_true_W, board_surface_z_m
+    from pipeline.estimators.common import GroundTruth
+    from pipeline.estimators.vision_input import synthesize_vision_poses
+
+    b = dataclasses.replace(cfg.board, waviness_m=0.0)
+    X = board_corners_W(b)
+    np.testing.assert_allclose(board_shape_modes(b, X) @ [b.curl_m, b.sag_m, 0.0],
+                               board_surface_z_m(b, X[:, 0], X[:, 1]), atol=1e-15)  # fmt: skip
+    sv = dataclasses.replace(cfg.estimators.synthetic_vision, position_std_m=0.0,
+                             attitude_std_rad=0.0)  # fmt: skip
+    est = dataclasses.replace(cfg.estimators, synthetic_vision=sv)
+    quiet = dataclasses.replace(cfg, estimators=est)
+    p = np.array([0.3, 0.2, 3.0])
+    gt = GroundTruth(np.array([0], np.int64), p[None], LEVEL[None], np.zeros((1, 3)),
+                     np.zeros((1, 3)), np.zeros((1, 3)))  # fmt: skip
+    vis = synthesize_vision_poses(quiet, gt, np.array([0], np.int64), np.random.default_rng(0))
+    assert vis.found[0]
+    d_syn = np.concatenate(
+        [vis.p_WB[0] - p, quat_to_rotvec(quat_mul(quat_conj(LEVEL), vis.q_WB[0]))]
+    )
+    d_cv = _pnp_error(cfg, board_corners_true_W(cfg.board), p)
+    assert abs(d_cv[0]) > 2e-3  # millimetres off the centre
+    np.testing.assert_allclose(d_syn, d_cv, rtol=0.02, atol=0.02 * np.abs(d_cv).max())
 
 
 @pytest.mark.slow

@@ -104,7 +104,8 @@ def synthesize_vision_poses(
     preset = cfg.preset()
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px)
     T_BC = T_B_C_mounted(cfg.camera)  # the camera as mounted sees the board
-    T_CB_nominal = transform_inv(T_B_C(cfg.camera))
+    T_BC_nominal = T_B_C(cfg.camera)  # what the detector maps its camera pose to the body with
+    T_CB_nominal = transform_inv(T_BC_nominal)
     mounted = any(cfg.camera.mount_error_euler321_deg) or any(cfg.camera.mount_error_m)
     corners_W = board_corners_W(cfg.board)
     surface_W = board_corners_true_W(cfg.board)
@@ -131,12 +132,14 @@ def synthesize_vision_poses(
             if mounted:  # the body pose the nominal extrinsics give for the true camera pose
                 T_WB = T_WC @ T_CB_nominal
                 p_B, q_B = T_WB[:3, 3], rotmat_to_quat(T_WB[:3, :3])
+            # the pose changes at the reported body pose, which the nominal extrinsics map to
+            # the true camera pose (the same as the truth's without a mount error)
             if intrinsics_error_px is not None and np.any(intrinsics_error_px):
-                G = pnp_pose_jacobians(K.K, T_BC, corners_W, gt.p_W[k], gt.q_WB[k], 1.0)[1]
+                G = pnp_pose_jacobians(K.K, T_BC_nominal, corners_W, p_B, q_B, 1.0)[1]
                 d = G[:, :4] @ np.asarray(intrinsics_error_px, float)
                 noise_p, noise_q = noise_p + d[:3], noise_q + d[3:]
             if curled:
-                J = _pose_jacobian(K.K, T_BC, corners_W, gt.p_W[k], gt.q_WB[k])
+                J = _pose_jacobian(K.K, T_BC_nominal, corners_W, p_B, q_B)
                 r = project(K.K, T_WC, surface_W).ravel() - uv.ravel()
                 d = np.linalg.solve(J.T @ J, J.T @ r)
                 noise_p, noise_q = noise_p + d[:3], noise_q + d[3:]
