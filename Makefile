@@ -36,7 +36,7 @@ setup: $(VENV)/.installed
 # The whole suite over every core (pytest-xdist; tests that share a host-wide resource carry an
 # xdist_group and run on one worker, in order: the fault tests, the dataset and Ray tests).
 test: setup
-	$(PY) -m pytest -q -n auto --dist loadgroup
+	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
 
 check: setup
 	$(PY) -m ruff check pipeline blender tests bench
