@@ -1,7 +1,8 @@
-"""Estimator benchmark: milliseconds per IMU step of the ``ekf`` (31 error states: the GPS wander,
-the accelerometer's scale factors, the intrinsics and the print's shape considered), the ``gps_ekf`` and the conventional MEMS integration (the
-baseline, measured in the same run on the same log), and per frame of the vision noise (the PnP
-covariance and the consider Jacobian).
+"""Estimator benchmark: milliseconds per IMU step of the ``ekf`` (31 error states: the GPS
+wander, the accelerometer's scale factors, the intrinsics and the print's shape considered),
+the ``gps_ekf`` and the conventional MEMS integration (the baseline, measured in the same run
+on the same log), and per frame of the vision noise (the PnP covariance and the consider
+Jacobian).
 
 The log is a 30 s default-profile hover (3,001 IMU steps, 301 frames, GPS at 10 Hz), vision
 poses synthetic with a calibration error considered: what ``evaluate`` runs, without the files.

@@ -86,3 +86,23 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
             capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert r.returncode != 0 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_each_seed_is_calibrated_on_its_own_views_unless_shared(cfg):
+    """``--calibration per-seed`` (the default) gives seed s its own calibration: other views
+    (``vision.calibration.seed = s``) and so another cache key; ``shared`` gives every seed
+    the config's one. The run's seed is s either way."""
+    from pipeline.files.calibration_file import calibration_key
+    from pipeline.stages.consistency import seed_config
+    from pipeline.vision.calibration import calibration_views
+
+    own = [seed_config(cfg, s, "per-seed") for s in range(3)]
+    assert [c.seed for c in own] == [0, 1, 2]
+    assert len({calibration_key(c, "fast", False) for c in own}) == 3
+    v0, v1 = (calibration_views(c, 640, 360) for c in own[:2])
+    assert not np.allclose(v0[0], v1[0])  # other views, not only another name
+    shared = [seed_config(cfg, s, "shared") for s in range(3)]
+    assert {calibration_key(c, "fast", False) for c in shared} == {
+        calibration_key(cfg, "fast", False)
+    }
+    assert [c.seed for c in shared] == [0, 1, 2]

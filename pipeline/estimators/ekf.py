@@ -12,28 +12,27 @@ Joseph update in :mod:`pipeline.estimators.ekf_state`.
 
 State
 -----
-Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG],
-b_gps_W [m], s_a [])`` and a 31-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m,
-δb_gps, δs_a, δk, β)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà, "Quaternion
-kinematics for the error-state Kalman filter", 2017, §5 and §7). The magnetometer bias is a
-state because after 30 s its random walk (0.8 mG) exceeds what 3000 compass samples average down
-to (15 mG / √3000 ≈ 0.3 mG). ``b_gps`` is the receiver's slowly wandering position error (a
-first-order Gauss-Markov process of σ and τ from the tuning; with a white GPS, τ = 0, it stays
-zero with zero variance). ``s_a`` is the accelerometer's scale-factor error per axis (a
+Nominal state ``x = (p_W [m], v_W [m/s], q_WB (wxyz), b_g [rad/s], b_a [m/s²], b_m [mG], b_gps_W
+[m], s_a [])`` and a 31-dimensional error state ``δx = (δp, δv, δθ, δb_g, δb_a, δb_m, δb_gps,
+δs_a, δk, β)`` with the attitude error in the body frame, ``q_true = q ⊗ Exp(δθ)`` (Solà,
+"Quaternion kinematics for the error-state Kalman filter", 2017, §5 and §7). The magnetometer
+bias is a state because after 30 s its random walk (0.8 mG) exceeds what 3000 compass samples
+average down to (15 mG / √3000 ≈ 0.3 mG). ``b_gps`` is the receiver's slowly wandering position
+error (a first-order Gauss-Markov process of σ and τ from the tuning; with a white GPS, τ = 0,
+it stays zero with zero variance). ``s_a`` is the accelerometer's scale-factor error per axis (a
 sensitivity tolerance, ``a_m = (1 + s_a) a + b_a``; P0 the datasheet's σ, constant): in a hover
 it reads as a bias, but a climb or a brake on GPS alone turns 1 % of the thrust's change into a
-velocity error that the bias cannot hold (docs/estimators.md "The honest filter").
-``δk = (δf_x, δf_y, δc_x, δc_y)`` [px] is the error of the calibrated
-intrinsics the vision poses were solved with: one constant for the whole run, which a filter
-taking each pose's error as independent would average away. It is a *consider* (Schmidt) state:
-P0 from the calibration's σ, measured through ``G = ∂pose/∂k``, never updated (its gain rows are
-zero), so it widens the pose covariance by what the calibration cannot know and keeps the
-correlation between frames (docs/estimators.md "The calibration's error"). ``β = (curl, sag,
-lift)`` [m] is the print's shape in the filter's model of it
-(:func:`pipeline.estimators.vision_input.board_shape_modes`): PnP fits the printed plane, so a
-sheet lying curled on the ground moves every pose of a hover by the same millimetres. It is
-considered as δk is, P0 ``diag(estimators.ekf.board_shape_std_m²)``, measured through ``G_β``
-(docs/estimators.md "The print's shape").
+velocity error that the bias cannot hold (docs/estimators.md "The honest filter"). ``δk = (δf_x,
+δf_y, δc_x, δc_y)`` [px] is the error of the calibrated intrinsics the vision poses were solved
+with: one constant for the whole run, which a filter taking each pose's error as independent
+would average away. It is a *consider* (Schmidt) state: P0 from the calibration's σ, measured
+through ``G = ∂pose/∂k``, never updated (its gain rows are zero), so it widens the pose
+covariance by what the calibration cannot know and keeps the correlation between frames
+(docs/estimators.md "The calibration's error"). ``β = (curl, sag, lift)`` [m] is the print's
+shape in the filter's model of it (:func:`pipeline.estimators.vision_input.board_shape_modes`):
+PnP fits the printed plane, so a sheet lying curled on the ground moves every pose of a hover by
+the same millimetres. It is considered as δk is, P0 ``diag(estimators.ekf.board_shape_std_m²)``,
+measured through ``G_β`` (docs/estimators.md "The print's shape").
 
 Propagation (every IMU step Δt, from step k-1 to k)
 ---------------------------------------------------

@@ -15,7 +15,11 @@ stage reports the time average of ``ε̄_k`` and the share of steps whose ``ε̄
 Vision: ``synthetic`` (default) poses from the truth plus noise and a calibration error drawn per
 run (``estimators.synthetic_vision.calibration_std_px``, considered by the ekf);
 ``frames``: each run rendered at ``--preset`` (the renderer resumes), the camera calibrated on
-rendered views first (cached), the board detected with that calibrated K. Results go to
+rendered views (cached), the board detected with that calibrated K. ``--calibration per-seed``
+(default) calibrates seed s on its own views and noise (``vision.calibration.seed = s``, the
+hover and the random start of a seed sharing it), so the average runs over the calibration's
+error too; ``shared`` detects every seed with the config's one calibration, an average
+conditional on that calibration's draw. Results go to
 ``DIR/consistency.json``, ``DIR/consistency.md`` and the plot ``DIR/consistency.png``, with the
 conditions; ``--noise-scale S`` scales every noise figure the filter is tuned with
 (``estimators.ekf.noise_scale``) on the same flights, into ``consistency-noise-x<S>.*``.
@@ -52,15 +56,26 @@ from pipeline.stages.simulate import simulate
 log = logging.getLogger(__name__)
 
 TRAJECTORIES = ("hover", "random")
+#: ``--calibration``: each seed its own calibration, or the config's one for every seed
+CALIBRATIONS = ("per-seed", "shared")
 BLOCKS = {"position": 3, "attitude": 3, "pose": 6}
 CONFIDENCE = 0.95
 #: the config sections a flight's data depend on (the filter's may change between reports)
 FLIGHT_SECTIONS = ("sim", "vehicle", "disturbances", "sensors", "controller", "trajectories")
 
 
+def seed_config(cfg: Config, seed: int, calibration: str) -> Config:
+    """The config of seed ``seed``'s run: its seed, and with ``calibration`` ``per-seed`` its
+    own calibration's (``vision.calibration.seed``: other views, other noise)."""
+    if calibration == "per-seed":
+        cal = dataclasses.replace(cfg.vision.calibration, seed=seed)
+        cfg = dataclasses.replace(cfg, vision=dataclasses.replace(cfg.vision, calibration=cal))
+    return dataclasses.replace(cfg, seed=seed)
+
+
 def run_seed(
     out: Path, cfg: Config, traj: str, seed: int, vision: str, preset: str,
-    calib_cache: Path,
+    calib_cache: Path, calibration: str = "per-seed",
 ) -> dict[str, np.ndarray]:  # fmt: skip
     """Fly (if missing), render (frames), and run the ekf on one seed: its per-step NEES."""
     run_dir = out / f"{traj}-seed{seed}"
@@ -75,7 +90,7 @@ def run_seed(
             f"{run_dir}: flown under another config than this one (its "
             f"{', '.join(FLIGHT_SECTIONS)} differ): use another --out"
         )
-    run_cfg = dataclasses.replace(cfg, seed=seed)  # the filter is this config's
+    run_cfg = seed_config(cfg, seed, calibration)  # the filter is this config's
     gt = read_groundtruth(paths)
     sensor_log = read_sensor_log(paths)
     source = "frames" if vision == "frames" else "synthetic"
@@ -115,7 +130,7 @@ def report_stem(cfg: Config) -> str:
 
 def consistency(
     out: Path, cfg: Config, seeds: int, vision: str, preset: str, *,
-    calib_cache: Path = DEFAULT_CACHE, progress: bool = True,
+    calib_cache: Path = DEFAULT_CACHE, progress: bool = True, calibration: str = "per-seed",
 ) -> dict[str, Any]:  # fmt: skip
     """Run (or resume) every seed of both trajectories; write the report; return its document.
 
@@ -124,7 +139,9 @@ def consistency(
     if seeds < 2:
         raise InputError(f"--seeds {seeds}: a Monte Carlo average needs at least 2 runs")
     cfg.preset(preset)  # ConfigError early for an unknown preset
-    if vision == "frames":
+    if calibration not in CALIBRATIONS:
+        raise InputError(f"--calibration {calibration}: one of {', '.join(CALIBRATIONS)}")
+    if vision == "frames" and calibration == "shared":
         from pipeline.stages.calibrate import calibrate
 
         calibrate(cfg, preset, cache_dir=calib_cache)  # the detector's calibrated K
@@ -132,11 +149,14 @@ def consistency(
     jobs = [(t, s) for t in TRAJECTORIES for s in range(seeds)]
     series: dict[str, list[dict[str, np.ndarray]]] = {t: [] for t in TRAJECTORIES}
     for traj, seed in tqdm(jobs, desc="consistency", unit="run", disable=not progress):
-        series[traj].append(run_seed(out, cfg, traj, seed, vision, preset, calib_cache))
+        series[traj].append(
+            run_seed(out, cfg, traj, seed, vision, preset, calib_cache, calibration)
+        )
     for traj in TRAJECTORIES:
         results[traj] = summarise(series[traj])
     doc = {
         "vision": vision, "preset": preset, "seeds": list(range(seeds)),
+        "calibration": calibration if vision == "frames" else "drawn per seed (synthetic)",
         "tuning": cfg.estimators.ekf.tuning, "noise_scale": cfg.estimators.ekf.noise_scale,
         "confidence": CONFIDENCE, "conditions": cfg.conditions(),
         "trajectories": {
@@ -165,7 +185,8 @@ def render_report(doc: dict[str, Any]) -> str:
     c = doc["conditions"]
     lines = [
         "# ekf consistency over seeds (Monte Carlo average NEES)", "",
-        f"Vision: {doc['vision']}, preset {doc['preset']}, seeds 0-{len(doc['seeds']) - 1}; "
+        f"Vision: {doc['vision']}, preset {doc['preset']}, seeds 0-{len(doc['seeds']) - 1}, "
+        f"calibration {doc.get('calibration', 'shared')}; "
         f"filter tuning: {doc['tuning']} x{doc['noise_scale']:g}; conditions: {c}.", "",
         "| trajectory | block | dof | average NEES | χ² 95 % interval | steps inside | RMS error |",
         "|---|---|---|---|---|---|---|",
@@ -195,6 +216,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="render preset for --vision frames (default: the config's)")  # fmt: skip
     p.add_argument("--noise-scale", type=float, metavar="S",
                    help="scale the filter's noise figures (tuning table: 0.5, 1, 2)")  # fmt: skip
+    p.add_argument("--calibration", choices=CALIBRATIONS, default="per-seed",
+                   help="--vision frames: calibrate each seed on its own views (default), or "
+                   "one calibration for every seed")  # fmt: skip
 
 
 def run_cli(args: argparse.Namespace) -> int:
@@ -207,6 +231,6 @@ def run_cli(args: argparse.Namespace) -> int:
             raise InputError(f"--noise-scale {args.noise_scale}: must be positive")
         ekf = dataclasses.replace(cfg.estimators.ekf, noise_scale=args.noise_scale)
         cfg = dataclasses.replace(cfg, estimators=dataclasses.replace(cfg.estimators, ekf=ekf))
-    consistency(args.out, cfg, args.seeds, args.vision, preset)
+    consistency(args.out, cfg, args.seeds, args.vision, preset, calibration=args.calibration)
     print((args.out / f"{report_stem(cfg)}.md").read_text())
     return 0

@@ -73,7 +73,7 @@ class LoopCamera:
         self.cfg, self.paths, self.name = cfg, rundir.RunPaths(work), name
         self.preset_name = preset_name
         self.size = (cal.width_px, cal.height_px)
-        self.considered = considered  # the filter carries consider states: give it each ∂pose/∂(δk, β)
+        self.considered = considered  # the filter carries consider states: each ∂pose/∂(δk, β)
         self.tracker = BoardTracker(cfg, cal.K, cal.dist)
         self.worker, self.world, self.bar = worker, world, bar
         self.config_bytes = self.paths.config.read_bytes()
