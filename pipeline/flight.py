@@ -233,7 +233,7 @@ def onboard_draw(
              if v is not None]  # fmt: skip
     idx = np.array([i for sl, _ in known for i in range(sl.start, sl.stop)], dtype=np.int64)
     val = np.array([x for _, v in known for x in v])
-    keep = np.diag(P0)[idx] > 0.0 if len(idx) else np.zeros(0, bool)
+    keep = np.diag(P0)[idx] > 0.0
     idx, val = idx[keep], val[keep]
     if len(idx):
         P_nk, P_kk = P0[:N_NAV][:, idx], P0[np.ix_(idx, idx)]

@@ -67,7 +67,7 @@ class EkfModel:
     @property
     def considers(self) -> bool:
         """Whether the filter carries any run-constant vision error (its consider states)."""
-        return bool(np.any(self.intrinsics_cov_px2)) or any(self.board_shape_std_m)
+        return considers(self.intrinsics_cov_px2, self.board_shape_std_m)
 
     @property
     def gps_fix_std_m(self) -> float:
@@ -189,6 +189,14 @@ def consider_covariance(
     return C
 
 
+def considers(
+    intrinsics_cov_px2: FloatArray, board_shape_std_m: tuple[float, float, float]
+) -> bool:
+    """Whether there is a run-constant vision error to consider (the one rule: a vision pose
+    then carries its consider Jacobian ``G``)."""
+    return bool(np.any(consider_covariance(intrinsics_cov_px2, board_shape_std_m)))
+
+
 def process_noise(model: EkfModel) -> FloatArray:
     """Diagonal (31,) of the discrete process noise ``Q_d`` per step, in error-state order.
 
@@ -196,8 +204,7 @@ def process_noise(model: EkfModel) -> FloatArray:
     bias random walk, ``σ² (1 - a²)`` for the Gauss-Markov GPS error (``a = exp(-Δt/τ)``, which
     keeps its variance at σ²), zero for the accelerometer's scale factors (constants, estimated)
     and for the consider states (the intrinsics' error and the print's shape: constants,
-    considered, not estimated) (:mod:`pipeline.estimators.ekf`,
-    "Propagation")
+    considered, not estimated) (:mod:`pipeline.estimators.ekf`, "Propagation").
     """
     dt = model.dt_s
     return np.concatenate(

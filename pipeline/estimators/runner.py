@@ -22,7 +22,7 @@ from pipeline.errors import InputError
 from pipeline.estimators.common import Estimate, GroundTruth, SensorLog
 from pipeline.estimators.conventional import cold_start, mems_model, run_conventional
 from pipeline.estimators.ekf import EkfResult, run_ekf
-from pipeline.estimators.ekf_model import consider_covariance, ekf_model
+from pipeline.estimators.ekf_model import consider_covariance, considers, ekf_model
 from pipeline.estimators.hybrid import run_hybrid
 from pipeline.estimators.vision_input import (
     N_CONSIDER,
@@ -252,7 +252,7 @@ def ekf_vision_covariances(
     shape_std = tuple(cfg.estimators.ekf.board_shape_std_m)
 
     def build() -> VisionNoise:
-        considered = bool(np.any(S_k)) or any(shape_std)
+        considered = considers(S_k, shape_std)  # type: ignore[arg-type]
         cov = jac = None
         if frame_size_px is None:
             cov = synthetic_vision_covariances(cfg, vis)

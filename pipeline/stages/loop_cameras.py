@@ -18,6 +18,7 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.estimators.common import GroundTruth
 from pipeline.estimators.ekf import VisionMeasurement
+from pipeline.estimators.ekf_model import considers
 from pipeline.estimators.runner import pose_noise, synthetic_vision_covariances
 from pipeline.estimators.vision_input import (
     consider_jacobians,
@@ -181,7 +182,7 @@ class SyntheticCamera:
             return None
         cov = synthetic_vision_covariances(self.cfg, vis)[0]
         G = None
-        if any(self.k_std) or any(self.cfg.estimators.ekf.board_shape_std_m):
+        if considers(self.k_cov, self.cfg.estimators.ekf.board_shape_std_m):
             p = self.cfg.preset()
             K = intrinsics(self.cfg.camera, p.width_px, p.height_px).K
             G = consider_jacobians(K, T_B_C(self.cfg.camera), self.cfg.board, vis)[0]
