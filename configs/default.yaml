@@ -295,6 +295,11 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   outlier_ratio: 5.0          # residual) and solves again: a leaf or twig over a corner
   subpix_blur_px: 1.5         # σ of the Gaussian the corner refiner works on (0: the raw image):
                               # no pixel-locking, no 0.1 % scale bias at 27 px squares (vision.md)
+  corner_refiner: edges       # edges: cv2.cornerSubPix checked by each corner's crossing of its
+                              # two edges, located robustly along their arms (a shadow's edge does
+                              # not pull it); subpix: cv2.cornerSubPix alone (vision.md "Corners")
+  edges_tolerance_px: 0.15    # the crossing replaces cornerSubPix where they are further apart
+                              # (cornerSubPix is the more precise on a clean corner; 0: always)
   latency_ms: 20.0            # a pose reaches the ekf this long after its exposure (whole steps):
                               # USB3 transfer of a 1080p frame (≈ 5 ms) + the 10 ms detection
                               # budget + PnP, rounded up to 2 steps; the ekf re-propagates exactly

@@ -428,3 +428,10 @@ class VisionConfig:
     latency_ms: float = field(metadata=NONNEG)  # exposure → pose at the estimator [ms]
     calibration: CalibrationConfig
     subpix_blur_px: float = field(default=1.5, metadata={"min": 0.0, "max": 5.0})  # refiner σ
+    # the corners' last refinement: ``edges``, cv2.cornerSubPix checked by the crossing of each
+    # corner's two edges located robustly along their arms (pipeline.vision.edges: a shadow's
+    # edge does not pull it), the crossing where the two disagree by more than
+    # ``edges_tolerance_px`` (0: the crossing always); ``subpix``, cv2.cornerSubPix alone (every
+    # result before 2026-12-25)
+    corner_refiner: Literal["edges", "subpix"] = "edges"
+    edges_tolerance_px: float = field(default=0.15, metadata=NONNEG)

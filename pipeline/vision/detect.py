@@ -59,12 +59,15 @@ import numpy as np
 from pipeline.camera import project
 from pipeline.config import VisionConfig
 from pipeline.geometry import FloatArray
+from pipeline.vision.edges import edges_reach_px, grid_frame, refine_on_edges
 from pipeline.vision.grid import (
     assemble_grid,
     canonical_chirality,
     inside_frame,
-    refine_corners,
     repair_outliers,
+    smoothed_region,
+    subpix,
+    subpix_reach_px,
 )
 from pipeline.vision.xcorners import largest_cluster, xcorner_candidates
 
@@ -220,8 +223,17 @@ def _search(
     if not inside_frame(full, gray.shape):  # a grid completed past the frame's edge
         return "out_of_view", None, len(cluster)
     half = int(np.clip(round(0.3 * spacing * max(sx, sy)), 2, 10))
-    corners = refine_corners(gray, full, half, cfg.subpix_blur_px)
-    corners = repair_outliers(corners, pattern, spacing * max(sx, sy))
+    side, blur = spacing * max(sx, sy), cfg.subpix_blur_px
+    reach = subpix_reach_px(half, blur)
+    if cfg.corner_refiner == "edges":  # the edges' directions: the assembled grid's homography
+        normals, sides = grid_frame(full, pattern)
+        reach = max(reach, edges_reach_px(sides, blur))
+    region = smoothed_region(gray, full, reach, blur)  # one smoothing for both refiners
+    corners = repair_outliers(subpix(region, full, half), pattern, side)
+    if cfg.corner_refiner == "edges":
+        corners = refine_on_edges(region, corners, pattern, normals, sides, blur,
+                                  keep_within_px=cfg.edges_tolerance_px)  # fmt: skip
+        corners = repair_outliers(corners, pattern, side)
     stages["subpix"] = clock.wall_ms()
     return "ok", canonical_chirality(corners, pattern), len(cluster)
 

@@ -14,6 +14,8 @@ grids are in row-major order, index ``k = j * nx + i``. Called by the time-budge
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -50,7 +52,15 @@ def fit_homography(src: FloatArray, dst: FloatArray) -> FloatArray:
     return H / H[2, 2]
 
 
-def _apply_homography(H: FloatArray, p: FloatArray) -> FloatArray:
+def grid_indices(pattern: tuple[int, int]) -> FloatArray:
+    """The (nx * ny, 2) grid indices (i, j) of ``pattern``'s corners in row-major order."""
+    nx, ny = pattern
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    return np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+
+
+def apply_homography(H: FloatArray, p: FloatArray) -> FloatArray:
+    """``H`` (3, 3) applied to points ``p`` (N, 2)."""
     q = p @ H[:2, :2].T + H[:2, 2]
     return q / (p @ H[2, :2] + H[2, 2])[:, None]
 
@@ -164,18 +174,17 @@ def _grid_from_hull(
     start = 0 if (counts[0] + counts[2] > counts[1] + counts[3]) == (nx > ny) else 1
     v = np.roll(quad, -start, axis=0)  # v0 -> v1 along i (nx points), v0 -> v3 along j
     grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float64)
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
-    grid = np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+    grid = grid_indices(pattern)
     Hg = fit_homography(grid_src, v)
     for _ in range(2):
-        pred = _apply_homography(Hg, grid)
+        pred = apply_homography(Hg, grid)
         d = np.linalg.norm(pred[:, None, :] - points[None, :, :], axis=2)
         nearest = d.argmin(axis=1)
         ok = d[np.arange(len(pred)), nearest] < 0.35 * spacing
         if ok.sum() < min_matched or len(set(nearest[ok].tolist())) != int(ok.sum()):
             return None
         Hg = fit_homography(grid[ok], points[nearest[ok]])
-    pred = _apply_homography(Hg, grid)
+    pred = apply_homography(Hg, grid)
     # A plane's grid through a pinhole is exactly a homography: the matches must sit on the
     # refitted one. They do not when a whole outer row or column was missed (the board cut by
     # the frame's edge) and the grid was stretched over the rest, one index off somewhere.
@@ -197,28 +206,57 @@ def inside_frame(corners_px: FloatArray, shape: tuple[int, ...]) -> bool:
     return bool(np.all((u >= 0.0) & (u < w - 1.0) & (v >= 0.0) & (v < h - 1.0)))
 
 
-def refine_corners(
-    gray: np.ndarray, corners_px: FloatArray, half: int, blur_px: float
-) -> FloatArray:
-    """``cv2.cornerSubPix`` of ``corners_px`` (N, 2) in a ``2 half + 1`` window, on ``gray``
-    smoothed by a Gaussian of σ = ``blur_px`` (0: none) around the corners.
+@dataclass(frozen=True)
+class Region:
+    """A smoothed float32 crop of a grey frame and its origin (full-frame pixel of its
+    ``patch[0, 0]``): what the corner refiners work on."""
+
+    patch: np.ndarray
+    x0: int
+    y0: int
+
+
+def smoothed_region(
+    gray: np.ndarray, corners_px: FloatArray, reach_px: int, blur_px: float
+) -> Region:
+    """The crop of ``gray`` holding ``corners_px`` (N, 2) and ``reach_px`` around them,
+    smoothed by a Gaussian of σ = ``blur_px`` (0: none)."""
+    x0, y0 = (max(int(np.floor(v)) - reach_px, 0) for v in corners_px.min(axis=0))
+    x1 = min(int(np.ceil(corners_px[:, 0].max())) + reach_px + 1, gray.shape[1])
+    y1 = min(int(np.ceil(corners_px[:, 1].max())) + reach_px + 1, gray.shape[0])
+    patch = np.asarray(gray[y0:y1, x0:x1], dtype=np.float32)
+    if blur_px > 0:
+        patch = np.asarray(cv2.GaussianBlur(patch, (0, 0), blur_px), dtype=np.float32)
+    return Region(patch, x0, y0)
+
+
+def subpix_reach_px(half: int, blur_px: float) -> int:
+    """The reach a :class:`Region` needs around the corners for :func:`subpix` [px]."""
+    return half + 2 + int(np.ceil(3.0 * blur_px))
+
+
+def subpix(region: Region, corners_px: FloatArray, half: int) -> FloatArray:
+    """``cv2.cornerSubPix`` of ``corners_px`` (N, 2) [full-frame px] in a ``2 half + 1`` window
+    of ``region``.
 
     On sharp edges the gradient refiner "pixel-locks": its error is a function of the corner's
     sub-pixel phase (up to ±0.09 px on 27 px squares); where the board's squares span a near
     integer number of pixels that error grows with the distance from the centre and reads as
-    a 0.1 % scale error of the pattern (docs/known-issues.md). σ = 1.5 px brings it to ≤ 0.01 px
-    on exact images (:mod:`pipeline.vision.ideal`) and averages render noise.
+    a 0.1 % scale error of the pattern (docs/known-issues.md). A region smoothed by σ = 1.5 px
+    brings it to ≤ 0.01 px on exact images (:mod:`pipeline.vision.ideal`) and averages render
+    noise.
     """
-    reach = half + 2 + int(np.ceil(3.0 * blur_px))
-    x0, y0 = (max(int(np.floor(v)) - reach, 0) for v in corners_px.min(axis=0))
-    x1 = min(int(np.ceil(corners_px[:, 0].max())) + reach + 1, gray.shape[1])
-    y1 = min(int(np.ceil(corners_px[:, 1].max())) + reach + 1, gray.shape[0])
-    patch = np.asarray(gray[y0:y1, x0:x1], dtype=np.float32)
-    if blur_px > 0:
-        patch = np.asarray(cv2.GaussianBlur(patch, (0, 0), blur_px), dtype=np.float32)
-    start = (corners_px - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
-    refined = cv2.cornerSubPix(patch, start, (half, half), (-1, -1), _SUBPIX_CRITERIA)
-    return np.asarray(refined, dtype=np.float64).reshape(-1, 2) + [x0, y0]
+    start = (corners_px - [region.x0, region.y0]).astype(np.float32).reshape(-1, 1, 2)
+    refined = cv2.cornerSubPix(region.patch, start, (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    return np.asarray(refined, dtype=np.float64).reshape(-1, 2) + [region.x0, region.y0]
+
+
+def refine_corners(
+    gray: np.ndarray, corners_px: FloatArray, half: int, blur_px: float
+) -> FloatArray:
+    """:func:`subpix` of ``corners_px`` on ``gray`` smoothed by σ = ``blur_px`` around them."""
+    region = smoothed_region(gray, corners_px, subpix_reach_px(half, blur_px), blur_px)
+    return subpix(region, corners_px, half)
 
 
 def repair_outliers(
@@ -233,13 +271,11 @@ def repair_outliers(
     prediction (at most ``max_outliers``; more, and the corners are returned as they are, for
     the PnP reprojection gate to judge).
     """
-    nx, ny = pattern
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
-    grid = np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+    grid = grid_indices(pattern)
     tol = max(1.0, 0.15 * spacing_px)
     inlier = np.ones(len(corners_px), bool)
     for _ in range(max_outliers + 1):
-        pred = _apply_homography(fit_homography(grid[inlier], corners_px[inlier]), grid)
+        pred = apply_homography(fit_homography(grid[inlier], corners_px[inlier]), grid)
         r = np.linalg.norm(pred - corners_px, axis=1)
         worst = int(np.argmax(np.where(inlier, r, -1.0)))
         if r[worst] <= tol:
