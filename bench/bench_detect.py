@@ -207,6 +207,14 @@ def main(out_dir: Path) -> str:
         raw = {k: run_ours(v, cfg, K, with_prior=False) for k, v in frames.items()}
         ours = {k: summary(v) for k, v in raw.items()}
         ours["board (prior)"] = summary(run_ours(frames["board"], cfg, K, with_prior=True))
+        # the same board frames through cornerSubPix alone: the edges refiner's baseline
+        sub = dataclasses.replace(
+            cfg, vision=dataclasses.replace(cfg.vision, corner_refiner="subpix")
+        )
+        subpix = {
+            name: summary(run_ours(frames["board"], sub, K, with_prior=prior))
+            for name, prior in (("board", False), ("board (prior)", True))
+        }
         pattern = cfg.board.inner_corners
         plain_board = run_plain(frames["board"], pattern)
         plain_only = int(np.sum(np.array(plain_board["found"]) & ~np.array(raw["board"]["found"])))
@@ -220,7 +228,8 @@ def main(out_dir: Path) -> str:
     finally:
         cv2.setNumThreads(threads)
     result = {
-        "board_frames": source, "ours": ours, "plain": plain, "pnp": pnp,
+        "board_frames": source, "ours": ours, "ours (subpix)": subpix, "plain": plain, "pnp": pnp,
+        "corner_refiner": cfg.vision.corner_refiner,
         "ours_all_classes_wall_p99_ms": float(np.percentile(all_wall, 99)),
         "board_frames_found_by_plain_only": plain_only,
         "budget_ms": cfg.vision.budget_ms,
@@ -239,7 +248,7 @@ def markdown(r: dict) -> str:
         "| corner err [px] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for who in ("ours", "plain"):
+    for who in ("ours", "ours (subpix)", "plain"):
         for cls, s in r[who].items():
             lines.append(
                 f"| {who} | {cls} | {s['n']} | {s['found']} ({100 * s['rate']:.0f}%) | "
@@ -251,6 +260,14 @@ def markdown(r: dict) -> str:
         f"Ours, every class together: wall p99 {r['ours_all_classes_wall_p99_ms']:.1f} ms "
         f"(target ≤ 15 ms; budget {r['budget_ms']:g} ms CPU). Board frames found by plain but "
         f"missed by ours: {r['board_frames_found_by_plain_only']}.",
+        "",
+        f"The corner refiner (`{r['corner_refiner']}`) against cornerSubPix alone on the same "
+        "board frames, this run: CPU p50 "
+        + ", ".join(
+            f"{cls} × {r['ours'][cls]['cpu_p50_ms'] / r['ours (subpix)'][cls]['cpu_p50_ms']:.2f}"
+            for cls in r["ours (subpix)"]
+        )
+        + ".",
         "",
         "## PnP methods (1080p, 35 corners, 1.5-5 m, same poses and noise for each)",
         "| method | noise-free max pos err [m] | 0.1 px: pos RMS [mm] | att RMS [mrad] | "

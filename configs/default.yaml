@@ -298,7 +298,7 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   corner_refiner: edges       # edges: cv2.cornerSubPix checked by each corner's crossing of its
                               # two edges, located robustly along their arms (a shadow's edge does
                               # not pull it); subpix: cv2.cornerSubPix alone (vision.md "Corners")
-  edges_tolerance_px: 0.15    # the crossing replaces cornerSubPix where they are further apart
+  edges_tolerance_px: 0.3     # the crossing replaces cornerSubPix where they are further apart
                               # (cornerSubPix is the more precise on a clean corner; 0: always)
   latency_ms: 20.0            # a pose reaches the ekf this long after its exposure (whole steps):
                               # USB3 transfer of a 1080p frame (≈ 5 ms) + the 10 ms detection

@@ -432,6 +432,6 @@ class VisionConfig:
     # corner's two edges located robustly along their arms (pipeline.vision.edges: a shadow's
     # edge does not pull it), the crossing where the two disagree by more than
     # ``edges_tolerance_px`` (0: the crossing always); ``subpix``, cv2.cornerSubPix alone (every
-    # result before 2026-12-25)
+    # result before b168cf2, 2026-12-24)
     corner_refiner: Literal["edges", "subpix"] = "edges"
-    edges_tolerance_px: float = field(default=0.15, metadata=NONNEG)
+    edges_tolerance_px: float = field(default=0.3, metadata=NONNEG)

@@ -107,9 +107,9 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
             square = np.median(np.linalg.norm(np.diff(truth.reshape(5, 7, 2), axis=1), axis=2))
             if e.max() > 0.5 * square:  # another grid than the board's: a false detection
                 false.append((name, float(e.max())))
-            if "blur 6 px" not in name:  # (6 px blur: up to 7.5 px; PnP's gate rejects it)
+            if "blur 6 px" not in name:  # (6 px blur: up to 3.5 px; PnP's gate rejects it)
                 worst = max(worst, (float(e.max()), name))
-            if np.median(e) > (1.5 if "blur 6 px" in name else 0.5):  # (6 px blur: ≈ 1.2 px)
+            if np.median(e) > 0.3:  # medians of a kind: noise 0.15 px, 6 px blur 0.09
                 inaccurate.append((name, float(np.median(e))))
         if truth is None:  # no whole board: nothing OpenCV could find that the detector must
             continue
@@ -124,8 +124,11 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
             if not det.found:
                 missed.append((name, det.reason))
     assert not false, false  # never a board where there is none, never a wrong grid
-    assert not inaccurate, inaccurate  # median corner error ≤ 0.5 px (σ = 60 noise: 0.37)
-    assert worst[0] < 3.0, worst  # one corner on a hard shadow edge: up to 2.3 px seen
+    # The edges refiner (vision.corner_refiner, 2026-12-24) against cornerSubPix alone, over
+    # these frames: worst corner on the hard shadow 0.97 px (2.44), 6 px blur's median 0.09 px
+    # (0.85) and worst 3.5 (7.5), σ = 60 noise's median 0.15 (0.34)
+    assert not inaccurate, inaccurate  # every frame's median corner error ≤ 0.3 px
+    assert worst[0] < 1.5, worst  # one corner on a hard shadow edge: up to 0.97 px seen
     assert not missed, f"{len(missed)} of {n_cv2} boards cv2 finds are missed: {missed}"
     assert len(timed_out) <= n_cv2 // 50, timed_out  # the budget, not the method: ≤ 2 %
     assert n_cv2 >= 100  # the comparison covers the hard variants, not only the easy ones

@@ -58,7 +58,7 @@ def shadowed(cfg: Config):
 def test_a_shadows_edge_does_not_pull_the_crossing(cfg: Config, shadowed) -> None:
     """Corners within 10 px of the shadow's edge (72): cornerSubPix (then the detector's
     homography repair) is pulled 1.6 px RMS (median 0.55, p90 3.2); the crossing 0.78 RMS,
-    median 0.20 and p90 0.59 (measured 2026-12-25). On the clean frames every corner's
+    median 0.20 and p90 0.59 (measured 2026-12-24). On the clean frames every corner's
     crossing is within 0.018 px RMS of the truth, cornerSubPix's 0.042."""
     pattern = cfg.board.inner_corners
     rng = np.random.default_rng(2)
@@ -141,7 +141,7 @@ def test_the_detector_keeps_cornersubpix_where_it_agrees_and_mends_a_shadowed_fr
     cfg: Config, shadowed
 ) -> None:
     """``corner_refiner: edges`` (the default) keeps cornerSubPix's corners where the
-    crossings agree with them (on the clean frames 88 % of the corners, the same bits) and is
+    crossings agree with them (on the clean frames most of the corners, the same bits) and is
     not less precise there; on the shadowed frames its corners near the shadow's edge are
     pulled less than half as far as ``subpix``'s."""
     X = board_corners_W(cfg.board)

@@ -16,7 +16,7 @@ stations on the corner.
 
 **Polarity.** The frames are tone-mapped (sRGB): a blurred edge's derivative peaks toward its
 bright side, so the two arms of one edge, whose bright sides face opposite ways, read it
-±0.46 px apart on a `fast` frame (2026-12-25). The shift is the frame's (one tone curve, one
+±0.46 px apart on a `fast` frame (2026-12-24). The shift is the frame's (one tone curve, one
 blur): half the arms' gap, signed by the corner's colour, over all the corners, removed from
 every station before the robust location.
 
