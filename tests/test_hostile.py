@@ -109,7 +109,7 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
                 false.append((name, float(e.max())))
             if "blur 6 px" not in name:  # (6 px blur: up to 3.5 px; PnP's gate rejects it)
                 worst = max(worst, (float(e.max()), name))
-            if np.median(e) > 0.3:  # medians of a kind: noise 0.15 px, 6 px blur 0.09
+            if np.median(e) > 0.3:  # medians of a kind: noise 0.17 px, 6 px blur 0.10
                 inaccurate.append((name, float(np.median(e))))
         if truth is None:  # no whole board: nothing OpenCV could find that the detector must
             continue
@@ -125,8 +125,8 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
                 missed.append((name, det.reason))
     assert not false, false  # never a board where there is none, never a wrong grid
     # The edges refiner (vision.corner_refiner, 2026-12-24) against cornerSubPix alone, over
-    # these frames: worst corner on the hard shadow 0.97 px (2.44), 6 px blur's median 0.09 px
-    # (0.85) and worst 3.5 (7.5), σ = 60 noise's median 0.15 (0.34)
+    # these frames: worst corner on the hard shadow 0.97 px (2.44), 6 px blur's median 0.10 px
+    # (0.85) and worst 3.5 (7.5), σ = 60 noise's median 0.17 (0.34)
     assert not inaccurate, inaccurate  # every frame's median corner error ≤ 0.3 px
     assert worst[0] < 1.5, worst  # one corner on a hard shadow edge: up to 0.97 px seen
     assert not missed, f"{len(missed)} of {n_cv2} boards cv2 finds are missed: {missed}"
