@@ -6,9 +6,11 @@ Both run in this process on the same frames, one after the other, single-threade
   noise) with a shadow's edge (the light down to 35 %, a 0.3-3 px ramp) through a random
   corner; the error of the corners within 10 px of the edge, and of every corner of the same
   frames without the shadow.
-- **rendered**: the developed frames of ``make sweep CONFIG=configs/sweep-corner-refiner.yaml``
-  when its runs are under ``runs/sweeps/sweep-corner-refiner`` (the vehicle's shadow under a
-  sun at 55-85°), detected without a prior; the corner error against the truth projected through
+- **rendered**: the developed frames of
+  ``make sweep CONFIG=configs/sweep-corner-refiner.yaml`` when its runs are under
+  ``runs/sweeps/sweep-corner-refiner`` (the vehicle's shadow under a sun at 55-85°), detected
+  without a prior, and whether plain ``cv2.findChessboardCorners`` (adaptive threshold) finds
+  each (a board it finds must be found); the corner error against the truth projected through
   the true camera, and a figure of the corners cornerSubPix misses most (sun 85°).
 
 Times are the detector's thread-CPU per frame (``detect_board``), as ratios of ``edges`` to
@@ -124,18 +126,24 @@ def run_rendered(cfg: Config, out_dir: Path) -> dict[str, dict]:
             if img is not None:
                 frames.append((img, project_corners(plan.intrinsics.K, dist, f.T_W_C, X)))
         worst = []
+        pattern = rcfg.board.inner_corners
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH
+        plain = [bool(cv2.findChessboardCorners(img, pattern, flags=flags)[0]) for img, _ in frames]
         for ref in REFINERS:
             v = _with(rcfg, ref).vision
-            errs, cpu, found = [], [], 0
+            errs, cpu, found, missed = [], [], 0, 0
             for k, (img, truth) in enumerate(frames):
-                d = detect_board(img, rcfg.board.inner_corners, Xf, v)
+                d = detect_board(img, pattern, Xf, v)
                 cpu.append(d.detect_cpu_ms)
+                missed += int(plain[k] and not d.found)
                 if d.found and d.corners_px is not None:
                     found += 1
                     errs.append(_matched(d.corners_px, truth))
                     if elevation >= 85.0:
                         worst.append((ref, k, d.corners_px))
-            out[f"sun {elevation:g}°, {ref}"] = _stats(errs, cpu, found, len(frames))
+            row = _stats(errs, cpu, found, len(frames))
+            row.update(plain_found=int(sum(plain)), plain_found_ours_missed=missed)
+            out[f"sun {elevation:g}°, {ref}"] = row
         if elevation >= 85.0:
             _figure(frames, worst, out_dir / "corners-sun85.png")
     return out
@@ -211,6 +219,15 @@ def markdown(r: dict) -> str:
                 base = r[group][name.replace(", edges", ", subpix")]["cpu_p50_ms"]
                 ratios.append(f"{name.rsplit(', ', 1)[0]} × {s['cpu_p50_ms'] / base:.2f}")
     lines += ["", "Detection CPU, edges against subpix in this run: " + ", ".join(ratios) + "."]
+    plain = [
+        f"{name.rsplit(', ', 1)[0]}: {s['plain_found']} found, "
+        f"{s['plain_found_ours_missed']} of them missed by ours"
+        for name, s in r["rendered"].items()
+        if name.endswith("edges")
+    ]
+    if plain:
+        lines += ["", "Plain `cv2.findChessboardCorners` (adaptive threshold) on the rendered "
+                  "frames: " + "; ".join(plain) + "."]  # fmt: skip
     if r["rendered"]:
         lines += ["", "Crops of the corners cornerSubPix misses most at sun 85° (truth green, "
                   "cornerSubPix red, edges blue): `corners-sun85.png`."]  # fmt: skip

@@ -167,6 +167,28 @@ def test_grid_assembly_ignores_duplicates_and_stray_corners() -> None:
     assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
 
 
+def test_a_grid_with_a_shadowed_corner_is_assembled_by_its_lattice() -> None:
+    """The vehicle's shadow over the board's corner hides the outer X-corner and two beside it
+    along each side (7 of 35 missing: the hull has no four corners to find); walking the
+    lattice from the middle indexes the rest, diagonals bridging the gap, and the homography
+    puts the hidden ones back. Without a whole outer row the span is not the pattern's:
+    refused (a 6 x 5 grid is not the 7 x 5 board seen one index off)."""
+    i, j = np.meshgrid(np.arange(7), np.arange(5))
+    H = np.array([[20.0, 3.0, 100.0], [-2.0, 18.0, 80.0], [0.002, 0.001, 1.0]])
+    g = np.column_stack([i.ravel(), j.ravel(), np.ones(35)]) @ H.T
+    grid = g[:, :2] / g[:, 2:]
+    hidden = (i.ravel() >= 4) & (j.ravel() <= 1) | (i.ravel() == 6) & (j.ravel() == 2)
+    pts = np.column_stack([grid[~hidden], np.full(int((~hidden).sum()), 5.0)])
+    assert hidden.sum() == 7 and len(pts) == 28
+    got = assemble_grid(pts, 19.0, (7, 5), 28)
+    assert got is not None
+    rows = got.reshape(5, 7, 2)
+    symmetries = [rows, rows[::-1, ::-1], rows[::-1], rows[:, ::-1]]
+    assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
+    no_last_column = np.column_stack([grid[i.ravel() < 6], np.full(30, 5.0)])
+    assert assemble_grid(no_last_column, 19.0, (7, 5), 28) is None
+
+
 def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:
     img = np.full((1080, 1920), 120, np.uint8)
     img[:, 960:] += 5  # 5 grey levels: under min_contrast / 5, nothing to stretch

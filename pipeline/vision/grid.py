@@ -104,15 +104,18 @@ def assemble_grid(
         kept[k] = not np.any(kept[:k] & (d[k, :k] < 0.35 * spacing))  # a stronger one is near
     d = d[kept][:, kept]
     pts = points[kept][np.sum(d < 1.6 * spacing, axis=1) >= 3]  # itself and two neighbours
+    first = pts
     for _ in range(max_peel + 1):
         if len(pts) < min_matched:
-            return None
+            break
         grid = _grid_from_hull(pts[:, :2], spacing, pattern, min_matched)
         if grid is not None:
             return grid
         hull = cv2.convexHull(pts[:, :2].astype(np.float32), returnPoints=False).ravel()
         pts = np.delete(pts, hull[np.argmin(pts[hull, 2])], axis=0)
-    return None
+    # The hull fails when X-corners are missing along it beyond one cut corner (the vehicle's
+    # shadow over a corner of the board): index the points by walking their lattice instead.
+    return _grid_from_lattice(first[:, :2], spacing, pattern, min_matched)
 
 
 def _restore_cut_corner(poly: FloatArray, spacing: float) -> FloatArray | None:
@@ -193,6 +196,79 @@ def _grid_from_hull(
     out = np.asarray(pred, dtype=np.float64)
     out[ok] = points[nearest[ok]]
     return out
+
+
+def _grid_from_lattice(
+    points: FloatArray, spacing: float, pattern: tuple[int, int], min_matched: int
+) -> FloatArray | None:
+    """Assembly by walking the lattice: grid indices for points (M, 2) from neighbour steps.
+
+    From the point nearest the points' median, each point's neighbours within 1.6 spacings
+    are reached by a step along ±u, ±v or a diagonal, u and v the lattice's two directions
+    (the seed's two shortest non-parallel links, then each point's the steps along them that
+    reached it: perspective turns the lattice slowly; a diagonal bridges a shadowed corner);
+    the indices' bounding box must be the pattern's (``nx`` x ``ny`` either way round), and
+    the homography from indices to points must hold every point within 0.2 spacing
+    (:func:`_grid_from_hull`'s test). Returns the grid
+    in row-major order (unmatched corners on the homography), or None.
+    """
+    nx, ny = pattern
+    m = len(points)
+    if m < min_matched:
+        return None
+    d = np.linalg.norm(points[:, None] - points[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    seed = int(np.argmin(np.linalg.norm(points - np.median(points, axis=0), axis=1)))
+    near = np.argsort(d[seed])[:4]
+    u = points[near[0]] - points[seed]
+    side = [points[k] - points[seed] for k in near[1:]]
+    cross = [abs(u[0] * w[1] - u[1] * w[0]) / (np.linalg.norm(u) * np.linalg.norm(w)) for w in side]
+    if max(cross) < 0.7:
+        return None
+    v = side[int(np.argmax(cross))]
+    index = np.full((m, 2), np.iinfo(np.int64).min, dtype=np.int64)
+    basis = np.zeros((m, 2, 2))  # the local (u, v) at each reached point
+    index[seed], basis[seed] = (0, 0), (u, v)
+    queue = [seed]
+    while queue:
+        k = queue.pop(0)
+        B = basis[k]
+        for j in np.nonzero(d[k] < 1.6 * spacing)[0]:
+            step = points[j] - points[k]
+            coef = np.linalg.solve(B.T, step)  # step = a u + b v
+            r = np.rint(coef)
+            if np.abs(r).max() != 1 or np.abs(coef - r).max() > 0.3:
+                continue  # not one lattice step (along u or v, or a diagonal: ±u ± v)
+            target = index[k] + r.astype(np.int64)
+            if index[j, 0] == np.iinfo(np.int64).min:
+                index[j] = target
+                basis[j] = B
+                if np.abs(r).sum() == 1:  # a step along u or v: it is that direction here
+                    axis = int(np.argmax(np.abs(r)))
+                    basis[j][axis] = step * r[axis]
+                queue.append(j)
+            elif np.any(index[j] != target):
+                return None  # the walk does not close: not one lattice
+    reached = index[:, 0] != np.iinfo(np.int64).min
+    if reached.sum() < min_matched:
+        return None
+    idx = index[reached] - index[reached].min(axis=0)
+    span = tuple(int(x) + 1 for x in idx.max(axis=0))
+    if span == (nx, ny):
+        ij = idx
+    elif span == (ny, nx):
+        ij = idx[:, ::-1]
+    else:
+        return None
+    if len({tuple(x) for x in ij.tolist()}) != len(ij):
+        return None
+    src = ij.astype(np.float64)
+    Hg = fit_homography(src, points[reached])
+    if np.max(np.linalg.norm(apply_homography(Hg, src) - points[reached], axis=1)) > 0.2 * spacing:
+        return None
+    out = apply_homography(Hg, grid_indices(pattern))
+    out[ij[:, 1] * nx + ij[:, 0]] = points[reached]
+    return np.asarray(out, dtype=np.float64)
 
 
 def inside_frame(corners_px: FloatArray, shape: tuple[int, ...]) -> bool:
