@@ -286,7 +286,7 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   target_square_px: 14.0      # with a prior: working scale giving squares this wide
   roi_margin_frac: 0.5        # predicted board footprint grown by this fraction of its size
   min_contrast: 40.0          # grey levels: below it a region is low_contrast
-  min_xcorners_frac: 0.8      # verified X-corners needed, as a fraction of the 35
+  min_xcorners_frac: 0.75     # verified X-corners needed, as a fraction of the 35
   prior_max_age_s: 0.5        # the last detection predicts the board for this long
   pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
   reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
