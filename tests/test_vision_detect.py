@@ -187,6 +187,9 @@ def test_a_grid_with_a_shadowed_corner_is_assembled_by_its_lattice() -> None:
     assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
     no_last_column = np.column_stack([grid[i.ravel() < 6], np.full(30, 5.0)])
     assert assemble_grid(no_last_column, 19.0, (7, 5), 28) is None
+    # points on one line (a grid seen edge-on): no lattice, no exception
+    line = np.column_stack([100 + 19.0 * np.arange(35), np.full(35, 50.0), np.full(35, 5.0)])
+    assert assemble_grid(line, 19.0, (7, 5), 28) is None
 
 
 def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:

@@ -163,3 +163,15 @@ def test_the_detector_keeps_cornersubpix_where_it_agrees_and_mends_a_shadowed_fr
            for k, v in (("clean", clean), ("shadowed", err))}  # fmt: skip
     assert rms["clean"]["edges"] < 1.1 * rms["clean"]["subpix"], rms
     assert rms["shadowed"]["edges"] < 0.6 * rms["shadowed"]["subpix"], rms
+
+
+def test_degenerate_edges_leave_the_corners_where_they_were(cfg: Config, shadowed) -> None:
+    """Two edges' normals nearly parallel (a grid seen edge-on): no crossing to find, no
+    exception; the corners come back as they went in."""
+    img, _, truth, _ = shadowed[0]
+    pattern = cfg.board.inner_corners
+    normals, sides = grid_frame(truth, pattern)
+    normals[:, 1] = normals[:, 0]  # both edges along one direction
+    region = smoothed_region(img, truth, edges_reach_px(sides, BLUR), BLUR)
+    out = refine_on_edges(region, truth, pattern, normals, sides, BLUR)
+    assert np.array_equal(out, truth)

@@ -182,7 +182,7 @@ def refine_on_edges(
             polarity = np.median(half_gap * parity[active, None], axis=0)
         pos = pos - np.where(neg, 1.0, -1.0) * (parity[active, None] * polarity)[..., None]
         # the crossing: nᵢ · step = offsetᵢ for both edges
-        step = np.linalg.solve(normals[active], _robust_location(pos, ok)[..., None])[..., 0]
+        step = _crossing_step(normals[active], _robust_location(pos, ok))
         c[active] += np.clip(step, -2.0, 2.0)  # at most 2 px a pass: the stations follow
         active = active[np.abs(step).max(axis=1) > _CONVERGED_PX]
         if not len(active):
@@ -194,6 +194,18 @@ def refine_on_edges(
     keep = (moved > 0.25 * side_px.min(axis=1)) | (moved <= keep_within_px)
     out[keep] = corners_px[keep]
     return out
+
+
+def _crossing_step(normals: FloatArray, offset: FloatArray) -> FloatArray:
+    """The step (M, 2) with ``nᵢ · step = offsetᵢ`` for both edges (normals (M, 2, 2), offsets
+    (M, 2) [px]); zero where the two normals are nearly parallel (no crossing to find)."""
+    n = normals
+    det = n[:, 0, 0] * n[:, 1, 1] - n[:, 0, 1] * n[:, 1, 0]
+    ok = np.abs(det) > 0.1  # the edges more than about 6° apart
+    safe = np.where(ok, det, 1.0)
+    sx = (offset[:, 0] * n[:, 1, 1] - offset[:, 1] * n[:, 0, 1]) / safe
+    sy = (n[:, 0, 0] * offset[:, 1] - n[:, 1, 0] * offset[:, 0]) / safe
+    return np.where(ok[:, None], np.column_stack([sx, sy]), 0.0)
 
 
 def _offsets(

@@ -235,7 +235,12 @@ def _grid_from_lattice(
         B = basis[k]
         for j in np.nonzero(d[k] < 1.6 * spacing)[0]:
             step = points[j] - points[k]
-            coef = np.linalg.solve(B.T, step)  # step = a u + b v
+            det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
+            if abs(det) < 0.3 * spacing * spacing:  # the local u and v nearly parallel
+                return None
+            # step = a u + b v
+            coef = np.array([step[0] * B[1, 1] - step[1] * B[1, 0],
+                             B[0, 0] * step[1] - B[0, 1] * step[0]]) / det  # fmt: skip
             r = np.rint(coef)
             if np.abs(r).max() != 1 or np.abs(coef - r).max() > 0.3:
                 continue  # not one lattice step (along u or v, or a diagonal: ±u ± v)
