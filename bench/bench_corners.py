@@ -30,7 +30,7 @@ import yaml
 from pipeline.board import board_corners_true_W, board_corners_W
 from pipeline.camera import intrinsics
 from pipeline.config import Config, config_from_dict, load_config
-from pipeline.files.atomic import write_text_atomic
+from pipeline.files.atomic import write_bytes_atomic, write_text_atomic
 from pipeline.files.renderplan import plan_render
 from pipeline.files.rundir import RunPaths
 from pipeline.vision import synthetic as syn
@@ -46,10 +46,16 @@ def _with(cfg: Config, refiner: str) -> Config:
     return dataclasses.replace(cfg, vision=dataclasses.replace(cfg.vision, corner_refiner=refiner))
 
 
+def _oriented(corners: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``corners`` in the order (or its 180° turn) that fits ``truth``."""
+    return min(
+        (corners, corners[::-1]), key=lambda c: float(np.linalg.norm(c - truth, axis=1).mean())
+    )
+
+
 def _matched(corners: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Per-corner error [px] in the detection's chirality that fits the truth."""
-    return min((np.linalg.norm(c - truth, axis=1) for c in (corners, corners[::-1])),
-               key=lambda e: float(e.mean()))  # fmt: skip
+    return np.linalg.norm(_oriented(corners, truth) - truth, axis=1)
 
 
 def synthetic_shadow_frames(cfg: Config, n: int = 60) -> list[tuple]:
@@ -157,8 +163,7 @@ def _figure(frames: list, found: list, path: Path, n_tiles: int = 6) -> None:
     for k, (img, truth) in enumerate(frames):
         if ("subpix", k) not in by or ("edges", k) not in by:
             continue
-        a, b = (min((c, c[::-1]), key=lambda c: np.linalg.norm(c - truth, axis=1).mean())
-                for c in (by["subpix", k], by["edges", k]))  # fmt: skip
+        a, b = (_oriented(by[ref, k], truth) for ref in ("subpix", "edges"))
         e = np.linalg.norm(a - truth, axis=1)
         j = int(np.argmax(e))
         cands.append((e[j], img, truth[j], a[j], b[j]))
@@ -180,12 +185,9 @@ def _figure(frames: list, found: list, path: Path, n_tiles: int = 6) -> None:
         tiles.append(crop)
     if len(tiles) >= 3:
         rows = [np.hstack(tiles[i : i + 3]) for i in range(0, len(tiles) - len(tiles) % 3, 3)]
-        path.parent.mkdir(parents=True, exist_ok=True)
         ok, png = cv2.imencode(".png", np.vstack(rows))
         if ok:
-            tmp = path.with_suffix(".tmp.png")
-            tmp.write_bytes(png.tobytes())
-            tmp.replace(path)
+            write_bytes_atomic(path, png.tobytes())
 
 
 def main(out_dir: Path) -> str:

@@ -174,9 +174,9 @@ def refine_on_edges(
     k = np.arange(nx * ny)
     parity = np.where((k % nx + k // nx) % 2, -1.0, 1.0)  # the corner's colour
     active, polarity = np.arange(len(c)), None
+    neg = st.t < 0  # the stations on the arm behind the corner
     for _ in range(passes):
         pos, ok = _offsets(st, c[active], normals[active], st.along[active], st.arm[active])
-        neg = st.t < 0
         if polarity is None:  # the frame's: half the arms' gap, signed by the corner's colour
             half_gap = 0.5 * (_masked_median(pos, ok & neg) - _masked_median(pos, ok & ~neg))
             polarity = np.median(half_gap * parity[active, None], axis=0)

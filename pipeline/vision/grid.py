@@ -179,22 +179,31 @@ def _grid_from_hull(
     grid_src = np.array([[0, 0], [nx - 1, 0], [nx - 1, ny - 1], [0, ny - 1]], np.float64)
     grid = grid_indices(pattern)
     Hg = fit_homography(grid_src, v)
-    for _ in range(2):
+    for it in range(2):
         pred = apply_homography(Hg, grid)
         d = np.linalg.norm(pred[:, None, :] - points[None, :, :], axis=2)
         nearest = d.argmin(axis=1)
         ok = d[np.arange(len(pred)), nearest] < 0.35 * spacing
         if ok.sum() < min_matched or len(set(nearest[ok].tolist())) != int(ok.sum()):
             return None
-        Hg = fit_homography(grid[ok], points[nearest[ok]])
-    pred = apply_homography(Hg, grid)
-    # A plane's grid through a pinhole is exactly a homography: the matches must sit on the
-    # refitted one. They do not when a whole outer row or column was missed (the board cut by
-    # the frame's edge) and the grid was stretched over the rest, one index off somewhere.
-    if np.max(np.linalg.norm(pred[ok] - points[nearest[ok]], axis=1)) > 0.2 * spacing:
+        if it == 0:
+            Hg = fit_homography(grid[ok], points[nearest[ok]])
+    return _completed(grid[ok], points[nearest[ok]], pattern, spacing)
+
+
+def _completed(
+    ij: FloatArray, matched: FloatArray, pattern: tuple[int, int], spacing: float
+) -> FloatArray | None:
+    """The whole grid (row-major) from the points ``matched`` (K, 2) at grid indices ``ij``
+    (K, 2): the matches themselves, the rest on their homography; None unless every match sits
+    within 0.2 spacing of it. A plane's grid through a pinhole is exactly a homography: the
+    matches do not sit on it when a whole outer row or column was missed (the board cut by the
+    frame's edge) and the grid was stretched over the rest, one index off somewhere."""
+    H = fit_homography(ij, matched)
+    if np.max(np.linalg.norm(apply_homography(H, ij) - matched, axis=1)) > 0.2 * spacing:
         return None
-    out = np.asarray(pred, dtype=np.float64)
-    out[ok] = points[nearest[ok]]
+    out = np.asarray(apply_homography(H, grid_indices(pattern)), dtype=np.float64)
+    out[(ij[:, 1] * pattern[0] + ij[:, 0]).astype(np.intp)] = matched
     return out
 
 
@@ -208,9 +217,8 @@ def _grid_from_lattice(
     (the seed's two shortest non-parallel links, then each point's the steps along them that
     reached it: perspective turns the lattice slowly; a diagonal bridges a shadowed corner);
     the indices' bounding box must be the pattern's (``nx`` x ``ny`` either way round), and
-    the homography from indices to points must hold every point within 0.2 spacing
-    (:func:`_grid_from_hull`'s test). Returns the grid
-    in row-major order (unmatched corners on the homography), or None.
+    :func:`_completed` completes the grid (its homography must hold every point). Returns the
+    grid in row-major order (unmatched corners on the homography), or None.
     """
     nx, ny = pattern
     m = len(points)
@@ -226,18 +234,19 @@ def _grid_from_lattice(
     if max(cross) < 0.7:
         return None
     v = side[int(np.argmax(cross))]
-    index = np.full((m, 2), np.iinfo(np.int64).min, dtype=np.int64)
+    index = np.zeros((m, 2), dtype=np.int64)
+    seen = np.zeros(m, bool)
     basis = np.zeros((m, 2, 2))  # the local (u, v) at each reached point
-    index[seed], basis[seed] = (0, 0), (u, v)
+    index[seed], basis[seed], seen[seed] = (0, 0), (u, v), True
     queue = [seed]
     while queue:
         k = queue.pop(0)
         B = basis[k]
+        det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
+        if abs(det) < 0.3 * spacing * spacing:  # the local u and v nearly parallel
+            return None
         for j in np.nonzero(d[k] < 1.6 * spacing)[0]:
             step = points[j] - points[k]
-            det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
-            if abs(det) < 0.3 * spacing * spacing:  # the local u and v nearly parallel
-                return None
             # step = a u + b v
             coef = np.array([step[0] * B[1, 1] - step[1] * B[1, 0],
                              B[0, 0] * step[1] - B[0, 1] * step[0]]) / det  # fmt: skip
@@ -245,19 +254,17 @@ def _grid_from_lattice(
             if np.abs(r).max() != 1 or np.abs(coef - r).max() > 0.3:
                 continue  # not one lattice step (along u or v, or a diagonal: ±u ± v)
             target = index[k] + r.astype(np.int64)
-            if index[j, 0] == np.iinfo(np.int64).min:
-                index[j] = target
-                basis[j] = B
+            if not seen[j]:
+                index[j], basis[j], seen[j] = target, B, True
                 if np.abs(r).sum() == 1:  # a step along u or v: it is that direction here
                     axis = int(np.argmax(np.abs(r)))
                     basis[j][axis] = step * r[axis]
                 queue.append(j)
             elif np.any(index[j] != target):
                 return None  # the walk does not close: not one lattice
-    reached = index[:, 0] != np.iinfo(np.int64).min
-    if reached.sum() < min_matched:
+    if seen.sum() < min_matched:
         return None
-    idx = index[reached] - index[reached].min(axis=0)
+    idx = index[seen] - index[seen].min(axis=0)
     span = tuple(int(x) + 1 for x in idx.max(axis=0))
     if span == (nx, ny):
         ij = idx
@@ -267,13 +274,7 @@ def _grid_from_lattice(
         return None
     if len({tuple(x) for x in ij.tolist()}) != len(ij):
         return None
-    src = ij.astype(np.float64)
-    Hg = fit_homography(src, points[reached])
-    if np.max(np.linalg.norm(apply_homography(Hg, src) - points[reached], axis=1)) > 0.2 * spacing:
-        return None
-    out = apply_homography(Hg, grid_indices(pattern))
-    out[ij[:, 1] * nx + ij[:, 0]] = points[reached]
-    return np.asarray(out, dtype=np.float64)
+    return _completed(ij.astype(np.float64), points[seen], pattern, spacing)
 
 
 def inside_frame(corners_px: FloatArray, shape: tuple[int, ...]) -> bool:
