@@ -13,6 +13,7 @@ from pipeline.board import board_corners_true_W
 from pipeline.camera import T_B_C
 from pipeline.config import Config
 from pipeline.files.renderplan import write_pose_run
+from pipeline.files.rundir import RunPaths, read_cam_index, write_cam_index
 from pipeline.geometry import FloatArray, euler321_to_quat, quat_to_rotmat
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,6 +45,13 @@ def pose_run(run_dir: Path, cfg: Config, poses: list[tuple[FloatArray, FloatArra
     q = np.array([pq[1] for pq in poses])
     write_pose_run(run_dir, cfg, p, q, cycles_seed=cycles_seed)
     return run_dir
+
+
+def render_only(paths: RunPaths, frames: slice) -> None:
+    """Leave only ``frames`` of a pose run in its camera index: the renderer draws those alone,
+    and the ground truth's other poses stay the exposure's motion (a blur, a read-out)."""
+    t_ns = read_cam_index(paths.cam)[0]
+    write_cam_index(paths.cam, t_ns[frames])
 
 
 def render_cli(*args: str, timeout_s: float = 300.0) -> subprocess.CompletedProcess[str]:

@@ -30,7 +30,8 @@ from tests.test_faults import PY, digest, run_ok
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("corrupt")]
 
 SMALL = {"sim": {"altitude_m": 1.6},  # squares ≈ 25 px at 320 × 180: the board is found
-         "render": {"presets": {"test": {"samples": 2}}}}  # fmt: skip
+         "render": {"presets": {"test": {"samples": 2}}},
+         "vision": {"calibration": {"n_images": 20}}}  # (not the paper's 70)  # fmt: skip
 
 
 def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:

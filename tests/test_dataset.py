@@ -40,7 +40,8 @@ TINY = {
                                              "segmentation": True, "normals": True,
                                              "flow": True}}},
              "world": {"detail_radius_m": 4.0, "grass_tufts_m2": 100.0},
-             "camera": {"stereo_baseline_m": 0.1}},  # a stereo pair: cam1 beside cam0
+             "camera": {"stereo_baseline_m": 0.1},  # a stereo pair: cam1 beside cam0
+             "vision": {"calibration": {"n_images": 20}}},  # (not the paper's 70: a tiny camera)
     "vary": [{"key": "world.sun_elevation_deg", "uniform": [30.0, 70.0]},
              {"key": "world.ground_texture", "choice": ["asphalt", "grass"]},
              {"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
@@ -548,7 +549,8 @@ LOOP = {
                 "duration_s": 0.3, "calibration": "synthetic", "rosbag": False},
     "base": {"controller": {"feedback": "vision"}, "sim": {"altitude_m": 1.6},
              "trajectories": {"random": {"position_range_m": 0.3}},  # above the ground
-             "render": {"presets": {"test": {"width_px": 160, "height_px": 90}}}},
+             "render": {"presets": {"test": {"width_px": 160, "height_px": 90}}},
+             "vision": {"calibration": {"n_images": 20}}},
     "vary": [{"key": "disturbances.wind.mean_W_m_s", "uniform": [[-2, -2, 0], [2, 2, 0]]}],
 }  # fmt: skip
 #: a flown flight's records of its own wall-clock costs

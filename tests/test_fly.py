@@ -38,6 +38,7 @@ OVERLAY = {
     "controller": {"feedback": "vision"},
     "camera": {"readout_ms": 5.0},
     "render": {"presets": {"test": {"motion_blur": True, "shutter_s": 0.002}}},
+    "vision": {"calibration": {"n_images": 20}},  # (not the paper's 70: a tiny camera)
 }
 
 

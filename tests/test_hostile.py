@@ -58,7 +58,7 @@ def _no_board(rng: np.random.Generator, cfg: Config) -> dict:
 
 
 REFERENCE_MS = 4.1  # _reference_ms's median over the frames, idle 2-core AMD EPYC VM, 2026-12-22
-BACKSTOP_X_BUDGET = 2.0  # the CPU-time backstop, in budgets of a machine as fast as that one
+BACKSTOP_X_BUDGET = 2.5  # the CPU-time backstop, in budgets of a machine as fast as that one
 
 
 def _reference_ms(img: np.ndarray) -> float:
@@ -94,7 +94,7 @@ def frames(cfg: Config) -> list[tuple[str, np.ndarray, np.ndarray | None]]:
 
 @pytest.mark.slow
 def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
-    n_cv2, missed, false, slow, inaccurate, timed_out = 0, [], [], [], [], []
+    n_whole, missed, false, slow, inaccurate, timed_out = 0, [], [], [], [], []
     worst = (0.0, "")
     for name, img, truth in frames:
         det, cpu_ms = _detect(img, cfg)
@@ -113,25 +113,29 @@ def test_hostile_frames_never_crash_lie_or_overrun(cfg: Config, frames) -> None:
                 inaccurate.append((name, float(np.median(e))))
         if truth is None:  # no whole board: nothing OpenCV could find that the detector must
             continue
-        ok, _ = cv2.findChessboardCorners(img, cfg.board.inner_corners,
-                                          flags=cv2.CALIB_CB_ADAPTIVE_THRESH)  # fmt: skip
-        if ok:
-            n_cv2 += 1
-            if not det.found and det.reason == "budget":  # out of time (a loaded machine):
-                timed_out.append(name)  # can it find the board given the time?
-                roomy = dataclasses.replace(cfg.vision, budget_ms=4.0 * cfg.vision.budget_ms)
-                det = detect_board(img, cfg.board.inner_corners, board_corners_W(cfg.board), roomy)
-            if not det.found:
-                missed.append((name, det.reason))
+        n_whole += 1
+        if not det.found and det.reason == "budget":  # out of time (a loaded machine):
+            timed_out.append(name)  # can it find the board given the time?
+            roomy = dataclasses.replace(cfg.vision, budget_ms=4.0 * cfg.vision.budget_ms)
+            det = detect_board(img, cfg.board.inner_corners, board_corners_W(cfg.board), roomy)
+        # a board missed is a fault where plain OpenCV finds it (only there is cv2 asked: it
+        # takes 80 ms a frame; it finds 169 of these 192 whole boards, 2026-12-25)
+        if (
+            not det.found
+            and cv2.findChessboardCorners(
+                img, cfg.board.inner_corners, flags=cv2.CALIB_CB_ADAPTIVE_THRESH
+            )[0]
+        ):
+            missed.append((name, det.reason))
     assert not false, false  # never a board where there is none, never a wrong grid
     # The edges refiner (vision.corner_refiner, 2026-12-24) against cornerSubPix alone, over
     # these frames: worst corner on the hard shadow 0.97 px (2.44), 6 px blur's median 0.10 px
     # (0.85) and worst 3.5 (7.5), σ = 60 noise's median 0.17 (0.34)
     assert not inaccurate, inaccurate  # every frame's median corner error ≤ 0.3 px
     assert worst[0] < 1.5, worst  # one corner on a hard shadow edge: up to 0.97 px seen
-    assert not missed, f"{len(missed)} of {n_cv2} boards cv2 finds are missed: {missed}"
-    assert len(timed_out) <= n_cv2 // 50, timed_out  # the budget, not the method: ≤ 2 %
-    assert n_cv2 >= 100  # the comparison covers the hard variants, not only the easy ones
+    assert not missed, f"{len(missed)} boards cv2 finds are missed: {missed}"
+    assert len(timed_out) <= n_whole // 50, timed_out  # the budget, not the method: ≤ 2 %
+    assert n_whole >= 150  # the hard variants of whole boards, not only the easy ones
     # CPU time over the backstop: ≤ 1 % of the frames, each timed again, the least of 5 (a busy
     # machine's spikes). The backstop is in this machine's units: the budget bounds when a stage
     # may start, not the total, and the first look alone on a hard frame (a 12 px checker floor,

@@ -20,7 +20,14 @@ from pipeline.camera import T_B_C, intrinsics, project
 from pipeline.config import Config, load_config
 from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.geometry import T_W_C_from_T_W_Cblender, euler321_to_quat, quat_to_rotmat, transform
-from tests.renderutil import MESH_4_SAMPLES, ROOT, looking_at_board, pose_run, render_cli
+from tests.renderutil import (
+    MESH_4_SAMPLES,
+    ROOT,
+    looking_at_board,
+    pose_run,
+    render_cli,
+    render_only,
+)
 
 pytestmark = pytest.mark.bpy
 
@@ -395,8 +402,9 @@ def _moving_run(tmp: Path, name: str, preset: dict, camera: dict, speed_m_s: flo
     t = np.arange(3) * cfg.sim.dt_s
     p = p0 + np.outer(t - t[1], [speed_m_s, 0.0, 0.0])
     run = tmp / name
-    write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (3, 1)), cycles_seed=7,
-                   v_W=np.tile([speed_m_s, 0.0, 0.0], (3, 1)))  # fmt: skip
+    paths = write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (3, 1)), cycles_seed=7,
+                           v_W=np.tile([speed_m_s, 0.0, 0.0], (3, 1)))  # fmt: skip
+    render_only(paths, slice(1, 2))  # the middle frame: the one the tests measure
     from blender.render import render_run
 
     render_run(run, name, threads=2, progress=False)
@@ -476,7 +484,9 @@ def test_a_vibration_within_the_exposure_blurs_as_it_moves(tmp_path: Path) -> No
     moments = {}
     for name in ("still", "shake"):
         run = tmp_path / name
-        write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (5, 1)), cycles_seed=7, v_W=v)
+        paths = write_pose_run(run, dataclasses.replace(cfg), p, np.tile(q, (5, 1)),
+                               cycles_seed=7, v_W=v)  # fmt: skip
+        render_only(paths, slice(2, 3))  # the frame exposed over the period
         render_run(run, name, threads=2, progress=False)
         png = run / "mav0/cam0/data" / "20000000.png"
         moments[name] = _edges(_edge_profiles(png, slice(70, 110)), 10)

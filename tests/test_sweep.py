@@ -22,6 +22,7 @@ TINY = {
                     "color_filter": "rgb", "white_balance": "none",  # the renderers compared
                     "vignetting_cos4": False, "prnu_pct": 0.0,
                     "dsnu_e": 0.0, "hot_pixel_fraction": 0.0},  # alone
+        "vision": {"calibration": {"n_images": 20}},  # (not the paper's 70: a tiny camera)
     },
     "settings": [
         {"name": "base", "set": {}},

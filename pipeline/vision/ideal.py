@@ -125,21 +125,28 @@ def ideal_frame(
     ox, oy = hx + board.margin_m, hy + board.margin_m
     acc = np.zeros((len(cv) - 2 * r, len(cu) - 2 * r))
     norm = 0.0
+    h = Hinv
     for dx, dy in lattice(samples):
-        U, V = np.meshgrid(cu + dx, cv + dy)
-        p = Hinv @ np.stack([U.ravel(), V.ravel(), np.ones(U.size)])
-        x, y = p[0] / p[2], p[1] / p[2]
+        # the sample points' board coordinates, by the inverse homography (outer sums: the
+        # cells' u run along the rows, their v down the columns)
+        U, V = (cu + dx)[None, :], (cv + dy)[:, None]
+        w = h[2, 0] * U + h[2, 1] * V + h[2, 2]
+        x = (h[0, 0] * U + h[0, 1] * V + h[0, 2]) / w
+        y = (h[1, 0] * U + h[1, 1] * V + h[1, 2]) / w
         a = np.floor((x + hx) / board.square_m)
         b = np.floor((y + hy) / board.square_m)
         in_squares = (a >= 0) & (a < board.squares_x) & (b >= 0) & (b < board.squares_y)
-        on_sheet = (np.abs(x) <= ox) & (np.abs(y) <= oy) & (p[2] > 0)
+        on_sheet = (np.abs(x) <= ox) & (np.abs(y) <= oy) & (w > 0)
         black = in_squares & ((a + b) % 2 == 0)  # as the world's sheet (board.sheet_texture)
-        L = np.where(on_sheet, np.where(black, L_black, L_white), L_ground).reshape(U.shape)
+        L = np.where(on_sheet, np.where(black, L_black, L_white), L_ground)
         # pixel u gets sample cell u + t (t in taps) with weight f(t + dx) f(t + dy)
         wx = filter_weights(kind, width, taps + dx)
         wy = filter_weights(kind, width, taps + dy)
-        rows = sum(wy[i] * L[i : i + acc.shape[0], :] for i in range(len(taps)))
-        acc += sum(wx[j] * rows[:, j : j + acc.shape[1]] for j in range(len(taps)))
+        rows = wy[0] * L[: acc.shape[0], :]
+        for i in range(1, len(taps)):
+            rows += wy[i] * L[i : i + acc.shape[0], :]
+        for j in range(len(taps)):
+            acc += wx[j] * rows[:, j : j + acc.shape[1]]
         norm += wx.sum() * wy.sum()
     out[v0 : v1 + 1, u0 : u1 + 1] = acc / norm
     return out
