@@ -106,3 +106,37 @@ def test_each_seed_is_calibrated_on_its_own_views_unless_shared(cfg):
         calibration_key(cfg, "fast", False)
     }
     assert [c.seed for c in shared] == [0, 1, 2]
+
+
+@pytest.mark.parametrize("calibration", ["per-seed", "shared"])
+def test_frames_are_detected_with_the_seeds_calibration_made_first(
+    cfg, tmp_path, monkeypatch, calibration
+):
+    """With rendered frames each seed is calibrated (its own views, or the shared ones) before
+    its frames are rendered, and the board is detected with that file's K: a seed whose
+    calibration was not in the cache once fell back to the exported exact K (2026-12-25). The
+    calibration here stops the run: what it was asked for is the point."""
+    import pipeline.stages.consistency as C
+    from pipeline.files.calibration_file import calibration_key
+
+    asked: list[str] = []
+
+    class Stop(Exception):
+        pass
+
+    def calibrate(run_cfg, preset, *, cache_dir):
+        asked.append(calibration_key(run_cfg, preset, False))
+        raise Stop
+
+    def render(*a, **k):
+        raise AssertionError("rendered before calibrating")
+
+    monkeypatch.setattr(C, "calibrate", calibrate)
+    monkeypatch.setattr(C, "launch_renderer", render)
+    c = short(cfg, 0.3)
+    for seed in (1, 2):
+        with pytest.raises(Stop):
+            C.run_seed(tmp_path, c, "hover", seed, "frames", "fast", tmp_path / "cal", calibration)
+    own = [calibration_key(C.seed_config(c, s, calibration), "fast", False) for s in (1, 2)]
+    assert asked == own
+    assert (len(set(asked)) == 2) == (calibration == "per-seed")

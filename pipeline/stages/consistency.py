@@ -49,6 +49,7 @@ from pipeline.files.rundir import RunPaths, frame_size, frames_complete, read_gr
 from pipeline.files.sensorlog import read_sensor_log
 from pipeline.report.document import to_json_text
 from pipeline.report.plots import plot_consistency
+from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import launch_renderer
 from pipeline.stages.evaluate import load_vision
 from pipeline.stages.simulate import simulate
@@ -77,24 +78,29 @@ def run_seed(
     out: Path, cfg: Config, traj: str, seed: int, vision: str, preset: str,
     calib_cache: Path, calibration: str = "per-seed",
 ) -> dict[str, np.ndarray]:  # fmt: skip
-    """Fly (if missing), render (frames), and run the ekf on one seed: its per-step NEES."""
+    """Fly (if missing), calibrate and render (frames), and run the ekf on one seed: its
+    per-step NEES. With frames the seed's calibration (its own, or the shared one) is made if
+    it is not cached, and the board is detected with its K: never the exported exact K."""
     run_dir = out / f"{traj}-seed{seed}"
     paths = RunPaths(run_dir)
     if not paths.config.is_file():
         simulate(dataclasses.replace(cfg, seed=seed), traj, run_dir, progress=False, force=True)
-    if vision == "frames" and not frames_complete(paths):
-        launch_renderer(run_dir, preset, progress=False)
+    run_cfg = seed_config(cfg, seed, calibration)  # the filter and the calibration are its
+    calibration_file = None
+    if vision == "frames":
+        calibration_file, _ = calibrate(run_cfg, preset, cache_dir=calib_cache)  # (cached)
+        if not frames_complete(paths):
+            launch_renderer(run_dir, preset, progress=False)
     stored = resolve_config(run_dir=paths.root).cfg
     if any(to_plain(getattr(stored, k)) != to_plain(getattr(cfg, k)) for k in FLIGHT_SECTIONS):
         raise InputError(
             f"{run_dir}: flown under another config than this one (its "
             f"{', '.join(FLIGHT_SECTIONS)} differ): use another --out"
         )
-    run_cfg = seed_config(cfg, seed, calibration)  # the filter is this config's
     gt = read_groundtruth(paths)
     sensor_log = read_sensor_log(paths)
     source = "frames" if vision == "frames" else "synthetic"
-    vis = load_vision(paths, run_cfg, gt, source, False, None, calib_cache)  # type: ignore[arg-type]
+    vis = load_vision(paths, run_cfg, gt, source, False, calibration_file, calib_cache)  # type: ignore[arg-type]
     size = frame_size(paths) if vis.source == "poses.csv" else None
     noise, _ = ekf_vision_covariances(run_cfg, vis.poses, size, vis.intrinsics_cov_px2)
     return ekf_nees_series(run_cfg, sensor_log, gt, vis.poses, size, noise)
@@ -141,10 +147,6 @@ def consistency(
     cfg.preset(preset)  # ConfigError early for an unknown preset
     if calibration not in CALIBRATIONS:
         raise InputError(f"--calibration {calibration}: one of {', '.join(CALIBRATIONS)}")
-    if vision == "frames" and calibration == "shared":
-        from pipeline.stages.calibrate import calibrate
-
-        calibrate(cfg, preset, cache_dir=calib_cache)  # the detector's calibrated K
     results: dict[str, Any] = {}
     jobs = [(t, s) for t in TRAJECTORIES for s in range(seeds)]
     series: dict[str, list[dict[str, np.ndarray]]] = {t: [] for t in TRAJECTORIES}
