@@ -85,18 +85,18 @@ def run_seed(
     paths = RunPaths(run_dir)
     if not paths.config.is_file():
         simulate(dataclasses.replace(cfg, seed=seed), traj, run_dir, progress=False, force=True)
+    stored = resolve_config(run_dir=paths.root).cfg  # before any calibration or render
+    if any(to_plain(getattr(stored, k)) != to_plain(getattr(cfg, k)) for k in FLIGHT_SECTIONS):
+        raise InputError(
+            f"{run_dir}: flown under another config than this one (its "
+            f"{', '.join(FLIGHT_SECTIONS)} differ): use another --out"
+        )
     run_cfg = seed_config(cfg, seed, calibration)  # the filter and the calibration are its
     calibration_file = None
     if vision == "frames":
         calibration_file, _ = calibrate(run_cfg, preset, cache_dir=calib_cache)  # (cached)
         if not frames_complete(paths):
             launch_renderer(run_dir, preset, progress=False)
-    stored = resolve_config(run_dir=paths.root).cfg
-    if any(to_plain(getattr(stored, k)) != to_plain(getattr(cfg, k)) for k in FLIGHT_SECTIONS):
-        raise InputError(
-            f"{run_dir}: flown under another config than this one (its "
-            f"{', '.join(FLIGHT_SECTIONS)} differ): use another --out"
-        )
     gt = read_groundtruth(paths)
     sensor_log = read_sensor_log(paths)
     source = "frames" if vision == "frames" else "synthetic"

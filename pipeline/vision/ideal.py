@@ -125,14 +125,13 @@ def ideal_frame(
     ox, oy = hx + board.margin_m, hy + board.margin_m
     acc = np.zeros((len(cv) - 2 * r, len(cu) - 2 * r))
     norm = 0.0
-    h = Hinv
     for dx, dy in lattice(samples):
         # the sample points' board coordinates, by the inverse homography (outer sums: the
         # cells' u run along the rows, their v down the columns)
         U, V = (cu + dx)[None, :], (cv + dy)[:, None]
-        w = h[2, 0] * U + h[2, 1] * V + h[2, 2]
-        x = (h[0, 0] * U + h[0, 1] * V + h[0, 2]) / w
-        y = (h[1, 0] * U + h[1, 1] * V + h[1, 2]) / w
+        w = Hinv[2, 0] * U + Hinv[2, 1] * V + Hinv[2, 2]
+        x = (Hinv[0, 0] * U + Hinv[0, 1] * V + Hinv[0, 2]) / w
+        y = (Hinv[1, 0] * U + Hinv[1, 1] * V + Hinv[1, 2]) / w
         a = np.floor((x + hx) / board.square_m)
         b = np.floor((y + hy) / board.square_m)
         in_squares = (a >= 0) & (a < board.squares_x) & (b >= 0) & (b < board.squares_y)
