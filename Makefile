@@ -4,6 +4,10 @@ SHELL := bash
 .SHELLFLAGS := -eu -o pipefail -c
 .DEFAULT_GOAL := help
 MAKEFLAGS += --no-builtin-rules
+# Stages and tests start many Python processes (the suite some hundreds): they keep the
+# project's compiled modules in __pycache__ even where the environment turns that off (each
+# process would compile the project's sources again: 0.15 s of CPU a start).
+unexport PYTHONDONTWRITEBYTECODE
 
 PYTHON_SYS ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv

@@ -55,19 +55,27 @@ class Frame:
     corners_px: np.ndarray | None
 
 
-def rendered_board_frames(
-    cfg: Config, root: Path = Path("runs"), limit: int = N_BOARD
-) -> list[Frame]:
-    """1080p rendered frames with the whole board in view, from runs with ground truth."""
-    K = intrinsics(cfg.camera, W, H).K
-    out: list[Frame] = []
-    for cam in sorted(root.glob("*/mav0/cam0/data.csv")):
+def rendered_runs(root: Path, max_depth: int = 1):
+    """(paths, ground truth, camera timestamps, frame names) of every run ``max_depth`` or fewer
+    folders under ``root`` (linked folders followed) whose camera index and ground truth read."""
+    found = (root.glob("*/" * depth + "mav0/cam0/data.csv") for depth in range(1, max_depth + 1))
+    for cam in sorted(c for depth in found for c in depth):
         paths = RunPaths(cam.parent.parent.parent)
         try:
             gt = read_groundtruth(paths)
             cam_t, names = read_cam_index(paths.cam)
         except Exception:  # noqa: BLE001 - a malformed run is just not used here
             continue
+        yield paths, gt, cam_t, names
+
+
+def rendered_board_frames(
+    cfg: Config, root: Path = Path("runs"), limit: int = N_BOARD
+) -> list[Frame]:
+    """1080p rendered frames with the whole board in view, from runs with ground truth."""
+    K = intrinsics(cfg.camera, W, H).K
+    out: list[Frame] = []
+    for paths, gt, cam_t, names in rendered_runs(root):
         for t, n in zip(cam_t, names):
             f = paths.cam_frames / n
             k = int(np.searchsorted(gt.timestamps_ns, t))
@@ -258,7 +266,8 @@ def markdown(r: dict) -> str:
     lines += [
         "",
         f"Ours, every class together: wall p99 {r['ours_all_classes_wall_p99_ms']:.1f} ms "
-        f"(target ≤ 15 ms; budget {r['budget_ms']:g} ms CPU). Board frames found by plain but "
+        f"(target ≤ 15 ms; budget {r['budget_ms']:g} ms of work, detect.WORK_MS). Board "
+        "frames found by plain but "
         f"missed by ours: {r['board_frames_found_by_plain_only']}.",
         "",
         f"The corner refiner (`{r['corner_refiner']}`) against cornerSubPix alone on the same "

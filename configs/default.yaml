@@ -281,7 +281,7 @@ trajectories:
      angle_range_rad: 0.0, rate_range_rad_s: 0.0, survey_amplitude_m: 1.8, survey_period_s: 6.0}
 
 vision:                       # bounded-time detection and PnP (README "Vision")
-  budget_ms: 10.0             # no detection stage starts once a frame has used this much
+  budget_ms: 10.0             # no detection stage starts once a frame's work (detect.WORK_MS) is this much
   search_width_px: 480        # full-frame search downscaled to this width (1080p: 1/4)
   target_square_px: 14.0      # with a prior: working scale giving squares this wide
   roi_margin_frac: 0.5        # predicted board footprint grown by this fraction of its size

@@ -411,7 +411,7 @@ class CalibrationConfig:
 class VisionConfig:
     """Bounded-time chessboard detection and PnP (``pipeline.vision``; docs/vision.md)."""
 
-    budget_ms: float = field(metadata=POS)  # no new detection stage starts after this [ms]
+    budget_ms: float = field(metadata=POS)  # no new stage starts past this work [WORK_MS ms]
     search_width_px: int = field(metadata={"min": 64})  # width of the downscaled full search
     target_square_px: float = field(metadata=POS)  # square size at the working scale, with prior
     roi_margin_frac: float = field(metadata=NONNEG)  # predicted footprint grown by this fraction

@@ -2,11 +2,14 @@
 
 One tiny dataset (2 flights × 16 frames of 96 × 54 px, 1 sample) is rendered serially, and on
 a real two-node Ray cluster started with ``ray start`` on 127.0.0.1 with one of its render
-workers killed mid-job; the two must hold the same bytes.
+workers killed mid-job; the two must hold the same bytes. The cluster starts in a thread while
+the serial dataset renders (``ray start`` spends its seconds waiting on Ray's processes) and is
+stopped without waiting for ``ray stop`` (the process is reaped at exit).
 """
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import secrets
@@ -15,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import zipfile
 from pathlib import Path
@@ -93,7 +97,7 @@ def check_manifest(out: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def serial(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def serial(tmp_path_factory: pytest.TempPathFactory, _cluster: _Cluster | None) -> Path:
     where = tmp_path_factory.mktemp("serial")
     out = where / "out"
     proc = cli("--config", str(write_spec(where)), "--out", str(out),
@@ -367,22 +371,61 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+class _Cluster:
+    """A two-node Ray cluster on 127.0.0.1 (``ray start --head``, then a second node), started
+    in a thread: each ``ray start`` waits some 6 s on Ray's processes, which the serial
+    dataset's render overlaps."""
+
+    def __init__(self) -> None:
+        self.env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+        port = _free_port()
+        self.address = f"127.0.0.1:{port}"
+        self.ray = str(BIN / "ray")
+        common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats"]
+        head = [self.ray, "start", "--head", f"--port={port}", "--include-dashboard=false"]
+        self.cmds = [[*head, *common], [self.ray, "start", f"--address={self.address}", *common]]
+        self.error: str | None = None
+        self.thread = threading.Thread(target=self._start, daemon=True)
+        self.thread.start()
+
+    def _start(self) -> None:
+        try:
+            for cmd in self.cmds:
+                proc = subprocess.run(cmd, capture_output=True, text=True, env=self.env,
+                                      timeout=120)  # fmt: skip
+                if proc.returncode != 0:
+                    self.error = proc.stdout + proc.stderr
+                    return
+        except (OSError, subprocess.SubprocessError) as e:
+            self.error = repr(e)
+
+    def ready(self) -> tuple[str, dict]:
+        self.thread.join()
+        assert self.error is None, self.error
+        return self.address, self.env
+
+    def stop(self) -> None:
+        self.thread.join()
+        stop = subprocess.Popen([self.ray, "stop", "--force"], env=self.env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        atexit.register(stop.wait)  # its seconds of waiting overlap the tests after this module
+
+
 @pytest.fixture(scope="module")
-def ray_cluster(tmp_path_factory: pytest.TempPathFactory):
-    env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32)}
-    port = _free_port()
-    address = f"127.0.0.1:{port}"
-    ray = str(BIN / "ray")
-    common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats"]
-    head = [ray, "start", "--head", f"--port={port}", "--include-dashboard=false", *common]
-    node = [ray, "start", f"--address={address}", *common]
-    try:
-        for cmd in (head, node):
-            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
-            assert proc.returncode == 0, proc.stdout + proc.stderr
-        yield address, env
-    finally:
-        subprocess.run([ray, "stop", "--force"], capture_output=True, env=env, timeout=120)
+def _cluster(request: pytest.FixtureRequest):
+    """The cluster, started as the module's first fixture if a selected test needs it."""
+    wanted = any(item.get_closest_marker("ray") and item.module is request.module
+                 for item in request.session.items)  # fmt: skip
+    cluster = _Cluster() if wanted else None
+    yield cluster
+    if cluster is not None:
+        cluster.stop()
+
+
+@pytest.fixture
+def ray_cluster(_cluster: _Cluster | None) -> tuple[str, dict]:
+    assert _cluster is not None
+    return _cluster.ready()
 
 
 def _server_pids() -> list[tuple[int, int]]:

@@ -128,6 +128,37 @@ def test_wrong_prior_falls_back_to_full_search(cfg: Config, K: np.ndarray, views
     assert det.found, det.reason
 
 
+def test_the_budget_counts_work_not_the_clock(cfg: Config, K: np.ndarray, views: list,
+                                              monkeypatch) -> None:  # fmt: skip
+    """Which stages run is the frame's: under a clock 100 times slower (a loaded machine) the
+    wrong prior's frame is still searched again and found, to the same bits; the work it
+    counted (at WORK_MS's rates) is the same, and a budget below that work stops the retry
+    whatever the clock says."""
+    from pipeline.vision import detect as D
+
+    f = syn.synthetic_frame(K, views[1], cfg.board, W, H, np.random.default_rng(5))
+    off = Prior(syn.look_at_T_W_C([0.9, 0.6, 3.0], [0.9, 0.6, 0.0], 0.0), K, False)
+    corners_W = board_corners_W(cfg.board)
+    first = detect_board(f.image, (7, 5), corners_W, cfg.vision, off)
+    assert first.found and first.work["search"] == 2.0, (first.reason, first.work)
+    assert first.work_ms == pytest.approx(sum(D.WORK_MS[k] * v for k, v in first.work.items()))
+    assert 0.0 < first.work_ms < cfg.vision.budget_ms
+    ticks = iter(np.arange(0.0, 1e3, 0.05))  # each look at the thread's clock: 50 ms later
+    monkeypatch.setattr(D.time, "thread_time", lambda: next(ticks))
+    slow = detect_board(f.image, (7, 5), corners_W, cfg.vision, off)
+    assert slow.found and slow.detect_cpu_ms > 2 * cfg.vision.budget_ms
+    np.testing.assert_array_equal(slow.corners_px, first.corners_px)
+    assert slow.work == first.work
+    # the retry starts while the work is under half the budget: w1, the first look's, decides
+    w1 = detect_board(f.image, (7, 5), corners_W, dataclasses.replace(cfg.vision, budget_ms=0.0),
+                      off).work_ms  # fmt: skip
+    for budget, retried in ((1.99 * w1, False), (2.01 * w1, True)):
+        det = detect_board(f.image, (7, 5), corners_W,
+                           dataclasses.replace(cfg.vision, budget_ms=budget), off)  # fmt: skip
+        assert det.found == retried and det.work["search"] == 1.0 + retried, (budget, det.work)
+        assert det.reason == ("ok" if retried else "budget")
+
+
 def test_colour_and_16_bit_frames(cfg: Config, K: np.ndarray, views: list) -> None:
     rng = np.random.default_rng(6)
     f = syn.synthetic_frame(K, views[2], cfg.board, W, H, rng)

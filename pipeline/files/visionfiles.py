@@ -7,7 +7,8 @@
 
 (``found`` 0/1; the columns are those of :class:`pipeline.vision.poses.VisionPoses`). It is a
 pure function of the frames and the config, so the same run detected twice gives the same bytes
-(as long as no frame hits ``vision.budget_ms``). The wall times, which are not, go beside it in
+on any machine and under any load (the detector's budget counts work, not time). The wall
+times, which are not, go beside it in
 ``poses_timing.csv`` (``#timestamp [ns],detect_ms,pnp_ms``; NaN where not run). A ``poses.csv``
 of the earlier layout, with the two timing columns after ``reason``, is still read.
 ``corners.csv`` holds, for each found frame, ``timestamp, u_0, v_0, u_1, v_1, ...``: the detected

@@ -37,10 +37,15 @@ refined by :mod:`pipeline.vision.grid`. Per frame:
    than its ring) the ring test weighs ChESS's mean term half as much;
    a corner whose refinement ran off the
    grid (a hard shadow edge through it) is put back on the others' homography. The budget
-   counts the calling thread's CPU time, so a loaded machine does not change which frames
-   are detected; ``detect_ms`` reports wall time. Every stage is linear in the (bounded)
-   working image or in the (at most 400) candidates, so the bound holds by construction,
-   with the budget as a backstop.
+   counts **work, not time**: each search adds the cost of what it touched (working pixels
+   filtered, candidates ringed, cluster members ordered, pixels smoothed and corners
+   refined) at :data:`WORK_MS`'s rates, the thread-CPU milliseconds they cost on the
+   machine they were fitted on. So which stages run is a
+   property of the frame, the same bytes on any machine under any load (a clock, even a
+   thread's CPU clock, made a loaded machine lose marginal frames). ``detect_ms`` reports
+   wall time, ``detect_cpu_ms`` the thread's CPU time, ``work_ms`` the modelled cost. Every
+   stage is linear in the (bounded) working image or in the (at most 400) candidates, so the
+   bound holds by construction, with the budget as a backstop.
 
 The corners are returned in a canonical chirality: index ``k = j * 7 + i`` with the row index
 ``i`` and column index ``j`` running like :func:`pipeline.board.board_corners_W` (seen from
@@ -76,6 +81,16 @@ from pipeline.vision.xcorners import largest_cluster, xcorner_candidates
 LOW_CONTRAST_STRETCH = 5.0
 #: the coarser retry of a frame without a board runs only if its working image stays this wide
 COARSE_MIN_WIDTH_PX = 160
+#: the budget's cost model (module docstring, step 4): thread-CPU ms per unit of each work,
+#: fitted by ``python -m bench detect-work`` (docs/vision.md) on this project's 2-core VM
+WORK_MS = {
+    "search": 0.512,  # one search's fixed costs [ms each]
+    "work_mpx": 10.9,  # working pixels: downscale, contrast, saddle response, peaks [ms per Mpx]
+    "candidate": 0.0140,  # verified X-corners: ring test, clustering [ms each]
+    "cluster": 0.00827,  # cluster members the grid assembly orders [ms each]
+    "region_mpx": 3.63,  # full-resolution pixels smoothed around the corners [ms per Mpx]
+    "corner": 0.123,  # corners refined (cornerSubPix, then the edges' crossings) [ms each]
+}
 
 
 @dataclass(frozen=True)
@@ -94,12 +109,14 @@ class Detection:
     found: bool
     reason: str  # one of pipeline.vision.poses.REASONS
     detect_ms: float  # wall time spent in detection [ms]
-    detect_cpu_ms: float  # CPU time of the calling thread [ms] (what the budget counts)
+    detect_cpu_ms: float  # CPU time of the calling thread [ms]
     corners_px: FloatArray | None = None  # (N, 2) full-resolution pixels, canonical chirality
     roi_px: tuple[int, int, int, int] | None = None  # searched region (x0, y0, x1, y1)
     scale: float = 1.0  # full-resolution pixels per working pixel
     n_xcorners: int = 0  # verified X-corners in the cluster
     stages_ms: dict[str, float] = field(default_factory=dict)
+    work_ms: float = 0.0  # the modelled cost the budget counts (WORK_MS) [ms]
+    work: dict[str, float] = field(default_factory=dict)  # WORK_MS's units, summed
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -196,6 +213,7 @@ def _search(
     crop = gray[y0:y1, x0:x1]
     size = (max(8, int(round((x1 - x0) / scale))), max(8, int(round((y1 - y0) / scale))))
     work = downscale(crop, size)
+    clock.add(search=1.0, work_mpx=work.size * 1e-6)
     sx, sy = (x1 - x0) / work.shape[1], (y1 - y0) / work.shape[0]
     stages["prepare"] = clock.wall_ms()
     contrast = _contrast(work)
@@ -208,13 +226,16 @@ def _search(
     # a clipped frame's whites spread over the edges: its X-corners' centres are brighter than
     # their rings, and ChESS's mean term weighs less there
     weight = CLIPPED_MEAN_WEIGHT if _clipped(work) else 16.0
-    cluster, spacing = largest_cluster(xcorner_candidates(work, cfg.min_contrast, weight))
+    candidates = xcorner_candidates(work, cfg.min_contrast, weight)
+    cluster, spacing = largest_cluster(candidates)
+    clock.add(candidate=len(candidates))
     stages["xcorners"] = clock.wall_ms()
     n_corners = pattern[0] * pattern[1]
     min_matched = int(np.ceil(cfg.min_xcorners_frac * n_corners))
     if len(cluster) < min_matched:
         return "no_board", None, len(cluster)
     c = assemble_grid(cluster, spacing, pattern, min_matched)
+    clock.add(cluster=len(cluster))
     stages["grid"] = clock.wall_ms()
     if c is None:
         return "no_board", None, len(cluster)
@@ -229,6 +250,7 @@ def _search(
         normals, sides = grid_frame(full, pattern)
         reach = max(reach, edges_reach_px(sides, blur))
     region = smoothed_region(gray, full, reach, blur)  # one smoothing for both refiners
+    clock.add(region_mpx=region.patch.size * 1e-6, corner=len(full))
     corners = repair_outliers(subpix(region, full, half), pattern, side)
     if cfg.corner_refiner == "edges":
         corners = refine_on_edges(region, corners, pattern, normals, sides, blur,
@@ -239,16 +261,25 @@ def _search(
 
 
 class _Clock:
-    """Wall and thread-CPU time since construction [ms]."""
+    """Wall and thread-CPU time since construction [ms], and the work done (:data:`WORK_MS`)."""
 
     def __init__(self) -> None:
         self.wall0, self.cpu0 = time.perf_counter(), time.thread_time()
+        self.work: dict[str, float] = dict.fromkeys(WORK_MS, 0.0)
 
     def wall_ms(self) -> float:
         return (time.perf_counter() - self.wall0) * 1e3
 
     def cpu_ms(self) -> float:
         return (time.thread_time() - self.cpu0) * 1e3
+
+    def add(self, **units: float) -> None:
+        for k, v in units.items():
+            self.work[k] += v
+
+    def work_ms(self) -> float:
+        """The work so far at :data:`WORK_MS`'s rates [ms]: what the budget compares."""
+        return sum(WORK_MS[k] * v for k, v in self.work.items())
 
 
 def detect_board(
@@ -290,9 +321,9 @@ def detect_board(
     if prior is not None:
         roi, square_px = predicted_roi(prior, corners_W, W, H, cfg.roi_margin_frac)
         if roi is None and prior.confident:
-            return Detection(
-                False, "out_of_view", clock.wall_ms(), clock.cpu_ms(), stages_ms=stages
-            )
+            wall, cpu = clock.wall_ms(), clock.cpu_ms()
+            return Detection(False, "out_of_view", wall, cpu, stages_ms=stages,
+                             work_ms=clock.work_ms(), work=clock.work)  # fmt: skip
         if roi is not None:
             scale = float(np.clip(square_px / cfg.target_square_px, 1.0, full_scale))
             attempts.append((roi, scale))
@@ -301,7 +332,7 @@ def detect_board(
     reason, corners, n_x = "no_board", None, 0
     roi, scale = attempts[0]
     for k, (roi, scale) in enumerate(attempts):
-        if k > 0 and clock.cpu_ms() > 0.5 * cfg.budget_ms:
+        if k > 0 and clock.work_ms() > 0.5 * cfg.budget_ms:
             reason = "budget"
             break
         reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
@@ -312,11 +343,10 @@ def detect_board(
     if reason == "no_board" and W / coarse >= COARSE_MIN_WIDTH_PX:
         # Heavy blur smears X-corners past the ring; stray X-corners of a saturated background
         # bend the grid's hull. Both are gone at half the working resolution: one more look.
-        if clock.cpu_ms() > cfg.budget_ms:  # it costs a quarter of the first look
+        if clock.work_ms() > cfg.budget_ms:  # it costs a quarter of the first look
             reason = "budget"
         else:
             roi, scale = full_roi, coarse
             reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
-    return Detection(
-        reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi, scale, n_x, stages
-    )
+    return Detection(reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi,
+                     scale, n_x, stages, clock.work_ms(), clock.work)  # fmt: skip
