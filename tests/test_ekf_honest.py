@@ -28,6 +28,9 @@ from tests.test_estimators_fusion import stationary_log
 P0_W = np.array([0.0, 0.0, 3.0])
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
 POSE = [0, 1, 2, 6, 7, 8]
+#: runs the over-confident variant of a consider test is scored on: its NEES is several times
+#: the interval's top, which a few runs show; the consistent filter is scored on all of them
+FEW = 8
 
 
 def _jacobian(cfg, p_WB=P0_W):
@@ -104,13 +107,13 @@ def test_the_calibrations_error_is_considered_not_averaged_away(cfg):
         rng = np.random.default_rng(500 + r)
         log, vis = stationary_log(cfg, n, rng)
         poses, G = _with_calibration_error(cfg, vis, rng.standard_normal(4) * std)
-        for std_told, out in ((std, considered), ((0.0,) * 4, ignored)):
+        for std_told, out in ((std, considered), ((0.0,) * 4, ignored))[: 1 + (r < FEW)]:
             model = _flat_print(ekf_model(cfg, True, None, np.diag(np.square(std_told))))
             res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_consider_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))
     assert lo < np.mean(considered) < hi, (np.mean(considered), lo, hi)
-    assert np.mean(ignored) > 3 * hi
+    assert np.mean(ignored) > 3 * hi, np.mean(ignored)
 
 
 @pytest.mark.slow
@@ -136,7 +139,8 @@ def test_the_detectors_scale_bias_is_considered_on_frames(cfg):
         log, vis = stationary_log(cfg, n, rng)
         s = 3e-3 * rng.standard_normal()
         poses, G = _with_calibration_error(cfg, vis, np.array([K[0, 0], K[1, 1], 0.0, 0.0]) * s)
-        for cov, out in ((S_k, told), (considered_intrinsics(cfg, None, None), blind)):
+        variants = ((S_k, told), (considered_intrinsics(cfg, None, None), blind))
+        for cov, out in variants[: 1 + (r < FEW)]:
             model = _flat_print(ekf_model(cfg, True, None, cov))
             res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, vision_consider_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
@@ -303,8 +307,11 @@ def test_the_prints_shape_is_considered_not_averaged_away(cfg):
         poses = _moved(vis, _pnp_on_curled_print(cfg, rng.standard_normal(3) * std))
         G = np.repeat(_jacobian(cfg)[None], m, axis=0)
         cov = np.repeat(R[None], m, axis=0)
-        for model, out in ((ekf_model(cfg, True), considered),
-                           (_flat_print(ekf_model(cfg, True)), ignored)):  # fmt: skip
+        variants = (
+            (ekf_model(cfg, True), considered),
+            (_flat_print(ekf_model(cfg, True)), ignored),
+        )
+        for model, out in variants[: 1 + (r < FEW)]:
             res = run_ekf(model, log, poses, P0_W, np.zeros(3), LEVEL, cov, vision_consider_jac=G)
             out.append(np.mean(_pose_nees(res, tail)))
     lo, hi = (chi2_ppf(p, runs * 6) / runs for p in (0.025, 0.975))

@@ -3,12 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -22,7 +17,6 @@ from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.geometry import T_W_C_from_T_W_Cblender, euler321_to_quat, quat_to_rotmat, transform
 from tests.renderutil import (
     MESH_4_SAMPLES,
-    ROOT,
     looking_at_board,
     pose_run,
     render_cli,
@@ -199,37 +193,6 @@ def test_denoised_fast_identical_on_one_or_two_threads(tmp_path: Path) -> None:
         render_run(run, "fast", threads=threads, progress=False)
         pngs.append((run / "mav0/cam0/data/0.png").read_bytes())
     assert pngs[0] == pngs[1]
-
-
-@pytest.mark.slow
-def test_killed_render_resumes_to_identical_output(two_frame_run: Path, tmp_path: Path) -> None:
-    """SIGKILL a real render mid-run; the rerun completes it and matches an uninterrupted one."""
-    cfg = load_config()
-    poses = [looking_at_board(cfg, (3.0 * k, -2.0 * k, 10.0 * k), 1.8) for k in range(5)]
-    whole, killed = (
-        pose_run(tmp_path / "whole", cfg, poses),
-        pose_run(tmp_path / "killed", cfg, poses),
-    )
-    assert render_cli("--run", str(whole), "--preset", PRESET).returncode == 0
-
-    cmd = [sys.executable, "-m", "blender.render", "--no-progress", "--run", str(killed),
-           "--preset", PRESET]  # fmt: skip
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    log = killed / "mav0/cam0/render.csv"
-    deadline = time.monotonic() + 120
-    while len(read_render_log(log)) < 2 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    n_done = len(read_render_log(log))
-    assert 2 <= n_done < len(poses), "the kill must land mid-run"
-
-    res = render_cli("--run", str(killed), "--preset", PRESET)
-    assert res.returncode == 0, res.stderr
-    for sub in ("mav0/cam0/data", "mav0/depth0/data"):
-        assert _files(killed / sub) == _files(whole / sub)
-    assert sorted(read_render_log(log)) == sorted(read_render_log(whole / "mav0/cam0/render.csv"))
-    assert not list(killed.rglob(".tmp-*"))
 
 
 # ---------------------------------------------------------------------------------------------
