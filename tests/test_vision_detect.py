@@ -198,29 +198,57 @@ def test_grid_assembly_ignores_duplicates_and_stray_corners() -> None:
     assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
 
 
+def _perspective_grid(H: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 7 x 5 grid's indices i, j (5, 7) and its corners (35, 2) through homography H."""
+    i, j = np.meshgrid(np.arange(7), np.arange(5))
+    g = np.column_stack([i.ravel(), j.ravel(), np.ones(35)]) @ H.T
+    return i, j, g[:, :2] / g[:, 2:]
+
+
+def _is_grid(got: np.ndarray | None, grid: np.ndarray) -> bool:
+    """``got`` is ``grid`` up to the board's symmetries (to 1e-6 px)."""
+    if got is None:
+        return False
+    rows = got.reshape(5, 7, 2)
+    symmetries = [rows, rows[::-1, ::-1], rows[::-1], rows[:, ::-1]]
+    return min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
+
+
 def test_a_grid_with_a_shadowed_corner_is_assembled_by_its_lattice() -> None:
     """The vehicle's shadow over the board's corner hides the outer X-corner and two beside it
     along each side (7 of 35 missing: the hull has no four corners to find); walking the
     lattice from the middle indexes the rest, diagonals bridging the gap, and the homography
     puts the hidden ones back. Without a whole outer row the span is not the pattern's:
     refused (a 6 x 5 grid is not the 7 x 5 board seen one index off)."""
-    i, j = np.meshgrid(np.arange(7), np.arange(5))
     H = np.array([[20.0, 3.0, 100.0], [-2.0, 18.0, 80.0], [0.002, 0.001, 1.0]])
-    g = np.column_stack([i.ravel(), j.ravel(), np.ones(35)]) @ H.T
-    grid = g[:, :2] / g[:, 2:]
+    i, j, grid = _perspective_grid(H)
     hidden = (i.ravel() >= 4) & (j.ravel() <= 1) | (i.ravel() == 6) & (j.ravel() == 2)
     pts = np.column_stack([grid[~hidden], np.full(int((~hidden).sum()), 5.0)])
     assert hidden.sum() == 7 and len(pts) == 28
-    got = assemble_grid(pts, 19.0, (7, 5), 28)
-    assert got is not None
-    rows = got.reshape(5, 7, 2)
-    symmetries = [rows, rows[::-1, ::-1], rows[::-1], rows[:, ::-1]]
-    assert min(np.abs(o.reshape(-1, 2) - grid).max() for o in symmetries) < 1e-6
+    assert _is_grid(assemble_grid(pts, 19.0, (7, 5), 28), grid)
     no_last_column = np.column_stack([grid[i.ravel() < 6], np.full(30, 5.0)])
     assert assemble_grid(no_last_column, 19.0, (7, 5), 28) is None
     # points on one line (a grid seen edge-on): no lattice, no exception
     line = np.column_stack([100 + 19.0 * np.arange(35), np.full(35, 50.0), np.full(35, 5.0)])
     assert assemble_grid(line, 19.0, (7, 5), 28) is None
+
+
+def test_a_last_column_held_by_one_diagonal_corner_is_assembled() -> None:
+    """The sun-85° hover's frame 1.1 s: the vehicle's shadow along the board's last column and
+    its second row hides 8 X-corners, and the last column keeps one, (6, 1), whose only
+    neighbour is the diagonal (5, 0). Dropped as a stray (fewer than two neighbours), the rest
+    spans 6 columns and no board was found; the lattice walk tried again with it finds the
+    7 x 5 grid, while the grid without that corner is still refused."""
+    i, j, grid = _perspective_grid(np.array([[20.0, 1.0, 160.0], [-1.0, 20.0, 90.0],
+                                             [0.0005, 0.0003, 1.0]]))  # fmt: skip
+    ij = list(zip(i.ravel().tolist(), j.ravel().tolist(), strict=True))
+    hidden = np.array([(a == 6 and b != 1) or (a in (4, 5) and b == 1) or (a == 5 and b in (2, 3))
+                       for a, b in ij])  # fmt: skip
+    pts = np.column_stack([grid[~hidden], np.full(int((~hidden).sum()), 5.0)])
+    assert hidden.sum() == 8 and len(pts) == 27
+    assert _is_grid(assemble_grid(pts, 20.0, (7, 5), 27), grid)
+    alone = np.array([a == 6 and b == 1 for a, b in ij])[~hidden]
+    assert assemble_grid(pts[~alone], 20.0, (7, 5), 26) is None
 
 
 def test_a_flat_frame_is_low_contrast(cfg: Config) -> None:

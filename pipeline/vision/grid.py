@@ -94,7 +94,9 @@ def assemble_grid(
     neighbours within 1.6 spacings are dropped (every grid corner has at least two). Then
     :func:`_grid_from_hull`; if that fails, the weakest point on the convex hull (a stray
     X-corner beyond the grid bends the hull) is removed and it is tried again, at most
-    ``max_peel`` times. Returns (nx * ny, 2) in row-major grid order.
+    ``max_peel`` times; then :func:`_grid_from_lattice`, and, if that fails too, the lattice
+    walk again with the points of one neighbour kept (a shadow can leave a corner only its
+    diagonal one). Returns (nx * ny, 2) in row-major grid order.
     """
     if spacing <= 0 or len(points) < min_matched:
         return None
@@ -103,8 +105,9 @@ def assemble_grid(
     for k in np.nonzero(np.any(np.triu(d < 0.35 * spacing, 1), axis=0))[0]:
         kept[k] = not np.any(kept[:k] & (d[k, :k] < 0.35 * spacing))  # a stronger one is near
     d = d[kept][:, kept]
-    pts = points[kept][np.sum(d < 1.6 * spacing, axis=1) >= 3]  # itself and two neighbours
-    first = pts
+    links = np.sum(d < 1.6 * spacing, axis=1)  # itself and its neighbours
+    pts = points[kept][links >= 3]  # two neighbours
+    first, loose = pts, points[kept][links >= 2]
     for _ in range(max_peel + 1):
         if len(pts) < min_matched:
             break
@@ -115,7 +118,12 @@ def assemble_grid(
         pts = np.delete(pts, hull[np.argmin(pts[hull, 2])], axis=0)
     # The hull fails when X-corners are missing along it beyond one cut corner (the vehicle's
     # shadow over a corner of the board): index the points by walking their lattice instead.
-    return _grid_from_lattice(first[:, :2], spacing, pattern, min_matched)
+    grid = _grid_from_lattice(first[:, :2], spacing, pattern, min_matched)
+    if grid is None and len(loose) > len(first):
+        # a corner the shadow left with one neighbour, a diagonal one, was dropped above; it
+        # may be all that holds the grid's last column
+        grid = _grid_from_lattice(loose[:, :2], spacing, pattern, min_matched)
+    return grid
 
 
 def _restore_cut_corner(poly: FloatArray, spacing: float) -> FloatArray | None:
