@@ -377,7 +377,10 @@ class _Cluster:
     dataset's render overlaps."""
 
     def __init__(self) -> None:
-        self.env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+        # workers at nice 0, not Ray's 15: beside the suite's other worker they were starved
+        # (a kill-and-resume job 130 s instead of 17 on three xdist workers)
+        token = secrets.token_hex(32)
+        self.env = {**os.environ, "RAY_AUTH_TOKEN": token, "RAY_worker_niceness": "0"}
         port = _free_port()
         self.address = f"127.0.0.1:{port}"
         self.ray = str(BIN / "ray")

@@ -98,6 +98,10 @@ class RayPool:
             cpus = os.cpu_count() or 1
             want = (n_workers or max(1, cpus // threads)) * threads
             kwargs["num_cpus"] = max(cpus, want)
+            # Ray starts its workers at nice 15: beside any other work (a second job, a test
+            # suite) the renders got a few percent of the CPU and the job ran 10-20 x longer.
+            # The workers are the job here; they run at the driver's priority.
+            kwargs["_system_config"] = {"worker_niceness": 0}
         try:
             ray.init(address=address, **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as e:
