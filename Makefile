@@ -37,10 +37,12 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-# The whole suite over every core (pytest-xdist; tests that share a host-wide resource carry an
+# The whole suite over every core and one worker more, as its tests wait on the processes they
+# start, kill and poll (pytest-xdist; tests that share a host-wide resource carry an
 # xdist_group and run on one worker, in order: the fault tests, the dataset and Ray tests).
+TEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
 test: setup
-	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=25
 
 check: setup
 	$(PY) -m ruff check pipeline blender tests bench
