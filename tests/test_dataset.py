@@ -548,6 +548,23 @@ def _pool(actors: list[_RestartingActor]):
     return pool
 
 
+@pytest.mark.ray
+def test_the_local_ray_instance_runs_its_workers_at_normal_priority() -> None:
+    """The pool's own local Ray instance (no ``--address``) is a new one, even while the test
+    cluster runs, and runs its render workers at nice 0, not Ray's 15 (beside other work they
+    got a few percent of the CPU)."""
+    from pipeline.stages.render_pool import RayPool
+
+    os.environ.pop("RAY_ADDRESS", None)
+    pool = RayPool(1, 1, 32, None)
+    try:
+        ray = pool.ray
+        assert ray.get(ray.remote(lambda: os.nice(0)).remote()) == os.nice(0) == 0
+        assert ray.get(pool.actors[0].info.remote())["provenance"]
+    finally:
+        pool.close()
+
+
 def test_a_restarting_worker_gets_no_work_until_it_answers(monkeypatch) -> None:
     """A killed worker is unavailable for a while (seconds on a loaded machine) and fails every
     task sent to it meanwhile: its item is retried once, the worker is pinged until it answers

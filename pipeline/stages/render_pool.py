@@ -103,7 +103,9 @@ class RayPool:
             # The workers are the job here; they run at the driver's priority.
             kwargs["_system_config"] = {"worker_niceness": 0}
         try:
-            ray.init(address=address, **kwargs)
+            # "local": a new instance, even where another one runs on this machine (address
+            # None would join it, and refuse these keys)
+            ray.init(address="local" if local else address, **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             where = address or os.environ.get("RAY_ADDRESS") or "a local instance"
