@@ -549,13 +549,13 @@ def _pool(actors: list[_RestartingActor]):
 
 
 @pytest.mark.ray
-def test_the_local_ray_instance_runs_its_workers_at_normal_priority() -> None:
+def test_the_local_ray_instance_runs_its_workers_at_normal_priority(monkeypatch) -> None:
     """The pool's own local Ray instance (no ``--address``) is a new one, even while the test
     cluster runs, and runs its render workers at nice 0, not Ray's 15 (beside other work they
     got a few percent of the CPU)."""
     from pipeline.stages.render_pool import RayPool
 
-    os.environ.pop("RAY_ADDRESS", None)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
     pool = RayPool(1, 1, 32, None)
     try:
         ray = pool.ray
