@@ -5,8 +5,7 @@ corners refined), not a clock, so that which stages run does not depend on the m
 This benchmark times every detection of a set of frames (the least thread-CPU time of
 ``REPEATS`` runs, cv2 on one thread), fits the rates by non-negative least squares of that time
 on the work each detection counted, and reports the fit against the rates in use: the model's
-error per frame class and how many budget decisions (a second search or the coarse look) the
-fitted model and the CPU clock would take differently. Frames: the detection benchmark's
+error per frame class. Frames: the detection benchmark's
 synthetic 1080p classes (board, textured ground, noise), the same frames at 640 × 360, and,
 when ``runs/`` holds rendered runs, their frames with and without the true pose as prior.
 """
@@ -56,32 +55,32 @@ def _small(frames: list[Frame], scale: float) -> list[Frame]:
     return out
 
 
-def measure(frames: list[Frame], cfg, K: np.ndarray | None) -> list[tuple[dict, float, str]]:
-    """(work units, least thread-CPU ms of ``REPEATS``, reason) of each frame's detection, with
-    the true pose as prior when ``K`` is given."""
+def measure(frames: list[Frame], cfg, K: np.ndarray | None) -> list[tuple[dict, float]]:
+    """(work units, least thread-CPU ms of ``REPEATS``) of each frame's detection, with the true
+    pose as prior when ``K`` is given."""
     corners_W = board_corners_W(cfg.board)
     rows = []
     for f in frames:
         prior = D.Prior(f.T_W_C, K) if K is not None and f.T_W_C is not None else None
         runs = [D.detect_board(f.image, cfg.board.inner_corners, corners_W, cfg.vision, prior)
                 for _ in range(REPEATS)]  # fmt: skip
-        rows.append((runs[0].work, min(d.detect_cpu_ms for d in runs), runs[0].reason))
+        rows.append((runs[0].work, min(d.detect_cpu_ms for d in runs)))
     return rows
 
 
-def fit(rows: list[tuple[dict, float, str]]) -> dict[str, float]:
+def fit(rows: list[tuple[dict, float]]) -> dict[str, float]:
     """Non-negative least-squares rates of :data:`WORK_MS`'s units, weighted by 1 / time (a
     relative fit: the budget's decisions are made on a few ms, not on the slowest frames)."""
     keys = list(D.WORK_MS)
-    A = np.array([[w[k] for k in keys] for w, _, _ in rows])
-    y = np.array([t for _, t, _ in rows])
+    A = np.array([[w[k] for k in keys] for w, _ in rows])
+    y = np.array([t for _, t in rows])
     wt = 1.0 / np.maximum(y, 0.2)
     rates, _ = nnls(A * wt[:, None], y * wt)
     return dict(zip(keys, (float(r) for r in rates), strict=True))
 
 
-def modelled(rows: list[tuple[dict, float, str]], rates: dict[str, float]) -> np.ndarray:
-    return np.array([sum(rates[k] * v for k, v in w.items()) for w, _, _ in rows])
+def modelled(rows: list[tuple[dict, float]], rates: dict[str, float]) -> np.ndarray:
+    return np.array([sum(rates[k] * v for k, v in w.items()) for w, _ in rows])
 
 
 def main(out_dir: Path) -> str:
@@ -91,7 +90,7 @@ def main(out_dir: Path) -> str:
     try:
         rng = np.random.default_rng(0)
         big = synthetic_frames(cfg, rng)
-        classes: dict[str, list[tuple[dict, float, str]]] = {}
+        classes: dict[str, list[tuple[dict, float]]] = {}
         for scale, (w, h) in ((1.0, (1920, 1080)), (1 / 3, (640, 360))):
             K = intrinsics(cfg.camera, w, h).K
             for name, frames in big.items():
@@ -109,7 +108,7 @@ def main(out_dir: Path) -> str:
     rates = fit(rows)
     per_class = {}
     for name, v in classes.items():
-        t = np.array([c for _, c, _ in v])
+        t = np.array([c for _, c in v])
         err = {which: modelled(v, r) / np.maximum(t, 1e-3) - 1.0
                for which, r in (("fitted", rates), ("in use", D.WORK_MS))}  # fmt: skip
         per_class[name] = {

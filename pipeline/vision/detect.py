@@ -82,7 +82,7 @@ LOW_CONTRAST_STRETCH = 5.0
 #: the coarser retry of a frame without a board runs only if its working image stays this wide
 COARSE_MIN_WIDTH_PX = 160
 #: the budget's cost model (module docstring, step 4): thread-CPU ms per unit of each work,
-#: fitted by ``python -m bench detect-work`` (docs/vision.md) on this project's 2-core VM
+#: fitted by ``python -m bench detect_work`` (docs/vision.md) on this project's 2-core VM
 WORK_MS = {
     "search": 0.512,  # one search's fixed costs [ms each]
     "work_mpx": 10.9,  # working pixels: downscale, contrast, saddle response, peaks [ms per Mpx]
@@ -115,8 +115,17 @@ class Detection:
     scale: float = 1.0  # full-resolution pixels per working pixel
     n_xcorners: int = 0  # verified X-corners in the cluster
     stages_ms: dict[str, float] = field(default_factory=dict)
-    work_ms: float = 0.0  # the modelled cost the budget counts (WORK_MS) [ms]
     work: dict[str, float] = field(default_factory=dict)  # WORK_MS's units, summed
+
+    @property
+    def work_ms(self) -> float:
+        """The modelled cost the budget counts [ms] (:func:`work_ms`)."""
+        return work_ms(self.work)
+
+
+def work_ms(work: dict[str, float]) -> float:
+    """The cost of ``work`` (units of :data:`WORK_MS`) at its rates [ms]."""
+    return sum(WORK_MS[k] * v for k, v in work.items())
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -279,7 +288,7 @@ class _Clock:
 
     def work_ms(self) -> float:
         """The work so far at :data:`WORK_MS`'s rates [ms]: what the budget compares."""
-        return sum(WORK_MS[k] * v for k, v in self.work.items())
+        return work_ms(self.work)
 
 
 def detect_board(
@@ -321,9 +330,8 @@ def detect_board(
     if prior is not None:
         roi, square_px = predicted_roi(prior, corners_W, W, H, cfg.roi_margin_frac)
         if roi is None and prior.confident:
-            wall, cpu = clock.wall_ms(), clock.cpu_ms()
-            return Detection(False, "out_of_view", wall, cpu, stages_ms=stages,
-                             work_ms=clock.work_ms(), work=clock.work)  # fmt: skip
+            return Detection(False, "out_of_view", clock.wall_ms(), clock.cpu_ms(),
+                             stages_ms=stages, work=clock.work)  # fmt: skip
         if roi is not None:
             scale = float(np.clip(square_px / cfg.target_square_px, 1.0, full_scale))
             attempts.append((roi, scale))
@@ -349,4 +357,4 @@ def detect_board(
             roi, scale = full_roi, coarse
             reason, corners, n_x = _search(gray, roi, scale, pattern, cfg, clock, stages)
     return Detection(reason == "ok", reason, clock.wall_ms(), clock.cpu_ms(), corners, roi,
-                     scale, n_x, stages, clock.work_ms(), clock.work)  # fmt: skip
+                     scale, n_x, stages, clock.work)  # fmt: skip
