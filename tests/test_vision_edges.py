@@ -57,9 +57,10 @@ def shadowed(cfg: Config):
 
 def test_a_shadows_edge_does_not_pull_the_crossing(cfg: Config, shadowed) -> None:
     """Corners within 10 px of the shadow's edge (72): cornerSubPix (then the detector's
-    homography repair) is pulled 1.6 px RMS (median 0.55, p90 3.2); the crossing 0.78 RMS,
-    median 0.20 and p90 0.59 (measured 2026-12-24). On the clean frames every corner's
-    crossing is within 0.018 px RMS of the truth, cornerSubPix's 0.042."""
+    homography repair) is pulled 1.6 px RMS (median 0.55, p90 3.2); the crossing 0.58 RMS,
+    median 0.17 and p90 0.54 (2026-12-25; 0.78, 0.20, 0.59 with each station the derivative's
+    centroid). On the clean frames every corner's crossing is within 0.013 px RMS of the
+    truth (the centroid's 0.018), cornerSubPix's 0.042."""
     pattern = cfg.board.inner_corners
     rng = np.random.default_rng(2)
     sub, cross, clean = [], [], []
@@ -80,7 +81,7 @@ def test_a_shadows_edge_does_not_pull_the_crossing(cfg: Config, shadowed) -> Non
     assert rms["cross"] < 0.55 * rms["sub"], rms
     assert np.median(cross) < 0.5 * np.median(sub), (np.median(cross), np.median(sub))
     assert np.percentile(cross, 90) < 0.8, np.percentile(cross, 90)
-    assert rms["clean"] < 0.03, rms
+    assert rms["clean"] < 0.016, rms
 
 
 @pytest.mark.parametrize("position, roll, bound_px", VIEWS)
@@ -106,8 +107,9 @@ def test_the_tone_curves_polarity_is_removed(cfg: Config, position, roll, bound_
 def test_the_polarity_correction_mends_a_shadowed_srgb_corner(cfg: Config) -> None:
     """Ideal frames (exact, sRGB-encoded) under a shadow's edge (the light down to 30 %, a
     1 px ramp, in linear light): near it cornerSubPix is 0.53 px off at the median, the
-    crossings 0.104 (0.124 with the polarity shift left in: the shadow takes stations from one
-    arm more than the other), p90 0.237 (0.275). Deterministic: no noise, fixed draws."""
+    crossings 0.076, p90 0.267 (2026-12-25; each station the derivative's centroid before:
+    0.104 and 0.237, the mid-level crossing gives up some of the tail where a shadow's ramp
+    lies in a profile within the level gate). Deterministic: no noise, fixed draws."""
     preset = dataclasses.replace(cfg.preset("fast"), pixel_filter="blackman_harris",
                                  pixel_filter_width_px=1.5)  # fmt: skip
     K = intrinsics(cfg.camera, preset.width_px, preset.height_px).K
@@ -133,36 +135,41 @@ def test_the_polarity_correction_mends_a_shadowed_srgb_corner(cfg: Config) -> No
             sub += list(np.linalg.norm(a - truth, axis=1)[near])
             cross += list(np.linalg.norm(_crossings(img, a, pattern) - truth, axis=1)[near])
     assert len(cross) > 80 and np.median(sub) > 0.4, (len(cross), np.median(sub))
-    assert np.median(cross) < 0.115, np.median(cross)
-    assert np.percentile(cross, 90) < 0.26, np.percentile(cross, 90)
+    assert np.median(cross) < 0.09, np.median(cross)
+    assert np.percentile(cross, 90) < 0.29, np.percentile(cross, 90)
 
 
-def test_the_detector_keeps_cornersubpix_where_it_agrees_and_mends_a_shadowed_frame(
+def test_the_detectors_crossings_beat_cornersubpix_clean_or_shadowed_and_can_keep_it(
     cfg: Config, shadowed
 ) -> None:
-    """``corner_refiner: edges`` (the default) keeps cornerSubPix's corners where the
-    crossings agree with them (on the clean frames most of the corners, the same bits) and is
-    not less precise there; on the shadowed frames its corners near the shadow's edge are
-    pulled less than half as far as ``subpix``'s."""
+    """``corner_refiner: edges`` (the default, every corner its crossing) is more precise than
+    ``subpix`` on the clean frames (0.0096 px RMS against 0.042, 2026-12-25) and pulled about a
+    third as far near the shadow's edge (0.93 against 2.76); with ``edges_tolerance_px: 0.3``
+    it keeps cornerSubPix's corners where the crossings agree with them (on the clean frames
+    most of the corners, the same bits)."""
     X = board_corners_W(cfg.board)
     subpix = dataclasses.replace(cfg.vision, corner_refiner="subpix")
-    assert cfg.vision.corner_refiner == "edges"
-    same, err, clean = [], {"edges": [], "subpix": []}, {"edges": [], "subpix": []}
+    keeping = dataclasses.replace(cfg.vision, edges_tolerance_px=0.3)
+    assert cfg.vision.corner_refiner == "edges" and cfg.vision.edges_tolerance_px == 0.0
+    names = (("edges", cfg.vision), ("subpix", subpix), ("keeping", keeping))
+    same, err, clean = [], {n: [] for n, _ in names}, {n: [] for n, _ in names}
     for img, plain, truth, dist in shadowed[:10]:
-        for name, v in (("edges", cfg.vision), ("subpix", subpix)):
+        for name, v in names:
             for frame, out, sel in ((plain, clean, dist >= 0), (img, err, dist < 10)):
                 d = detect_board(frame, cfg.board.inner_corners, X, v)
                 if d.found:
                     c = min((d.corners_px, d.corners_px[::-1]),
                             key=lambda c: np.linalg.norm(c - truth, axis=1).mean())  # fmt: skip
                     out[name].append(np.linalg.norm(c - truth, axis=1)[sel])
-        same.append(np.mean(clean["edges"][-1] == clean["subpix"][-1]))
-    assert len(clean["edges"]) == len(clean["subpix"]) == 10
+        same.append(np.mean(clean["keeping"][-1] == clean["subpix"][-1]))
+    assert all(len(v) == 10 for v in clean.values()), {n: len(v) for n, v in clean.items()}
     assert np.mean(same) > 0.75, same
     rms = {k: {n: float(np.sqrt(np.mean(np.concatenate(v[n]) ** 2))) for n in v}
            for k, v in (("clean", clean), ("shadowed", err))}  # fmt: skip
-    assert rms["clean"]["edges"] < 1.1 * rms["clean"]["subpix"], rms
+    assert rms["clean"]["edges"] < 0.5 * rms["clean"]["subpix"], rms
+    assert rms["clean"]["keeping"] < 1.1 * rms["clean"]["subpix"], rms
     assert rms["shadowed"]["edges"] < 0.6 * rms["shadowed"]["subpix"], rms
+    assert rms["shadowed"]["keeping"] < 0.6 * rms["shadowed"]["subpix"], rms
 
 
 def test_degenerate_edges_leave_the_corners_where_they_were(cfg: Config, shadowed) -> None:

@@ -82,14 +82,16 @@ LOW_CONTRAST_STRETCH = 5.0
 #: the coarser retry of a frame without a board runs only if its working image stays this wide
 COARSE_MIN_WIDTH_PX = 160
 #: the budget's cost model (module docstring, step 4): thread-CPU ms per unit of each work,
-#: fitted by ``python -m bench detect_work`` (docs/vision.md) on this project's 2-core VM
+#: fitted by ``python -m bench detect_work`` (docs/vision.md) on this project's 2-core VM; the
+#: corner's rate then raised by the mid-level crossings' measured cost (2026-12-25: +0.9 ms a
+#: 35-corner frame, paired with the centroid's on the same rendered frames)
 WORK_MS = {
     "search": 0.512,  # one search's fixed costs [ms each]
     "work_mpx": 10.9,  # working pixels: downscale, contrast, saddle response, peaks [ms per Mpx]
     "candidate": 0.0140,  # verified X-corners: ring test, clustering [ms each]
     "cluster": 0.00827,  # cluster members the grid assembly orders [ms each]
     "region_mpx": 3.63,  # full-resolution pixels smoothed around the corners [ms per Mpx]
-    "corner": 0.123,  # corners refined (cornerSubPix, then the edges' crossings) [ms each]
+    "corner": 0.148,  # corners refined (cornerSubPix, then the edges' crossings) [ms each]
 }
 
 

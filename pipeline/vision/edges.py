@@ -8,8 +8,15 @@ edge, a leaf) adds gradients with a long lever arm ``p - c`` and pulls the corne
 edges through a corner (directions from the assembled grid's homography) is sampled at
 stations along both its arms, from the saddle's centre out to ``reach_frac`` of the square
 (the corner's own window: no station is shared with a neighbour); at each station the edge's
-offset along its normal is the centroid of the directional derivative ``|∂I/∂n|`` under a Hann
-window re-centred on it. A station a shadow's edge crosses is an outlier of that set, so the
+offset along its normal is where the intensity profile across it crosses its mid-level (the
+mean of the profile's two ends), the crossing nearest the centroid of the directional
+derivative ``|∂I/∂n|`` under a Hann window re-centred on it. The derivative's centroid alone
+pixel-locks: sampled from the bilinearly interpolated gradient it is pulled toward the pixel
+grid (+324 ppm of pattern scale on the ideal 27 px squares, the crossing +70; 2026-12-25). A
+station whose ends are not in the arm's light (a shadow's edge or a cloud's crosses its
+profile: either end more than :data:`_LEVEL_TOL` of the arm's contrast off the arm's median
+level) would move its mid-level; it keeps the centroid. A station a shadow's edge crosses is
+an outlier of that set, so the
 edge's offset is a robust location of the stations (their median, then Tukey's biweight), its
 direction the grid's; the corner is where the two edges cross. Two passes re-centre the
 stations on the corner.
@@ -20,9 +27,11 @@ bright side, so the two arms of one edge, whose bright sides face opposite ways,
 blur): half the arms' gap, signed by the corner's colour, over all the corners, removed from
 every station before the robust location.
 
-:func:`refine_on_edges` keeps cornerSubPix's corner where the crossing agrees with it to
-``keep_within_px`` (on a clean corner cornerSubPix is the more precise: 0.003-0.017 px on the
-ideal images against 0.02-0.03) and takes the crossing elsewhere. A shadow lying *along* a
+:func:`refine_on_edges` can keep cornerSubPix's corner where the crossing agrees with it to
+``keep_within_px`` (``vision.edges_tolerance_px``); by default every corner is its crossing,
+which is the more precise on clean corners too (the ideal views: 0.004-0.012 px RMS against
+cornerSubPix's 0.003-0.017 and the centroid's 0.027-0.036; under noise of σ 2-10 grey levels
+0.013-0.038 against 0.021-0.096). A shadow lying *along* a
 board edge (an arm of the vehicle parallel to the board's lines) moves every station of that
 arm alike: no local refiner tells it from the edge; :func:`pipeline.vision.grid.repair_outliers`
 puts such a corner back on the others' homography when it is pulled far enough, and PnP drops
@@ -43,6 +52,9 @@ from pipeline.vision.grid import Region, apply_homography, fit_homography, grid_
 #: re-centrings on the centroid
 _PEAK_HALF_PX = 2.5
 _CENTROID_ITERATIONS = 3
+#: a station's profile ends more than this fraction of its arm's contrast off the arm's median
+#: levels: a foreign edge crosses the profile, its mid-level crossing is not used
+_LEVEL_TOL = 0.02
 #: Tukey's biweight constant (95 % efficiency at the normal) and its scale's floor [px]
 _TUKEY_C = 4.685
 _SCALE_FLOOR_PX = 0.1
@@ -85,8 +97,10 @@ def _profile_half_px(blur_px: float) -> float:
 class _Stations:
     """Where a frame's stations lie: the region's gradient (x and y images), the stations'
     distances ``t`` (S,) from the corner along the edge and the profile's samples ``s`` (P,)
-    across it [px], and each corner's edge directions (N, 2, 2) and arms in reach (N, 2, S)."""
+    across it [px], and each corner's edge directions (N, 2, 2) and arms in reach (N, 2, S);
+    the region's (smoothed) intensity ``patch``."""
 
+    patch: np.ndarray
     grad: tuple[np.ndarray, np.ndarray]
     t: FloatArray
     s: FloatArray
@@ -114,7 +128,7 @@ def _stations(
     s = np.arange(-prof, prof + 1e-9, 0.5)
     arm = np.abs(t)[None, None, :] <= reach_frac * side_px[..., None]
     along = np.stack([normals[..., 1], -normals[..., 0]], axis=-1)
-    return _Stations(grad, t, s, along, arm)
+    return _Stations(patch, grad, t, s, along, arm)
 
 
 def edge_offsets(
@@ -238,7 +252,41 @@ def _offsets(
         pos = (s32 * wD).sum(axis=0) / np.maximum(total, 1e-12)
     strength = total.reshape(m, 2, n_t) * arm
     ok = strength > _MIN_STRENGTH_FRAC * strength.max(axis=2, keepdims=True)
+    I = cv2.remap(st.patch, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    cross, lo, hi = _mid_level_crossings(I, s32, pos)
+    lit = _in_arm_light(lo.reshape(m, 2, n_t), hi.reshape(m, 2, n_t), ok, st.t < 0)
+    pos = np.where(lit.ravel() & np.isfinite(cross), cross, pos)
     return pos.reshape(m, 2, n_t).astype(np.float64), ok
+
+
+def _mid_level_crossings(
+    I: np.ndarray, s: np.ndarray, near: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per profile (columns of the intensities ``I`` (P, K) sampled at ``s`` (P, 1) [px]) the
+    crossing [px] of its mid-level nearest ``near`` (K,) (NaN: none), and its two ends'
+    levels (the mean of two samples each)."""
+    lo, hi = I[:2].mean(axis=0), I[-2:].mean(axis=0)
+    f = (I - 0.5 * (lo + hi)) * np.sign(hi - lo)  # rising through 0 at the edge
+    up = (f[:-1] < 0) & (f[1:] >= 0)
+    frac = f[:-1] / np.where(up, f[:-1] - f[1:], -1.0)
+    at = s[:-1] + frac * (s[1] - s[0])
+    gap = np.where(up, np.abs(at - near), np.inf)
+    j = np.argmin(gap, axis=0)
+    k = np.arange(I.shape[1])
+    return np.where(np.isfinite(gap[j, k]), at[j, k], np.nan), lo, hi
+
+
+def _in_arm_light(lo: FloatArray, hi: FloatArray, ok: np.ndarray, behind: np.ndarray) -> np.ndarray:
+    """Stations (M, 2, S) whose profile ends (``lo``, ``hi``) are within :data:`_LEVEL_TOL` of
+    their arm's contrast of the arm's median levels (its ``ok`` stations; ``behind``: the
+    stations on the arm behind the corner, the others in front)."""
+    out = np.zeros(lo.shape, bool)
+    for arm in (behind, ~behind):
+        sel = ok & arm
+        m_lo, m_hi = _masked_median(lo, sel)[..., None], _masked_median(hi, sel)[..., None]
+        tol = _LEVEL_TOL * np.abs(m_hi - m_lo)
+        out |= sel & (np.abs(lo - m_lo) <= tol) & (np.abs(hi - m_hi) <= tol)
+    return out
 
 
 def _masked_median(x: FloatArray, ok: np.ndarray) -> FloatArray:
