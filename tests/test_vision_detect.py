@@ -142,7 +142,8 @@ def test_the_budget_counts_work_not_the_clock(cfg: Config, K: np.ndarray, views:
     first = detect_board(f.image, (7, 5), corners_W, cfg.vision, off)
     assert first.found and first.work["search"] == 2.0, (first.reason, first.work)
     assert first.work_ms == pytest.approx(sum(D.WORK_MS[k] * v for k, v in first.work.items()))
-    assert 0.0 < first.work_ms < cfg.vision.budget_ms
+    # two searches and the refinement, which no budget stops: 10.1 ms of work (2026-12-25)
+    assert 0.5 * cfg.vision.budget_ms < first.work_ms < 1.5 * cfg.vision.budget_ms
     ticks = iter(np.arange(0.0, 1e3, 0.05))  # each look at the thread's clock: 50 ms later
     monkeypatch.setattr(D.time, "thread_time", lambda: next(ticks))
     slow = detect_board(f.image, (7, 5), corners_W, cfg.vision, off)

@@ -180,6 +180,32 @@ def test_calibration_recovers_known_K_from_synthetic_views(cfg: Config, tmp_path
     assert calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1] == data
 
 
+def test_a_cached_fit_is_made_again_for_other_detection(cfg: Config, tmp_path: Path,
+                                                        monkeypatch) -> None:  # fmt: skip
+    """The views are cached by what their images depend on; the fit also by how their corners
+    are found: other vision settings, or another version of the detector's code, fit again
+    from the same views (the same key and folder), and the first settings' fit comes back."""
+    import shutil
+
+    from pipeline.files import calibration_file
+
+    c = dataclasses.replace(cfg.vision.calibration, n_images=12)
+    small = dataclasses.replace(cfg, vision=dataclasses.replace(cfg.vision, calibration=c))
+    subpix = dataclasses.replace(small.vision, corner_refiner="subpix")
+    other = dataclasses.replace(small, vision=subpix)
+    out, first = calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)
+    out2, second = calibrate(other, "fast", cache_dir=tmp_path, synthetic=True)
+    assert out2 == out and second["key"] == first["key"]
+    assert second["fit_inputs"] != first["fit_inputs"] and second["fit"] != first["fit"]
+    assert calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1] == first
+    code = tmp_path / "vision-code"
+    shutil.copytree(calibration_file.DETECTOR_DIR, code, ignore=shutil.ignore_patterns("__py*"))
+    (code / "edges.py").write_text((code / "edges.py").read_text() + "\n# another version\n")
+    monkeypatch.setattr(calibration_file, "DETECTOR_DIR", code)
+    third = calibrate(small, "fast", cache_dir=tmp_path, synthetic=True)[1]
+    assert third["fit_inputs"] != first["fit_inputs"] and third["fit"] == first["fit"]
+
+
 def test_the_fits_covariance_is_its_errors_over_draws(cfg: Config) -> None:
     """The fit's covariance of f_x, f_y, c_x, c_y (``intrinsics_covariance``): its diagonal is
     OpenCV's σ², and over 40 draws of the corners' noise (12 views, 0.1 px) the fits scatter as

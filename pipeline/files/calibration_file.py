@@ -2,7 +2,10 @@
 
 Calibrations are cached in ``<cache>/<key>/calibration.yaml`` (default cache ``runs/calib``),
 ``key`` = :func:`calibration_key`: every run with the same camera, board, world and preset
-reuses one calibration, and :func:`cached_calibration` is the one lookup (detect and evaluate).
+reuses one calibration's views, and :func:`cached_calibration` is the one lookup (detect and
+evaluate). The fit also depends on how its corners were found: a ``calibration.yaml`` records
+:func:`fit_inputs_key` (the vision settings and the detector's code), and a fit made with other
+ones is made again from the cached views.
 """
 
 from __future__ import annotations
@@ -14,13 +17,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pipeline.config import Config
+from pipeline.config import REPO_ROOT, Config
 from pipeline.configio import to_plain
 from pipeline.errors import InputError
-from pipeline.files.world import world_inputs
+from pipeline.files.world import content_key, world_inputs
 from pipeline.geometry import FloatArray
 
 DEFAULT_CACHE = Path("runs/calib")
+#: the detector and the fit: a calibration made by another version of them is made again
+DETECTOR_DIR = REPO_ROOT / "pipeline" / "vision"
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,15 @@ def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
         "format": 3,  # 2: the fit's K_std_px; 3: its K_cov_px2 (older caches lack them)
     }  # fmt: skip
     return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def fit_inputs_key(cfg: Config) -> str:
+    """What a fit depends on beyond its views' images: ``cfg``'s vision settings and the
+    SHA-256 of the detector's and the fit's code (every module of :data:`DETECTOR_DIR`)."""
+    h = hashlib.sha256()
+    for path in sorted(DETECTOR_DIR.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return content_key({"vision": to_plain(cfg.vision), "code_sha256": h.hexdigest()})
 
 
 def cached_calibration(

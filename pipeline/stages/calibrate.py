@@ -17,7 +17,10 @@
 3. **Fit**: :func:`pipeline.vision.calibration.calibrate_images`: ``cv2.calibrateCamera`` with
    distortion fixed to zero as the paper and, as a check, with free distortion.
 4. **Output**: ``calibration.yaml`` (atomic) with the fitted K and distortion, the RMS, the true
-   K and the errors (fx, fy in %, cx, cy in px), the number of images used.
+   K and the errors (fx, fy in %, cx, cy in px), the number of images used, and the fit's
+   inputs beyond the images (:func:`pipeline.files.calibration_file.fit_inputs_key`: the
+   vision settings and the detector's code). A cached fit is reused only for the same inputs;
+   for other ones it is made again from the cached views (nothing is rendered again).
 
 Config: default.yaml < ``--run``'s stored config < ``--config FILE`` (the one rule,
 :func:`pipeline.files.runconfig.resolve_config`).
@@ -40,7 +43,7 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.atomic import write_yaml_atomic
-from pipeline.files.calibration_file import DEFAULT_CACHE, calibration_key
+from pipeline.files.calibration_file import DEFAULT_CACHE, calibration_key, fit_inputs_key
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.geometry import FloatArray, rotmat_to_quat, transform_inv
 from pipeline.imaging import distort_image
@@ -87,7 +90,9 @@ def write_calibration_run(cfg: Config, preset_name: str, run_dir: Path) -> list[
     return views
 
 
-def result_to_yaml(res: CalibrationResult, key: str, preset: str, source: str) -> dict[str, Any]:
+def result_to_yaml(
+    res: CalibrationResult, key: str, preset: str, source: str, fit_inputs: str
+) -> dict[str, Any]:
     """Plain-data form of ``res`` for ``calibration.yaml``."""
 
     def fit(f: Fit) -> dict[str, Any]:
@@ -104,6 +109,7 @@ def result_to_yaml(res: CalibrationResult, key: str, preset: str, source: str) -
         "their covariance [px^2] with the target's own error (vision.calibration.target_std_m); "
         "errors: fit minus truth, fx/fy in %, cx/cy in px",
         "key": key,
+        "fit_inputs": fit_inputs,
         "preset": preset,
         "source": source,
         "resolution": [res.width_px, res.height_px],
@@ -134,12 +140,16 @@ def calibrate(
     key = calibration_key(cfg, preset_name, synthetic)
     run_dir = Path(cache_dir) / key
     out = run_dir / "calibration.yaml"
+    fit_inputs = fit_inputs_key(cfg)
     if out.is_file() and not force:
         cached = rundir.read_record(out)
-        if cached is not None and "fit" in cached:
+        if cached is not None and "fit" in cached and cached.get("fit_inputs") == fit_inputs:
             log.info("reusing %s", out)
             return out, cached
-        log.warning("%s: unreadable cached calibration, recomputing", out)
+        if cached is not None and "fit" in cached:
+            log.info("%s: fitted with other vision settings or detector code: fitting again", out)
+        else:
+            log.warning("%s: unreadable cached calibration, recomputing", out)
     paths = rundir.RunPaths(run_dir)
     views = write_calibration_run(cfg, preset_name, run_dir)
     cam_t, names = rundir.read_cam_index(paths.cam)
@@ -164,7 +174,7 @@ def calibrate(
             images.append(img)
         source = f"rendered ({preset_name})"
     res = calibrate_images(images, cfg)
-    data = result_to_yaml(res, key, preset_name, source)
+    data = result_to_yaml(res, key, preset_name, source, fit_inputs)
     write_yaml_atomic(out, data)
     return out, data
 
