@@ -3,7 +3,7 @@
 # of the default hover at 1920 x 1080, the same frames for both, in the same run. The world
 # issue's bound: paper ≤ 6 s a frame with a PnP error within 25 % of high's. `high` is
 # paper's resolution with high's sampling (render.presets.high). make sweep
-# CONFIG=configs/sweep-paper-world.yaml (≈ 20-40 min on 2 cores: high costs minutes a frame).
+# CONFIG=configs/sweep-paper-world.yaml (≈ 1-2 h on 2 cores: high costs 10-25 min a frame).
 sweep:
   trajectory: hover
   duration_s: 0.5             # 6 frames
@@ -18,3 +18,10 @@ settings:
                                      denoiser: openimagedenoise, pixel_filter: blackman_harris,
                                      pixel_filter_width_px: 1.5, max_bounces: 8,
                                      texture_interpolation: Smart, board_texels_per_square: 0}}}}
+  # what might bring `paper` within 25 % of `high` (docs/results/2026-12-25-paper-world.md)
+  - name: paper, 128 texels
+    set: {render: {presets: {paper: {board_texels_per_square: 128}}}}
+  - name: paper, 2 samples
+    set: {render: {presets: {paper: {samples: 2}}}}
+  - name: paper, 2 samples, 128 texels
+    set: {render: {presets: {paper: {samples: 2, board_texels_per_square: 128}}}}
