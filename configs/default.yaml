@@ -291,8 +291,9 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   pnp_method: ippe            # ippe, iterative or sqpnp (bench: ippe is the most accurate)
   reproj_max_px: 1.0          # reject poses with a larger reprojection RMS
   ambiguity_ratio: 1.5        # planar twin poses this close in error: the prior decides
-  outlier_min_px: 0.5         # PnP drops a corner off by more than max(0.5 px, 5 x the median
-  outlier_ratio: 5.0          # residual) and solves again: a leaf or twig over a corner
+  outlier_min_px: 0.2         # PnP drops a corner off by more than max(0.2 px, 5 x the median
+  outlier_ratio: 5.0          # residual) and solves again: a leaf or twig over a corner, a
+                              # shadow along its edge (0.2: 10 sigma of a clean corner's 0.02 px)
   subpix_blur_px: 1.5         # σ of the Gaussian the corner refiner works on (0: the raw image):
                               # no pixel-locking, no 0.1 % scale bias at 27 px squares (vision.md)
   corner_refiner: edges       # edges: cv2.cornerSubPix checked by each corner's crossing of its
