@@ -430,8 +430,8 @@ class VisionConfig:
     subpix_blur_px: float = field(default=1.5, metadata={"min": 0.0, "max": 5.0})  # refiner σ
     # the corners' last refinement: ``edges``, cv2.cornerSubPix checked by the crossing of each
     # corner's two edges located robustly along their arms (pipeline.vision.edges: a shadow's
-    # edge does not pull it), the crossing where the two disagree by more than
-    # ``edges_tolerance_px`` (0: the crossing always); ``subpix``, cv2.cornerSubPix alone (every
-    # result before b168cf2, 2026-12-24)
+    # edge does not pull it), cornerSubPix's corner kept where the two agree within
+    # ``edges_tolerance_px`` (0: the crossing always, the default since 2026-12-25); ``subpix``,
+    # cv2.cornerSubPix alone (every result before b168cf2, 2026-12-24)
     corner_refiner: Literal["edges", "subpix"] = "edges"
-    edges_tolerance_px: float = field(default=0.3, metadata=NONNEG)
+    edges_tolerance_px: float = field(default=0.0, metadata=NONNEG)
