@@ -7,8 +7,8 @@ Everything is procedural and seeded (nothing is downloaded or packed), built by
   (asphalt; concrete slabs of 1.5 m with saw-cut joints; soil under a lawn; loose gravel of
   1-2 cm stones; an indoor floor of 60 cm tiles with grout), each with micro-relief (a bump
   from the same fields that colour it) and, by ``world.ground_wear``, macro variation: stains,
-  rectangular patches of repair and cracks; a painted line ``world.ground_marking_offset_m``
-  off the board. ``world.ground_seed`` shifts every pattern.
+  rectangular patches of repair and cracks (in colour, not in the bump); a painted line
+  ``world.ground_marking_offset_m`` off the board. ``world.ground_seed`` shifts every pattern.
 - :func:`build_grass`: on grass ground, ``world.grass_tufts_m2`` tufts of curved blades a
   square metre (geometry nodes: points distributed on an emitter with the sheet cut out,
   one of three tuft meshes instanced on each), within ``world.detail_radius_m``.
@@ -189,8 +189,9 @@ def _wear(s: Shader, uv: Socket, world: WorldConfig, colour: Socket,
     line = s.band(edges.outputs["Distance"], 0.004, 0.0)
     mask = s.band(s.noise(uv, 0.25, 2.0, 0.5), 0.62 - 0.15 * wear, 0.66 - 0.15 * wear)
     crack = s.math("MULTIPLY", line, mask)
-    colour = s.mix(colour, (0.015, 0.015, 0.015), crack)
-    return colour, s.math("SUBTRACT", height, s.math("MULTIPLY", crack, 4.0))
+    # colour only: in the bump, which samples its height three more times, the cracks cost a
+    # fifth of a 1080p frame and changed its pixels by 0.6 grey levels on average (2026-12-25)
+    return s.mix(colour, (0.015, 0.015, 0.015), crack), height
 
 
 def _marking(s: Shader, uv: Socket, world: WorldConfig, look: GroundLook,

@@ -299,8 +299,8 @@ vision:                       # bounded-time detection and PnP (README "Vision")
   corner_refiner: edges       # edges: cv2.cornerSubPix checked by each corner's crossing of its
                               # two edges, located robustly along their arms (a shadow's edge does
                               # not pull it); subpix: cv2.cornerSubPix alone (vision.md "Corners")
-  edges_tolerance_px: 0.0     # 0: every corner is its crossing (the more precise, clean or not:
-                              # vision.md "Corners"); more: cornerSubPix kept within this of it
+  edges_tolerance_px: 0.0     # 0: every corner is its crossing (the more precise on rendered and
+                              # noisy frames: vision.md "Corners"); more: cornerSubPix kept within
   latency_ms: 20.0            # a pose reaches the ekf this long after its exposure (whole steps):
                               # USB3 transfer of a 1080p frame (≈ 5 ms) + the 10 ms detection
                               # budget + PnP, rounded up to 2 steps; the ekf re-propagates exactly

@@ -182,3 +182,32 @@ def test_degenerate_edges_leave_the_corners_where_they_were(cfg: Config, shadowe
     region = smoothed_region(img, truth, edges_reach_px(sides, BLUR), BLUR)
     out = refine_on_edges(region, truth, pattern, normals, sides, BLUR)
     assert np.array_equal(out, truth)
+
+
+def test_a_stations_crossing_is_its_mid_level_and_a_foreign_edge_keeps_its_centroid() -> None:
+    """The mid-level crossing of a ramp is where the ramp is halfway (interpolated between
+    samples), the crossing nearest the centroid when a profile crosses more than once, none
+    (NaN: the centroid is kept) for a flat profile; a station whose profile end is more than
+    2 % of its arm's contrast off the arm's level is not in its arm's light, nor is one that
+    saw no edge."""
+    from pipeline.vision.edges import _in_arm_light, _mid_level_crossings
+
+    s = np.arange(-4.0, 4.01, 0.5, dtype=np.float32)[:, None]
+    ramp = np.clip(50.0 + 40.0 * (s[:, 0] - 0.3), 10.0, 90.0)  # 10 → 90, halfway at s = 0.3
+    bumpy = np.where(np.abs(s[:, 0] + 2.0) < 0.3, 90.0, ramp)  # a stray bright sample at -2
+    I = np.stack([ramp, 90.0 - (ramp - 10.0), np.full_like(ramp, 42.0), bumpy], axis=1)
+    cross, lo, hi = _mid_level_crossings(I.astype(np.float32), s,
+                                         np.array([0.0, 0.0, 0.0, 0.2], np.float32))  # fmt: skip
+    assert cross[0] == pytest.approx(0.3, abs=1e-5) and cross[1] == pytest.approx(0.3, abs=1e-5)
+    assert np.isnan(cross[2]) and cross[3] == pytest.approx(0.3, abs=1e-5)
+    assert lo[0] == 10.0 and hi[0] == 90.0
+    # one corner, one edge, 6 stations (3 behind the corner): the fifth's dark end 3 % off
+    t = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])
+    lo = np.full((1, 2, 6), 10.0)
+    hi = np.full((1, 2, 6), 90.0)
+    lo[0, 0, 4] += 0.03 * 80.0
+    ok = np.ones((1, 2, 6), bool)
+    ok[0, 1, 0] = False
+    lit = _in_arm_light(lo, hi, ok, t < 0)
+    assert not lit[0, 0, 4] and not lit[0, 1, 0]
+    assert lit[0, 0, [0, 1, 2, 3, 5]].all() and lit[0, 1, 1:].all()

@@ -206,6 +206,28 @@ def test_a_cached_fit_is_made_again_for_other_detection(cfg: Config, tmp_path: P
     assert third["fit_inputs"] != first["fit_inputs"] and third["fit"] == first["fit"]
 
 
+def test_detection_takes_a_cached_fit_only_if_made_with_its_inputs(
+    cfg: Config, tmp_path: Path
+) -> None:
+    """The lookup detect and evaluate use: a rendered fit made with the run's detection
+    settings and code is taken; one made with another refiner, or with no record of its
+    inputs (an older cache), is passed over; settings the fit does not use (the latency,
+    PnP's gates) do not matter."""
+    from pipeline.files.calibration_file import cached_calibration, fit_inputs_key
+
+    size = (cfg.preset("fast").width_px, cfg.preset("fast").height_px)
+    f = tmp_path / calibration_key(cfg, "fast", False) / "calibration.yaml"
+    f.parent.mkdir()
+    f.write_text(yaml.safe_dump({"fit_inputs": fit_inputs_key(cfg)}))
+    assert cached_calibration(cfg, size, tmp_path) == f
+    later = dataclasses.replace(cfg.vision, latency_ms=30.0, outlier_min_px=0.5)
+    assert cached_calibration(dataclasses.replace(cfg, vision=later), size, tmp_path) == f
+    subpix = dataclasses.replace(cfg.vision, corner_refiner="subpix")
+    assert cached_calibration(dataclasses.replace(cfg, vision=subpix), size, tmp_path) is None
+    f.write_text(yaml.safe_dump({"fit": {}}))
+    assert cached_calibration(cfg, size, tmp_path) is None
+
+
 def test_the_fits_covariance_is_its_errors_over_draws(cfg: Config) -> None:
     """The fit's covariance of f_x, f_y, c_x, c_y (``intrinsics_covariance``): its diagonal is
     OpenCV's σ², and over 40 draws of the corners' noise (12 views, 0.1 px) the fits scatter as

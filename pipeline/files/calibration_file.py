@@ -11,6 +11,7 @@ ones is made again from the cached views.
 from __future__ import annotations
 
 import hashlib
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,8 @@ from pipeline.configio import to_plain
 from pipeline.errors import InputError
 from pipeline.files.world import content_key, world_inputs
 from pipeline.geometry import FloatArray
+
+log = logging.getLogger(__name__)
 
 DEFAULT_CACHE = Path("runs/calib")
 #: the detector and the fit: a calibration made by another version of them is made again
@@ -105,23 +108,45 @@ def calibration_key(cfg: Config, preset: str, synthetic: bool) -> str:
     return hashlib.sha256(yaml.safe_dump(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
+#: the vision settings a fit depends on (``calibrate_images``' detection: no prior, its own
+#: budget, no PnP); the others (latency, PnP's gates, the budget) do not refit it
+FIT_VISION_KEYS = (
+    "search_width_px", "target_square_px", "roi_margin_frac", "min_contrast",
+    "min_xcorners_frac", "calibration", "subpix_blur_px", "corner_refiner", "edges_tolerance_px",
+)  # fmt: skip
+
+
 def fit_inputs_key(cfg: Config) -> str:
-    """What a fit depends on beyond its views' images: ``cfg``'s vision settings and the
-    SHA-256 of the detector's and the fit's code (every module of :data:`DETECTOR_DIR`)."""
+    """What a fit depends on beyond its views' images: ``cfg``'s :data:`FIT_VISION_KEYS` and
+    the SHA-256 of the detector's and the fit's code (the modules of :data:`DETECTOR_DIR`, by
+    name and bytes; hidden files such as an editor's lock are not modules)."""
     h = hashlib.sha256()
-    for path in sorted(DETECTOR_DIR.glob("*.py")):
+    for path in sorted(p for p in DETECTOR_DIR.glob("[!.]*.py") if p.is_file()):
         h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return content_key({"vision": to_plain(cfg.vision), "code_sha256": h.hexdigest()})
+    vision = to_plain(cfg.vision)
+    return content_key({"vision": {k: vision[k] for k in FIT_VISION_KEYS},
+                        "code_sha256": h.hexdigest()})  # fmt: skip
 
 
 def cached_calibration(
     cfg: Config, size_px: tuple[int, int] | None, cache_dir: Path = DEFAULT_CACHE
 ) -> Path | None:
-    """The cached rendered calibration of ``cfg``'s camera at frame size ``size_px``, if any."""
+    """The cached rendered calibration of ``cfg``'s camera at frame size ``size_px``, if any:
+    one fitted with ``cfg``'s :func:`fit_inputs_key` (a fit made with other vision settings or
+    detector code is passed over, with a warning saying how to make it again)."""
     for name, preset in cfg.render.presets.items():
         if (preset.width_px, preset.height_px) != size_px:
             continue
         f = Path(cache_dir) / calibration_key(cfg, name, synthetic=False) / "calibration.yaml"
-        if f.is_file():
+        if not f.is_file():
+            continue
+        try:
+            record = yaml.safe_load(f.read_text())
+        except yaml.YAMLError:
+            return f  # read_calibration says what is wrong with it
+        if isinstance(record, dict) and record.get("fit_inputs") == fit_inputs_key(cfg):
             return f
+        hint = f"`python -m pipeline calibrate --preset {name}` fits it again"
+        log.warning("%s: fitted with other vision settings or detector code, not used (%s)",
+                    f, hint)  # fmt: skip
     return None

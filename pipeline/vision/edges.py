@@ -28,10 +28,11 @@ blur): half the arms' gap, signed by the corner's colour, over all the corners, 
 every station before the robust location.
 
 :func:`refine_on_edges` can keep cornerSubPix's corner where the crossing agrees with it to
-``keep_within_px`` (``vision.edges_tolerance_px``); by default every corner is its crossing,
-which is the more precise on clean corners too (the ideal views: 0.004-0.012 px RMS against
-cornerSubPix's 0.003-0.017 and the centroid's 0.027-0.036; under noise of σ 2-10 grey levels
-0.013-0.038 against 0.021-0.096). A shadow lying *along* a
+``keep_within_px`` (``vision.edges_tolerance_px``); by default every corner is its crossing.
+On rendered frames the crossings are the more precise (the sun-55° hover: 0.023 px RMS against
+0.057 with cornerSubPix kept), and under noise of σ 2-10 grey levels on the ideal views
+(0.013-0.038 px against cornerSubPix's 0.021-0.096); only on a noise-free ideal view can
+cornerSubPix be (0.0043 against 0.0137 px on the 2.95 m hover; 2026-12-25). A shadow lying *along* a
 board edge (an arm of the vehicle parallel to the board's lines) moves every station of that
 arm alike: no local refiner tells it from the edge; :func:`pipeline.vision.grid.repair_outliers`
 puts such a corner back on the others' homography when it is pulled far enough, and PnP drops
