@@ -10,10 +10,12 @@ ones is made again from the cached views.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -21,6 +23,7 @@ import yaml
 from pipeline.config import REPO_ROOT, Config
 from pipeline.configio import to_plain
 from pipeline.errors import InputError
+from pipeline.files.rundir import read_record
 from pipeline.files.world import content_key, world_inputs
 from pipeline.geometry import FloatArray
 
@@ -118,14 +121,27 @@ FIT_VISION_KEYS = (
 
 def fit_inputs_key(cfg: Config) -> str:
     """What a fit depends on beyond its views' images: ``cfg``'s :data:`FIT_VISION_KEYS` and
-    the SHA-256 of the detector's and the fit's code (the modules of :data:`DETECTOR_DIR`, by
-    name and bytes; hidden files such as an editor's lock are not modules)."""
-    h = hashlib.sha256()
-    for path in sorted(p for p in DETECTOR_DIR.glob("[!.]*.py") if p.is_file()):
-        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    the SHA-256 of the detector's and the fit's code (:func:`_code_sha256` of
+    :data:`DETECTOR_DIR`)."""
     vision = to_plain(cfg.vision)
     return content_key({"vision": {k: vision[k] for k in FIT_VISION_KEYS},
-                        "code_sha256": h.hexdigest()})  # fmt: skip
+                        "code_sha256": _code_sha256(DETECTOR_DIR)})  # fmt: skip
+
+
+@functools.cache
+def _code_sha256(directory: Path) -> str:
+    """SHA-256 (hex) of the modules of ``directory``, by name and bytes (hidden files such as
+    an editor's lock are not modules); read once a process."""
+    h = hashlib.sha256()
+    for path in sorted(p for p in directory.glob("[!.]*.py") if p.is_file()):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def fitted_with(record: dict[str, Any], cfg: Config) -> bool:
+    """Whether a ``calibration.yaml`` record was fitted with ``cfg``'s :func:`fit_inputs_key`
+    (a record of before 2026-12-25 has none: no)."""
+    return record.get("fit_inputs") == fit_inputs_key(cfg)
 
 
 def cached_calibration(
@@ -140,12 +156,9 @@ def cached_calibration(
         f = Path(cache_dir) / calibration_key(cfg, name, synthetic=False) / "calibration.yaml"
         if not f.is_file():
             continue
-        try:
-            record = yaml.safe_load(f.read_text())
-        except yaml.YAMLError:
-            return f  # read_calibration says what is wrong with it
-        if isinstance(record, dict) and record.get("fit_inputs") == fit_inputs_key(cfg):
-            return f
+        record = read_record(f)
+        if record is None or fitted_with(record, cfg):
+            return f  # (None: corrupt, and read_calibration says what is wrong with it)
         hint = f"`python -m pipeline calibrate --preset {name}` fits it again"
         log.warning("%s: fitted with other vision settings or detector code, not used (%s)",
                     f, hint)  # fmt: skip

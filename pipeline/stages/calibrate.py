@@ -43,7 +43,12 @@ from pipeline.config import Config
 from pipeline.errors import InputError
 from pipeline.files import rundir
 from pipeline.files.atomic import write_yaml_atomic
-from pipeline.files.calibration_file import DEFAULT_CACHE, calibration_key, fit_inputs_key
+from pipeline.files.calibration_file import (
+    DEFAULT_CACHE,
+    calibration_key,
+    fit_inputs_key,
+    fitted_with,
+)
 from pipeline.files.runconfig import RunBlock, resolve_config, write_run_config
 from pipeline.geometry import FloatArray, rotmat_to_quat, transform_inv
 from pipeline.imaging import distort_image
@@ -140,16 +145,15 @@ def calibrate(
     key = calibration_key(cfg, preset_name, synthetic)
     run_dir = Path(cache_dir) / key
     out = run_dir / "calibration.yaml"
-    fit_inputs = fit_inputs_key(cfg)
     if out.is_file() and not force:
         cached = rundir.read_record(out)
-        if cached is not None and "fit" in cached and cached.get("fit_inputs") == fit_inputs:
+        if cached is None or "fit" not in cached:
+            log.warning("%s: unreadable cached calibration, recomputing", out)
+        elif fitted_with(cached, cfg):
             log.info("reusing %s", out)
             return out, cached
-        if cached is not None and "fit" in cached:
-            log.info("%s: fitted with other vision settings or detector code: fitting again", out)
         else:
-            log.warning("%s: unreadable cached calibration, recomputing", out)
+            log.info("%s: fitted with other vision settings or detector code: fitting again", out)
     paths = rundir.RunPaths(run_dir)
     views = write_calibration_run(cfg, preset_name, run_dir)
     cam_t, names = rundir.read_cam_index(paths.cam)
@@ -174,7 +178,7 @@ def calibrate(
             images.append(img)
         source = f"rendered ({preset_name})"
     res = calibrate_images(images, cfg)
-    data = result_to_yaml(res, key, preset_name, source, fit_inputs)
+    data = result_to_yaml(res, key, preset_name, source, fit_inputs_key(cfg))
     write_yaml_atomic(out, data)
     return out, data
 
