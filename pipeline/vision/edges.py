@@ -96,13 +96,12 @@ def _profile_half_px(blur_px: float) -> float:
 
 @dataclass(frozen=True)
 class _Stations:
-    """Where a frame's stations lie: the region's gradient (x and y images), the stations'
-    distances ``t`` (S,) from the corner along the edge and the profile's samples ``s`` (P,)
-    across it [px], and each corner's edge directions (N, 2, 2) and arms in reach (N, 2, S);
-    the region's (smoothed) intensity ``patch``."""
+    """Where a frame's stations lie: the region's ``fields`` (H, W, 3: its gradient along x
+    and y and its smoothed intensity, sampled by one remap), the stations' distances ``t``
+    (S,) from the corner along the edge and the profile's samples ``s`` (P,) across it [px],
+    and each corner's edge directions (N, 2, 2) and arms in reach (N, 2, S)."""
 
-    patch: np.ndarray
-    grad: tuple[np.ndarray, np.ndarray]
+    fields: np.ndarray
     t: FloatArray
     s: FloatArray
     along: FloatArray
@@ -119,8 +118,8 @@ def _stations(
     if half <= core + 1.0:
         return None
     patch = region.patch
-    grad = (cv2.Sobel(patch, cv2.CV_32F, 1, 0, ksize=3),
-            cv2.Sobel(patch, cv2.CV_32F, 0, 1, ksize=3))  # fmt: skip
+    fields = np.dstack([cv2.Sobel(patch, cv2.CV_32F, 1, 0, ksize=3),
+                        cv2.Sobel(patch, cv2.CV_32F, 0, 1, ksize=3), patch])  # fmt: skip
     # stations out from the corner [px]: at most _MAX_STATIONS an arm (a large square's edge is
     # located as well by a few more widely spaced ones)
     n_out = max(2, min(_MAX_STATIONS, int((half - core) / _STATION_PX) + 1))
@@ -129,7 +128,7 @@ def _stations(
     s = np.arange(-prof, prof + 1e-9, 0.5)
     arm = np.abs(t)[None, None, :] <= reach_frac * side_px[..., None]
     along = np.stack([normals[..., 1], -normals[..., 0]], axis=-1)
-    return _Stations(patch, grad, t, s, along, arm)
+    return _Stations(fields, t, s, along, arm)
 
 
 def edge_offsets(
@@ -229,7 +228,7 @@ def _offsets(
     """Each station's edge offset (M, 2, S) [px] along its normal from corners ``c`` (M, 2)
     [region px], and whether it saw an edge."""
     m, n_t, s = len(c), len(st.t), st.s
-    # samples at c + t d + s n of the image's gradient, laid out (P across, M·2·S stations)
+    # samples at c + t d + s n of the gradient and intensity, laid out (P across, M·2·S stations)
     # so that every reduction over a profile runs down contiguous rows
     bx = (c[:, None, None, 0] + st.t * along[:, :, None, 0]).ravel()
     by = (c[:, None, None, 1] + st.t * along[:, :, None, 1]).ravel()
@@ -237,8 +236,8 @@ def _offsets(
     ny_ = np.repeat(normals[..., 1].ravel(), n_t)
     mx = (bx + s[:, None] * nx_).astype(np.float32)
     my = (by + s[:, None] * ny_).astype(np.float32)
-    gx, gy = (cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-              for g in st.grad)  # fmt: skip
+    sampled = cv2.remap(st.fields, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    gx, gy, I = sampled[..., 0], sampled[..., 1], sampled[..., 2]
     D = np.abs(gx * nx_.astype(np.float32) + gy * ny_.astype(np.float32))
     D -= D.min(axis=0)
     # the edge's offset: the centroid of D under a Hann window re-centred on it (a window
@@ -253,7 +252,6 @@ def _offsets(
         pos = (s32 * wD).sum(axis=0) / np.maximum(total, 1e-12)
     strength = total.reshape(m, 2, n_t) * arm
     ok = strength > _MIN_STRENGTH_FRAC * strength.max(axis=2, keepdims=True)
-    I = cv2.remap(st.patch, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     cross, lo, hi = _mid_level_crossings(I, s32, pos)
     lit = _in_arm_light(lo.reshape(m, 2, n_t), hi.reshape(m, 2, n_t), ok, st.t < 0)
     pos = np.where(lit.ravel() & np.isfinite(cross), cross, pos)
