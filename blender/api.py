@@ -24,6 +24,7 @@ import numpy as np
 
 from blender.nodes import bsdf_material
 from blender.passes import (
+    DEPTH_PASS,
     assign_instances,
     camera_normals,
     enable_passes,
@@ -31,12 +32,12 @@ from blender.passes import (
     segmentation,
 )
 from blender.render import (
+    COMBINED_PASS,
     apply_camera,
     apply_preset,
     blender_camera_pose,
-    read_combined_pass,
-    read_depth_pass,
-    save_render,
+    frame_passes,
+    save_frame_png,
     select_device,
 )
 from blender.scene import CAMERA_NAME, CLOUDS_NAME, build_world, draw_board
@@ -44,7 +45,6 @@ from blender.vehicle import remove_vehicle
 from pipeline.camera import T_B_C_mounted, intrinsics
 from pipeline.config import Config, load_config
 from pipeline.errors import InputError
-from pipeline.files.exr import read_exr_channels
 from pipeline.geometry import FloatArray, quat_to_rotmat, transform
 
 
@@ -166,13 +166,12 @@ class World:
         scene.cycles.seed = int(seed)
         bpy.ops.render.render(write_still=False)
         with tempfile.TemporaryDirectory(prefix="quadvision-api-") as tmp:
-            layers, png = Path(tmp) / "passes.exr", Path(tmp) / "frame.png"
-            save_render(scene, layers, exr=True)
-            save_render(scene, png, exr=False)
-            linear = read_combined_pass(layers)
-            depth = read_depth_pass(layers) if p.depth else None
+            ch = frame_passes(scene, p, Path(tmp))  # at the frame's pixels, supersampled or not
+            png = Path(tmp) / "frame.png"
+            save_frame_png(scene, p, ch, png)
             image = cv2.imread(str(png), cv2.IMREAD_COLOR)[..., ::-1].copy()
-            ch = read_exr_channels(layers) if passes else {}
+        linear = np.asarray(ch[COMBINED_PASS], np.float32)[..., :3]
+        depth = np.asarray(ch[DEPTH_PASS], np.float32) if p.depth else None
         K = self.intrinsics(preset)
         if not passes or depth is None:
             return Frame(image, linear, depth, K, self.T_W_C.copy())

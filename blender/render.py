@@ -36,6 +36,8 @@ from tqdm import tqdm
 from blender._cli import OneLineParser, native_output_silenced, run_user_errors
 from blender.passes import (
     DEPTH_PASS,
+    INDEX_PASS,
+    NORMAL_PASS,
     assign_instances,
     enable_passes,
     instance_table,
@@ -74,12 +76,14 @@ from pipeline.files.renderplan import (
 from pipeline.files.rundir import write_cam_index
 from pipeline.geometry import FloatArray, T_W_Cblender_from_T_W_C
 from pipeline.passes import PASSES
+from pipeline.supersample import reduce_passes
 
 log = logging.getLogger(__name__)
 
 PIXEL_FILTERS = {"box": "BOX", "gaussian": "GAUSSIAN", "blackman_harris": "BLACKMAN_HARRIS"}
 SAMPLING_PATTERNS = {"sobol": "TABULATED_SOBOL", "blue_noise": "BLUE_NOISE"}
 COMBINED_PASS = "ViewLayer.Combined"
+FRAME_IMAGE = "quadvision frame"  # the image a supersampled frame is saved from
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,8 @@ def apply_preset(
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
     c.device = "CPU"
-    r.resolution_x, r.resolution_y, r.resolution_percentage = preset.width_px, preset.height_px, 100
+    r.resolution_x, r.resolution_y = preset.width_px, preset.height_px
+    r.resolution_percentage = 100 * preset.supersample  # pipeline.supersample brings it back
     r.pixel_aspect_x = r.pixel_aspect_y = 1.0
     r.threads_mode, r.threads = "FIXED", threads
     r.use_persistent_data = True  # keep the BVH between frames: only the camera moves
@@ -153,7 +158,7 @@ def apply_preset(
         for node in tree.nodes:
             if node.type == "TEX_IMAGE":
                 node.interpolation = preset.texture_interpolation
-    scene.view_layers[0].use_pass_z = preset.depth
+    scene.view_layers[0].use_pass_z = preset.depth or preset.supersample > 1
 
 
 #: Cycles' GPU back-ends, in the order ``auto`` and ``gpu`` try them
@@ -265,16 +270,35 @@ def pose_camera(scene: bpy.types.Scene, cam: bpy.types.Object, frame: FramePlan)
 
 def save_render(scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     """Save the current Render Result: 8-bit sRGB PNG, or a float multilayer EXR of all passes."""
+    _save_image(bpy.data.images["Render Result"], scene, path, exr=exr)
+
+
+def save_linear_png(scene: bpy.types.Scene, rgba: np.ndarray, path: Path) -> None:
+    """Save scene-linear ``rgba`` (H, W, 4), top row first, as the 8-bit PNG the scene's colour
+    management makes of a render (the view transform, exposure and display of the preset): a
+    supersampled frame's pixels after :func:`pipeline.supersample.reduce_passes`."""
+    h, w = rgba.shape[:2]
+    img = bpy.data.images.get(FRAME_IMAGE)
+    if img is None or tuple(img.size) != (w, h):
+        if img is not None:
+            bpy.data.images.remove(img)
+        img = bpy.data.images.new(FRAME_IMAGE, w, h, alpha=True, float_buffer=True)
+    img.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], np.float32).ravel())  # bottom row first
+    _save_image(img, scene, path, exr=False)
+
+
+def _save_image(img: bpy.types.Image, scene: bpy.types.Scene, path: Path, *, exr: bool) -> None:
     s = scene.render.image_settings
     if exr:
         s.media_type = "MULTI_LAYER_IMAGE"
-        s.file_format, s.color_depth, s.exr_codec = "OPEN_EXR_MULTILAYER", "32", "ZIP"
+        # uncompressed: the renderer reads it back at once and deletes it
+        s.file_format, s.color_depth, s.exr_codec = "OPEN_EXR_MULTILAYER", "32", "NONE"
     else:
         s.media_type = "IMAGE"
         s.file_format, s.color_mode, s.color_depth, s.compression = "PNG", "RGB", "8", 15
     try:
         with native_output_silenced():
-            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+            img.save_render(filepath=str(path), scene=scene)
     except RuntimeError as e:  # a full disk, an unwritable folder
         free = shutil.disk_usage(path.parent).free if path.parent.is_dir() else 0
         reason = "No space left on device" if free < 1 << 20 else str(e).strip().split("\n")[0]
@@ -353,10 +377,9 @@ def render_frame(
         bpy.ops.render.render(write_still=False)
     seconds = time.perf_counter() - t0
     passes = wants_passes(plan.preset)
-    if frame.exr is not None or frame.linear is not None or passes:
-        layers = work / "passes.exr"
-        save_render(scene, layers, exr=True)
-        ch = read_exr_channels(layers)  # every pass, read once
+    ch: dict[str, np.ndarray] = {}
+    if frame.exr is not None or frame.linear is not None or passes or plan.preset.supersample > 1:
+        ch = frame_passes(scene, plan.preset, work)
     if passes:
         write_passes(scene, plan, frame, ch)
     if frame.exr is not None:
@@ -366,9 +389,34 @@ def render_frame(
         with atomic.atomic_path(frame.linear) as tmp:
             write_linear_exr(tmp, np.asarray(ch[COMBINED_PASS], np.float32)[..., :3])
     with atomic.atomic_path(frame.png) as tmp:
-        save_render(scene, tmp, exr=False)
-        strip_png_text(tmp)
+        save_frame_png(scene, plan.preset, ch, tmp)
     return seconds
+
+
+def frame_passes(scene: bpy.types.Scene, preset: RenderPreset, work: Path) -> dict[str, np.ndarray]:
+    """Every pass of the current Render Result by channel name
+    (:func:`pipeline.files.exr.read_exr_channels`), at the frame's pixels: a supersampled
+    render's sub-pixels brought back by :func:`pipeline.supersample.reduce_passes`; read
+    through a multilayer EXR in ``work``."""
+    layers = work / "passes.exr"
+    save_render(scene, layers, exr=True)
+    ch = read_exr_channels(layers)  # every pass, read once
+    if preset.supersample > 1:
+        ch = reduce_passes(ch, preset.supersample, depth=DEPTH_PASS, index=INDEX_PASS,
+                           normal=tuple(f"{NORMAL_PASS}.{a}" for a in "XYZ"))  # fmt: skip
+    return ch
+
+
+def save_frame_png(
+    scene: bpy.types.Scene, preset: RenderPreset, ch: dict[str, np.ndarray], path: Path
+) -> None:
+    """The frame's 8-bit PNG at ``path``, without text chunks: Blender's own of the Render
+    Result, or, supersampled, of the frame's pixels ``ch`` (:func:`frame_passes`)."""
+    if preset.supersample > 1:
+        save_linear_png(scene, ch[COMBINED_PASS], path)
+    else:
+        save_render(scene, path, exr=False)
+    strip_png_text(path)
 
 
 def prepare_scene(

@@ -240,13 +240,12 @@ render:
        texture_interpolation: Cubic, board_texels_per_square: 16, max_bounces: 2,
        motion_blur: false, shutter_s: 0.0, exposure_ev: 0.0, view_transform: Standard,
        depth: true}
-    fast:                     # a quick look: four samples of the board as an image of 16 texels
-                              # a square, lightly denoised (OpenImageDenoise balanced: one sample
-                              # at high painted worms into moving asphalt; docs/rendering.md
-                              # "Choosing the presets")
-      {width_px: 640, height_px: 360, samples: 4, sampling_pattern: sobol,
-       adaptive_threshold: 0.0, denoiser: openimagedenoise, denoiser_quality: balanced,
-       denoiser_prefilter: fast, pixel_filter: box,
+    fast:                     # a quick look: each pixel 2 x 2 sub-pixels of one sample, the board
+                              # an image of 16 texels a square, no denoiser (the four samples a
+                              # pixel it replaced put their noise on every edge, and the
+                              # denoiser keeps it there; docs/rendering.md "Supersampling")
+      {width_px: 640, height_px: 360, samples: 1, supersample: 2, sampling_pattern: sobol,
+       adaptive_threshold: 0.0, denoiser: none, pixel_filter: box,
        pixel_filter_width_px: 1.0, texture_interpolation: Cubic, board_texels_per_square: 16,
        max_bounces: 3, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
        view_transform: Standard, depth: true}

@@ -50,7 +50,7 @@ board: {specular_level: 0.0, toner_specular_level: 0.0, fibre_pct: 0.0,   # a pe
 # `high`'s settings there at 3 m and 5 m; docs/rendering.md "Choosing the presets")
 render:                       # no exposure time at fast and paper (high: the former 4 ms)
   presets:
-    fast: {motion_blur: false, shutter_s: 0.0, samples: 1, adaptive_threshold: 0.0,
+    fast: {motion_blur: false, shutter_s: 0.0, samples: 1, supersample: 1, adaptive_threshold: 0.0,
            board_texels_per_square: 16, texture_interpolation: Cubic, denoiser: none}
     paper: {motion_blur: false, shutter_s: 0.0}
     high: {motion_blur: true, shutter_s: 0.004}

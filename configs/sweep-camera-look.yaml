@@ -12,6 +12,7 @@ sweep:
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:
+  render: {presets: {fast: {samples: 1, supersample: 1, denoiser: openimagedenoise, denoiser_quality: high, denoiser_prefilter: accurate}}}  # fast as it was measured here (2026-12-18 to 12-22)
   board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   estimators: {ekf: {board_shape_std_m: [0.0, 0.0, 0.0]}}   # and a filter that knows it is flat
   trajectories:               # a lemniscate of ±1 m in 4 s, flown at 0.46 m/s (up to 0.87 m/s)

@@ -9,7 +9,8 @@ sweep:
   seeds: [0]
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
-base: {}
+base:
+  render: {presets: {fast: {samples: 1, supersample: 1, denoiser: openimagedenoise, denoiser_quality: high, denoiser_prefilter: accurate}}}  # fast as it was measured here (2026-12-18 to 12-22)
 settings:
   - name: bare (no clutter, clean asphalt)
     set: {world: {clutter_density_m2: 0.0, curb_distance_m: 0.0, ground_wear: 0.0,

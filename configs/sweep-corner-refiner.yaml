@@ -11,6 +11,7 @@ sweep:
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:
+  render: {presets: {fast: {samples: 4, supersample: 1, denoiser: openimagedenoise, denoiser_quality: balanced, denoiser_prefilter: fast}}}  # fast as it was measured here (2026-12-22 to 12-25)
   world: {sun_azimuth_deg: 200.0}
 settings:
   - name: sun 55°, edges

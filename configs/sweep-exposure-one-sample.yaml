@@ -12,6 +12,7 @@ sweep:
   preset: fast
   calibration: synthetic
 base:
+  render: {presets: {fast: {samples: 1, supersample: 1, denoiser: openimagedenoise, denoiser_quality: high, denoiser_prefilter: accurate}}}  # fast as it was measured here (2026-12-18 to 12-22)
   board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   camera: {readout_ms: 0.0, time_offset_ms: 0.0}
   imaging: {enabled: false}

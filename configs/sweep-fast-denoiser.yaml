@@ -11,8 +11,9 @@ sweep:
   calibration: synthetic
 base:                         # fast as it was before b07ed65 (1 sample, high/accurate): the rows
                               # below are measured against it
-  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0, samples: 1,
-                            denoiser_quality: high, denoiser_prefilter: accurate}}}
+  render: {presets: {fast: {supersample: 1, motion_blur: false, shutter_s: 0.0, samples: 1,
+                            denoiser: openimagedenoise, denoiser_quality: high,
+                            denoiser_prefilter: accurate}}}
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}
 settings:

@@ -13,7 +13,7 @@ sweep:
 base:
   world: {sky_model: uniform}
   board: {specular_level: 0.0, curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}
-  render: {presets: {fast: {samples: 16, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, motion_blur: false, shutter_s: 0.0}}}  # the former fast where unset
+  render: {presets: {fast: {supersample: 1, samples: 16, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, motion_blur: false, shutter_s: 0.0}}}  # the former fast where unset
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}
 settings:

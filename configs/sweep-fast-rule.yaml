@@ -11,7 +11,7 @@ sweep:
   preset: fast
   calibration: synthetic
 base:
-  render: {presets: {fast: {motion_blur: false, shutter_s: 0.0}}}
+  render: {presets: {fast: {samples: 4, supersample: 1, denoiser: openimagedenoise, denoiser_quality: balanced, denoiser_prefilter: fast, motion_blur: false, shutter_s: 0.0}}}
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}
 settings:

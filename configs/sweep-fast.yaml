@@ -11,7 +11,7 @@ base:
   board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
   # no blur: the render alone; the filter `fast` had before 2026-12-17 (this sweep's rows)
   # and the 8 samples it had until 2026-12-18
-  render: {presets: {fast: {adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8, motion_blur: false, shutter_s: 0.0,  # the former fast where unset
+  render: {presets: {fast: {supersample: 1, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8, motion_blur: false, shutter_s: 0.0,  # the former fast where unset
                             pixel_filter: blackman_harris,
                             pixel_filter_width_px: 1.5}}}
   imaging: {enabled: false}   # Blender's encoding: what the path tracer leaves

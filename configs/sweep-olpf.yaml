@@ -10,6 +10,7 @@ sweep:
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:
+  render: {presets: {fast: {samples: 4, supersample: 1, denoiser: openimagedenoise, denoiser_quality: balanced, denoiser_prefilter: fast}}}  # fast as it was measured here (2026-12-22 to 12-25)
   trajectories:               # a lemniscate of ±1 m in 4 s (configs/sweep-camera-look.yaml's)
     survey: {survey_amplitude_m: 1.0, survey_period_s: 4.0}
 settings:

@@ -19,7 +19,7 @@ base:
   sensors: {accel: {turn_on_bias_std: 0.0}, gyro: {turn_on_bias_std: 0.0}}
   estimators: {ekf: {initialisation: truth}}
   # the ideal camera: no exposure time, Blender's own encoding, no latency
-  render: {presets: {fast: {adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8, motion_blur: false, shutter_s: 0.0}}}  # fast until 2026-12-18
+  render: {presets: {fast: {supersample: 1, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8, motion_blur: false, shutter_s: 0.0}}}  # fast until 2026-12-18
   imaging: {enabled: false}
   vision: {latency_ms: 0.0}
 settings:

@@ -10,6 +10,7 @@ sweep:
   preset: fast
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
 base:
+  render: {presets: {fast: {samples: 1, supersample: 1, denoiser: openimagedenoise, denoiser_quality: high, denoiser_prefilter: accurate}}}  # fast as it was measured here (2026-12-18 to 12-22)
   world: {sun_azimuth_deg: 200.0}
 settings:
   - name: sun 55°, no shadow in view

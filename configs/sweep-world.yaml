@@ -11,7 +11,7 @@ sweep:
   calibration: synthetic
 base:                         # `fast` as it was until 2026-12-18 (8 samples)
   board: {curl_m: 0.0, sag_m: 0.0, waviness_m: 0.0}   # measured on a flat print (before the sheet had a shape)
-  render: {presets: {fast: {adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8}}}  # the former fast where unset
+  render: {presets: {fast: {supersample: 1, adaptive_threshold: 0.05, denoiser: none, texture_interpolation: Linear, board_texels_per_square: 0, samples: 8}}}  # the former fast where unset
 settings:
   - name: "default world (sun 55°, sky 0.03, asphalt, print 0.03/0.8)"
     set: {}

@@ -303,12 +303,26 @@ def stored_config_layers(data: Mapping[str, Any], where: str) -> list[Layer]:
     still loads with the new key's default; a stored key that no longer exists is an error, but a
     renamed one (:data:`RENAMED_KEYS`) is read under its new name. A run stored before the
     realistic flight (no ``disturbances`` section) gets the paper profile underneath, so the keys
-    it predates take the values it was flown and scored with.
+    it predates take the values it was flown and scored with. A stored render preset that
+    predates a preset key takes that key's code default (``supersample``: 1), what it was
+    rendered with, not today's configs/default.yaml value.
     """
     layers: list[Layer] = []
     if "disturbances" not in data:
         layers.append((load_yaml(PAPER_CONFIG), f"{PAPER_CONFIG.name} (run predates its keys)"))
-    return [*layers, (_renamed(data), where)]
+    return [*layers, (_with_preset_defaults(_renamed(data)), where)]
+
+
+def _with_preset_defaults(data: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``data`` with each stored render preset's missing keys at their code defaults."""
+    presets = (data.get("render") or {}).get("presets") if isinstance(data, Mapping) else None
+    if not isinstance(presets, Mapping):
+        return data
+    defaults = {f.name: f.default for f in dataclasses.fields(RenderPreset)
+                if f.default is not dataclasses.MISSING}  # fmt: skip
+    filled = {name: {**defaults, **p} if isinstance(p, Mapping) else p
+              for name, p in presets.items()}  # fmt: skip
+    return {**data, "render": {**data["render"], "presets": filled}}
 
 
 #: stored config keys that were renamed: (section, old name, new name)

@@ -319,6 +319,11 @@ class RenderPreset:
     segmentation: bool = False
     normals: bool = False
     flow: bool = False
+    # each pixel rendered as supersample x supersample sub-pixels and brought back by
+    # pipeline.supersample (their mean colour; depth, normals, ids by the surfaces they see): at
+    # one sample an ordered grid of point samples in every pixel, an antialiasing without the
+    # samples' noise along the edges (docs/rendering.md "Supersampling")
+    supersample: int = field(default=1, metadata={"min": 1, "max": 4})
 
 
 @dataclass(frozen=True)

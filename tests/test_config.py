@@ -1,5 +1,7 @@
 """Configuration: precedence, strictness, provenance."""
 
+import dataclasses
+
 import pytest
 import yaml
 
@@ -46,6 +48,19 @@ def test_stored_config_missing_a_newer_key_still_loads(cfg):
     data["sim"]["warp_drive"] = True
     with pytest.raises(ConfigError, match="sim.warp_drive: unknown key"):
         config_from_dict(data, "old-run/config.yaml")
+
+
+def test_a_stored_preset_older_than_a_preset_key_takes_the_keys_code_default(cfg):
+    """A run rendered at `fast` before `supersample` existed was rendered at 1 sub-pixel; it
+    resolves so (a resumed render and its evaluation see the preset it was made with), where
+    today's `fast` is 2 x 2."""
+    assert cfg.preset("fast").supersample == 2
+    data = config_to_dict(cfg)
+    for preset in data["render"]["presets"].values():
+        del preset["supersample"]
+    old = config_from_dict(data, "old-run/config.yaml")
+    assert {p.supersample for p in old.render.presets.values()} == {1}
+    assert dataclasses.replace(old.preset("fast"), supersample=2) == cfg.preset("fast")
 
 
 def test_stored_config_with_a_renamed_key_loads_under_the_new_name(cfg, tmp_path):

@@ -51,6 +51,10 @@ def ms(seconds: float) -> str:
 COLUMNS: dict[str, tuple[Callable[[RenderPreset], str], tuple[str, ...]]] = {
     "resolution": (lambda p: f"{p.width_px} × {p.height_px}", ("width_px", "height_px")),
     "samples": (lambda p: str(p.samples), ("samples",)),
+    "sub-pixels": (
+        lambda p: "1" if p.supersample == 1 else f"{p.supersample} × {p.supersample}",
+        ("supersample",),
+    ),
     "adaptive threshold": (
         lambda p: "off" if p.adaptive_threshold == 0 else f"{p.adaptive_threshold:g}",
         ("adaptive_threshold",),
@@ -166,13 +170,15 @@ def test_the_tables_show_every_setting_of_a_preset() -> None:
 
 def test_a_changed_cell_or_config_value_fails() -> None:
     text = RENDERING.read_text()
-    fast = "| `fast` | default | 640 × 360 | 4 |"
+    fast = "| `fast` | default | 640 × 360 | 1 | 2 × 2 |"
     assert fast in text
-    assert mismatches(text.replace(fast, "| `fast` | default | 640 × 360 | 8 |"))
+    assert mismatches(text.replace(fast, "| `fast` | default | 640 × 360 | 4 | 2 × 2 |"))
+    assert mismatches(text.replace(fast, "| `fast` | default | 640 × 360 | 1 | 1 |"))
     changes = [
         (("paper", "paper"), {"samples": 8}),
         (("high", "default"), {"depth": False}),
-        (("fast", "default"), {"denoiser_quality": "high"}),
+        (("fast", "default"), {"denoiser": "openimagedenoise"}),
+        (("paper", "default"), {"supersample": 3}),
     ]
     for key, change in changes:
         known = dict(presets())

@@ -150,15 +150,18 @@ def inside_convex(poly_px, width, height):
     return inside
 
 
-@pytest.fixture(scope="module")
-def passes_run(tmp_path_factory):
-    """A hover at 1.6 m over a flat print, three frames rendered at ``test`` with every pass."""
+@pytest.fixture(scope="module", params=[1, 2], ids=["one-sample", "supersampled"])
+def passes_run(request, tmp_path_factory):
+    """A hover at 1.6 m over a flat print, three frames rendered at ``test`` with every pass,
+    one sample a pixel and 2 x 2 sub-pixels of one sample (``supersample``)."""
     from pipeline.files.rundir import RunPaths, read_cam_index, write_cam_index
     from pipeline.stages.common import launch_renderer
     from pipeline.stages.simulate import simulate
 
     run = tmp_path_factory.mktemp("passes") / "hover"
-    simulate(load_config(overrides=PASSES), "hover", run, 0.4, progress=False)
+    overrides = {**PASSES, "render": {"presets": {"test": {
+        **PASSES["render"]["presets"]["test"], "supersample": request.param}}}}  # fmt: skip
+    simulate(load_config(overrides=overrides), "hover", run, 0.4, progress=False)
     cam = RunPaths(run).cam
     write_cam_index(cam, read_cam_index(cam)[0][1:4])
     launch_renderer(run, "test", threads=2, progress=False)
@@ -196,7 +199,9 @@ def test_a_runs_passes_are_its_frames_truth(passes_run):
         mask = ins == ids["board"]
         assert np.array_equal(mask, np.isin(seg, [CLASS_ID["board"], CLASS_ID["margin"]]))
         iou = (mask & poly).sum() / (mask | poly).sum()
-        assert iou >= 0.998, iou  # measured 1.0: one sample through each pixel's centre
+        # measured 1.0 at one sample (through each pixel's centre) and supersampled (a pixel
+        # is the surface most of its sub-pixels see: pipeline/supersample.py)
+        assert iou >= (0.998 if plan.preset.supersample == 1 else 0.99), iou
         assert abs(mask.sum() / poly.sum() - 1.0) < 0.002
         assert (seg == CLASS_ID["backing"]).sum() > 100  # its 2 cm border around the sheet
         # normals: the flat print's is the world's up, seen from the camera

@@ -105,6 +105,7 @@ def test_every_preset_key_reaches_cycles(name: str) -> None:
             assert c.denoising_quality == preset.denoiser_quality.upper()
         assert c.max_bounces == c.diffuse_bounces == preset.max_bounces
         assert scene.view_settings.view_transform == preset.view_transform
+        assert scene.render.resolution_percentage == 100 * preset.supersample
 
 
 def test_exported_intrinsics_and_extrinsics(two_frame_run: Path) -> None:
@@ -175,15 +176,18 @@ def test_same_seed_identical_other_seed_differs(two_frame_run: Path, tmp_path: P
 
 
 @pytest.mark.slow
-def test_denoised_fast_identical_on_one_or_two_threads(tmp_path: Path) -> None:
-    """``fast``'s drawing (four samples of the board image, OpenImageDenoise at balanced) at a
-    quarter of its size gives the same bytes on 1 and 2 threads: the denoiser keeps the seed's
-    determinism."""
+@pytest.mark.parametrize("keys", [
+    {},  # fast itself: 2 x 2 sub-pixels of one sample
+    {"samples": 4, "supersample": 1, "denoiser": "openimagedenoise"},  # the denoised drawing
+], ids=["fast", "denoised"])  # fmt: skip
+def test_fast_identical_on_one_or_two_threads(tmp_path: Path, keys: dict) -> None:
+    """``fast`` at a quarter of its size, and its former drawing (four samples of the board
+    image, OpenImageDenoise at balanced), give the same bytes on 1 and 2 threads: neither the
+    sub-pixels' reduction nor the denoiser lose the seed's determinism."""
     from blender.render import render_run
 
     base = load_config()
-    fast = dataclasses.replace(base.preset("fast"), width_px=160, height_px=90)
-    assert fast.denoiser == "openimagedenoise" and fast.samples == 4
+    fast = dataclasses.replace(base.preset("fast"), width_px=160, height_px=90, **keys)
     cfg = dataclasses.replace(
         base, render=dataclasses.replace(base.render, presets={**base.render.presets, "fast": fast})
     )

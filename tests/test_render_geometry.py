@@ -66,6 +66,27 @@ def _check_board_orientation(png: Path, K: np.ndarray, T_W_C: np.ndarray, square
     assert gray[vb, ub] < 80 < 160 < gray[vw, uw]
 
 
+def _corner_errors_and_frames(
+    run_dir: Path, keys: dict, seed: int, views: list
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Render ``views`` with the ``test`` preset changed by ``keys`` at Cycles seed ``seed``: the
+    detected corners' errors against the projected truth (all frames) and the grey frames."""
+    from blender.render import render_run
+
+    cfg = load_config(overrides={"render": {"presets": {"test": keys}}})
+    run = pose_run(run_dir, cfg, [looking_at_board(cfg, e, d, t) for e, d, t in views], seed)
+    render_run(run, "test", progress=False)
+    plan = plan_render(run, "test")
+    errs, grays = [], []
+    for frame in plan.frames:
+        detected = detect_corners(frame.png, cfg.board.inner_corners)
+        assert detected is not None, f"no board found in {frame.png}"
+        truth = board_truth_px(cfg, plan.intrinsics.K, frame.T_W_C)
+        errs.append(match_orderings(detected, truth, cfg.board.inner_corners))
+        grays.append(cv2.imread(str(frame.png), cv2.IMREAD_GRAYSCALE).astype(float))
+    return np.concatenate(errs), grays
+
+
 def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) -> None:
     """`paper`'s way of drawing (1 sample, the board an image under Cubic filtering) at
     320 x 180 (24 texels a square, 17 px squares): Cycles' one sample of a pixel goes through
@@ -73,22 +94,10 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
     on a flat print: the physical sky's noise, no coverage noise), and the corners land on the
     projected truth to < 0.02 px mean per axis and < 0.08 px RMS on oblique views (the mesh
     board at 16 samples: ≈ 0.06 px), where the mesh board at 1 sample is aliased to 0.16 px."""
-    from blender.render import render_run
 
     def corners(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
-        cfg = load_config(overrides={"render": {"presets": {"test": keys}}})
-        run = pose_run(tmp_path / f"run-{keys['board_texels_per_square']}-{seed}", cfg,
-                       [looking_at_board(cfg, e, d, t) for e, d, t in VIEWS], seed)  # fmt: skip
-        render_run(run, "test", progress=False)
-        plan = plan_render(run, "test")
-        errs, grays = [], []
-        for frame in plan.frames:
-            detected = detect_corners(frame.png, cfg.board.inner_corners)
-            assert detected is not None, f"no board found in {frame.png}"
-            truth = board_truth_px(cfg, plan.intrinsics.K, frame.T_W_C)
-            errs.append(match_orderings(detected, truth, cfg.board.inner_corners))
-            grays.append(cv2.imread(str(frame.png), cv2.IMREAD_GRAYSCALE).astype(float))
-        return np.concatenate(errs), grays
+        name = f"run-{keys['board_texels_per_square']}-{seed}"
+        return _corner_errors_and_frames(tmp_path / name, keys, seed, VIEWS)
 
     def rms(err: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
@@ -105,3 +114,33 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
         assert 0.5 < flat and np.abs(a - b)[edges].mean() < 1.5 * flat  # other noise, same kind
     mesh_err, _ = corners({"samples": 1, **MESH_BOARD}, 0)
     assert rms(mesh_err) > 2.0 * rms(err), (rms(mesh_err), rms(err))
+
+
+def test_supersampling_antialiases_the_mesh_board_without_edge_noise(tmp_path: Path) -> None:
+    """``supersample: 2`` at one sample (an ordered 2 x 2 grid of pixel-centre samples in every
+    pixel): the mesh board's edges are antialiased the same way in every pixel, so two Cycles
+    seeds differ on them by no more than on the flat print (the sky's noise), where four samples
+    a pixel (the same rays, at random places in each pixel) differ on them by more than twice
+    as much; and its corners land on the projected truth closer than the four samples' do."""
+
+    def frames(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        name = f"run-{keys.get('supersample', 1)}-{keys['samples']}-{seed}"
+        return _corner_errors_and_frames(tmp_path / name, {**MESH_BOARD, **keys}, seed, VIEWS[:1])
+
+    def edge_to_flat(a: list[np.ndarray], b: list[np.ndarray]) -> float:
+        ratios = []
+        for x, y in zip(a, b):
+            gy, gx = np.gradient(x)
+            edges = np.hypot(gx, gy) > 20.0
+            ratios.append(np.abs(x - y)[edges].mean() / np.abs(x - y)[~edges].mean())
+        return float(np.mean(ratios))
+
+    def rms(err: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+    grid, four = {"supersample": 2, "samples": 1}, {"samples": 4}
+    (grid_err, g0), (_, g1) = frames(grid, 0), frames(grid, 1)
+    (four_err, f0), (_, f1) = frames(four, 0), frames(four, 1)
+    r_grid, r_four = edge_to_flat(g0, g1), edge_to_flat(f0, f1)
+    assert r_grid < 1.5 and r_four > 2.0 * r_grid, (r_grid, r_four)  # measured 1.12, 3.04
+    assert rms(grid_err) < 0.75 * rms(four_err), (rms(grid_err), rms(four_err))  # 0.081, 0.156
