@@ -96,7 +96,8 @@ def main(out_dir: Path) -> str:
     for name in (former, first):  # the print at 3 m, 3 x up: where a seed changes the pixels
         tile = cv2.resize(measured[(HEIGHTS_M[0], name)][1], None, fx=3, fy=3,
                           interpolation=cv2.INTER_NEAREST)  # fmt: skip
-        cv2.putText(tile, name.replace("`", ""), (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, 255, 1)
+        label = name.replace("`", "").split(" (")[0]  # the drawing's name, not its details
+        cv2.putText(tile, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, 255, 1)
         tiles.append(tile)
     cv2.imwrite(str(out_dir / "seed_noise.png"), np.vstack(tiles))
     (out_dir / "seed_noise.json").write_text(

@@ -45,6 +45,7 @@ LAYERS: list[tuple[str, int, tuple[str, ...]]] = [
             "pipeline.timestamps",
             "pipeline.pose_spline",
             "pipeline.passes",  # ground-truth passes: segmentation, normals, motion field
+            "pipeline.supersample",  # a supersampled render's sub-pixels brought to its pixels
         ),
     ),  # fmt: skip
     (
