@@ -5,7 +5,8 @@ The default hover at 3 m, one process per variant, ``FRAMES`` frames after the f
 pays the scene synchronisation). Two times a frame: Cycles' own (the render log's seconds) and
 the whole frame's (between one frame's PNG and the next, its last file: Cycles, the passes, a
 supersampled frame's reduction and every file written); the develop step of the sensor model
-runs after and is timed apart.
+runs after and is timed apart. The variants run in turn ``ROUNDS`` times, and each round's
+ratios are to that round's default: this VM's speed drifts by up to 2 x within minutes.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pipeline.stages.develop import develop_run
 from pipeline.stages.simulate import simulate
 
 FRAMES = 6
+ROUNDS = 2
 VARIANTS: dict[str, dict[str, Any]] = {
     "the default `fast` (2 x 2 sub-pixels of one sample, the default world)": {},
     "the former `fast` (4 samples, OpenImageDenoise balanced)": {"render": {"presets": {"fast": {
@@ -68,20 +70,29 @@ def main(out_dir: Path) -> str:
     work = out_dir / "fast-cost-runs"
     shutil.rmtree(work, ignore_errors=True)
     t0 = time.perf_counter()
-    rows = {name: _seconds(work, i, o) for i, (name, o) in enumerate(VARIANTS.items())}
-    base, base_w, _ = rows[next(iter(VARIANTS))]
+    # the variants in turn, ROUNDS times: a machine whose speed drifts slows a round's
+    # variants alike, so each is compared with the default of its own round
+    rounds = [{name: _seconds(work, k * len(VARIANTS) + i, o)
+               for i, (name, o) in enumerate(VARIANTS.items())} for k in range(ROUNDS)]  # fmt: skip
+    default = next(iter(VARIANTS))
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "fast_cost.json").write_text(json.dumps(rows, indent=2))
+    (out_dir / "fast_cost.json").write_text(json.dumps(rounds, indent=2))
     lines = [
         "## Where the default `fast` frame goes",
-        f"The default hover at 3 m, {FRAMES} frames after the first, one process per variant "
-        f"({time.perf_counter() - t0:.0f} s in all); render = Cycles' own time, frame = the "
-        "whole frame's (from one frame's PNG to the next: the passes, the sub-pixels' "
-        "reduction, the files); develop = the sensor model after the render.",
+        f"The default hover at 3 m, {FRAMES} frames after the first, one process per variant, "
+        f"the variants in turn {ROUNDS} times ({time.perf_counter() - t0:.0f} s in all); render "
+        "= Cycles' own time, frame = the whole frame's (from one frame's PNG to the next: the "
+        "passes, the sub-pixels' reduction, the files), each round's × default against the "
+        "default of that round; develop = the sensor model after the render.",
         "",
         "| variant | render s/frame | × default | frame s/frame | × default | develop s/frame |",
         "|---|---|---|---|---|---|",
     ]
-    lines += [f"| {n} | {r:.2f} | {r / base:.2f} | {w:.2f} | {w / base_w:.2f} | {d:.2f} |"
-              for n, (r, w, d) in rows.items()]  # fmt: skip
+    for name in VARIANTS:
+        cells = [" / ".join(f"{r[name][0]:.2f}" for r in rounds),
+                 " / ".join(f"{r[name][0] / r[default][0]:.2f}" for r in rounds),
+                 " / ".join(f"{r[name][1]:.2f}" for r in rounds),
+                 " / ".join(f"{r[name][1] / r[default][1]:.2f}" for r in rounds),
+                 " / ".join(f"{r[name][2]:.2f}" for r in rounds)]  # fmt: skip
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
