@@ -10,6 +10,7 @@ sweep:
   seeds: [0]
   preset: paper
   calibration: synthetic      # exact views through the same lens: the calibration is not the study
+  baseline: high              # report.md: each setting's PnP error × high's, paired frames
 settings:
   - name: paper
     set: {}

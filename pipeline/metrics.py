@@ -311,3 +311,48 @@ def time_to_converge(t_ns: np.ndarray, err: FloatArray, t_start_ns: int, thresho
     above = after[~(err[after] < threshold)]
     k = after[0] if len(above) == 0 else above[-1] + 1
     return float(int(t_ns[k]) - int(t_start_ns)) * 1e-9
+
+
+@dataclass(frozen=True)
+class RmsRatio:
+    """One error's RMS over paired samples as a ratio to another's, with a bootstrap interval."""
+
+    n: int  # the pairs
+    rms: float  # RMS of the errors of interest over the pairs [their unit]
+    rms_reference: float  # RMS of the reference's errors over the same pairs
+    ratio: float  # rms / rms_reference
+    interval: tuple[float, float]  # the ratio's two-sided bootstrap percentile interval
+    confidence: float
+
+
+def paired_rms_ratio(
+    errors: FloatArray,
+    errors_reference: FloatArray,
+    confidence: float = 0.9,
+    resamples: int = 4000,
+    seed: int = 0,
+) -> RmsRatio:
+    """``RMS(errors) / RMS(errors_reference)`` over paired samples (the same frame in both) and
+    its percentile bootstrap interval: ``resamples`` draws of the pairs with replacement, the
+    same draw for both, so what the pairs share (the view, the frame's noise) cancels in the
+    ratio. Seeded: the same input gives the same interval. At tens of pairs a percentile
+    interval is a little narrow: a 90 % one held the true ratio in 79-84 % of simulated
+    sweeps of 6-25 frames (tests/test_metrics.py).
+
+    Parameters
+    ----------
+    errors, errors_reference : (N,)
+        The two error magnitudes of each pair (e.g. a PnP position error's norm [m]).
+    """
+    a = np.asarray(errors, dtype=np.float64)
+    b = np.asarray(errors_reference, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError(f"paired errors: two equal non-empty 1-D arrays, not {a.shape}, {b.shape}")
+    rms, rms_ref = float(np.sqrt(np.mean(a**2))), float(np.sqrt(np.mean(b**2)))
+    draws = np.random.default_rng(seed).integers(0, len(a), size=(resamples, len(a)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        boot = np.sqrt(np.mean(a[draws] ** 2, axis=1) / np.mean(b[draws] ** 2, axis=1))
+        ratio = rms / rms_ref if rms_ref > 0 else math.inf
+    tail = 50.0 * (1.0 - confidence)
+    lo, hi = np.percentile(boot, [tail, 100.0 - tail])
+    return RmsRatio(len(a), rms, rms_ref, float(ratio), (float(lo), float(hi)), confidence)

@@ -37,6 +37,9 @@ class SweepBlock:
     duration_s: float | None = field(default=None, metadata={"gt": 0.0})
     calibration: Literal["synthetic", "rendered"] = "synthetic"
     ideal_samples: int = field(default=64, metadata={"min": 1})  # lattice points per pixel
+    #: a setting's name: the report gives each other setting's PnP position error as a ratio
+    #: to it over the frames both found, with a paired bootstrap interval
+    baseline: str | None = None
 
     def validate(self) -> None:
         if not self.seeds:
@@ -74,6 +77,8 @@ class SweepSpec:
             if slug(s.name) in seen:
                 raise ValueError(f"settings: {s.name!r} and {seen[slug(s.name)]!r} share a name")
             seen[slug(s.name)] = s.name
+        if self.sweep.baseline is not None and self.sweep.baseline not in seen.values():
+            raise ValueError(f"sweep.baseline: {self.sweep.baseline!r} is not a setting's name")
 
 
 def load_sweep_spec(path: Path) -> SweepSpec:

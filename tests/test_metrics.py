@@ -98,6 +98,28 @@ def test_nees_and_chi2_interval():
     assert s.frac_in_interval == pytest.approx(0.5)
 
 
+def test_paired_rms_ratio_is_exact_seeded_and_covers_at_its_confidence():
+    """The ratio of the two RMSs over the pairs, the same interval for the same input, and a
+    90 % interval that holds the population's ratio in about 90 % of repeated experiments (a
+    frame's shared part, the view, cancels: the pairs are drawn together)."""
+    a, b = np.array([3.0, 4.0]), np.array([1.0, 1.0])
+    r = M.paired_rms_ratio(a, b)
+    assert r.n == 2 and r.ratio == pytest.approx(np.sqrt(12.5)) and r.rms_reference == 1.0
+    assert r == M.paired_rms_ratio(a, b) and r.interval[0] <= r.ratio <= r.interval[1]
+    with pytest.raises(ValueError, match="equal non-empty"):
+        M.paired_rms_ratio(a, b[:1])
+    rng = np.random.default_rng(5)
+    true_ratio, covered, trials = 1.3, 0, 300
+    for k in range(trials):
+        view = rng.lognormal(0.0, 0.6, size=25)  # a frame's difficulty, shared by both
+        ref = view * np.abs(rng.normal(1.0, 0.25, size=25))
+        est = view * true_ratio * np.abs(rng.normal(1.0, 0.25, size=25))
+        lo, hi = M.paired_rms_ratio(est, ref, resamples=400, seed=k).interval
+        covered += lo <= true_ratio <= hi
+    # a percentile interval under-covers a little at tens of pairs (0.79-0.84 at 6-25 here)
+    assert 0.78 <= covered / trials <= 0.97, covered / trials
+
+
 def test_tum_round_trip_exact(tmp_path):
     rng = np.random.default_rng(2)
     t, p, q = random_trajectory(50, rng)

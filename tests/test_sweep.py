@@ -66,6 +66,7 @@ def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
         ({"settings": [{"name": "x", "set": {"camera": {"readout_ms": -1}}}]}, "readout_ms"),
         ({"settings": [{"name": "x", "set": {"kamera": {}}}]}, "settings[0] (x): kamera"),
         ({"settings": [{"name": "x", "sett": {}}]}, "sett"),
+        ({"sweep": {**TINY["sweep"], "baseline": "bse"}}, "sweep.baseline: 'bse' is not a setting"),
     ],
 )
 def test_bad_sweep_file_is_one_line_exit_2_nothing_written(
@@ -84,7 +85,8 @@ def test_bad_sweep_file_is_one_line_exit_2_nothing_written(
 def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    f = write(tmp_path, TINY)
+    tiny = {**TINY, "sweep": {**TINY["sweep"], "baseline": "base"}}
+    f = write(tmp_path, tiny)
     out = tmp_path / "out"
     csv_path = S.run_sweep(f, out, progress=False)
     rows = list(csv.DictReader(csv_path.open()))
@@ -101,7 +103,18 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     assert abs(float(rows[3]["scale_error_pct"])) < 0.02
     for name in ("report.md", "sweep.yaml", "plots/accuracy.png", "plots/cost.png"):
         assert (out / name).stat().st_size > 0, name
-    assert "| exposure 4 ms |" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "| exposure 4 ms |" in report
+    # each setting against the baseline on the frames both found: all 4 here, so the ratio is
+    # the rows' ratio; the same frames with JPEG's blocks on them, and the ideal image's
+    against = report.split("## Against `base`")[1].split("![")[0]
+    pnp = {r["setting"]: float(r["pnp_position_rms_mm"]) for r in rows}
+    for name in ("JPEG 40", "exposure 4 ms", "ideal"):
+        cells = [c.strip() for c in against.split(f"| {name} |")[1].split("\n")[0].split("|")]
+        assert cells[0] == "4" and float(cells[1]) == pytest.approx(pnp[name], abs=0.006)
+        assert float(cells[3]) == pytest.approx(pnp[name] / pnp["base"], abs=0.006)
+        lo, hi = map(float, cells[4].split("-"))
+        assert lo <= float(cells[3]) <= hi
     jpeg_run = out / "settings" / "jpeg-40-seed0"
     assert (
         yaml.safe_load((jpeg_run / "config.yaml").read_text())["config"]["imaging"]["jpeg_quality"]
@@ -119,7 +132,7 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     monkeypatch.setattr(S, "evaluate", no_evaluate)
     assert S.run_sweep(f, out, progress=False).read_bytes() == before
     # growing the sweep renders only what is new: a setting sharing the base render
-    grown = {**TINY, "settings": [*TINY["settings"], {"name": "ISO 800", "set": {
+    grown = {**tiny, "settings": [*TINY["settings"], {"name": "ISO 800", "set": {
         "imaging": {"shot_noise": True, "read_noise_e": 2.5, "iso": 800.0}}}]}  # fmt: skip
     monkeypatch.undo()
     monkeypatch.setattr(S, "launch_renderer", no_render)

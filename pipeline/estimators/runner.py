@@ -444,13 +444,36 @@ def vision_stats(v: VisionPoseInput) -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True)
+class VisionErrors:
+    """The found vision poses' errors against the truth at their timestamps."""
+
+    frames: np.ndarray  # (F,) indices into the poses
+    timestamps_ns: np.ndarray  # (F,)
+    dp_W_m: FloatArray  # (F, 3) estimated minus true body position [m]
+    dtheta_B_rad: FloatArray  # (F, 3) q_est = q_true ⊗ Exp(δθ) [rad]
+
+
+def vision_errors(poses: VisionPoses, gt: GroundTruth) -> VisionErrors:
+    """Each found pose with a ground-truth sample at its exact timestamp, and its error."""
+    f = np.flatnonzero(poses.found)
+    k = np.minimum(np.searchsorted(gt.timestamps_ns, poses.timestamps_ns[f]),
+                   len(gt.timestamps_ns) - 1)  # fmt: skip
+    ok = gt.timestamps_ns[k] == poses.timestamps_ns[f]
+    f, k = f[ok], k[ok]
+    dp = poses.p_WB[f] - gt.p_W[k]
+    dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), poses.q_WB[f])).reshape(-1, 3)
+    return VisionErrors(f, poses.timestamps_ns[f], dp.reshape(-1, 3), dth)
+
+
 def vision_accuracy(
     poses: VisionPoses,
     gt: GroundTruth,
     covariances: FloatArray | None = None,
     confidence: float = 0.95,
 ) -> dict[str, Any] | None:
-    """Error of the found vision poses against the truth at their timestamps.
+    """Error of the found vision poses against the truth at their timestamps
+    (:func:`vision_errors`).
 
     Position per-axis std and RMS norm [m], attitude angle RMS [rad] (body-frame rotation
     vector per-axis std too): what the EKF's ``vision_*_std`` should be. With the per-frame
@@ -458,17 +481,10 @@ def vision_accuracy(
     the poses' own NEES (6 dof; error ``(δp, δθ)`` as the ekf's, ``q = q_true ⊗ Exp(δθ)``),
     which checks that covariance before any filtering.
     """
-    f = np.flatnonzero(poses.found)
-    if len(f) == 0:
+    e = vision_errors(poses, gt)
+    if len(e.frames) == 0:
         return None
-    k = np.searchsorted(gt.timestamps_ns, poses.timestamps_ns[f])
-    k = np.minimum(k, len(gt.timestamps_ns) - 1)
-    ok = gt.timestamps_ns[k] == poses.timestamps_ns[f]
-    f, k = f[ok], k[ok]
-    if len(f) == 0:
-        return None
-    dp = poses.p_WB[f] - gt.p_W[k]
-    dth = quat_to_rotvec(quat_mul(quat_conj(gt.q_WB[k]), poses.q_WB[f]))
+    f, dp, dth = e.frames, e.dp_W_m, e.dtheta_B_rad
     out: dict[str, Any] = {
         "n": int(len(f)),
         "position_rms_m": float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),

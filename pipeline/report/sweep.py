@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib import ticker
 
+from pipeline.metrics import RmsRatio
 from pipeline.report.plots import plt, save_figure
 
 
@@ -54,6 +55,15 @@ class SweepRow:
 COLUMNS = tuple(f.name for f in fields(SweepRow))
 
 
+@dataclass(frozen=True)
+class BaselineRatio:
+    """A setting's PnP position error against the sweep's baseline setting, on the frames both
+    found (None: no frame in common)."""
+
+    setting: str
+    ratio: RmsRatio | None
+
+
 def sweep_csv(rows: Sequence[SweepRow]) -> str:
     """The rows as CSV text (header: the field names; floats with 6 significant digits)."""
     buf = io.StringIO()
@@ -75,10 +85,36 @@ def _f(x: float, nd: int) -> str:
     return "–" if not math.isfinite(x) else f"{x:.{nd}f}"
 
 
+def baseline_table(baseline: str, ratios: Sequence[BaselineRatio]) -> list[str]:
+    """The report's section of :class:`BaselineRatio` rows (Markdown lines)."""
+    conf = next((r.ratio.confidence for r in ratios if r.ratio is not None), 0.9)
+    lines = [
+        f"## Against `{baseline}`", "",
+        "PnP position RMS over the frames (of every seed) that both settings found, and its "
+        f"ratio to `{baseline}`'s on those frames; the interval is a paired percentile "
+        f"bootstrap over the frames ({100 * conf:.0f} %).", "",
+        f"| setting | frames | PnP position RMS [mm] | `{baseline}` [mm] | × `{baseline}` "
+        f"| {100 * conf:.0f} % interval |",
+        "|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for b in ratios:
+        r = b.ratio
+        if r is None:
+            lines.append(f"| {b.setting} | 0 | – | – | – | – |")
+            continue
+        lines.append(
+            f"| {b.setting} | {r.n} | {1e3 * r.rms:.2f} | {1e3 * r.rms_reference:.2f} | "
+            f"{_f(r.ratio, 2)} | {_f(r.interval[0], 2)}-{_f(r.interval[1], 2)} |"
+        )
+    return lines + [""]
+
+
 def render_sweep_report(
-    title: str, spec_name: str, rows: Sequence[SweepRow], plots: Sequence[str]
-) -> str:
-    """The sweep's ``report.md``: the table (seed means per setting) and the figures."""
+    title: str, spec_name: str, rows: Sequence[SweepRow], plots: Sequence[str],
+    ratios: Sequence[BaselineRatio] | None = None, baseline: str | None = None,
+) -> str:  # fmt: skip
+    """The sweep's ``report.md``: the table (seed means per setting), each setting against the
+    ``baseline`` setting (``ratios``, if the sweep names one) and the figures."""
     settings = list(dict.fromkeys(r.setting for r in rows))
     seeds = sorted({r.seed for r in rows})
     cols = [
@@ -106,6 +142,8 @@ def render_sweep_report(
         cells = [_f(means[attr][s], nd) for _, attr, nd in cols]
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
     lines.append("")
+    if ratios is not None and baseline is not None:
+        lines += baseline_table(baseline, ratios)
     lines += [f"![{p}](plots/{p})" for p in plots]
     return "\n".join(lines) + "\n"
 

@@ -37,7 +37,7 @@ import logging
 import os
 import shutil
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,13 +51,27 @@ from pipeline.board import board_corners_true_W
 from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
+from pipeline.estimators.runner import vision_errors
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
 from pipeline.files.provenance import code_revision, provenance
 from pipeline.files.renderplan import plan_render, read_render_log
-from pipeline.files.rundir import RunPaths, frames_complete, read_cam_index, read_record
+from pipeline.files.rundir import (
+    RunPaths,
+    frames_complete,
+    read_cam_index,
+    read_groundtruth,
+    read_record,
+)
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.files.world import content_key
-from pipeline.report.sweep import SweepRow, render_sweep_report, sweep_csv, write_sweep_plots
+from pipeline.metrics import paired_rms_ratio
+from pipeline.report.sweep import (
+    BaselineRatio,
+    SweepRow,
+    render_sweep_report,
+    sweep_csv,
+    write_sweep_plots,
+)
 from pipeline.specs import SweepSetting, SweepSpec, load_sweep_spec, slug
 from pipeline.stages.calibrate import calibrate
 from pipeline.stages.common import launch_renderer, scene_for
@@ -68,6 +82,9 @@ from pipeline.stages.simulate import simulate
 from pipeline.vision.corner_error import CornerErrors, corner_errors, project_corners
 
 log = logging.getLogger(__name__)
+
+#: a setting's record: each found frame's PnP position error [m] by timestamp [ns]
+ERRORS_KEY = "pnp_position_error_m"
 
 #: config sections that do not change a single rendered pixel (they act after the render)
 AFTER_RENDER_SECTIONS = ("vision", "estimators", "ppo")
@@ -228,9 +245,14 @@ def _render_stats(paths: RunPaths) -> tuple[float, float]:
     return float(np.mean(steady)), float(max(rss))
 
 
-def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str) -> SweepRow:
+def run_setting(
+    job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str
+) -> tuple[SweepRow, dict[int, float]]:
     """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
-    (``code``: the code revision, part of the stamp that lets a rerun skip it)."""
+    (``code``: the code revision, part of the stamp that lets a rerun skip it).
+
+    Returns its row and each found frame's PnP position error [m] by timestamp [ns].
+    """
     calib_path, calib = calibrate(job.cfg, spec.sweep.preset, cache_dir=out / "calib",
                                   synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
     stamp = {"config_hash": job.config_hash, "render_key": job.render_key,
@@ -238,8 +260,8 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
     run_dir = out / "settings" / job.name
     record = run_dir / "sweep-setting.yaml"
     old = read_record(record)
-    if old is not None and old.get("stamp") == stamp and "row" in old:
-        return SweepRow(**old["row"])
+    if old is not None and old.get("stamp") == stamp and "row" in old and ERRORS_KEY in old:
+        return SweepRow(**old["row"]), {int(t): float(e) for t, e in old[ERRORS_KEY].items()}
     with atomic_dir(run_dir) as tmp:
         _link_tree(render.root, tmp)
         tmp_paths = RunPaths(tmp)
@@ -253,8 +275,13 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
         corners = frame_corner_errors(tmp, job.cfg, spec.sweep.preset)
         row = make_row(job, res.metrics_path, calib, corners, _render_stats(render))
-        write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row)})
-    return row
+        errors: dict[int, float] = {}
+        if res.evaluation.vision.poses is not None:
+            e = vision_errors(res.evaluation.vision.poses, read_groundtruth(RunPaths(tmp)))
+            errors = {int(t): float(np.linalg.norm(d)) for t, d in zip(e.timestamps_ns, e.dp_W_m)}
+        write_yaml_atomic(tmp / "sweep-setting.yaml",
+                          {"stamp": stamp, "row": to_plain(row), ERRORS_KEY: errors})  # fmt: skip
+    return row, errors
 
 
 def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors:
@@ -302,6 +329,25 @@ def make_row(
     )  # fmt: skip
 
 
+def baseline_ratios(
+    jobs: Sequence[Job], errors: Sequence[Mapping[int, float]], baseline: str
+) -> list[BaselineRatio]:
+    """Each setting's PnP position error against the ``baseline`` setting's
+    (:func:`pipeline.metrics.paired_rms_ratio`): over the frames, of every seed, that both found."""
+    ref = {(j.seed, t): err for j, e in zip(jobs, errors) if j.setting.name == baseline
+           for t, err in e.items()}  # fmt: skip
+    pairs: dict[str, list[tuple[float, float]]] = {}
+    for j, e in zip(jobs, errors):
+        if j.setting.name != baseline:
+            got = pairs.setdefault(j.setting.name, [])
+            got += [(err, ref[(j.seed, t)]) for t, err in e.items() if (j.seed, t) in ref]
+    out = []
+    for name, p in pairs.items():
+        a = np.array(p, dtype=float).reshape(-1, 2)
+        out.append(BaselineRatio(name, None if len(a) == 0 else paired_rms_ratio(a[:, 0], a[:, 1])))
+    return out
+
+
 def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True) -> Path:
     """Run the sweep of ``spec_path`` into ``out`` (default ``runs/sweeps/<file stem>``).
 
@@ -328,10 +374,13 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
     finally:
         bar.close()
     code = code_revision()
-    rows = [
+    results = [
         run_setting(job, spec, out, rendered[job.render_name], code)
         for job in tqdm(jobs, desc="sweep settings", unit="setting", disable=not progress)
     ]
+    rows = [row for row, _ in results]
+    ratios = None if spec.sweep.baseline is None else baseline_ratios(
+        jobs, [e for _, e in results], spec.sweep.baseline)  # fmt: skip
     title = f"Sweep {Path(spec_path).name}"
     b = spec.sweep
     conditions = (f"`{b.preset}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
@@ -345,7 +394,9 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
                  for j in jobs],
     })  # fmt: skip
     write_text_atomic(out / "results.csv", sweep_csv(rows))
-    write_text_atomic(out / "report.md", render_sweep_report(title, spec_path.name, rows, plots))
+    write_text_atomic(out / "report.md",
+                      render_sweep_report(title, spec_path.name, rows, plots, ratios,
+                                          spec.sweep.baseline))  # fmt: skip
     return out / "results.csv"
 
 
