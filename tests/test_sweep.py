@@ -109,12 +109,24 @@ def test_tiny_sweep_end_to_end_then_a_rerun_renders_nothing(
     # the rows' ratio; the same frames with JPEG's blocks on them, and the ideal image's
     against = report.split("## Against `base`")[1].split("![")[0]
     pnp = {r["setting"]: float(r["pnp_position_rms_mm"]) for r in rows}
+    r_by = {r["setting"]: r for r in rows}
     for name in ("JPEG 40", "exposure 4 ms", "ideal"):
         cells = [c.strip() for c in against.split(f"| {name} |")[1].split("\n")[0].split("|")]
         assert cells[0] == "4" and float(cells[1]) == pytest.approx(pnp[name], abs=0.006)
         assert float(cells[3]) == pytest.approx(pnp[name] / pnp["base"], abs=0.006)
         lo, hi = map(float, cells[4].split("-"))
         assert lo <= float(cells[3]) <= hi
+        render = float(r_by[name]["pnp_render_rms_mm"]) / float(r_by["base"]["pnp_render_rms_mm"])
+        assert float(cells[7]) == pytest.approx(render, abs=0.006)
+    # the model's floor (the flat print's pose from the true corners: the calibration's error)
+    # is the flight's, whatever the render; each frame's three errors are a triangle's sides
+    assert (
+        len({r["pnp_floor_rms_mm"] for r in rows}) == 1 and float(rows[0]["pnp_floor_rms_mm"]) > 0
+    )
+    for run in (out / "settings").iterdir():
+        for to_truth, to_floor, floor in yaml.safe_load(
+            (run / "sweep-setting.yaml").read_text())["pnp_position_error_m"].values():  # fmt: skip
+            assert abs(to_truth - floor) <= to_floor + 1e-12 <= to_truth + floor + 2e-12
     jpeg_run = out / "settings" / "jpeg-40-seed0"
     assert (
         yaml.safe_load((jpeg_run / "config.yaml").read_text())["config"]["imaging"]["jpeg_quality"]

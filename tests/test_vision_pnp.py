@@ -17,7 +17,7 @@ from pipeline.geometry import (
     transform,
     transform_inv,
 )
-from pipeline.vision.pnp import METHODS, body_pose, solve_board_pose, symmetric_twin
+from pipeline.vision.pnp import METHODS, body_pose, floor_pose, solve_board_pose, symmetric_twin
 
 
 def _body_pose(rng: np.random.Generator, yaw_range: float = 1.2) -> np.ndarray:
@@ -40,6 +40,27 @@ def test_noise_free_pose_recovered_to_1e9(setup: tuple) -> None:
         assert np.abs(pose.T_W_B - T_W_B).max() < 1e-9
         assert np.abs(pose.T_W_C - T_W_B @ T_BC).max() < 1e-9
         assert pose.reproj_rms_px < 1e-6
+
+
+def test_the_models_floor_is_the_truth_lift_and_focal_error_it_misses(setup: tuple) -> None:
+    """The floor (the pose PnP gives on the true corners): the truth for a flat print and an
+    exact K; a level camera h too low over a print lifted by h; a camera 1 % too far with a
+    focal length 1 % long (the board seen through a longer lens looks further away)."""
+    K, corners_W, T_BC = setup
+    T_W_B = transform(np.eye(3), [0.05, -0.02, 3.0])
+    T_W_C = T_W_B @ T_BC
+    zero = np.zeros(5)
+    flat = floor_pose(T_W_C, K, zero, corners_W, corners_W, K, None, T_BC)
+    assert np.abs(flat.T_W_B - T_W_B).max() < 1e-9
+    lifted = corners_W + [0.0, 0.0, 0.002]
+    low = floor_pose(T_W_C, K, zero, lifted, corners_W, K, None, T_BC).p_WB - T_W_B[:3, 3]
+    assert low == pytest.approx([0.0, 0.0, -0.002], abs=1e-7)
+    K_long = K.copy()
+    K_long[0, 0] *= 1.01
+    K_long[1, 1] *= 1.01
+    far = floor_pose(T_W_C, K, zero, corners_W, corners_W, K_long, None, T_BC)
+    dz = far.T_W_C[2, 3] - T_W_C[2, 3]
+    assert dz == pytest.approx(0.01 * T_W_C[2, 3], rel=1e-6)
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))

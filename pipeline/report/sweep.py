@@ -40,6 +40,10 @@ class SweepRow:
     scale_error_std_pct: float  # its spread over frames
     pnp_position_rms_mm: float  # vision pose against the true camera pose
     pnp_attitude_rms_mrad: float
+    # the vision pose against the pose the same PnP gives on the true corners (the model's
+    # floor): what the render and the detector cost, without what the planar model misses
+    pnp_render_rms_mm: float
+    pnp_floor_rms_mm: float  # that floor against the truth (the print's curl, the calibration)
     ekf_position_mm: float  # mean |p_est - p_true| over the flight
     ekf_attitude_deg: float  # mean attitude error angle
     ekf_nees_pose: float  # mean NEES of the 6-dof pose (consistent: 6)
@@ -57,11 +61,12 @@ COLUMNS = tuple(f.name for f in fields(SweepRow))
 
 @dataclass(frozen=True)
 class BaselineRatio:
-    """A setting's PnP position error against the sweep's baseline setting, on the frames both
-    found (None: no frame in common)."""
+    """A setting's PnP position errors against the sweep's baseline setting's, on the frames
+    both found: against the truth, and against the model's floor (None: no frame in common)."""
 
     setting: str
     ratio: RmsRatio | None
+    render_ratio: RmsRatio | None
 
 
 def sweep_csv(rows: Sequence[SweepRow]) -> str:
@@ -85,27 +90,32 @@ def _f(x: float, nd: int) -> str:
     return "–" if not math.isfinite(x) else f"{x:.{nd}f}"
 
 
+def _ratio_cells(r: RmsRatio) -> str:
+    return (f"{1e3 * r.rms:.2f} | {1e3 * r.rms_reference:.2f} | {_f(r.ratio, 2)} | "
+            f"{_f(r.interval[0], 2)}-{_f(r.interval[1], 2)}")  # fmt: skip
+
+
 def baseline_table(baseline: str, ratios: Sequence[BaselineRatio]) -> list[str]:
     """The report's section of :class:`BaselineRatio` rows (Markdown lines)."""
     conf = next((r.ratio.confidence for r in ratios if r.ratio is not None), 0.9)
+    b, c = f"`{baseline}`", f"{100 * conf:.0f} %"
     lines = [
-        f"## Against `{baseline}`", "",
-        "PnP position RMS over the frames (of every seed) that both settings found, and its "
-        f"ratio to `{baseline}`'s on those frames; the interval is a paired percentile "
-        f"bootstrap over the frames ({100 * conf:.0f} %).", "",
-        f"| setting | frames | PnP position RMS [mm] | `{baseline}` [mm] | × `{baseline}` "
-        f"| {100 * conf:.0f} % interval |",
-        "|---|---|---|---|---|---|",
+        f"## Against {b}", "",
+        f"PnP position RMS over the frames (of every seed) that both settings found, {b}'s "
+        "over the same frames and the ratio, with a paired percentile bootstrap interval over "
+        f"the frames ({c}): against the truth, then against the model's floor (the pose the "
+        "same PnP gives on the true corners: what the render and the detector cost, without "
+        "what the planar model misses).", "",
+        f"| setting | frames | PnP [mm] | {b} [mm] | × {b} | {c} interval | against its floor "
+        f"[mm] | {b} [mm] | × {b} | {c} interval |",
+        "|---" * 10 + "|",
     ]  # fmt: skip
-    for b in ratios:
-        r = b.ratio
-        if r is None:
-            lines.append(f"| {b.setting} | 0 | – | – | – | – |")
+    for r in ratios:
+        if r.ratio is None or r.render_ratio is None:
+            lines.append(f"| {r.setting} | 0 |" + " – |" * 8)
             continue
-        lines.append(
-            f"| {b.setting} | {r.n} | {1e3 * r.rms:.2f} | {1e3 * r.rms_reference:.2f} | "
-            f"{_f(r.ratio, 2)} | {_f(r.interval[0], 2)}-{_f(r.interval[1], 2)} |"
-        )
+        lines.append(f"| {r.setting} | {r.ratio.n} | {_ratio_cells(r.ratio)} | "
+                     f"{_ratio_cells(r.render_ratio)} |")  # fmt: skip
     return lines + [""]
 
 
@@ -123,6 +133,8 @@ def render_sweep_report(
         ("scale error [%]", "scale_error_pct", 4),
         ("PnP position RMS [mm]", "pnp_position_rms_mm", 2),
         ("PnP attitude RMS [mrad]", "pnp_attitude_rms_mrad", 2),
+        ("PnP against its floor [mm]", "pnp_render_rms_mm", 2),
+        ("PnP floor [mm]", "pnp_floor_rms_mm", 2),
         ("ekf position [mm]", "ekf_position_mm", 2),
         ("ekf attitude [deg]", "ekf_attitude_deg", 3), ("ekf pose NEES (6)", "ekf_nees_pose", 2),
         ("hybrid position [mm]", "hybrid_position_mm", 2),

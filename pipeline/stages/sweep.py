@@ -47,12 +47,14 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from pipeline.board import board_corners_true_W
+from pipeline.board import board_corners_true_W, board_corners_W
+from pipeline.camera import T_B_C
 from pipeline.config import Config, config_from_layers, config_to_dict
 from pipeline.configio import load_yaml, to_plain
 from pipeline.errors import ConfigError, InputError
 from pipeline.estimators.runner import vision_errors
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
+from pipeline.files.calibration_file import read_calibration
 from pipeline.files.provenance import code_revision, provenance
 from pipeline.files.renderplan import plan_render, read_render_log
 from pipeline.files.rundir import (
@@ -80,11 +82,17 @@ from pipeline.stages.evaluate import evaluate
 from pipeline.stages.ideal_render import render_ideal
 from pipeline.stages.simulate import simulate
 from pipeline.vision.corner_error import CornerErrors, corner_errors, project_corners
+from pipeline.vision.pnp import floor_pose
+from pipeline.vision.poses import VisionPoses
 
 log = logging.getLogger(__name__)
 
-#: a setting's record: each found frame's PnP position error [m] by timestamp [ns]
+#: a setting's record: each found frame's PnP position errors [m] by timestamp [ns]
+#: (:func:`pnp_frame_errors`: against the truth, against the model's floor, the floor's own)
 ERRORS_KEY = "pnp_position_error_m"
+
+#: timestamp [ns] → (error against the truth, against the model's floor, the floor's) [m]
+FrameErrors = dict[int, tuple[float, float, float]]
 
 #: config sections that do not change a single rendered pixel (they act after the render)
 AFTER_RENDER_SECTIONS = ("vision", "estimators", "ppo")
@@ -247,11 +255,11 @@ def _render_stats(paths: RunPaths) -> tuple[float, float]:
 
 def run_setting(
     job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str
-) -> tuple[SweepRow, dict[int, float]]:
+) -> tuple[SweepRow, FrameErrors]:
     """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
     (``code``: the code revision, part of the stamp that lets a rerun skip it).
 
-    Returns its row and each found frame's PnP position error [m] by timestamp [ns].
+    Returns its row and its found frames' PnP errors (:func:`pnp_frame_errors`).
     """
     calib_path, calib = calibrate(job.cfg, spec.sweep.preset, cache_dir=out / "calib",
                                   synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
@@ -261,7 +269,8 @@ def run_setting(
     record = run_dir / "sweep-setting.yaml"
     old = read_record(record)
     if old is not None and old.get("stamp") == stamp and "row" in old and ERRORS_KEY in old:
-        return SweepRow(**old["row"]), {int(t): float(e) for t, e in old[ERRORS_KEY].items()}
+        kept = {int(t): (float(a), float(b), float(c)) for t, (a, b, c) in old[ERRORS_KEY].items()}
+        return SweepRow(**old["row"]), kept
     with atomic_dir(run_dir) as tmp:
         _link_tree(render.root, tmp)
         tmp_paths = RunPaths(tmp)
@@ -274,14 +283,43 @@ def run_setting(
         res = evaluate(tmp, vision="frames", progress=False, plots=False, name=job.name,
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
         corners = frame_corner_errors(tmp, job.cfg, spec.sweep.preset)
-        row = make_row(job, res.metrics_path, calib, corners, _render_stats(render))
-        errors: dict[int, float] = {}
-        if res.evaluation.vision.poses is not None:
-            e = vision_errors(res.evaluation.vision.poses, read_groundtruth(RunPaths(tmp)))
-            errors = {int(t): float(np.linalg.norm(d)) for t, d in zip(e.timestamps_ns, e.dp_W_m)}
-        write_yaml_atomic(tmp / "sweep-setting.yaml",
-                          {"stamp": stamp, "row": to_plain(row), ERRORS_KEY: errors})  # fmt: skip
+        poses = res.evaluation.vision.poses
+        errors = {} if poses is None else pnp_frame_errors(
+            tmp, job.cfg, spec.sweep.preset, calib_path, poses)  # fmt: skip
+        row = make_row(job, res.metrics_path, calib, corners, _render_stats(render), errors)
+        write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row),
+                          ERRORS_KEY: {t: list(e) for t, e in errors.items()}})  # fmt: skip
     return row, errors
+
+
+def pnp_frame_errors(
+    run_dir: Path, cfg: Config, preset: str, calibration: Path, poses: VisionPoses
+) -> FrameErrors:
+    """Each found frame's PnP body position errors [m]: (against the truth, against the
+    **model's floor**, the floor against the truth).
+
+    The floor (:func:`pipeline.vision.pnp.floor_pose`) is the pose the same PnP (the
+    calibration's K and distortion, the planar board, the nominal mount) gives on the true
+    corners, projected through the camera each frame was rendered from: what the planar model
+    misses (the print's curl, sag and lift) and the calibration's error, with no render or
+    detector error. The vision pose against it is what the render and the detector cost.
+    """
+    plan = plan_render(run_dir, preset)
+    cal = read_calibration(calibration, cfg.vision.calibration.distortion)
+    dist_true = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
+    corners_true_W, corners_W = board_corners_true_W(cfg.board), board_corners_W(cfg.board)
+    T_BC = T_B_C(cfg.camera)
+    gt = read_groundtruth(RunPaths(run_dir))
+    e = vision_errors(poses, gt)
+    frames = {f.timestamp_ns: f for f in plan.frames}
+    out: FrameErrors = {}
+    for t, i, dp in zip(e.timestamps_ns, e.frames, e.dp_W_m):
+        floor = floor_pose(frames[int(t)].T_W_C, plan.intrinsics.K, dist_true, corners_true_W,
+                           corners_W, cal.K, cal.dist, T_BC, cfg.vision.pnp_method)  # fmt: skip
+        p_true = poses.p_WB[i] - dp
+        out[int(t)] = (float(np.linalg.norm(dp)), float(np.linalg.norm(poses.p_WB[i] - floor.p_WB)),
+                       float(np.linalg.norm(floor.p_WB - p_true)))  # fmt: skip
+    return out
 
 
 def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors:
@@ -297,9 +335,11 @@ def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors
 
 def make_row(
     job: Job, metrics_json: Path, calib: Mapping[str, Any], corners: CornerErrors,
-    render: tuple[float, float],
+    render: tuple[float, float], errors: FrameErrors,
 ) -> SweepRow:  # fmt: skip
-    """The sweep's row of one evaluated setting."""
+    """The sweep's row of one evaluated setting (``errors``: :func:`pnp_frame_errors`)."""
+    e = np.array(list(errors.values()), dtype=float).reshape(-1, 3)
+    rms_mm = 1e3 * np.sqrt(np.mean(e**2, axis=0)) if len(e) else np.full(3, np.nan)
     doc = json.loads(metrics_json.read_text())
     vis, ekf, hyb = doc["vision"], doc["methods"]["ekf"], doc["methods"]["hybrid"]
     acc = vis.get("accuracy") or {}
@@ -318,6 +358,7 @@ def make_row(
         scale_error_pct=corners.scale_error_pct, scale_error_std_pct=corners.scale_error_std_pct,
         pnp_position_rms_mm=1e3 * float(acc.get("position_rms_m", nan)),
         pnp_attitude_rms_mrad=1e3 * float(acc.get("attitude_rms_rad", nan)),
+        pnp_render_rms_mm=float(rms_mm[1]), pnp_floor_rms_mm=float(rms_mm[2]),
         ekf_position_mm=1e3 * float(ekf["position_norm"]["mean"]),
         ekf_attitude_deg=float(ekf["orientation_deg"]["mean"]),
         ekf_nees_pose=float(ekf["nees"]["pose"]["mean"]),
@@ -330,21 +371,27 @@ def make_row(
 
 
 def baseline_ratios(
-    jobs: Sequence[Job], errors: Sequence[Mapping[int, float]], baseline: str
+    jobs: Sequence[Job], errors: Sequence[FrameErrors], baseline: str
 ) -> list[BaselineRatio]:
-    """Each setting's PnP position error against the ``baseline`` setting's
-    (:func:`pipeline.metrics.paired_rms_ratio`): over the frames, of every seed, that both found."""
+    """Each setting's PnP position errors against the ``baseline`` setting's
+    (:func:`pipeline.metrics.paired_rms_ratio`) over the frames, of every seed, that both found:
+    against the truth and against the model's floor (:func:`pnp_frame_errors`)."""
     ref = {(j.seed, t): err for j, e in zip(jobs, errors) if j.setting.name == baseline
            for t, err in e.items()}  # fmt: skip
-    pairs: dict[str, list[tuple[float, float]]] = {}
+    pairs: dict[str, list[tuple[float, float, float, float]]] = {}
     for j, e in zip(jobs, errors):
         if j.setting.name != baseline:
             got = pairs.setdefault(j.setting.name, [])
-            got += [(err, ref[(j.seed, t)]) for t, err in e.items() if (j.seed, t) in ref]
+            got += [(err[0], ref[(j.seed, t)][0], err[1], ref[(j.seed, t)][1])
+                    for t, err in e.items() if (j.seed, t) in ref]  # fmt: skip
     out = []
     for name, p in pairs.items():
-        a = np.array(p, dtype=float).reshape(-1, 2)
-        out.append(BaselineRatio(name, None if len(a) == 0 else paired_rms_ratio(a[:, 0], a[:, 1])))
+        a = np.array(p, dtype=float).reshape(-1, 4)
+        if len(a) == 0:
+            out.append(BaselineRatio(name, None, None))
+            continue
+        out.append(BaselineRatio(name, paired_rms_ratio(a[:, 0], a[:, 1]),
+                                 paired_rms_ratio(a[:, 2], a[:, 3])))  # fmt: skip
     return out
 
 
