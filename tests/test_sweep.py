@@ -55,6 +55,27 @@ def test_render_key_ignores_what_acts_after_the_render(tmp_path: Path) -> None:
     assert other[0].render_key == other[1].render_key == base.render_key != other[2].render_key
 
 
+def test_a_baseline_pairs_only_frames_of_the_same_flight() -> None:
+    """Frames pair by flight (the hash of the ground truth) and timestamp: a setting flown
+    elsewhere (another height) pairs with none; a frame the baseline missed is left out."""
+    from pipeline.specs import SweepSetting
+
+    def result(flight: str, errors: dict) -> S.SettingResult:
+        return S.SettingResult(None, errors, flight)  # type: ignore[arg-type]
+
+    jobs = [S.Job(SweepSetting(n), 0, None, "", "") for n in ("ref", "same", "higher")]  # type: ignore[arg-type]
+    ref = result("a", {0: (1.0, 0.5, 0.8), 1: (2.0, 1.0, 1.5)})
+    same = result("a", {0: (2.0, 1.0, 0.8), 1: (4.0, 2.0, 1.5), 2: (9.0, 9.0, 1.0)})
+    higher = result("b", {0: (1.0, 1.0, 1.0), 1: (1.0, 1.0, 1.0)})
+    got = {r.setting: r for r in S.baseline_ratios(jobs, [ref, same, higher], "ref")}
+    assert got["same"].ratio is not None and got["same"].ratio.n == 2
+    assert got["same"].ratio.ratio == pytest.approx(2.0)
+    assert got["same"].render_ratio is not None and got["same"].render_ratio.ratio == pytest.approx(
+        2.0
+    )
+    assert got["higher"].ratio is None and got["higher"].render_ratio is None
+
+
 @pytest.mark.parametrize(
     "change, message",
     [

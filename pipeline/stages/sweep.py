@@ -32,6 +32,7 @@ its render key and config hash).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
 import os
@@ -253,14 +254,18 @@ def _render_stats(paths: RunPaths) -> tuple[float, float]:
     return float(np.mean(steady)), float(max(rss))
 
 
-def run_setting(
-    job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str
-) -> tuple[SweepRow, FrameErrors]:
-    """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
-    (``code``: the code revision, part of the stamp that lets a rerun skip it).
+@dataclass(frozen=True)
+class SettingResult:
+    """One evaluated setting × seed."""
 
-    Returns its row and its found frames' PnP errors (:func:`pnp_frame_errors`).
-    """
+    row: SweepRow
+    errors: FrameErrors  # its found frames' PnP errors (:func:`pnp_frame_errors`)
+    flight: str  # the hash of its ground truth: the frames of one flight pair with each other
+
+
+def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: str) -> SettingResult:
+    """Develop (if the sensor model is on) and evaluate ``job`` in its own run directory
+    (``code``: the code revision, part of the stamp that lets a rerun skip it)."""
     calib_path, calib = calibrate(job.cfg, spec.sweep.preset, cache_dir=out / "calib",
                                   synthetic=spec.sweep.calibration == "synthetic")  # fmt: skip
     stamp = {"config_hash": job.config_hash, "render_key": job.render_key,
@@ -268,9 +273,10 @@ def run_setting(
     run_dir = out / "settings" / job.name
     record = run_dir / "sweep-setting.yaml"
     old = read_record(record)
+    flight = hashlib.sha256(render.groundtruth.read_bytes()).hexdigest()[:16]
     if old is not None and old.get("stamp") == stamp and "row" in old and ERRORS_KEY in old:
         kept = {int(t): (float(a), float(b), float(c)) for t, (a, b, c) in old[ERRORS_KEY].items()}
-        return SweepRow(**old["row"]), kept
+        return SettingResult(SweepRow(**old["row"]), kept, flight)
     with atomic_dir(run_dir) as tmp:
         _link_tree(render.root, tmp)
         tmp_paths = RunPaths(tmp)
@@ -289,7 +295,7 @@ def run_setting(
         row = make_row(job, res.metrics_path, calib, corners, _render_stats(render), errors)
         write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row),
                           ERRORS_KEY: {t: list(e) for t, e in errors.items()}})  # fmt: skip
-    return row, errors
+    return SettingResult(row, errors, flight)
 
 
 def pnp_frame_errors(
@@ -371,19 +377,21 @@ def make_row(
 
 
 def baseline_ratios(
-    jobs: Sequence[Job], errors: Sequence[FrameErrors], baseline: str
+    jobs: Sequence[Job], results: Sequence[SettingResult], baseline: str
 ) -> list[BaselineRatio]:
     """Each setting's PnP position errors against the ``baseline`` setting's
-    (:func:`pipeline.metrics.paired_rms_ratio`) over the frames, of every seed, that both found:
-    against the truth and against the model's floor (:func:`pnp_frame_errors`)."""
-    ref = {(j.seed, t): err for j, e in zip(jobs, errors) if j.setting.name == baseline
-           for t, err in e.items()}  # fmt: skip
+    (:func:`pipeline.metrics.paired_rms_ratio`) over the frames that both found of the same
+    flight (the same ground truth: a setting that changes the flight, another height say,
+    pairs with none): against the truth and against the model's floor
+    (:func:`pnp_frame_errors`)."""
+    ref = {(r.flight, t): err for j, r in zip(jobs, results) if j.setting.name == baseline
+           for t, err in r.errors.items()}  # fmt: skip
     pairs: dict[str, list[tuple[float, float, float, float]]] = {}
-    for j, e in zip(jobs, errors):
+    for j, r in zip(jobs, results):
         if j.setting.name != baseline:
             got = pairs.setdefault(j.setting.name, [])
-            got += [(err[0], ref[(j.seed, t)][0], err[1], ref[(j.seed, t)][1])
-                    for t, err in e.items() if (j.seed, t) in ref]  # fmt: skip
+            got += [(err[0], ref[(r.flight, t)][0], err[1], ref[(r.flight, t)][1])
+                    for t, err in r.errors.items() if (r.flight, t) in ref]  # fmt: skip
     out = []
     for name, p in pairs.items():
         a = np.array(p, dtype=float).reshape(-1, 4)
@@ -425,9 +433,9 @@ def run_sweep(spec_path: Path, out: Path | None = None, *, progress: bool = True
         run_setting(job, spec, out, rendered[job.render_name], code)
         for job in tqdm(jobs, desc="sweep settings", unit="setting", disable=not progress)
     ]
-    rows = [row for row, _ in results]
+    rows = [r.row for r in results]
     ratios = None if spec.sweep.baseline is None else baseline_ratios(
-        jobs, [e for _, e in results], spec.sweep.baseline)  # fmt: skip
+        jobs, results, spec.sweep.baseline)  # fmt: skip
     title = f"Sweep {Path(spec_path).name}"
     b = spec.sweep
     conditions = (f"`{b.preset}` preset, {b.trajectory} {b.duration_s:g} s, seeds "
