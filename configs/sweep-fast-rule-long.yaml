@@ -14,6 +14,7 @@ sweep:
   seeds: [0]
   preset: fast
   calibration: synthetic
+  baseline: "3 m, high's settings"   # report.md: the 3 m rows against it (the 5 m rows are another flight)
 base:
   render: {presets: {fast: {motion_blur: false, shutter_s: 0.0}}}
   imaging: {enabled: false}
