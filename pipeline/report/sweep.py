@@ -101,7 +101,7 @@ def baseline_table(baseline: str, ratios: Sequence[BaselineRatio]) -> list[str]:
     b, c = f"`{baseline}`", f"{100 * conf:.0f} %"
     lines = [
         f"## Against {b}", "",
-        f"PnP position RMS over the frames (of every seed) that both settings found, {b}'s "
+        f"PnP position RMS over the frames of one flight that both settings found, {b}'s "
         "over the same frames and the ratio, with a paired percentile bootstrap interval over "
         f"the frames ({c}): against the truth, then against the model's floor (the pose the "
         "same PnP gives on the true corners: what the render and the detector cost, without "
