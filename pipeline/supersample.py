@@ -83,12 +83,16 @@ def reduce_passes(
     for k, v in channels.items():
         if v.shape[0] % s or v.shape[1] % s:
             raise ValueError(f"{k}: {v.shape[1]} x {v.shape[0]} is not a multiple of {s}")
-    out = {k: _mean(v, s) for k, v in channels.items()}
+    index = index if index is not None and index in channels else None
+    normal = normal if normal is not None and all(n in channels for n in normal) else None
+    # depth, the index and the normal come from the chosen surface below, the rest is the mean
+    own = {depth, *([index] if index is not None else []), *(normal or ())}
+    out = {k: _mean(v, s) for k, v in channels.items() if k not in own}
     # sub-pixels along axis 0: (s*s, H, W), so each reduction runs over whole planes
     z = np.stack(_sub_pixels(np.asarray(channels[depth], np.float64), s))
     inv = 1.0 / np.maximum(z, 1e-12)  # [1/m]
     ids = None
-    if index is not None and index in channels:
+    if index is not None:
         ids = np.rint(np.stack(_sub_pixels(np.asarray(channels[index], np.float64), s)))
     # most pixels see one surface: the loop of surface_of_pixel only for the others
     top = inv.max(axis=0)
@@ -104,14 +108,14 @@ def reduce_passes(
     out[depth] = (chosen.sum(axis=0) / np.where(chosen, inv, 0.0).sum(axis=0)).astype(np.float32)
     if index is not None and ids is not None:
         out[index] = np.max(np.where(chosen, ids, -np.inf), axis=0).astype(np.float32)
-    if normal is not None and all(n in channels for n in normal):
+    if normal is not None:
         planes = [np.stack(_sub_pixels(np.asarray(channels[n], np.float64), s)) for n in normal]
         mean = np.stack([np.where(chosen, p, 0.0).sum(axis=0) for p in planes], axis=-1)
         norm = np.linalg.norm(mean, axis=-1, keepdims=True)
         mean = np.divide(mean, norm, out=np.zeros_like(mean), where=norm > 0)
         for axis, name in enumerate(normal):
             out[name] = mean[..., axis].astype(np.float32)
-    return out
+    return {k: out[k] for k in channels}  # in the channels' order
 
 
 def surface_of_pixel(inv_depth: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:

@@ -17,6 +17,7 @@ from pipeline.geometry import (
     transform,
     transform_inv,
 )
+from pipeline.vision.corner_error import project_corners
 from pipeline.vision.pnp import METHODS, body_pose, floor_pose, solve_board_pose, symmetric_twin
 
 
@@ -50,15 +51,17 @@ def test_the_models_floor_is_the_truth_lift_and_focal_error_it_misses(setup: tup
     T_W_B = transform(np.eye(3), [0.05, -0.02, 3.0])
     T_W_C = T_W_B @ T_BC
     zero = np.zeros(5)
-    flat = floor_pose(T_W_C, K, zero, corners_W, corners_W, K, None, T_BC)
+    uv = project_corners(K, zero, T_W_C, corners_W)
+    flat = floor_pose(uv, T_W_C, corners_W, K, None, T_BC)
     assert np.abs(flat.T_W_B - T_W_B).max() < 1e-9
     lifted = corners_W + [0.0, 0.0, 0.002]
-    low = floor_pose(T_W_C, K, zero, lifted, corners_W, K, None, T_BC).p_WB - T_W_B[:3, 3]
+    uv_lifted = project_corners(K, zero, T_W_C, lifted)
+    low = floor_pose(uv_lifted, T_W_C, corners_W, K, None, T_BC).p_WB - T_W_B[:3, 3]
     assert low == pytest.approx([0.0, 0.0, -0.002], abs=1e-7)
     K_long = K.copy()
     K_long[0, 0] *= 1.01
     K_long[1, 1] *= 1.01
-    far = floor_pose(T_W_C, K, zero, corners_W, corners_W, K_long, None, T_BC)
+    far = floor_pose(uv, T_W_C, corners_W, K_long, None, T_BC)
     dz = far.T_W_C[2, 3] - T_W_C[2, 3]
     assert dz == pytest.approx(0.01 * T_W_C[2, 3], rel=1e-6)
 

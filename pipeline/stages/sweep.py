@@ -57,7 +57,7 @@ from pipeline.estimators.runner import vision_errors
 from pipeline.files.atomic import atomic_dir, write_text_atomic, write_yaml_atomic
 from pipeline.files.calibration_file import read_calibration
 from pipeline.files.provenance import code_revision, provenance
-from pipeline.files.renderplan import plan_render, read_render_log
+from pipeline.files.renderplan import RenderPlan, plan_render, read_render_log
 from pipeline.files.rundir import (
     RunPaths,
     frames_complete,
@@ -67,6 +67,7 @@ from pipeline.files.rundir import (
 )
 from pipeline.files.visionfiles import corners_path, read_corners
 from pipeline.files.world import content_key
+from pipeline.geometry import FloatArray
 from pipeline.metrics import paired_rms_ratio
 from pipeline.report.sweep import (
     BaselineRatio,
@@ -288,10 +289,12 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
             develop_run(tmp, progress=False)
         res = evaluate(tmp, vision="frames", progress=False, plots=False, name=job.name,
                        calibration=calib_path, calib_cache=out / "calib")  # fmt: skip
-        corners = frame_corner_errors(tmp, job.cfg, spec.sweep.preset)
+        plan = plan_render(tmp, spec.sweep.preset)
+        truth = true_corners_px(plan, job.cfg)
+        corners = corner_errors(read_corners(corners_path(tmp_paths)), truth)
         poses = res.evaluation.vision.poses
         errors = {} if poses is None else pnp_frame_errors(
-            tmp, job.cfg, spec.sweep.preset, calib_path, poses)  # fmt: skip
+            tmp_paths, job.cfg, plan, truth, calib_path, poses)  # fmt: skip
         row = make_row(job, res.metrics_path, calib, corners, _render_stats(render), errors)
         write_yaml_atomic(tmp / "sweep-setting.yaml", {"stamp": stamp, "row": to_plain(row),
                           ERRORS_KEY: {t: list(e) for t, e in errors.items()}})  # fmt: skip
@@ -299,44 +302,39 @@ def run_setting(job: Job, spec: SweepSpec, out: Path, render: RunPaths, code: st
 
 
 def pnp_frame_errors(
-    run_dir: Path, cfg: Config, preset: str, calibration: Path, poses: VisionPoses
-) -> FrameErrors:
+    paths: RunPaths, cfg: Config, plan: RenderPlan, truth: Mapping[int, FloatArray],
+    calibration: Path, poses: VisionPoses,
+) -> FrameErrors:  # fmt: skip
     """Each found frame's PnP body position errors [m]: (against the truth, against the
     **model's floor**, the floor against the truth).
 
     The floor (:func:`pipeline.vision.pnp.floor_pose`) is the pose the same PnP (the
     calibration's K and distortion, the planar board, the nominal mount) gives on the true
-    corners, projected through the camera each frame was rendered from: what the planar model
-    misses (the print's curl, sag and lift) and the calibration's error, with no render or
-    detector error. The vision pose against it is what the render and the detector cost.
+    corners ``truth`` (:func:`true_corners_px`): what the planar model misses (the print's
+    curl, sag and lift) and the calibration's error, with no render or detector error. The
+    vision pose against it is what the render and the detector cost.
     """
-    plan = plan_render(run_dir, preset)
     cal = read_calibration(calibration, cfg.vision.calibration.distortion)
-    dist_true = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
-    corners_true_W, corners_W = board_corners_true_W(cfg.board), board_corners_W(cfg.board)
-    T_BC = T_B_C(cfg.camera)
-    gt = read_groundtruth(RunPaths(run_dir))
-    e = vision_errors(poses, gt)
-    frames = {f.timestamp_ns: f for f in plan.frames}
+    corners_W, T_BC = board_corners_W(cfg.board), T_B_C(cfg.camera)
+    e = vision_errors(poses, read_groundtruth(paths))
+    T_W_C = {f.timestamp_ns: f.T_W_C for f in plan.frames}
     out: FrameErrors = {}
     for t, i, dp in zip(e.timestamps_ns, e.frames, e.dp_W_m):
-        floor = floor_pose(frames[int(t)].T_W_C, plan.intrinsics.K, dist_true, corners_true_W,
-                           corners_W, cal.K, cal.dist, T_BC, cfg.vision.pnp_method)  # fmt: skip
+        floor = floor_pose(truth[int(t)], T_W_C[int(t)], corners_W, cal.K, cal.dist, T_BC,
+                           cfg.vision.pnp_method)  # fmt: skip
         p_true = poses.p_WB[i] - dp
         out[int(t)] = (float(np.linalg.norm(dp)), float(np.linalg.norm(poses.p_WB[i] - floor.p_WB)),
                        float(np.linalg.norm(floor.p_WB - p_true)))  # fmt: skip
     return out
 
 
-def frame_corner_errors(run_dir: Path, cfg: Config, preset: str) -> CornerErrors:
-    """The detected corners of ``run_dir`` against the truth projected through the true camera
-    (the pose each frame was rendered from, the true K and lens)."""
-    plan = plan_render(run_dir, preset)
+def true_corners_px(plan: RenderPlan, cfg: Config) -> dict[int, FloatArray]:
+    """Each frame's true corners (the curled print's) [px] by timestamp [ns], projected through
+    the true camera (the pose each frame was rendered from, the true K and lens)."""
     dist = np.asarray(cfg.camera.distortion_k1_k2_p1_p2_k3, float)
     corners_W = board_corners_true_W(cfg.board)
-    truth = {f.timestamp_ns: project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
-             for f in plan.frames}  # fmt: skip
-    return corner_errors(read_corners(corners_path(RunPaths(run_dir))), truth)
+    return {f.timestamp_ns: project_corners(plan.intrinsics.K, dist, f.T_W_C, corners_W)
+            for f in plan.frames}  # fmt: skip
 
 
 def make_row(

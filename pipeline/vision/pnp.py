@@ -33,7 +33,6 @@ from pipeline.geometry import (
     transform,
     transform_inv,
 )
-from pipeline.vision.corner_error import project_corners
 
 #: OpenCV flags of the PnP methods compared in ``bench_detect``
 METHODS = {
@@ -221,19 +220,17 @@ def solve_board_pose(
 
 
 def floor_pose(
-    T_W_C_true: FloatArray, K_true: FloatArray, dist_true: FloatArray, corners_true_W: FloatArray,
-    corners_W: FloatArray, K: FloatArray, dist: FloatArray | None, T_B_C: FloatArray,
-    method: str = "ippe",
+    true_px: FloatArray, T_W_C_true: FloatArray, corners_W: FloatArray, K: FloatArray,
+    dist: FloatArray | None, T_B_C: FloatArray, method: str = "ippe",
 ) -> BoardPose:  # fmt: skip
-    """The **model's floor**: the pose :func:`solve_board_pose` gives on the true corners
-    ``corners_true_W`` (N, 3) [m] (a curled print's) projected through the true camera
-    (``T_W_C_true``, ``K_true``, ``dist_true``), solved with the model's planar ``corners_W``,
-    ``K``, ``dist`` and the nominal ``T_B_C``, the true pose choosing between twins.
+    """The **model's floor**: the pose :func:`solve_board_pose` gives on the true corners'
+    image ``true_px`` (N, 2) [px] (a curled print's corners projected through the true camera
+    ``T_W_C_true``, whose pose chooses between twins), solved with the model's planar
+    ``corners_W``, ``K``, ``dist`` and the nominal ``T_B_C``.
 
     Its error against the truth is what the model misses (the print's shape, the calibration's
     error) with no image error; a vision pose against it is what the image and the detector
     cost. A print lifted by h everywhere puts a level camera's floor h too low.
     """
-    uv = project_corners(K_true, dist_true, T_W_C_true, corners_true_W)
-    return solve_board_pose(uv, corners_W, K, T_B_C, dist=dist, method=method,
+    return solve_board_pose(true_px, corners_W, K, T_B_C, dist=dist, method=method,
                             prior_T_W_C=T_W_C_true)  # fmt: skip
