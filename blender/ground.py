@@ -61,8 +61,8 @@ class GroundLook:
 
 
 GROUND_LOOKS: dict[str, GroundLook] = {
-    "asphalt": GroundLook((0.035, 0.035, 0.037), (0.11, 0.105, 0.10), (0.32, 0.30, 0.28),
-                          0.15, 45.0, 140.0, 0.18, 0.35),
+    "asphalt": GroundLook((0.035, 0.035, 0.037), (0.11, 0.105, 0.10), (0.24, 0.23, 0.21),
+                          0.15, 45.0, 100.0, 0.015, 0.35),
     "concrete": GroundLook((0.25, 0.24, 0.22), (0.45, 0.44, 0.41), (0.18, 0.17, 0.16),
                            0.2, 30.0, 90.0, 0.10, 0.15, joints_m=1.5, joint_width_m=0.008),
     # green thatch and soil under the tufts of build_grass
@@ -107,6 +107,8 @@ def ground_material(world: WorldConfig) -> bpy.types.Material:
     height = grain
     if world.ground_texture == "gravel":
         colour, height = _gravel(s, uv, look, colour)
+    elif world.ground_texture == "asphalt":
+        colour = _aggregate(s, uv, look, colour)
     elif look.speckle_amount > 0.0:  # the brightest cells of a Voronoi pattern
         pick, shade, _ = s.separate(s.voronoi(uv, look.speckle_scale).outputs["Color"])
         lo = 1.0 - look.speckle_amount
@@ -133,6 +135,33 @@ def _gravel(s: Shader, uv: Socket, look: GroundLook, colour: Socket) -> tuple[So
     stone = s.mix(stone, s.mix(colour, (1.0, 1.0, 1.0), 0.5), 0.3, "MULTIPLY")
     gap = s.band(d, 0.4, 0.6)
     return s.mix(stone, look.dark, gap), s.math("SUBTRACT", 1.0, s.band(d, 0.0, 0.55))
+
+
+def _aggregate(s: Shader, uv: Socket, look: GroundLook, colour: Socket) -> Socket:
+    """Worn asphalt: packed aggregate stones of their own grey, the dark binder between them.
+
+    One Voronoi evaluation (``look.speckle_scale``: 1 cm between stones) gives both: each
+    cell's stone is the part of the cell within 0.55-0.85 of the spacing of its site (drawn
+    per cell), so most stones are their cell's polygon with rounded corners, touching their
+    neighbours, and the binder (``colour`` at 66 %) fills the gaps where three meet; their
+    grey runs from ``look.dark`` x 1.7 to ``look.light`` x 1.2, and ``look.speckle_amount``
+    (1.5 %) of them are light stones of ``look.speckle`` (quartz, limestone). The
+    palette keeps the surface's mean albedo at ``GROUND_MEAN_ALBEDO`` (0.065, measured).
+    Before 2026-12-25 (evening) the aggregate was sparse bright cells on the binder: a terrazzo.
+    """
+    stones = s.voronoi(uv, look.speckle_scale)
+    size, shade, pick = s.separate(stones.outputs["Color"])
+    radius = s.map_range(size, 0.0, 1.0, 0.55, 0.85)  # of the spacing
+    ratio = s.math("DIVIDE", stones.outputs["Distance"], radius)
+    stone = s.band(ratio, 1.0, 0.85)  # 1 inside the stone, a soft rim of 15 % of its radius
+    dark = tuple(1.7 * c for c in look.dark)
+    light = tuple(1.2 * c for c in look.light)
+    grey = s.mix(dark, light, shade)
+    lo = 1.0 - look.speckle_amount
+    light_stone = s.band(pick, lo, lo + 0.002)
+    grey = s.mix(grey, look.speckle, light_stone)
+    binder = s.mix(colour, (0.66, 0.66, 0.66), 1.0, "MULTIPLY")
+    return s.mix(binder, grey, stone)
 
 
 def _joints(s: Shader, uv: Socket, look: GroundLook, colour: Socket,
@@ -186,7 +215,9 @@ def _wear(s: Shader, uv: Socket, world: WorldConfig, colour: Socket,
     warp.inputs[1].default_value = (0.25, 0.25, 0.0)
     s.links.new(uv, warp.inputs[2])
     edges = s.voronoi(warp.outputs["Vector"], 0.8, "DISTANCE_TO_EDGE")
-    line = s.band(edges.outputs["Distance"], 0.004, 0.0)
+    # a crack's half-width, 1.5-8 mm (of the 1.25 m cells), changes along it with the warp
+    width = s.map_range(noise.outputs["Fac"], 0.3, 0.7, 0.0012, 0.0065)
+    line = s.band(s.math("DIVIDE", edges.outputs["Distance"], width), 1.0, 0.0)
     mask = s.band(s.noise(uv, 0.25, 2.0, 0.5), 0.62 - 0.15 * wear, 0.66 - 0.15 * wear)
     crack = s.math("MULTIPLY", line, mask)
     # colour only: in the bump, which samples its height three more times, the cracks cost a

@@ -49,6 +49,28 @@ def test_each_ground_reflects_the_ideal_renderers_albedo(ground, lighting, tmp_p
     assert rgb[..., 1].std() > 0.05 * rgb[..., 1].mean()  # not a flat colour
 
 
+def test_the_asphalt_is_packed_stones_not_a_salt_of_bright_grains(tmp_path) -> None:
+    """Seen at 1.25 mm a pixel (0.24 m across from 0.3 m, unworn, under the uniform sky), the
+    asphalt is a mosaic of stones of their own grey: its middle half spans a wide range of
+    albedo, its bright tail is no more than that range, and a few light stones (0.2-3 % of the
+    surface above an albedo of 0.15) stand out. The terrazzo it replaced (sparse bright cells
+    on the binder) had a narrow middle half (p75/p25 1.26) under a tail of bright grains
+    (p95/p50 3.4)."""
+    from blender.scene import SKY_RADIANCE_KEY, build_world
+
+    cfg = load_config(overrides={"world": {**BARE, "ground_wear": 0.0}})
+    scene = build_world(cfg)
+    rgb, _ = render_down(scene, cfg, tmp_path, (5.0, -4.0, 0.3), 8, (192, 108))
+    w = cfg.world
+    sky = float(np.mean(scene.world[SKY_RADIANCE_KEY]))
+    E = w.sun_strength_W_m2 * math.sin(math.radians(w.sun_elevation_deg)) + math.pi * sky
+    albedo = rgb.mean(axis=2) / (E / math.pi)
+    p25, p50, p75, p95 = np.percentile(albedo, [25, 50, 75, 95])
+    assert p75 / p25 > 1.4, (p25, p75)
+    assert p95 / p50 < 2.0, (p50, p95)
+    assert 0.002 < (albedo > 0.15).mean() < 0.03
+
+
 def test_a_box_has_its_height_in_the_depth_pass_and_its_shadow_on_the_ground(tmp_path) -> None:
     """The largest box of the layout, seen from 3 m: its top is nearer by its height (depth
     pass), and the ground beside it is darker on the side away from the sun than towards it."""
