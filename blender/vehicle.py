@@ -9,6 +9,14 @@ the frame's body pose and turns each propeller to its rotor angle, keyed like th
 the blur window (``FramePlan.vehicle_keys``): the propellers blur over the exposure at the
 recorded rotor speeds.
 
+The propellers' shadow (``airframe.propeller_shadow``): ``average`` draws, beside each
+propeller, a disc seen by shadow rays only whose transparency at each point is the share of the
+blur window in which no blade covers it (:func:`_coverage_material`, from the rotor's angle at
+the window's start and the angle it turns through): the exact time average of the turning
+blades' shadow, without the speckle that one path a pixel, each at its own instant, makes of
+it. The blades then cast no shadow. With no blur window, a rotor that barely turns, a rolling
+shutter (each row has its own window) or ``sampled``, the blades cast it themselves.
+
 What the camera sees of it: nothing. The camera looks down from the bottom face of its housing,
 under the body; the arms, motors and propellers are above its image plane, so they cast their
 shadow into the view but never appear in it (tested on the depth pass). The shadow is in view
@@ -23,6 +31,7 @@ import bmesh
 import bpy
 from mathutils import Matrix, Quaternion, Vector
 
+from blender.nodes import Shader, Socket
 from pipeline.config import Config
 from pipeline.dynamics import ROTOR_AXES_B
 from pipeline.files.renderplan import FramePlan
@@ -36,6 +45,11 @@ BLADE_PITCH_DEG = 12.0
 PROPELLER_MOTION_STEPS = 4
 #: the custom property marking a propeller blade's mesh
 PROPELLER_KEY = "quadvision_propeller"
+#: the custom property marking a propeller's shadow disc (``airframe.propeller_shadow``)
+DISC_KEY = "quadvision_propeller_disc"
+DISC_NAME = "Vehicle propeller disc {}"
+#: below this turn over the blur window [rad] a rotor's blades cast their shadow themselves
+MIN_TURN_RAD = 1e-3
 
 
 def motion_steps(n_keys: int) -> int:
@@ -59,6 +73,71 @@ def _material(name: str, albedo: float, roughness: float) -> bpy.types.Material:
     bsdf.inputs["Roughness"].default_value = roughness
     tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
     return mat
+
+
+def _coverage_material(half_chord_m: float, albedo: float) -> bpy.types.Material:
+    """The shadow disc's material: opaque by the share of the blur window in which a blade of
+    a two-blade propeller covers the point, transparent for the rest.
+
+    In the disc's frame (the rotor's hub, not turning) a point at radius r and angle θ is
+    under a blade at angle φ when θ - φ is within h(r) = asin(min(1, c / r)) of a multiple
+    of π (c: the blade's half-chord in the rotor plane). Over the window the blade turns from
+    φ0 through Δ > 0 (the object's colour: R = φ0 mod π, G = Δ [rad]); with F(x) the measure
+    of that set in [0, x] (2h a period of π), the covered share is
+    (F(θ - φ0) - F(θ - φ0 - Δ)) / Δ.
+    """
+    name = "vehicle_propeller_disc"
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    s = Shader(mat)
+    s.nodes.clear()
+    x, y, _ = s.separate(s.coords("Object"))
+    r = s.math("MAXIMUM", s.math("SQRT", s.math("ADD", s.math("MULTIPLY", x, x),
+                                                 s.math("MULTIPLY", y, y))), 1e-6)  # fmt: skip
+    theta = s.math("ARCTAN2", y, x)
+    h = s.math("ARCSINE", s.math("MINIMUM", s.math("DIVIDE", half_chord_m, r), 1.0))
+    phi0, turn, _ = s.separate(s.object_info("Color"))
+
+    def covered(u: Socket) -> Socket:  # F(u): the covered measure of [0, u]
+        periods = s.math("FLOOR", s.math("DIVIDE", u, math.pi))
+        rest = s.math("SUBTRACT", u, s.math("MULTIPLY", periods, math.pi))
+        tail = s.math("MAXIMUM", s.math("SUBTRACT", rest, s.math("SUBTRACT", math.pi, h)), 0.0)
+        within = s.math("ADD", s.math("MINIMUM", rest, h), tail)
+        return s.math("ADD", s.math("MULTIPLY", periods, s.math("MULTIPLY", h, 2.0)), within)
+
+    start = s.math("SUBTRACT", theta, phi0)
+    swept = s.math("SUBTRACT", covered(start), covered(s.math("SUBTRACT", start, turn)))
+    share = s.math("DIVIDE", swept, s.math("MAXIMUM", turn, MIN_TURN_RAD), clamp=True)
+    out = s.nodes.new("ShaderNodeOutputMaterial")
+    mix = s.nodes.new("ShaderNodeMixShader")
+    clear = s.nodes.new("ShaderNodeBsdfTransparent")
+    blade = s.nodes.new("ShaderNodeBsdfDiffuse")
+    blade.inputs["Color"].default_value = (albedo, albedo, albedo, 1.0)
+    s.links.new(share, mix.inputs["Fac"])
+    s.links.new(clear.outputs[0], mix.inputs[1])
+    s.links.new(blade.outputs[0], mix.inputs[2])
+    s.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def _disc(
+    name: str, radius_m: float, material: bpy.types.Material, parent: bpy.types.Object,
+    centre: tuple[float, float, float],
+) -> bpy.types.Object:  # fmt: skip
+    """A propeller's shadow disc of ``radius_m`` at ``centre`` in the body frame, seen only by
+    shadow rays, hidden until :func:`pose_vehicle` turns it on."""
+    bm = bmesh.new()
+    bmesh.ops.create_circle(bm, cap_ends=True, segments=64, radius=radius_m)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.parent, obj.location = parent, centre
+    for ray in ("camera", "diffuse", "glossy", "transmission", "volume_scatter"):
+        setattr(obj, f"visible_{ray}", False)
+    obj[DISC_KEY] = True
+    obj.hide_render = True
+    return obj
 
 
 def _part(
@@ -109,8 +188,11 @@ def build_vehicle(scene: bpy.types.Scene, cfg: Config) -> bpy.types.Object | Non
         return None
     root = bpy.data.objects.new(VEHICLE_NAME, None)
     root.rotation_mode = "QUATERNION"
+    root[DISC_KEY] = a.propeller_shadow == "average"
     frame = _material("vehicle_frame", a.albedo, 0.45)
     blade = _material("vehicle_propeller", a.albedo, 0.35)
+    half_chord = 0.5 * a.propeller_chord_m * math.cos(math.radians(BLADE_PITCH_DEG))
+    disc = _coverage_material(half_chord, a.albedo)
     D, w = v.arm_length_m, v.arm_thickness_m
     bx, by, bz = a.body_size_m
     parts = [_part(f"{VEHICLE_NAME} body", (bx, by, bz), (0.0, 0.0, 0.0), frame, root)]
@@ -134,6 +216,8 @@ def build_vehicle(scene: bpy.types.Scene, cfg: Config) -> bpy.types.Object | Non
                      blade, rotor, rotation=pitch)  # fmt: skip
         prop[PROPELLER_KEY] = True
         parts.append(prop)
+        parts.append(_disc(DISC_NAME.format(i + 1), 0.5 * a.propeller_diameter_m, disc, root,
+                           tuple(rotor.location)))  # fmt: skip
     hx, hy, hz = a.housing_size_m
     px, py, pz = cfg.camera.p_B_C_m
     parts.append(_part(f"{VEHICLE_NAME} camera housing", (hx, hy, hz), (px, py, pz + 0.5 * hz),
@@ -178,3 +262,28 @@ def pose_vehicle(scene: bpy.types.Scene, root: bpy.types.Object, frame: FramePla
             for rotor in rotors:
                 rotor.keyframe_insert("rotation_euler", frame=f)
     place(centre[1], centre[2])
+    _shadow_discs(scene, root, keys)
+
+
+def _shadow_discs(
+    scene: bpy.types.Scene, root: bpy.types.Object,
+    keys: tuple[tuple[float, object, object], ...],
+) -> None:  # fmt: skip
+    """Turn each propeller's shadow disc on, with its rotor's angle at the blur window's start
+    and its turn through it (the object's colour), where its average is drawn (module
+    docstring); else its blades cast the shadow."""
+    blurred = scene.render.use_motion_blur and len(keys) > 1
+    rolling = scene.cycles.rolling_shutter_type != "NONE"
+    first, last = keys[0][2], keys[-1][2]
+    for i in range(4):
+        disc = bpy.data.objects.get(DISC_NAME.format(i + 1))
+        blades = bpy.data.objects.get(f"{VEHICLE_NAME} propeller {i + 1}")
+        if disc is None or blades is None:
+            continue
+        a, b = float(first[i]), float(last[i])  # type: ignore[index]
+        lo, turn = min(a, b), abs(b - a)
+        average = bool(root.get(DISC_KEY)) and blurred and not rolling and turn >= MIN_TURN_RAD
+        disc.hide_render = not average
+        blades.visible_shadow = not average
+        if average:
+            disc.color = (math.fmod(lo, math.pi) % math.pi, turn, 0.0, 1.0)

@@ -163,6 +163,8 @@ airframe:                     # the vehicle the renderer draws (its shadow: docs
   body_size_m: [0.16, 0.16, 0.06]
   housing_size_m: [0.05, 0.05, 0.03]   # the camera's, under the body
   albedo: 0.06                # carbon and black plastic
+  propeller_shadow: average   # the blades' exact time average over the exposure (no sampling
+                              # noise); sampled: the blades at each path's instant
 
 board:                        # 8 x 6 squares of 0.1 m: 7 x 5 inner corners (≈ A2)
   squares_x: 8

@@ -120,6 +120,11 @@ class AirframeConfig:
     body_size_m: tuple[float, float, float]  # the central box, x y z
     housing_size_m: tuple[float, float, float]  # the camera's, its bottom face at the camera
     albedo: float = field(metadata={"min": 0.0, "max": 1.0})  # frame and motors (carbon, plastic)
+    # the propellers' shadow over an exposure: average, its exact time average (a disc each,
+    # as transparent at each point as the share of the blur window no blade covers it: no
+    # sampling noise); sampled, the blades at each path's instant (a few samples a pixel make
+    # it a speckle). A rolling shutter is always sampled (each row has its own window).
+    propeller_shadow: Literal["average", "sampled"] = "average"
 
 
 @dataclass(frozen=True)

@@ -68,23 +68,26 @@ def _check_board_orientation(png: Path, K: np.ndarray, T_W_C: np.ndarray, square
 
 def _corner_errors_and_frames(
     run_dir: Path, keys: dict, seed: int, views: list
-) -> tuple[np.ndarray, list[np.ndarray]]:
+) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """Render ``views`` with the ``test`` preset changed by ``keys`` at Cycles seed ``seed``: the
-    detected corners' errors against the projected truth (all frames) and the grey frames."""
+    detected corners' errors against the projected truth (all frames), the grey frames and
+    each frame's mask of the printed squares (the inner corners' hull: no ground in it)."""
     from blender.render import render_run
 
     cfg = load_config(overrides={"render": {"presets": {"test": keys}}})
     run = pose_run(run_dir, cfg, [looking_at_board(cfg, e, d, t) for e, d, t in views], seed)
     render_run(run, "test", progress=False)
     plan = plan_render(run, "test")
-    errs, grays = [], []
+    errs, grays, masks = [], [], []
     for frame in plan.frames:
         detected = detect_corners(frame.png, cfg.board.inner_corners)
         assert detected is not None, f"no board found in {frame.png}"
         truth = board_truth_px(cfg, plan.intrinsics.K, frame.T_W_C)
         errs.append(match_orderings(detected, truth, cfg.board.inner_corners))
         grays.append(cv2.imread(str(frame.png), cv2.IMREAD_GRAYSCALE).astype(float))
-    return np.concatenate(errs), grays
+        hull = cv2.convexHull(np.round(truth).astype(np.int32))
+        masks.append(cv2.fillConvexPoly(np.zeros(grays[-1].shape, np.uint8), hull, 1) > 0)
+    return np.concatenate(errs), grays, masks
 
 
 def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) -> None:
@@ -97,7 +100,7 @@ def test_one_sample_draws_the_board_image_as_a_game_engine_does(tmp_path: Path) 
 
     def corners(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
         name = f"run-{keys['board_texels_per_square']}-{seed}"
-        return _corner_errors_and_frames(tmp_path / name, keys, seed, VIEWS)
+        return _corner_errors_and_frames(tmp_path / name, keys, seed, VIEWS)[:2]
 
     def rms(err: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
@@ -123,24 +126,25 @@ def test_supersampling_antialiases_the_mesh_board_without_edge_noise(tmp_path: P
     a pixel (the same rays, at random places in each pixel) differ on them by more than twice
     as much; and its corners land on the projected truth closer than the four samples' do."""
 
-    def frames(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    def frames(keys: dict, seed: int) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
         name = f"run-{keys.get('supersample', 1)}-{keys['samples']}-{seed}"
         return _corner_errors_and_frames(tmp_path / name, {**MESH_BOARD, **keys}, seed, VIEWS[:1])
 
-    def edge_to_flat(a: list[np.ndarray], b: list[np.ndarray]) -> float:
-        ratios = []
-        for x, y in zip(a, b):
+    def edge_to_flat(a: list[np.ndarray], b: list[np.ndarray], squares: list[np.ndarray]) -> float:
+        ratios = []  # on the printed squares only: the ground's stones have edges of their own
+        for x, y, inside in zip(a, b, squares):
             gy, gx = np.gradient(x)
             edges = np.hypot(gx, gy) > 20.0
-            ratios.append(np.abs(x - y)[edges].mean() / np.abs(x - y)[~edges].mean())
+            diff = np.abs(x - y)
+            ratios.append(diff[edges & inside].mean() / diff[~edges & inside].mean())
         return float(np.mean(ratios))
 
     def rms(err: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
 
     grid, four = {"supersample": 2, "samples": 1}, {"samples": 4}
-    (grid_err, g0), (_, g1) = frames(grid, 0), frames(grid, 1)
-    (four_err, f0), (_, f1) = frames(four, 0), frames(four, 1)
-    r_grid, r_four = edge_to_flat(g0, g1), edge_to_flat(f0, f1)
-    assert r_grid < 1.5 and r_four > 2.0 * r_grid, (r_grid, r_four)  # measured 1.12, 3.04
+    (grid_err, g0, squares), (_, g1, _) = frames(grid, 0), frames(grid, 1)
+    (four_err, f0, _), (_, f1, _) = frames(four, 0), frames(four, 1)
+    r_grid, r_four = edge_to_flat(g0, g1, squares), edge_to_flat(f0, f1, squares)
+    assert r_grid < 1.5 and r_four > 2.0 * r_grid, (r_grid, r_four)  # measured 1.09, 5.1
     assert rms(grid_err) < 0.75 * rms(four_err), (rms(grid_err), rms(four_err))  # 0.081, 0.156

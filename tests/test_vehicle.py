@@ -51,20 +51,53 @@ def test_the_propellers_turn_at_the_recorded_rotor_speeds_across_the_exposure(tm
     assert not any(f.vehicle_keys for f in plan_render(run, "fast").frames)
 
 
+#: the `test` preset with the 2 ms exposure of `fast`: the propellers blur over it
+BLURRED = {"motion_blur": True, "shutter_s": 0.002}
+
+
+def _rotor_shadows_px(plan, frame, sun: np.ndarray) -> list[tuple[float, float, float]]:
+    """Where the sun throws each propeller disc's centre on z = 0 in the image (u, v) [px]
+    and the disc's radius there [px]."""
+    from pipeline.dynamics import ROTOR_AXES_B
+
+    cfg = plan.cfg
+    T_W_B = min(frame.vehicle_keys, key=lambda k: abs(k[0]))[1]
+    a, arm = cfg.airframe, cfg.vehicle.arm_length_m
+    hub_z = 0.25 * cfg.vehicle.arm_thickness_m + a.motor_height_m + 0.005
+    out = []
+    for ax, ay in ROTOR_AXES_B:
+        p = (T_W_B @ np.array([arm * ax, arm * ay, hub_z, 1.0]))[:3]
+        ground = p - p[2] / sun[2] * sun
+        uv = project(plan.intrinsics.K, frame.T_W_C, ground[None, :])[0]
+        depth = (np.linalg.inv(frame.T_W_C) @ np.append(ground, 1.0))[2]
+        out.append((uv[0], uv[1], 0.5 * a.propeller_diameter_m * plan.intrinsics.K[0, 0] / depth))
+    return out
+
+
 @pytest.mark.bpy
 def test_the_vehicle_casts_its_shadow_where_the_sun_puts_it_and_is_never_seen(tmp_path):
-    # A hover at 2.5 m under a sun at 85°: the shadow of the body's centre falls 2.5 / tan 85°
-    # = 0.22 m from the nadir, away from the sun; the shadowed pixels (the frame with the
-    # vehicle against the same frame without it) centre there. The depth pass holds no pixel
-    # nearer than the ground: the camera, under the body, sees none of the vehicle.
+    # A hover at 2.5 m under a sun at 85°, the propellers blurred over a 2 ms exposure: the
+    # shadow of the body's centre falls 2.5 / tan 85° = 0.22 m from the nadir, away from the
+    # sun; the shadowed pixels (the frame with the vehicle against the same frame without it)
+    # centre there. The depth pass holds no pixel nearer than the ground: the camera, under
+    # the body, sees none of the vehicle. The propellers' shadow (their discs' partly shaded
+    # pixels) is their time average: as dark as the sampled blades at 12 samples a pixel, and
+    # without the speckle the sampled blades make of it at one sample (a pixel noise of 0.29,
+    # against the average's 0.06); each shadow a ratio to the frame without the vehicle at the
+    # same samples, under a uniform sky, so the ground's texture and the sky's noise cancel.
     import cv2
     import OpenEXR
 
     from pipeline.stages.common import launch_renderer
 
+    variants = {"with": ({}, {}), "without": ({"enabled": False}, {}),
+                "reference": ({"propeller_shadow": "sampled"}, {"samples": 12}),
+                "reference without": ({"enabled": False}, {"samples": 12})}  # fmt: skip
     runs = {}
-    for name, on in (("with", True), ("without", False)):
-        over = {**HIGH_SUN, "airframe": {"enabled": on}, "imaging": {"enabled": False}}
+    for name, (airframe, preset) in variants.items():
+        over = {**HIGH_SUN, "imaging": {"enabled": False}, "airframe": airframe,
+                "world": {**HIGH_SUN["world"], "sky_model": "uniform"},  # no sky noise
+                "render": {"presets": {"test": {**BLURRED, **preset}}}}  # fmt: skip
         runs[name] = flown(tmp_path, name, over, [2])
         launch_renderer(runs[name], "test", threads=2, progress=False)
     paths = {k: RunPaths(r) for k, r in runs.items()}
@@ -86,3 +119,20 @@ def test_the_vehicle_casts_its_shadow_where_the_sun_puts_it_and_is_never_seen(tm
     with OpenEXR.File(str(paths["with"].depth(int(t)))) as f:
         depth = np.asarray(f.channels()["Z"].pixels)
     assert depth.min() > p[2] - 0.1  # nothing nearer than the ground: the vehicle unseen
+    # the propellers' partly shaded pixels: in their discs' shadows, shaded in the 12-sample
+    # reference, 3 px or more from the arms' and motors' full shadow (whose penumbra of the
+    # sun's disc is sampled alike in every variant)
+    ratio = {"with": img["with"] / img["without"]}
+    ratio["reference"] = img["reference"] / img["reference without"]  # the same 12 samples
+    vv, uu = np.mgrid[0 : shadow.shape[0], 0 : shadow.shape[1]]
+    discs = np.zeros(shadow.shape, bool)
+    for cu, cv, radius in _rotor_shadows_px(plan, frame, sun):
+        discs |= np.hypot(uu - cu, vv - cv) < 0.9 * radius
+    solid = cv2.dilate((ratio["reference"] < 0.6).astype(np.uint8), np.ones((7, 7), np.uint8))
+    partial = discs & (solid == 0) & (ratio["reference"] < 0.95)  # not the arms' penumbrae
+    assert partial.sum() > 100
+    ref = ratio["reference"][partial]
+    assert abs(ratio["with"][partial].mean() - ref.mean()) < 0.02
+    # the sampled blades at one sample: 0.29 (2026-12-25); the average 0.058, the sun's
+    # penumbra at the discs' edges
+    assert np.std(ratio["with"][partial] - ref) < 0.1
