@@ -480,6 +480,8 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
     # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
     # measurable extra noise, and skipping its importance map saves about 15 % of a frame.
     sky_world.cycles.sampling_method = "NONE"
+    if world.sky_model == "physical" and world.sky_light == "mean":
+        _mean_sky_light(sky_world, bg, colour)
     if world.sky_model == "uniform":
         radiance = sky_mean_radiance(sky_world)
         for node in [n for n in tree.nodes if n not in (out, bg)]:  # the sky and its greying
@@ -489,6 +491,34 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
         sky_world[SKY_RADIANCE_KEY] = list(radiance)
     bpy.context.scene.world = sky_world
     return sun
+
+
+def _mean_sky_light(sky_world: bpy.types.World, bg: bpy.types.Node, sky: Socket) -> None:
+    """Diffuse rays see the sky's cosine-weighted mean radiance (``world.sky_light: mean``),
+    camera and glossy rays the sky ``sky`` itself.
+
+    A diffuse bounce samples its cosine-weighted lobe, so a sky of one radiance lights an open
+    horizontal face with no noise at all; the physical sky's variation over the hemisphere was
+    most of a one-sample frame's noise on the print (its corners' noise at `paper` 0.016 px
+    against 0.008 px; docs/rendering.md "Sky"). The mean is the probe's
+    (:func:`sky_mean_radiance`), kept in ``SKY_RADIANCE_KEY``: the same irradiance on the open
+    board; what is lost is the sky's direction on tilted faces and in partial shade.
+    """
+    tree = sky_world.node_tree
+    strength = bg.inputs["Strength"].default_value
+    mean = sky_mean_radiance(sky_world)
+    path = tree.nodes.new("ShaderNodeLightPath")
+    seen = tree.nodes.new("ShaderNodeMath")
+    seen.operation = "MAXIMUM"
+    tree.links.new(path.outputs["Is Camera Ray"], seen.inputs[0])
+    tree.links.new(path.outputs["Is Glossy Ray"], seen.inputs[1])
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    tree.links.new(seen.outputs["Value"], mix.inputs["Factor"])
+    rgba_input(mix, "A").default_value = (*(m / strength for m in mean), 1.0)
+    tree.links.new(sky, rgba_input(mix, "B"))
+    tree.links.new(rgba_output(mix), bg.inputs["Color"])
+    sky_world[SKY_RADIANCE_KEY] = list(mean)
 
 
 def build_clouds(world: WorldConfig) -> bpy.types.Object | None:

@@ -222,6 +222,8 @@ world:
   sun_angle_deg: 0.53
   sky_strength: 0.03            # the physical sky is bright: keep the print's white below 1.0
   sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)
+  sky_light: mean               # diffuse bounces see the sky's mean (no sampling noise on the
+                                # print; camera and glossy rays the sky); sampled: the sky itself
   cloud_cover: 0.0              # clear; 0.3-0.6: scattered clouds whose shadows drift over the
   cloud_opacity: 0.8            # board (a cumulus stops most of the direct sun)
   cloud_scale_m: 20.0           # the size of their pattern on the ground

@@ -262,6 +262,12 @@ class WorldConfig:
     cloud_scale_m: float = field(metadata=POS)
     cloud_velocity_m_s: tuple[float, float]
     cloud_seed: int = field(metadata={"min": 0})
+    # the physical sky's light on diffuse bounces: mean, its cosine-weighted mean radiance
+    # from every direction (the same light on open horizontal ground, the print's, without
+    # the sky's sampling noise; camera and glossy rays still see the sky); sampled, the sky
+    # itself (its directional light on tilted and shaded faces, and its noise). docs/rendering.md
+    # "Sky"; no effect on the uniform sky
+    sky_light: Literal["mean", "sampled"] = "mean"
 
     def __post_init__(self) -> None:
         """With ``sun_position: clock``, the sun's angles from the site and the local time."""

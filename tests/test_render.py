@@ -388,12 +388,14 @@ def _edge_profiles(png: Path, rows: slice) -> np.ndarray:
 def _edges(d: np.ndarray, half: int) -> list[tuple[float, float]]:
     """(centroid, second central moment) of |d| around each strong gradient peak (a third of
     the strongest: the squares' edges, whose black the toner's sheen lifts, against the
-    sheet's edge on the dark ground)."""
+    sheet's edge on the dark ground), above the profile's noise floor (its median |d|, which
+    would otherwise weigh the window's ends and widen every edge alike)."""
     a = np.abs(d)
+    floor = float(np.median(a))
     out, x = [], half
     while x < len(a) - half:
         if a[x] > 0.3 * a.max() and a[x] == a[x - half : x + half + 1].max():
-            w = a[x - half : x + half + 1]
+            w = np.maximum(a[x - half : x + half + 1] - floor, 0.0)
             xs = np.arange(x - half, x + half + 1)
             c = float(np.sum(w * xs) / np.sum(w))
             out.append((c, float(np.sum(w * (xs - c) ** 2) / np.sum(w))))
@@ -415,7 +417,7 @@ def test_exposure_blurs_an_edge_by_v_T_fx_over_Z(tmp_path: Path) -> None:
     # the squares' edges: sharp in the still frame (the sheet's and its backing's edges against
     # the textured ground carry the ground's own gradients in their window), each paired with
     # the blurred edge at its place (the exposure is centred on the frame: edges stay put)
-    sharp = [(c0, m0) for c0, m0 in e0 if m0 < 4.0]
+    sharp = [(c0, m0) for c0, m0 in e0 if m0 < 2.0]  # the squares' ≈ 0.6 px², the sheet's 3.5
     nearest = [min(e1, key=lambda e: abs(e[0] - c0)) for c0, _ in sharp]
     assert len(sharp) >= 2 and all(abs(c1 - c0) < 2.0 for (c0, _), (c1, _) in zip(sharp, nearest))
     widths = [np.sqrt(12 * (m1 - m0)) for (_, m0), (_, m1) in zip(sharp, nearest)]
