@@ -52,6 +52,7 @@ from blender.scene import (
     draw_board,
     open_world,
     read_build_record,
+    set_sky_light,
 )
 from blender.vehicle import (
     VEHICLE_NAME,
@@ -159,6 +160,7 @@ def apply_preset(
             if node.type == "TEX_IMAGE":
                 node.interpolation = preset.texture_interpolation
     scene.view_layers[0].use_pass_z = preset.depth or preset.supersample > 1
+    set_sky_light(scene, preset.sky_light)
 
 
 #: Cycles' GPU back-ends, in the order ``auto`` and ``gpu`` try them

@@ -480,7 +480,7 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
     # The sky is dim and smooth next to the sun lamp: BSDF sampling alone finds it with no
     # measurable extra noise, and skipping its importance map saves about 15 % of a frame.
     sky_world.cycles.sampling_method = "NONE"
-    if world.sky_model == "physical" and world.sky_light == "mean":
+    if world.sky_model == "physical":
         _mean_sky_light(sky_world, bg, colour)
     if world.sky_model == "uniform":
         radiance = sky_mean_radiance(sky_world)
@@ -493,32 +493,56 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
     return sun
 
 
+#: the world's node whose value turns the sky's mean diffuse light on (1) or off (0)
+SKY_LIGHT_NODE = "sky light: mean"
+
+
 def _mean_sky_light(sky_world: bpy.types.World, bg: bpy.types.Node, sky: Socket) -> None:
-    """Diffuse rays see the sky's cosine-weighted mean radiance (``world.sky_light: mean``),
-    camera and glossy rays the sky ``sky`` itself.
+    """A switch that lets diffuse rays see the sky's cosine-weighted mean radiance, camera and
+    glossy rays the sky ``sky`` itself; off as built (:func:`set_sky_light`: a preset's
+    ``sky_light``).
 
     A diffuse bounce samples its cosine-weighted lobe, so a sky of one radiance lights an open
     horizontal face with no noise at all; the physical sky's variation over the hemisphere was
-    most of a one-sample frame's noise on the print (its corners' noise at `paper` 0.016 px
-    against 0.008 px; docs/rendering.md "Sky"). The mean is the probe's
-    (:func:`sky_mean_radiance`), kept in ``SKY_RADIANCE_KEY``: the same irradiance on the open
-    board; what is lost is the sky's direction on tilted faces and in partial shade.
+    half of a one-sample `paper` frame's corner noise (0.016 against 0.008 px;
+    docs/rendering.md "Sky"). The mean is the probe's (:func:`sky_mean_radiance`), kept in
+    ``SKY_RADIANCE_KEY``: the same irradiance on the open board; what the mean loses is the
+    sky's direction on tilted faces and in partial shade.
     """
     tree = sky_world.node_tree
     strength = bg.inputs["Strength"].default_value
     mean = sky_mean_radiance(sky_world)
     path = tree.nodes.new("ShaderNodeLightPath")
-    seen = tree.nodes.new("ShaderNodeMath")
-    seen.operation = "MAXIMUM"
-    tree.links.new(path.outputs["Is Camera Ray"], seen.inputs[0])
-    tree.links.new(path.outputs["Is Glossy Ray"], seen.inputs[1])
+    on = tree.nodes.new("ShaderNodeValue")
+    on.name = on.label = SKY_LIGHT_NODE
+    on.outputs[0].default_value = 0.0
+    off = tree.nodes.new("ShaderNodeMath")
+    off.operation = "SUBTRACT"
+    off.inputs[0].default_value = 1.0
+    tree.links.new(on.outputs[0], off.inputs[1])
+    sky_seen = off.outputs["Value"]  # max(camera ray, glossy ray, 1 - on): 1 = the sky itself
+    for ray in ("Is Camera Ray", "Is Glossy Ray"):
+        m = tree.nodes.new("ShaderNodeMath")
+        m.operation = "MAXIMUM"
+        tree.links.new(path.outputs[ray], m.inputs[0])
+        tree.links.new(sky_seen, m.inputs[1])
+        sky_seen = m.outputs["Value"]
     mix = tree.nodes.new("ShaderNodeMix")
     mix.data_type = "RGBA"
-    tree.links.new(seen.outputs["Value"], mix.inputs["Factor"])
+    tree.links.new(sky_seen, mix.inputs["Factor"])
     rgba_input(mix, "A").default_value = (*(m / strength for m in mean), 1.0)
     tree.links.new(sky, rgba_input(mix, "B"))
     tree.links.new(rgba_output(mix), bg.inputs["Color"])
     sky_world[SKY_RADIANCE_KEY] = list(mean)
+
+
+def set_sky_light(scene: bpy.types.Scene, mode: str) -> None:
+    """The physical sky's diffuse light: ``mean`` or ``sampled`` (:func:`_mean_sky_light`); a
+    world without the switch (the uniform sky, the hall) is left as it is."""
+    world = scene.world
+    node = world.node_tree.nodes.get(SKY_LIGHT_NODE) if world is not None else None
+    if node is not None:
+        node.outputs[0].default_value = 1.0 if mode == "mean" else 0.0
 
 
 def build_clouds(world: WorldConfig) -> bpy.types.Object | None:

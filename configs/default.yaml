@@ -222,8 +222,6 @@ world:
   sun_angle_deg: 0.53
   sky_strength: 0.03            # the physical sky is bright: keep the print's white below 1.0
   sky_model: physical           # or uniform: the same irradiance, no sky noise (docs/rendering.md)
-  sky_light: mean               # diffuse bounces see the sky's mean (no sampling noise on the
-                                # print; camera and glossy rays the sky); sampled: the sky itself
   cloud_cover: 0.0              # clear; 0.3-0.6: scattered clouds whose shadows drift over the
   cloud_opacity: 0.8            # board (a cumulus stops most of the direct sun)
   cloud_scale_m: 20.0           # the size of their pattern on the ground
@@ -255,12 +253,13 @@ render:
        view_transform: Standard, depth: true}
     paper:                    # the paper's 1920 x 1080, drawn as a game engine draws it: one sample
                               # through each pixel's centre, the board an image of 64 texels a square
-                              # under Cubic filtering (docs/rendering.md "Choosing the presets")
+                              # under Cubic filtering (docs/rendering.md "Choosing the presets"); the
+                              # sky's diffuse light its mean (no sky noise at one sample: "Sky")
       {width_px: 1920, height_px: 1080, samples: 1, sampling_pattern: sobol,
        adaptive_threshold: 0.0, denoiser: none, pixel_filter: box,
        pixel_filter_width_px: 1.0, texture_interpolation: Cubic, board_texels_per_square: 64,
        max_bounces: 4, motion_blur: true, shutter_s: 0.002, exposure_ev: 0.0,
-       view_transform: Standard, depth: true}
+       view_transform: Standard, depth: true, sky_light: mean}
     high:                     # reference quality
       {width_px: 1920, height_px: 1080, samples: 128, sampling_pattern: sobol,
        adaptive_threshold: 0.005, denoiser: openimagedenoise, pixel_filter: blackman_harris,

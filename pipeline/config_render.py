@@ -262,12 +262,6 @@ class WorldConfig:
     cloud_scale_m: float = field(metadata=POS)
     cloud_velocity_m_s: tuple[float, float]
     cloud_seed: int = field(metadata={"min": 0})
-    # the physical sky's light on diffuse bounces: mean, its cosine-weighted mean radiance
-    # from every direction (the same light on open horizontal ground, the print's, without
-    # the sky's sampling noise; camera and glossy rays still see the sky); sampled, the sky
-    # itself (its directional light on tilted and shaded faces, and its noise). docs/rendering.md
-    # "Sky"; no effect on the uniform sky
-    sky_light: Literal["mean", "sampled"] = "mean"
 
     def __post_init__(self) -> None:
         """With ``sun_position: clock``, the sun's angles from the site and the local time."""
@@ -335,6 +329,12 @@ class RenderPreset:
     # one sample an ordered grid of point samples in every pixel, an antialiasing without the
     # samples' noise along the edges (docs/rendering.md "Supersampling")
     supersample: int = field(default=1, metadata={"min": 1, "max": 4})
+    # the physical sky's light on diffuse bounces: sampled, the sky itself (its direction on
+    # tilted and shaded faces, and one sample's noise of it); mean, its cosine-weighted mean
+    # radiance from every direction (the same light on open horizontal ground, the print's,
+    # without that noise; camera and glossy rays still see the sky). docs/rendering.md "Sky";
+    # no effect on the uniform sky
+    sky_light: Literal["sampled", "mean"] = "sampled"
 
 
 @dataclass(frozen=True)

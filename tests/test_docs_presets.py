@@ -74,6 +74,7 @@ COLUMNS: dict[str, tuple[Callable[[RenderPreset], str], tuple[str, ...]]] = {
     ),
     "texture filter": (lambda p: p.texture_interpolation, ("texture_interpolation",)),
     "bounces": (lambda p: str(p.max_bounces), ("max_bounces",)),
+    "sky light": (lambda p: p.sky_light, ("sky_light",)),
     "exposure": (
         lambda p: ms(p.shutter_s) if p.motion_blur else "none",
         ("motion_blur", "shutter_s"),

@@ -161,23 +161,20 @@ def _render_linear(scene, tmp_path, seed: int, samples: int, **preset_keys) -> n
 
 
 def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) -> None:
-    """The uniform sky, and the physical sky whose diffuse light is its mean (``sky_light:
-    mean``, the default), light the board as the sampled physical sky does (mean radiance of
-    the print's white within 0.5 %: one 16-sample frame each, over the print's white) with less
-    than a third of its pixel noise (two seeds, 4 samples); the mean-light world keeps the sky
-    texture for camera and glossy rays."""
+    """The uniform sky, and the physical sky whose diffuse light is its mean (a preset's
+    ``sky_light: mean``, `paper`'s), light the board as the sampled physical sky does (mean
+    radiance of the print's white within 0.5 %: one 16-sample frame each, over the print's
+    white) with less than a third of its pixel noise (two seeds, 4 samples); the mean-light
+    world keeps the sky texture for camera and glossy rays."""
     from blender.scene import SKY_RADIANCE_KEY, build_world, sky_mean_radiance
 
     cfg = load_config()
 
-    def world(**keys):
-        return build_world(dataclasses.replace(cfg, world=dataclasses.replace(cfg.world, **keys)))
-
-    def noise(scene) -> float:
-        frames = [_render_linear(scene, tmp_path, seed, 4) for seed in (2, 3)]
+    def noise(scene, **keys) -> float:
+        frames = [_render_linear(scene, tmp_path, seed, 4, **keys) for seed in (2, 3)]
         return float(np.std(np.subtract(*frames)[white]))
 
-    physical = world(sky_light="sampled")
+    physical = build_world(cfg)
     probes = np.array([sky_mean_radiance(physical.world, seed) for seed in (0, 1)])
     np.testing.assert_allclose(probes[0], probes[1], rtol=1e-4)  # the probe's noise < 0.01 %
     ref = _render_linear(physical, tmp_path, 0, 16)
@@ -186,14 +183,19 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
     white &= np.hypot(gx, gy) < 0.01  # away from the edges
     assert white.sum() > 200
     noise_physical = noise(physical)
-    for keys in ({"sky_model": "uniform"}, {}):
-        scene = world(**keys)
+    assert "Sky Texture" in physical.world.node_tree.nodes
+
+    def check(scene, **keys) -> None:
         assert len(scene.world[SKY_RADIANCE_KEY]) == 3
-        sky_nodes = "Sky Texture" in scene.world.node_tree.nodes
-        assert sky_nodes == (keys == {}), keys  # the mean light keeps the sky for the camera
-        lit = _render_linear(scene, tmp_path, 0, 16)
+        lit = _render_linear(scene, tmp_path, 0, 16, **keys)
         assert lit[white].mean() == pytest.approx(ref[white].mean(), rel=5e-3), keys
-        assert noise(scene) < noise_physical / 3.0, (keys, noise(scene), noise_physical)
+        assert noise(scene, **keys) < noise_physical / 3.0, (keys, noise_physical)
+
+    check(physical, sky_light="mean")  # the same world, its switch on
+    uniform_world = dataclasses.replace(cfg.world, sky_model="uniform")
+    uniform = build_world(dataclasses.replace(cfg, world=uniform_world))
+    assert "Sky Texture" not in uniform.world.node_tree.nodes
+    check(uniform)
 
 
 def test_the_board_as_an_image_is_the_board(tmp_path) -> None:
