@@ -493,8 +493,10 @@ def build_lights(world: WorldConfig) -> bpy.types.Object | None:
     return sun
 
 
-#: the world's node whose value turns the sky's mean diffuse light on (1) or off (0)
+#: the world's node whose value turns the sky's mean diffuse light on (1) or off (0), and the
+#: node whose colour A is that mean (set by the first :func:`set_sky_light` that asks for it)
 SKY_LIGHT_NODE = "sky light: mean"
+SKY_MEAN_NODE = "sky light: the mean radiance"
 
 
 def _mean_sky_light(sky_world: bpy.types.World, bg: bpy.types.Node, sky: Socket) -> None:
@@ -505,13 +507,10 @@ def _mean_sky_light(sky_world: bpy.types.World, bg: bpy.types.Node, sky: Socket)
     A diffuse bounce samples its cosine-weighted lobe, so a sky of one radiance lights an open
     horizontal face with no noise at all; the physical sky's variation over the hemisphere was
     half of a one-sample `paper` frame's corner noise (0.016 against 0.008 px;
-    docs/rendering.md "Sky"). The mean is the probe's (:func:`sky_mean_radiance`), kept in
-    ``SKY_RADIANCE_KEY``: the same irradiance on the open board; what the mean loses is the
-    sky's direction on tilted faces and in partial shade.
+    docs/rendering.md "Sky"). What the mean loses is the sky's direction on tilted faces and in
+    partial shade.
     """
     tree = sky_world.node_tree
-    strength = bg.inputs["Strength"].default_value
-    mean = sky_mean_radiance(sky_world)
     path = tree.nodes.new("ShaderNodeLightPath")
     on = tree.nodes.new("ShaderNodeValue")
     on.name = on.label = SKY_LIGHT_NODE
@@ -528,21 +527,34 @@ def _mean_sky_light(sky_world: bpy.types.World, bg: bpy.types.Node, sky: Socket)
         tree.links.new(sky_seen, m.inputs[1])
         sky_seen = m.outputs["Value"]
     mix = tree.nodes.new("ShaderNodeMix")
+    mix.name = SKY_MEAN_NODE
     mix.data_type = "RGBA"
     tree.links.new(sky_seen, mix.inputs["Factor"])
-    rgba_input(mix, "A").default_value = (*(m / strength for m in mean), 1.0)
     tree.links.new(sky, rgba_input(mix, "B"))
     tree.links.new(rgba_output(mix), bg.inputs["Color"])
-    sky_world[SKY_RADIANCE_KEY] = list(mean)
 
 
 def set_sky_light(scene: bpy.types.Scene, mode: str) -> None:
     """The physical sky's diffuse light: ``mean`` or ``sampled`` (:func:`_mean_sky_light`); a
-    world without the switch (the uniform sky, the hall) is left as it is."""
+    world without the switch (the uniform sky, the hall) is left as it is.
+
+    The mean is measured the first time it is asked for, by the probe
+    (:func:`sky_mean_radiance`) on the sky itself, and kept in ``SKY_RADIANCE_KEY``: the same
+    irradiance on the open board. A world that never renders with it pays no probe.
+    """
     world = scene.world
-    node = world.node_tree.nodes.get(SKY_LIGHT_NODE) if world is not None else None
-    if node is not None:
-        node.outputs[0].default_value = 1.0 if mode == "mean" else 0.0
+    nodes = world.node_tree.nodes if world is not None else None
+    if nodes is None or SKY_LIGHT_NODE not in nodes:
+        return
+    switch = nodes[SKY_LIGHT_NODE].outputs[0]
+    if mode == "mean" and SKY_RADIANCE_KEY not in world:
+        switch.default_value = 0.0  # the probe sees the sky itself
+        mean = sky_mean_radiance(world)
+        bg = next(n for n in nodes if n.type == "BACKGROUND")
+        strength = bg.inputs["Strength"].default_value
+        rgba_input(nodes[SKY_MEAN_NODE], "A").default_value = (*(m / strength for m in mean), 1.0)
+        world[SKY_RADIANCE_KEY] = list(mean)
+    switch.default_value = 1.0 if mode == "mean" else 0.0
 
 
 def build_clouds(world: WorldConfig) -> bpy.types.Object | None:

@@ -45,8 +45,9 @@ BLADE_PITCH_DEG = 12.0
 PROPELLER_MOTION_STEPS = 4
 #: the custom property marking a propeller blade's mesh
 PROPELLER_KEY = "quadvision_propeller"
-#: the custom property marking a propeller's shadow disc (``airframe.propeller_shadow``)
+#: the vehicle root's flag: its propellers' shadow is their average (``airframe.propeller_shadow``)
 DISC_KEY = "quadvision_propeller_disc"
+PROPELLER_NAME = "Vehicle propeller {}"
 DISC_NAME = "Vehicle propeller disc {}"
 #: below this turn over the blur window [rad] a rotor's blades cast their shadow themselves
 MIN_TURN_RAD = 1e-3
@@ -135,7 +136,6 @@ def _disc(
     obj.parent, obj.location = parent, centre
     for ray in ("camera", "diffuse", "glossy", "transmission", "volume_scatter"):
         setattr(obj, f"visible_{ray}", False)
-    obj[DISC_KEY] = True
     obj.hide_render = True
     return obj
 
@@ -211,7 +211,7 @@ def build_vehicle(scene: bpy.types.Scene, cfg: Config) -> bpy.types.Object | Non
         rotor.rotation_mode = "XYZ"
         parts.append(rotor)
         pitch = Matrix.Rotation(math.radians(BLADE_PITCH_DEG), 3, "X")
-        prop = _part(f"{VEHICLE_NAME} propeller {i + 1}",
+        prop = _part(PROPELLER_NAME.format(i + 1),
                      (a.propeller_diameter_m, a.propeller_chord_m, 0.003), (0.0, 0.0, 0.0),
                      blade, rotor, rotation=pitch)  # fmt: skip
         prop[PROPELLER_KEY] = True
@@ -277,7 +277,7 @@ def _shadow_discs(
     first, last = keys[0][2], keys[-1][2]
     for i in range(4):
         disc = bpy.data.objects.get(DISC_NAME.format(i + 1))
-        blades = bpy.data.objects.get(f"{VEHICLE_NAME} propeller {i + 1}")
+        blades = bpy.data.objects.get(PROPELLER_NAME.format(i + 1))
         if disc is None or blades is None:
             continue
         a, b = float(first[i]), float(last[i])  # type: ignore[index]
@@ -286,4 +286,4 @@ def _shadow_discs(
         disc.hide_render = not average
         blades.visible_shadow = not average
         if average:
-            disc.color = (math.fmod(lo, math.pi) % math.pi, turn, 0.0, 1.0)
+            disc.color = (lo % math.pi, turn, 0.0, 1.0)

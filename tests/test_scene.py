@@ -186,8 +186,8 @@ def test_uniform_sky_gives_the_physical_sky_light_without_its_noise(tmp_path) ->
     assert "Sky Texture" in physical.world.node_tree.nodes
 
     def check(scene, **keys) -> None:
+        lit = _render_linear(scene, tmp_path, 0, 16, **keys)  # (measures the mean if asked)
         assert len(scene.world[SKY_RADIANCE_KEY]) == 3
-        lit = _render_linear(scene, tmp_path, 0, 16, **keys)
         assert lit[white].mean() == pytest.approx(ref[white].mean(), rel=5e-3), keys
         assert noise(scene, **keys) < noise_physical / 3.0, (keys, noise_physical)
 
